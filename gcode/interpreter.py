@@ -53,7 +53,7 @@ from gcode.modal import (CYCLES, FANUC_EVENT_G, FANUC_EVENT_M, G_GROUPS, GROUP_N
                          g_name)
 from gcode.motion import (ORIGIN, PLANE_AXES, PLANE_NORMAL, Arc, Coolant, Dwell, Event, Feed,
                           FeedRate, ProgramEnd, Rapid, Segment, Spindle, ToolChange)
-from gcode.segment_build import new_feed, new_rapid
+from gcode.segment_build import FEED_SETTERS, RAPID_SETTERS, new_feed, new_rapid
 from gcode.settings import WORK_SYSTEMS, Settings, Tool
 
 AXIS_LETTERS = ("X", "Y", "Z", "A", "B", "C")
@@ -148,6 +148,9 @@ class _Stop(Exception):
 class Interpreter:
     """The machine state while one program runs. Use :func:`interpret`."""
 
+    #: False sends every line through the parser and the general path (tests compare the two)
+    hot_path = True
+
     def __init__(self, source, dialect: str, settings: Settings, collect: bool,
                  reason: str = ""):
         self.dialect = dialect
@@ -228,38 +231,182 @@ class Interpreter:
         dialect = self.dialect
         fast = self._fast
         fast_words = self._fast_words
+        hot = self.hot_path
+        # the plain-line loop's constants (see the loop below)
+        findall = _PLAIN_TOKEN.findall
+        head = _PLAIN_HEAD.match
+        upper = _UPPER
+        axis_get = AXIS_INDEX.get
+        new_obj = object.__new__
+        r_start, r_end, r_line, r_origin, r_kind = RAPID_SETTERS
+        f_start, f_end, f_feed, f_line, f_origin, f_inv, f_kind = FEED_SETTERS
         ended = False
         while not ended:
             n = self.next_line
             reader = self.reader
             if reader is main and n == main._pos + 1:
-                # the common case, inlined: the next line of the main program, read in order
-                item = next(lines, None)
+                # the common case: the next line of the main program, read in order
+                if hot and self.fast_state:
+                    # The plain-line loop: lines of literal G0/G1, X Y Z A B C and F words only
+                    # (most of a CAM program) are read and moved right here, with the state in
+                    # locals, one segment yielded per line. It means exactly what _fast_words
+                    # means for such lines (tests/test_interpreter.py: hot paths on == off on
+                    # every corpus program). Any other line leaves the loop (state written back)
+                    # and takes the path below.
+                    cur = self.pos_t
+                    if cur is None:
+                        cur = tuple(self.pos)
+                    motion = self.motion
+                    feed_now = self.feed
+                    u = self.u
+                    off = self.off
+                    absolute = self.absolute
+                    n = n0 = main._pos
+                    item = None
+                    for item in lines:
+                        n = item[0]
+                        text = item[1]
+                        p0 = 0
+                        if text[:1] in "Nn \t":
+                            m = head(text)
+                            if m is not None:
+                                p0 = m.end()
+                        toks = findall(text, p0)
+                        if not toks:
+                            break
+                        new = None
+                        seen = 0
+                        g = -1
+                        f = None
+                        for letter, number, bad in toks:
+                            if bad:
+                                break
+                            letter = upper[letter]
+                            i = axis_get(letter)
+                            if i is not None:
+                                bit = 1 << i
+                                if seen & bit:
+                                    break
+                                seen |= bit
+                                if new is None:
+                                    new = list(cur)
+                                v = float(number)
+                                if i < 3:
+                                    v *= u
+                                new[i] = v + off[i] if absolute else new[i] + v
+                            elif letter == "G":
+                                v = float(number)
+                                if v == 0.0 or v == 1.0:
+                                    if g >= 0:
+                                        bad = "G"      # two G words: the parser's path
+                                        break
+                                    g = 0 if v == 0.0 else 10
+                                else:
+                                    if g >= 0 or not (v == 2.0 or v == 3.0):
+                                        bad = "G"      # G80, G99 G81 ...: the parser's path
+                                    break
+                            elif letter == "F":
+                                if f is not None:
+                                    break
+                                f = float(number)
+                            else:
+                                break
+                        else:
+                            mo = motion if g < 0 else g
+                            if mo == 0:
+                                simple = True
+                            elif mo == 10:
+                                simple = not ((new is not None or g >= 0) and (
+                                    f * u if f is not None else feed_now) <= 0.0)
+                            else:                      # arcs, cycles, no motion mode yet
+                                simple = new is None and g < 0 and f is not None
+                            if simple:
+                                if g >= 0:
+                                    if g != motion:
+                                        self.cycle_il = None
+                                    motion = g
+                                if f is not None:
+                                    f *= u
+                                    if f != feed_now:
+                                        feed_now = f
+                                        yield FeedRate(f, n)
+                                if new is None:
+                                    if g < 0:
+                                        continue       # F only
+                                    end = cur
+                                else:
+                                    end = tuple(new)
+                                if mo == 0:
+                                    seg = new_obj(Rapid)
+                                    r_start(seg, cur)
+                                    r_end(seg, end)
+                                    r_line(seg, n)
+                                    r_origin(seg, "g0")
+                                    r_kind(seg, "rapid")
+                                else:
+                                    seg = new_obj(Feed)
+                                    f_start(seg, cur)
+                                    f_end(seg, end)
+                                    f_feed(seg, feed_now)
+                                    f_line(seg, n)
+                                    f_origin(seg, "g1")
+                                    f_inv(seg, False)
+                                    f_kind(seg, "feed")
+                                cur = end
+                                yield seg
+                                continue
+                        if bad:
+                            break                      # not a plain line: the parser, below
+                        # a plain line for _fast_words (arcs, cycle positions, ...), or, if it
+                        # declines, for the general path below
+                        pairs = []
+                        for letter, number, bad in toks:
+                            if bad:
+                                break
+                            pairs.append((upper[letter], float(number)))
+                        else:
+                            self.pos = list(cur)
+                            self.pos_t = cur
+                            self.motion = motion
+                            self.feed = feed_now
+                            self.line = n
+                            self.block = None
+                            self.text = text
+                            try:
+                                if not fast_words(pairs, None):
+                                    break
+                            except GCodeError as exc:
+                                main._pos = n
+                                self.next_line = n + 1
+                                self._record(exc)
+                            cur = self.pos_t
+                            if cur is None:
+                                cur = tuple(self.pos)
+                            motion = self.motion
+                            feed_now = self.feed
+                            if out:
+                                yield from out
+                                out.clear()
+                            continue
+                        break
+                    else:
+                        item = None
+                    self.pos = list(cur)
+                    self.pos_t = cur
+                    self.motion = motion
+                    self.feed = feed_now
+                    if n != n0:
+                        main._pos = self.line = n
+                        self.next_line = n + 1
+                else:
+                    item = next(lines, None)
                 if item is None:
                     main.exhausted = True
                     blk = None
                 else:
+                    # (a plain line here has been offered to _fast_words by the loop above)
                     main._pos = n = item[0]
                     self.line = n
-                    try:
-                        text = item[1]
-                        pairs = plain_words(text) if self.fast_state else None
-                        if pairs is not None:
-                            self.block = None
-                            self.text = text
-                            if fast_words(pairs, None):
-                                self.next_line = n + 1
-                                if out:
-                                    yield from out
-                                    out.clear()
-                                continue
-                    except GCodeError as exc:
-                        self.next_line = n + 1
-                        self._record(exc)
-                        if out:
-                            yield from out
-                            out.clear()
-                        continue
                     try:
                         blk = parse(item[1], n, file=name, dialect=dialect)
                     except GCodeError as exc:
@@ -308,7 +455,8 @@ class Interpreter:
         else: the general path (:meth:`_execute`) then handles the block. It must mean exactly
         what the general path means (the corpus oracle test exercises both)."""
         if (blk.assignments or blk.oword is not None or blk.macro is not None or blk.block_delete
-                or blk.special is not None or not self.fast_state or not blk.words):
+                or blk.special is not None or not self.fast_state or not blk.words
+                or not self.hot_path):
             return False
         for c in blk.comments:
             if c.text.lstrip()[:4].upper() == "MSG,":

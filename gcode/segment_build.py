@@ -15,9 +15,11 @@ def _slot_setters(cls, names):
     return tuple(getattr(cls, n).__set__ for n in names)
 
 
-_RAPID_SET = _slot_setters(Rapid, ("start", "end", "line", "origin", "kind"))
-_FEED_SET = _slot_setters(Feed, ("start", "end", "feed_mm_min", "line", "origin", "inverse_time",
-                                 "kind"))
+#: the slot setters of Rapid (start, end, line, origin, kind) and Feed (start, end, feed_mm_min,
+#: line, origin, inverse_time, kind), for loops that build segments inline
+RAPID_SETTERS = _RAPID_SET = _slot_setters(Rapid, ("start", "end", "line", "origin", "kind"))
+FEED_SETTERS = _FEED_SET = _slot_setters(Feed, ("start", "end", "feed_mm_min", "line", "origin",
+                                                "inverse_time", "kind"))
 _new = object.__new__
 
 

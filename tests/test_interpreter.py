@@ -600,6 +600,71 @@ def test_hot_path_and_general_path_agree():
     assert fast == slow
 
 
+def _run_with_hot_path(path, hot: bool, monkeypatch, **kw) -> list:
+    """Every segment of a program (or the error it stops with), with the interpreter's hot paths
+    on, or off (every line through the parser and the general path)."""
+    from gcode.interpreter import Interpreter
+    monkeypatch.setattr(Interpreter, "hot_path", hot)
+    out = []
+    try:
+        for seg in interpret(path, **kw):
+            out.append(seg)
+    except (GCodeError, GCodeErrors) as exc:
+        out.append(("error", str(exc)))
+    return out
+
+
+def test_hot_paths_equal_the_general_path_on_every_corpus_program(corpus, monkeypatch):
+    """The plain-line loop and _fast/_fast_words must mean exactly what the parser + general path
+    mean: identical segments (values, lines, order) and errors on every real program."""
+    from tests.conftest import corpus_files
+    checked = 0
+    for path in corpus_files():
+        for errors in ("raise", "collect"):
+            hot = _run_with_hot_path(path, True, monkeypatch, errors=errors)
+            general = _run_with_hot_path(path, False, monkeypatch, errors=errors)
+            assert hot == general, (path.name, errors)
+            checked += len(hot)
+            if not isinstance(hot[-1], tuple):
+                break               # no error: "collect" would run the same
+    assert checked > 100_000
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path, monkeypatch):
+    """The benchmark's CAM-style program (arcs both forms, G81/G83 with modal X/Y lines, N
+    numbers, comments, tool changes): the same segments either way."""
+    import subprocess
+    import sys
+    from tests.conftest import ROOT
+    path = tmp_path / "gen.ngc"
+    subprocess.run([sys.executable, str(ROOT / "bench" / "gen_program.py"), "20000", str(path),
+                    "--seed", str(seed)], check=True)
+    hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc")
+    assert len(hot) > 40_000 and not isinstance(hot[-1], tuple)
+    assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc")
+
+
+@pytest.mark.parametrize("text", [
+    "G21 G90\nG1 X1 F0\nM2\n",                      # zero feed: the general path's error
+    "G21 G90\nF100\nX1 Y2\nM2\n",                   # axis words with no motion mode yet
+    "G21 G90 F100\nG1 X1 X2\nM2\n",                  # repeated word
+    "G21 G90 F100\nG1 G0 X1\nM2\n",                  # two motion codes
+    "G21 G90 F100\nG0 X1\nG1\nG0\nF200\nF200\nG2 X3 I1\nX5 I1\nG1 X0 Y0\nM2\n",
+    "G20 G91 F10\ng1 x1 y.5\nX-1 Z+.25 F20\nG90 G0 X0\nM2\n",
+    "G21 G90 F100 G81 X1 Y1 Z-1 R1\nX2\nY3 F50\nG80\nX4\nM2\n",
+    "G21 G90 G55 G10 L2 P2 X10\nG0 X1 A30\nG1 B5 C6 F100\nM2\n",
+    "G21 G90 F100\nG1 X1\n",                          # no program end: EOF
+])
+def test_hot_paths_equal_the_general_path_on_edge_cases(text, tmp_path, monkeypatch):
+    path = tmp_path / "e.ngc"
+    path.write_text(text)
+    for errors in ("raise", "collect"):
+        hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc", errors=errors)
+        assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc",
+                                         errors=errors), (text, errors)
+
+
 def test_plain_line_reader_equals_the_parser_on_every_corpus_line(corpus):
     """The fused hot path reads plain lines without the parser; wherever it accepts a line, the
     words must be exactly the parser's (and the line must have nothing else in it)."""
