@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcode.motion import Dwell, Spindle
-from gcode.segment_build import new_feed, new_rapid
+from gcode.motion import Dwell, Feed, Rapid, Spindle
+from gcode.segment_build import FeedTwin, RapidTwin
 
 #: LinuxCNC's G83_RAPID_DELTA (0.010 inch): how far above the last depth a peck rapid stops (G83)
 #: and how far a G73 peck backs off.
@@ -81,19 +81,42 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
     if call.code in (730, 830) and call.q_mm <= 0.0:
         raise CycleError("canned cycle Q (peck depth) must be positive")
 
-    last = [tuple(pos)]
+    last = tuple(pos)
+    # (new_rapid / new_feed inlined: a cycle line makes several segments, the most of any line)
 
     def traverse(pa: float, pb: float, pc: float) -> None:
-        pos[a], pos[b], pos[c] = pa, pb, pc
+        nonlocal last
+        pos[a] = pa
+        pos[b] = pb
+        pos[c] = pc
         end = tuple(pos)
-        out.append(new_rapid(last[0], end, line, "cycle"))
-        last[0] = end
+        seg = RapidTwin()
+        seg.start = last
+        seg.end = end
+        seg.line = line
+        seg.origin = "cycle"
+        seg.kind = "rapid"
+        seg.__class__ = Rapid
+        out.append(seg)
+        last = end
 
     def feed(pa: float, pb: float, pc: float) -> None:
-        pos[a], pos[b], pos[c] = pa, pb, pc
+        nonlocal last
+        pos[a] = pa
+        pos[b] = pb
+        pos[c] = pc
         end = tuple(pos)
-        out.append(new_feed(last[0], end, feed_mm_min, line, "cycle", inverse_time))
-        last[0] = end
+        seg = FeedTwin()
+        seg.start = last
+        seg.end = end
+        seg.feed_mm_min = feed_mm_min
+        seg.line = line
+        seg.origin = "cycle"
+        seg.inverse_time = inverse_time
+        seg.kind = "feed"
+        seg.__class__ = Feed
+        out.append(seg)
+        last = end
 
     if old_cc < r:
         traverse(pos[a], pos[b], r)

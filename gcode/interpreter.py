@@ -53,7 +53,7 @@ from gcode.modal import (CYCLES, FANUC_EVENT_G, FANUC_EVENT_M, G_GROUPS, GROUP_N
                          g_name)
 from gcode.motion import (ORIGIN, PLANE_AXES, PLANE_NORMAL, Arc, Coolant, Dwell, Event, Feed,
                           FeedRate, ProgramEnd, Rapid, Segment, Spindle, ToolChange)
-from gcode.segment_build import FEED_SETTERS, RAPID_SETTERS, new_feed, new_rapid
+from gcode.segment_build import FeedTwin, RapidTwin, new_arc, new_feed, new_rapid
 from gcode.settings import WORK_SYSTEMS, Settings, Tool
 
 AXIS_LETTERS = ("X", "Y", "Z", "A", "B", "C")
@@ -69,6 +69,8 @@ G65_ARGS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F":
             "M": 13, "Q": 17, "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24,
             "Y": 25, "Z": 26}
 _MOVE_CODES = (0, 10, 20, 30)
+#: the canned-cycle G values the hot path takes (G73 G81-G86 G89)
+_CYCLE_G = frozenset(c / 10 for c in CYCLES)
 
 
 #: A plain CAM line: optional N number, then literal words of the letters the hot path knows
@@ -237,9 +239,6 @@ class Interpreter:
         head = _PLAIN_HEAD.match
         upper = _UPPER
         axis_get = AXIS_INDEX.get
-        new_obj = object.__new__
-        r_start, r_end, r_line, r_origin, r_kind = RAPID_SETTERS
-        f_start, f_end, f_feed, f_line, f_origin, f_inv, f_kind = FEED_SETTERS
         ended = False
         while not ended:
             n = self.next_line
@@ -274,6 +273,12 @@ class Interpreter:
                         toks = findall(text, p0)
                         if not toks:
                             break
+                        if len(toks) == 1:
+                            letter, number, bad = toks[0]
+                            if not bad and letter in "Gg" and float(number) == 80.0:
+                                motion = None          # G80 alone: what _run_block does
+                                self.cycle_il = None
+                                continue
                         new = None
                         seen = 0
                         g = -1
@@ -302,9 +307,7 @@ class Interpreter:
                                         break
                                     g = 0 if v == 0.0 else 10
                                 else:
-                                    if g >= 0 or not (v == 2.0 or v == 3.0):
-                                        bad = "G"      # G80, G99 G81 ...: the parser's path
-                                    break
+                                    break              # G2, G99 G81 ...: _fast_words
                             elif letter == "F":
                                 if f is not None:
                                     break
@@ -336,22 +339,24 @@ class Interpreter:
                                     end = cur
                                 else:
                                     end = tuple(new)
-                                if mo == 0:
-                                    seg = new_obj(Rapid)
-                                    r_start(seg, cur)
-                                    r_end(seg, end)
-                                    r_line(seg, n)
-                                    r_origin(seg, "g0")
-                                    r_kind(seg, "rapid")
+                                if mo == 0:            # new_rapid / new_feed, inlined
+                                    seg = RapidTwin()
+                                    seg.start = cur
+                                    seg.end = end
+                                    seg.line = n
+                                    seg.origin = "g0"
+                                    seg.kind = "rapid"
+                                    seg.__class__ = Rapid
                                 else:
-                                    seg = new_obj(Feed)
-                                    f_start(seg, cur)
-                                    f_end(seg, end)
-                                    f_feed(seg, feed_now)
-                                    f_line(seg, n)
-                                    f_origin(seg, "g1")
-                                    f_inv(seg, False)
-                                    f_kind(seg, "feed")
+                                    seg = FeedTwin()
+                                    seg.start = cur
+                                    seg.end = end
+                                    seg.feed_mm_min = feed_now
+                                    seg.line = n
+                                    seg.origin = "g1"
+                                    seg.inverse_time = False
+                                    seg.kind = "feed"
+                                    seg.__class__ = Feed
                                 cur = end
                                 yield seg
                                 continue
@@ -475,6 +480,7 @@ class Interpreter:
         seen = 0
         feed = None
         g_seen = False
+        retract = None
         extra = None
         axis = AXIS_INDEX
         for letter, v in pairs:
@@ -490,10 +496,20 @@ class Interpreter:
                     v *= u
                 new[i] = v + off[i] if absolute else new[i] + v
             elif letter == "G":
-                if g_seen or not (v == 0.0 or v == 1.0 or v == 2.0 or v == 3.0):
+                if v == 98.0 or v == 99.0:     # retract mode, set before a cycle moves
+                    if retract is not None:
+                        return False
+                    retract = v == 99.0
+                    continue
+                if g_seen:
+                    return False
+                if v == 0.0 or v == 1.0 or v == 2.0 or v == 3.0:
+                    motion = round(v) * 10
+                elif v in _CYCLE_G:
+                    motion = round(v * 10)
+                else:
                     return False
                 g_seen = True
-                motion = round(v) * 10
             elif letter == "F":
                 if feed is not None:
                     return False
@@ -512,8 +528,9 @@ class Interpreter:
         elif not simple and motion not in (20, 30) and motion not in CYCLES:
             return False
         if not simple:
-            extra = dict(pairs)
-            if len(extra) != len(pairs) or (self.fanuc and "P" in extra):
+            extra = {letter: v for letter, v in pairs if letter != "G"}
+            if (len(extra) != len(pairs) - g_seen - (retract is not None)
+                    or (self.fanuc and "P" in extra)):
                 return False           # a repeated letter (an error) / Fanuc P (ms) dwell
         if motion == 10 and (seen or g_seen):
             f = self.feed if feed is None else feed * u
@@ -523,6 +540,8 @@ class Interpreter:
         line = self.line
         out = self.out
         prev = self.motion
+        if retract is not None:
+            self.retract_to_r = retract
         if g_seen:
             if prev != motion and motion not in CYCLES:
                 self.cycle_il = None
@@ -1088,8 +1107,8 @@ class Interpreter:
             raise self._err(str(exc)) from None
         cpose = list(start)
         cpose[a], cpose[b] = center
-        arc = Arc(tuple(start), tuple(end), tuple(cpose), plane, clockwise, turns, feed,
-                  self.line, inverse)
+        arc = new_arc(tuple(start), tuple(end), tuple(cpose), plane, clockwise, turns, feed,
+                      self.line, inverse)
         if inverse:
             length = arcs.arc_length_mm((start[a], start[b]), center, arc.sweep_rad,
                                         end[c] - start[c])

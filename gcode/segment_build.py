@@ -1,50 +1,76 @@
-"""Building the two commonest segments fast.
+"""Building the commonest segments fast.
 
-``Rapid``/``Feed`` are frozen slotted dataclasses; their generated ``__init__`` sets every field
-through ``object.__setattr__``, which costs about three times more than setting the slots
-directly. The interpreter's hot path makes one or more per CAM line, so it uses these builders.
-``tests/test_interpreter.py`` checks that they give segments equal to the normally built ones.
+``Rapid``/``Feed``/``Arc`` are frozen slotted dataclasses; their generated ``__init__`` sets every
+field through ``object.__setattr__``, which costs about three times more than a plain attribute
+store. The interpreter makes millions of them (a canned-cycle line makes several), so it builds
+them here: each class has a *twin*, a plain class with exactly the same ``__slots__``; a twin
+instance gets its fields by ordinary stores and then becomes a real instance of the frozen class by
+``__class__`` assignment (CPython allows it only between classes of identical layout, and checks
+that). The result is indistinguishable from a normally built segment: same type, fields, equality,
+hash, repr, and frozen from then on. ``tests/test_interpreter.py`` checks that.
+
+The twins are public so that hot loops can inline the stores (``seg = RapidTwin(); seg.start =
+..; seg.__class__ = Rapid``).
 """
 
 from __future__ import annotations
 
-from gcode.motion import Feed, Rapid
+from gcode.motion import Arc, Feed, Rapid
 
 
-def _slot_setters(cls, names):
-    return tuple(getattr(cls, n).__set__ for n in names)
+def _twin(cls):
+    twin = type(f"{cls.__name__}Twin", (), {"__slots__": cls.__slots__})
+    probe = twin()
+    probe.__class__ = cls          # raises TypeError at import if the layouts ever differ
+    return twin
 
 
-#: the slot setters of Rapid (start, end, line, origin, kind) and Feed (start, end, feed_mm_min,
-#: line, origin, inverse_time, kind), for loops that build segments inline
-RAPID_SETTERS = _RAPID_SET = _slot_setters(Rapid, ("start", "end", "line", "origin", "kind"))
-FEED_SETTERS = _FEED_SET = _slot_setters(Feed, ("start", "end", "feed_mm_min", "line", "origin",
-                                                "inverse_time", "kind"))
-_new = object.__new__
+RapidTwin = _twin(Rapid)
+FeedTwin = _twin(Feed)
+ArcTwin = _twin(Arc)
 
 
 def new_rapid(start: tuple, end: tuple, line: int, origin: str = "g0") -> Rapid:
     """The same as ``Rapid(start, end, line, origin)``."""
-    seg = _new(Rapid)
-    s_start, s_end, s_line, s_origin, s_kind = _RAPID_SET
-    s_start(seg, start)
-    s_end(seg, end)
-    s_line(seg, line)
-    s_origin(seg, origin)
-    s_kind(seg, "rapid")
+    seg = RapidTwin()
+    seg.start = start
+    seg.end = end
+    seg.line = line
+    seg.origin = origin
+    seg.kind = "rapid"
+    seg.__class__ = Rapid
     return seg
 
 
 def new_feed(start: tuple, end: tuple, feed_mm_min: float, line: int, origin: str = "g1",
              inverse_time: bool = False) -> Feed:
     """The same as ``Feed(start, end, feed_mm_min, line, origin, inverse_time)``."""
-    seg = _new(Feed)
-    s_start, s_end, s_feed, s_line, s_origin, s_inv, s_kind = _FEED_SET
-    s_start(seg, start)
-    s_end(seg, end)
-    s_feed(seg, feed_mm_min)
-    s_line(seg, line)
-    s_origin(seg, origin)
-    s_inv(seg, inverse_time)
-    s_kind(seg, "feed")
+    seg = FeedTwin()
+    seg.start = start
+    seg.end = end
+    seg.feed_mm_min = feed_mm_min
+    seg.line = line
+    seg.origin = origin
+    seg.inverse_time = inverse_time
+    seg.kind = "feed"
+    seg.__class__ = Feed
+    return seg
+
+
+def new_arc(start: tuple, end: tuple, center: tuple, plane: str, clockwise: bool, turns: int,
+            feed_mm_min: float, line: int, inverse_time: bool = False) -> Arc:
+    """The same as ``Arc(start, end, center, plane, clockwise, turns, feed_mm_min, line,
+    inverse_time)``."""
+    seg = ArcTwin()
+    seg.start = start
+    seg.end = end
+    seg.center = center
+    seg.plane = plane
+    seg.clockwise = clockwise
+    seg.turns = turns
+    seg.feed_mm_min = feed_mm_min
+    seg.line = line
+    seg.inverse_time = inverse_time
+    seg.kind = "arc"
+    seg.__class__ = Arc
     return seg

@@ -588,6 +588,16 @@ def test_hot_path_segments_equal_normally_built_ones():
     assert new_feed(a, b, 120.0, 8) == Feed(a, b, 120.0, 8)
     assert new_feed(a, b, 1.0, 8, "cycle", True) == Feed(a, b, 1.0, 8, "cycle", True)
     assert repr(new_feed(a, b, 120.0, 8)) == repr(Feed(a, b, 120.0, 8))
+    from dataclasses import FrozenInstanceError
+    from gcode.segment_build import new_arc
+    arc = new_arc(a, b, a, "zx", True, 2, 90.0, 9, True)
+    assert arc == Arc(a, b, a, "zx", True, 2, 90.0, 9, True)
+    assert hash(arc) == hash(Arc(a, b, a, "zx", True, 2, 90.0, 9, True))
+    assert repr(arc) == repr(Arc(a, b, a, "zx", True, 2, 90.0, 9, True))
+    for seg in (arc, new_rapid(a, b, 7), new_feed(a, b, 1.0, 8)):
+        assert type(seg) in (Arc, Rapid, Feed)    # the real class, not the twin
+        with pytest.raises(FrozenInstanceError):
+            seg.line = 1
 
 
 def test_hot_path_and_general_path_agree():
