@@ -33,7 +33,9 @@ class LineReader:
         self.source = source
         self._parse = parse
         self.dialect = dialect
-        self._lines = source.lines()
+        # (line_no, text, ...) items; a Source hands out just (line_no, text)
+        texts = getattr(source, "numbered_texts", None)
+        self._lines = texts() if texts is not None else source.lines()
         self._pos = 0            # last line number taken from the iterator
         self._cache: dict[int, Block] = {}
         self._line_offsets: "list[int] | None" = None

@@ -49,6 +49,7 @@ from gcode import arcs, cycles, dialects
 from gcode.blocks import Binary, Block, Num, Param, Unary
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
+from gcode.lexer import parse_fast
 from gcode.modal import (CYCLES, FANUC_EVENT_G, FANUC_EVENT_M, G_GROUPS, GROUP_NAMES, M_GROUPS,
                          g_name)
 from gcode.motion import (ORIGIN, PLANE_AXES, PLANE_NORMAL, Arc, Coolant, Dwell, Event, Feed,
@@ -104,8 +105,18 @@ def plain_words(text: str) -> "list[tuple[str, float]] | None":
 
 
 def _parser():
-    from gcode.parser import parse_line
-    return parse_line
+    return _parse_line
+
+
+def _parse_line(text: str, line_no: int = 1, *, file: str = "<string>",
+                dialect: str = "linuxcnc") -> Block:
+    """``gcode.parser.parse_line`` for a known dialect, importing the parser (and lark, and
+    building the grammar: a tenth of a second) only when a line first needs the grammar."""
+    block = parse_fast(text, line_no)
+    if block is not None:
+        return block
+    from gcode.parser import parse_line_grammar
+    return parse_line_grammar(text, line_no, file=file, dialect=dialect)
 
 
 def _source_of(source):
@@ -528,10 +539,12 @@ class Interpreter:
         elif not simple and motion not in (20, 30) and motion not in CYCLES:
             return False
         if not simple:
-            extra = {letter: v for letter, v in pairs if letter != "G"}
-            if (len(extra) != len(pairs) - g_seen - (retract is not None)
+            extra = dict(pairs)
+            g_words = g_seen + (retract is not None)
+            if (len(extra) != len(pairs) - (g_words - 1 if g_words else 0)
                     or (self.fanuc and "P" in extra)):
                 return False           # a repeated letter (an error) / Fanuc P (ms) dwell
+            extra.pop("G", None)
         if motion == 10 and (seen or g_seen):
             f = self.feed if feed is None else feed * u
             if f <= 0.0:

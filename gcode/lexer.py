@@ -8,7 +8,8 @@ files, so :func:`parse_fast` reads them with a regular-expression scanner. It ha
 * words ``<letter other than N/O> [spaces] [+|-]<digits with optional point>`` (``G01``, ``X .5``
   is *not* one: a space inside the number is left to the grammar),
 * ``( ... )`` comments without nesting and ``; ...`` comments,
-* spaces and tabs between those items.
+* spaces and tabs between those items,
+* a ``%`` tape mark alone on its line (trailing spaces and tabs allowed).
 
 For anything else (parameters, expressions, O-words, ``%``, ``$``, Fanuc macros, odd spacing, any
 error) it returns ``None`` and the caller uses the grammar. ``tests/test_parser_equivalence.py``
@@ -42,6 +43,9 @@ _HEAD_FIRST = frozenset("/ \t")
 
 def parse_fast(text: str, line_no: int = 1) -> Block | None:
     """The block of a simple line, or ``None`` when the line needs the full grammar."""
+    if text[:1] == "%" and not text[1:].strip(" \t"):
+        # a tape mark alone (the first and last line of many programs)
+        return Block(line_no, text, False, None, [], [], [], None, None, None, True, None)
     block_delete = False
     n = None
     pos = 0

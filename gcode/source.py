@@ -70,6 +70,17 @@ class Source:
         """``(line_no, text, raw_line)`` for every line: 1-based number, decoded text without the
         line end (no BOM, no NULs), and the exact bytes including the line end, so that the
         ``raw_line`` values joined give back :attr:`raw`."""
+        for line_no, texts, chunk in self._chunks():
+            yield from zip(range(line_no, line_no + len(texts)), texts, chunk.splitlines(True))
+
+    def numbered_texts(self) -> Iterator[tuple[int, str]]:
+        """``(line_no, text)`` for every line: :meth:`lines` without the raw bytes (what the
+        interpreter reads; a little cheaper)."""
+        for line_no, texts, _chunk in self._chunks():
+            yield from zip(range(line_no, line_no + len(texts)), texts)
+
+    def _chunks(self) -> Iterator[tuple[int, list, bytes]]:
+        """(number of the first line, decoded texts, raw bytes) a chunk of lines at a time."""
         # The bytes are split a chunk at a time (bytes.splitlines knows exactly CRLF, CR and LF),
         # so the per-line work is one decode; memory stays at one chunk's lines.
         raw = self.raw
@@ -79,7 +90,6 @@ class Source:
         while pos < size:
             end = self._chunk_end(pos)
             chunk = raw[pos:end]
-            raw_lines = chunk.splitlines(True)
             bodies = chunk.splitlines()
             if chunk.isascii() and b"\x00" not in chunk:
                 texts = [body.decode("ascii") for body in bodies]
@@ -87,8 +97,8 @@ class Source:
                 texts = [decode_line(body) for body in bodies]
             if pos == 0 and bodies[0].startswith(_BOM):
                 texts[0] = decode_line(bodies[0][3:])
-            yield from zip(range(line_no, line_no + len(raw_lines)), texts, raw_lines)
-            line_no += len(raw_lines)
+            yield line_no, texts, chunk
+            line_no += len(texts)
             pos = end
 
     def _chunk_end(self, pos: int) -> int:

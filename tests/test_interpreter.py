@@ -832,3 +832,29 @@ def test_g84_tapping_reverses_the_spindle_and_needs_m3():
     assert [s.seconds for s in segs if isinstance(s, Dwell)] == [0.5]
     with pytest.raises(GCodeError, match="clockwise"):
         run("G21 G90 G0 Z10\nG99 G84 X1 Y1 Z-5 R1 F100\nM2\n")
+
+
+def test_numbered_texts_are_the_lines_without_their_bytes(corpus):
+    """The interpreter reads Source.numbered_texts (cheaper); it must be Source.lines' numbers
+    and texts exactly (CRLF/CR/LF, BOM, NULs, CP1252 lines), on every corpus program."""
+    from tests.conftest import corpus_files
+    for path in corpus_files():
+        src = Source.from_path(path)
+        assert list(src.numbered_texts()) == [(n, t) for n, t, _ in src.lines()], path.name
+    for raw in (b"", b"G0\r\nX1\rY2\n\n", b"\xef\xbb\xbfG0 X1\x00\n(caf\xe9)\r\nM2"):
+        src = Source.from_bytes(raw)
+        assert list(src.numbered_texts()) == [(n, t) for n, t, _ in src.lines()], raw
+
+
+def test_a_plain_program_does_not_load_the_grammar():
+    """Lines the fast path reads never import the parser (lark and its grammar cost a tenth of a
+    second, a tenth of a 100k-line run); a line that needs the grammar still gets it."""
+    import subprocess
+    import sys
+    code = ("import sys; from gcode import Source, interpret; "
+            "list(interpret(Source.from_text('%\\nG21 G90 (mm)\\nG0 X1\\nG1 Y2 F100\\nM2\\n%\\n')));"
+            "print('lark' in sys.modules); "
+            "list(interpret(Source.from_text('#1=2\\nG0 X#1\\nM2\\n'))); "
+            "print('lark' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]
