@@ -5,22 +5,26 @@ Same interface as the DC solver modules, so ``planner.rapid.plan_rapid`` dispatc
 
 Method (why it is not the thesis's forward Euler at Ts = 1e-4 s over every step):
 
-* **Discretisation.** Multiple shooting on a coarse grid of ``M_INTERVALS`` = 48 intervals, refined
+* **Discretisation.** Multiple shooting on a coarse grid of ``M_INTERVALS`` = 96 intervals, refined
   geometrically towards both ends (the current rises and falls within ~L·I/V there); the voltages
   (v_d, v_q) are free at the nodes and linear in between (first-order hold: a piecewise-constant
   input over a 10 ms interval cannot follow the field-weakening voltage rotation and cost 1.6 % of
-  OT time on the notional machine, FOH 0.1 %); classic RK4 with 12 substeps per interval. The
-  current limits are imposed at every substep, shrunk by ``CURRENT_MARGIN_REL`` (0.2 %) so the true
-  continuous current stays inside I_max between checkpoints; the voltage limits (convex) at the
-  nodes. ~300 variables instead of 6·N (N ~ 5000). One CasADi ``nlpsol`` per axis parameter set
-  and problem kind (free/fixed time): target angle, gravity direction, holding current and the
-  interval lengths are NLP parameters.
-* **OT.** Free final time (min T) on that grid gives T*; N = ceil(T*/Ts). The move is re-solved at
-  the fixed time N·Ts on the same grid shape stretched by N·Ts/T* (so the OT solution, its start
-  point, stays nearly feasible), minimising copper loss -- TOMPC's final step. (On a grid of whole
-  steps of Ts, the rounding of the short end intervals made N infeasible and IPOPT needed 130+
-  iterations to say so.) N+1, N+2 are tried when N fails. N-1 is not checked: T* is the optimum of a
-  restriction of the continuous problem, within ~0.1 % of the fine-step one (bench/bench_pmsm.py).
+  OT time on the notional machine); classic RK4 with 6 substeps per interval. Voltage resolution
+  matters more than substeps: 48 intervals of 12 substeps cost the same per iteration and made
+  OT 0.1 % slower. The current limits are imposed at every substep, shrunk by
+  ``CURRENT_MARGIN_REL`` (0.2 %) so the true continuous current stays inside I_max between
+  checkpoints; the voltage limits (convex) at the nodes. ~600 variables instead of 6·N (N ~ 5000).
+* **One NLP per structure, compiled.** The machine's numbers, the target angle, the gravity
+  direction, the holding current and the interval lengths are NLP parameters, so one CasADi
+  ``nlpsol`` serves every axis with the same limit shape and field-weakening switch, per problem
+  kind (free/fixed time). Its functions are generated as C and compiled once, cached on disk
+  (:mod:`planner.nlp_compile`): ~2x faster IPOPT iterations than CasADi's virtual machine.
+* **OT.** Free final time (min T) on that grid gives T*; N = ceil(T*/Ts), and the free-time
+  optimum itself, held at rest for the last fraction of a step, is the trajectory (a fixed-time
+  copper-loss re-solve at N·Ts, TOMPC's last step, changed next to nothing with less than one step
+  of slack and cost as much as the OT solve). N-1 is not checked: T* is the optimum of a
+  restriction of the continuous problem, 0.1-0.2 % above the fine-step forward-Euler optimum
+  (bench/bench_pmsm.py).
 * **OE.** The fixed-time NLP with the copper-loss objective ∫(i_d²+i_q²)dt, started from the
   nearest cached solution (its normalised shape carries over between distances) or a cubic.
 * **Re-simulation.** The piecewise-linear input is integrated exactly as solved (RK4, 4 substeps per
@@ -46,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import nlp_compile
 from planner.machine import Axis
 from planner.plan import AxisSolution
 from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon,
@@ -59,12 +64,11 @@ except ImportError:                       # C's module has not landed yet: a com
     class PlanRejected(Exception):
         """The optimal move could not be used; the rapid keeps its conventional profile."""
 
-M_INTERVALS = 48                # coarse shooting intervals
+M_INTERVALS = 96                # coarse shooting intervals
+GRADED_INTERVALS = 8            # intervals at each end shrinking geometrically ...
+GRADE_RATIO = 1.6               # ... by this ratio each
 PHASES = 1                      # 1: one end-graded grid; 2: accelerating + decelerating phases
-RK4_SUBSTEPS = 12               # RK4 steps inside an interval
-JIT = False                     # gcc-compile the interval function: ~5x faster iterations but
-                                # minutes of compiling its derivatives once per axis: off
-EXPAND = False                  # SX-expand the mapped MX graph (faster iterations, slow build)
+RK4_SUBSTEPS = 6                # RK4 steps inside an interval
 CHECK_EVERY = 1                 # current limits at every CHECK_EVERY-th substep (and the end)
 FINE_SUBSTEPS = 4               # RK4 steps per Ts in the re-simulation
 CURRENT_MARGIN_REL = 2e-3       # the NLP keeps |i| this far inside the limits: between its
@@ -85,14 +89,14 @@ WARM_LOG = math.log(1.5)        # warm-start only from cached moves within 1.5x 
 
 def grid_shape(M: "int | None" = None) -> np.ndarray:
     """Relative interval lengths of the two phases (accelerating, decelerating: M/2 intervals each,
-    each phase's lengths summing to 1), refined geometrically (ratio 1.6 over 5 intervals) towards
+    each phase's lengths summing to 1), refined geometrically (ratio GRADE_RATIO over GRADED_INTERVALS intervals) towards
     both ends of each phase, where the current rises, reverses and falls within ~L·I/V."""
     M = M_INTERVALS if M is None else M
     m = M // PHASES
     g = np.ones(m)
-    k = min(5, m // 4)
+    k = min(GRADED_INTERVALS, m // 4)
     for j in range(k):
-        g[j] = g[m - 1 - j] = 1.6 ** -(k - j)
+        g[j] = g[m - 1 - j] = GRADE_RATIO ** -(k - j)
     g /= g.sum()
     return np.concatenate([g] * PHASES)
 
@@ -129,68 +133,93 @@ def steps_per_interval(n_steps: int, split: float = 0.5, M: "int | None" = None)
 
 @dataclass
 class _Problem:
+    """One NLP structure (limit shape, field weakening on/off, free/fixed time); the machine's
+    numbers are NLP parameters (:func:`_machine_vector`), so one compiled solver serves every
+    axis of that structure."""
     solver: object
     nx: int
     nu: int
     M: int
     lbx: np.ndarray
     ubx: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     free_time: bool
+    compiled: bool = False
 
 
 _PROBLEMS: "dict[tuple, _Problem]" = {}
+_G_BOUNDS: "dict[tuple, tuple[np.ndarray, np.ndarray]]" = {}
 
 
 class _Infeasible(PlanRejected):
     """IPOPT did not converge (infeasible at this N, or stuck)."""
 
 
-def _interval_function(p: PMSMParams, S: int):
+# The machine as NLP parameters, in this order (all SI, electrical speeds):
+_MACHINE_FIELDS = ("R/L", "lambda/L", "1/L", "L", "accel_per_a", "B/J", "pp*T_static/J",
+                   "pp*T_gravity/J", "I_max", "V_max", "W", "I_check", "beta", "c1")
+
+
+def _structure(p: PMSMParams) -> "tuple[str, bool]":
+    return (p.constraints, bool(p.field_weakening))
+
+
+def _machine_vector(p: PMSMParams) -> np.ndarray:
+    """The numbers of :data:`_MACHINE_FIELDS` for axis ``p``: the polygon's β (6.37) and the
+    hexagon's c1 (6.36) are their shape; their right-hand sides are the bounds of the rows."""
+    Ai, _ = current_polygon(p)
+    Av, _ = voltage_hexagon(p)
+    J = p.J_kg_m2
+    return np.array([p.R_ohm / p.L_h, p.lambda_v_s_rad / p.L_h, 1.0 / p.L_h, p.L_h,
+                     p.accel_per_a_e, p.B_n_m_s_rad / J, p.pole_pairs * p.static_torque_n_m / J,
+                     p.pole_pairs * p.gravity_torque_n_m / J, p.I_max_a, p.V_max_v,
+                     _speed_scale(p), p.I_max_a * (1.0 - CURRENT_MARGIN_REL), Ai[2, 1],
+                     -Av[2, 0]])
+
+
+def _interval_function(constraints: str, field_weakening: bool, S: int):
     """One shooting interval as a CasADi function (SX inside, so its derivatives are generated
-    once and mapped over the grid): (x_a scaled, u_a, u_b scaled, h_s, [θ_target, direction]) ->
-    (x_b scaled, ∫(i_d²+i_q²)dt, current-limit rows at the checkpoints, voltage rows)."""
+    once and mapped over the grid): (x_a scaled, u_a, u_b scaled, h_s, [θ_target, direction],
+    machine :data:`_MACHINE_FIELDS`) -> (x_b scaled, ∫(i_d²+i_q²)dt, current-limit rows at the
+    checkpoints, voltage rows)."""
     import casadi as ca
 
-    I, V = p.I_max_a, p.V_max_v
-    W = _speed_scale(p)
-    decouple = not p.field_weakening
+    decouple = not field_weakening
     xa = ca.SX.sym("xa", 4)
     ua = ca.SX.sym("ua", 2)
     ub = ca.SX.sym("ub", 2)
     h = ca.SX.sym("h")
     par = ca.SX.sym("par", 2)
+    mp = ca.SX.sym("machine", len(_MACHINE_FIELDS))
+    R_L, lam_L, inv_L, L, accel, B_J, static_J, grav_J, I, V, W, Ic, beta, c1 = \
+        [mp[k] for k in range(len(_MACHINE_FIELDS))]
     theta_t, direction = par[0], par[1]
     xscale = ca.vertcat(I, I, W, theta_t)
-    R, L, lam = p.R_ohm, p.L_h, p.lambda_v_s_rad
-    Ai, _ = current_polygon(p)
-    Av, _ = voltage_hexagon(p)
+    one = ca.SX(1.0)
+    Ai = ca.blockcat([[one, 0], [-one, 0], [-one, beta], [-one, -beta]])
+    Av = ca.blockcat([[one, 0], [-one, 0], [-c1, one], [-c1, -one], [c1, one], [c1, -one]])
 
     def rhs(x, u):
         i_d, i_q, w = x[0], x[1], x[2]
         vd = -w * L * i_q if decouple else u[0]
-        t_load = p.static_torque_n_m * w / (w + COULOMB_EPS_E_RAD_S) \
-            + direction * p.gravity_torque_n_m
-        return ca.vertcat((-R * i_d + w * L * i_q + vd) / L,
-                          (-R * i_q - w * L * i_d - w * lam + u[1]) / L,
-                          p.accel_per_a_e * i_q - (p.B_n_m_s_rad / p.J_kg_m2) * w
-                          - p.pole_pairs * t_load / p.J_kg_m2,
+        load = static_J * w / (w + COULOMB_EPS_E_RAD_S) + direction * grav_J
+        return ca.vertcat(-R_L * i_d + w * i_q + inv_L * vd,
+                          -R_L * i_q - w * i_d - w * lam_L + inv_L * u[1],
+                          accel * i_q - B_J * w - load,
                           w), vd
 
-    Ic = I * (1.0 - CURRENT_MARGIN_REL)
-
-    def cur_rows(x):
-        if p.constraints == "circle":
+    def cur_rows(x, full: bool):
+        """Current-limit rows at a checkpoint (the circle or the polygon), and at the interval's
+        end (``full``) ω >= 0 too; bounds in :func:`_current_row_bounds`."""
+        if constraints == "circle":
             c = (x[0] ** 2 + x[1] ** 2) / Ic ** 2
         else:
-            c = ca.mtimes(ca.DM(Ai), x[:2]) / Ic
-        return ca.vertcat(c, x[2] / W)            # last row: ω >= 0 (monotone motion)
+            c = ca.mtimes(Ai, x[:2]) / Ic
+        return ca.vertcat(c, x[2] / W) if full else c     # last row: ω >= 0 (monotone motion)
 
     def volt_rows(vd, vq):
-        if p.constraints == "circle":
+        if constraints == "circle":
             return (vd ** 2 + vq ** 2) / V ** 2
-        return ca.mtimes(ca.DM(Av), ca.vertcat(vd, vq)) / V
+        return ca.mtimes(Av, ca.vertcat(vd, vq)) / V
 
     x = xa * xscale
     Ua, Ub = ua * V, ub * V
@@ -211,31 +240,35 @@ def _interval_function(p: PMSMParams, S: int):
             volt.append(volt_rows(vd1, u0[1]))
         x = xn
         if s % CHECK_EVERY == CHECK_EVERY - 1 or s == S - 1:
-            cur.append(cur_rows(x))
+            cur.append(cur_rows(x, s == S - 1))
     if decouple:
         _, vd_end = rhs(x, Ub)
         volt.append(volt_rows(vd_end, Ub[1]))
     outs = [x / xscale, energy, ca.vertcat(*cur), ca.vertcat(*volt) if volt else ca.SX(0, 1)]
-    return ca.Function("pmsm_interval", [xa, ua, ub, h, par], outs, _jit_options())
+    return ca.Function("pmsm_interval", [xa, ua, ub, h, par, mp], outs)
 
 
 def _speed_scale(p: PMSMParams) -> float:
     return max(p.omega_idmin_e if p.field_weakening else p.base_speed_e, 1.0)
 
 
-def _build(p: PMSMParams, free_time: bool, M: "int | None" = None, S: "int | None" = None) -> _Problem:
-    """The NLP for one axis. Decision vector: [X_0..X_M (4 each, scaled), U_0..U_M (2 each,
+def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | None" = None,
+           S: "int | None" = None) -> _Problem:
+    """The NLP of one structure. Decision vector: [X_0..X_M (4 each, scaled), U_0..U_M (2 each,
     scaled: node voltages, linear in between), (τ_1..τ_PHASES)]. Parameters: [θ_target_e,
-    direction, i_hold, T_ref, h_0..h_{M-1}] where h_j are the interval lengths in s (fixed time) or
-    fractions of each phase's duration τ_k·T_ref (free time)."""
+    direction, i_hold, T_ref, h_0..h_{M-1}, machine (:data:`_MACHINE_FIELDS`)] where h_j are the
+    interval lengths in s (fixed time) or fractions of each phase's duration τ_k·T_ref (free
+    time). The constraint bounds depend on the axis: :func:`_g_bounds`."""
     import casadi as ca
 
     M = M_INTERVALS if M is None else M
     S = RK4_SUBSTEPS if S is None else S
-    decouple = not p.field_weakening
-    F = _interval_function(p, S).map(M, "serial")
-    P = ca.MX.sym("P", 4 + M)
-    hpar = P[4:].T
+    decouple = not field_weakening
+    F = _interval_function(constraints, field_weakening, S).map(M, "serial")
+    nm = len(_MACHINE_FIELDS)
+    P = ca.MX.sym("P", 4 + M + nm)
+    hpar = P[4:4 + M].T
+    mp = P[4 + M:]
     Xn = ca.MX.sym("X", 4, M + 1)
     Un = ca.MX.sym("U", 2, M + 1)
     tau = ca.MX.sym("tau", PHASES) if free_time else None
@@ -246,52 +279,32 @@ def _build(p: PMSMParams, free_time: bool, M: "int | None" = None, S: "int | Non
         H = hpar * taus * P[3]
     else:
         H = hpar
-    Xb, E, C, Vr = F(Xn[:, :M], Un[:, :M], Un[:, 1:], H, ca.repmat(P[0:2], 1, M))
-
-    g, lbg, ubg = [], [], []
-
-    def add(expr, lo, hi):
-        expr = ca.vec(expr)
-        g.append(expr)
-        lbg.append(np.broadcast_to(np.asarray(lo, float), (expr.shape[0],)))
-        ubg.append(np.broadcast_to(np.asarray(hi, float), (expr.shape[0],)))
-
+    Xb, E, C, Vr = F(Xn[:, :M], Un[:, :M], Un[:, 1:], H, ca.repmat(P[0:2], 1, M),
+                     ca.repmat(mp, 1, M))
     rows = 1 if decouple else 0
-    add(Xn[rows:, 1:] - Xb[rows:, :], 0.0, 0.0)          # continuity (i_d ≡ 0 when decoupled)
-    nc = C.shape[0]
-    if p.constraints == "circle":
-        kc = 2
-        lo = np.tile(np.r_[-np.inf, -1e-6], nc // kc)
-        hi = np.tile(np.r_[1.0, np.inf], nc // kc)
-    else:
-        _, bi = current_polygon(p)
-        kc = 5
-        lo = np.tile(np.r_[np.full(4, -np.inf), -1e-6], nc // kc)
-        hi = np.tile(np.r_[bi / p.I_max_a, np.inf], nc // kc)
-    add(C, np.repeat(lo[:, None], M, 1).T.ravel(), np.repeat(hi[:, None], M, 1).T.ravel())
-    if p.constraints == "circle":
-        vhi = np.ones(1)
-        vrows_node = (Un[0, :] ** 2 + Un[1, :] ** 2)
-    else:
-        Av, bv = voltage_hexagon(p)
-        vhi = bv / p.V_max_v
-        vrows_node = ca.mtimes(ca.DM(Av), Un)
+    g = [ca.vec(Xn[rows:, 1:] - Xb[rows:, :]),          # continuity (i_d ≡ 0 when decoupled)
+         ca.vec(C)]
     if decouple:
-        nv = Vr.shape[0]
-        add(Vr, -np.inf, np.tile(vhi, nv // len(vhi) * M))
+        g.append(ca.vec(Vr))
+    elif constraints == "circle":
+        g.append(ca.vec(Un[0, :] ** 2 + Un[1, :] ** 2))
     else:
-        add(vrows_node, -np.inf, np.tile(vhi, M + 1))
+        c1 = mp[_MACHINE_FIELDS.index("c1")]
+        one = ca.MX(1.0)
+        Av = ca.blockcat([[one, 0], [-one, 0], [-c1, one], [-c1, -one], [c1, one], [c1, -one]])
+        g.append(ca.vec(ca.mtimes(Av, Un)))
 
     if free_time:
         f = ca.sum1(tau)
     else:
         # copper loss, normalised; a tiny input regularisation keeps idle inputs determined
-        f = ca.sum2(E) / (p.I_max_a ** 2 * ca.sum2(hpar)) + 1e-8 * ca.sumsqr(Un) / M
+        I = mp[_MACHINE_FIELDS.index("I_max")]
+        f = ca.sum2(E) / (I ** 2 * ca.sum2(hpar)) + 1e-8 * ca.sumsqr(Un) / M
 
     z = ca.vertcat(ca.vec(Xn), ca.vec(Un), *([tau] if free_time else []))
     nlp = {"x": z, "f": f, "g": ca.vertcat(*g), "p": P}
-    solver = ca.nlpsol("pmsm_ot" if free_time else "pmsm_oe", "ipopt", nlp,
-                       {**IPOPT_OPTIONS, "expand": EXPAND})
+    name = f"pmsm_{'ot' if free_time else 'oe'}_{constraints}_{'fw' if field_weakening else 'nofw'}"
+    solver, compiled = nlp_compile.solver(name, nlp, IPOPT_OPTIONS)
 
     nz = z.shape[0]
     lbx = np.full(nz, -np.inf)
@@ -308,23 +321,64 @@ def _build(p: PMSMParams, free_time: bool, M: "int | None" = None, S: "int | Non
     if free_time:
         lbx[nX + nU:] = 1e-4
         ubx[nX + nU:] = 1e3
-    return _Problem(solver, 4, 2, M, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), free_time)
+    return _Problem(solver, 4, 2, M, lbx, ubx, free_time, compiled)
 
 
-def _jit_options() -> dict:
-    """Compile the NLP's functions to C when a compiler is at hand (several times faster
-    iterations; a few seconds once per axis), else evaluate them in CasADi's virtual machine."""
-    import shutil
-    if not JIT or shutil.which("gcc") is None:
-        return {}
-    return {"jit": True, "compiler": "shell",
-            "jit_options": {"flags": ["-O1"], "verbose": False, "compiler": "gcc"}}
+def _g_bounds(p: PMSMParams, M: "int | None" = None, S: "int | None" = None
+              ) -> "tuple[np.ndarray, np.ndarray]":
+    """(lbg, ubg) of the NLP for axis ``p``, in the order :func:`_build` stacks the rows:
+    continuity, current rows per interval, voltage rows (at the substeps when decoupled, else at
+    the nodes)."""
+    M = M_INTERVALS if M is None else M
+    S = RK4_SUBSTEPS if S is None else S
+    key = (p, M, S)
+    if key in _G_BOUNDS:
+        return _G_BOUNDS[key]
+    decouple = not p.field_weakening
+    n_cont = (3 if decouple else 4) * M
+    lo = [np.zeros(n_cont)]
+    hi = [np.zeros(n_cont)]
+    clo, chi = _current_row_bounds(p, S)
+    lo.append(np.tile(clo, M))
+    hi.append(np.tile(chi, M))
+    if p.constraints == "circle":
+        vhi = np.ones(1)
+    else:
+        _, bv = voltage_hexagon(p)
+        vhi = bv / p.V_max_v
+    if decouple:
+        n_volt_pts = len([s for s in range(S) if s % CHECK_EVERY == 0]) + 1
+        vhi = np.tile(vhi, n_volt_pts * M)
+    else:
+        vhi = np.tile(vhi, M + 1)
+    lo.append(np.full(len(vhi), -np.inf))
+    hi.append(vhi)
+    _G_BOUNDS[key] = (np.concatenate(lo), np.concatenate(hi))
+    return _G_BOUNDS[key]
+
+
+def _current_row_bounds(p: PMSMParams, S: int) -> "tuple[np.ndarray, np.ndarray]":
+    """Bounds of one interval's current rows, as :func:`_interval_function` stacks them: at each
+    intermediate checkpoint the circle or the polygon; at the interval's end also ω >= 0 (the
+    speed sign does not bulge between nodes the way |i| on its limit does). Dropping the i_d
+    faces between nodes let |i| out of the circle by 0.05 % in re-simulation."""
+    n_mid = len([s for s in range(S - 1) if s % CHECK_EVERY == CHECK_EVERY - 1])
+    if p.constraints == "circle":
+        mid_lo, mid_hi = np.array([-np.inf]), np.ones(1)
+        end_lo, end_hi = np.array([-np.inf, -1e-6]), np.array([1.0, np.inf])
+    else:
+        _, bi = current_polygon(p)
+        b = bi / p.I_max_a
+        mid_lo, mid_hi = np.full(4, -np.inf), b
+        end_lo, end_hi = np.r_[np.full(4, -np.inf), -1e-6], np.r_[b, np.inf]
+    return (np.concatenate([np.tile(mid_lo, n_mid), end_lo]),
+            np.concatenate([np.tile(mid_hi, n_mid), end_hi]))
 
 
 def _problem(p: PMSMParams, free_time: bool) -> _Problem:
-    key = (p, free_time)
+    key = (*_structure(p), free_time, M_INTERVALS, RK4_SUBSTEPS, CHECK_EVERY)
     if key not in _PROBLEMS:
-        _PROBLEMS[key] = _build(p, free_time)
+        _PROBLEMS[key] = _build(*_structure(p), free_time)
     return _PROBLEMS[key]
 
 
@@ -402,7 +456,8 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     prob = _problem(p, free_time)
     M = prob.M
     i_hold = holding_current_a(p, direction)
-    par = np.concatenate([[theta_e, direction, i_hold, T_ref], h])
+    par = np.concatenate([[theta_e, direction, i_hold, T_ref], h, _machine_vector(p)])
+    lbg, ubg = _g_bounds(p)
     lbx, ubx = prob.lbx.copy(), prob.ubx.copy()
     # boundary conditions: rest at 0 with the holding current; rest on target
     x0 = np.array([0.0, i_hold / p.I_max_a, 0.0, 0.0])
@@ -412,7 +467,7 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     T0 = T_ref if free_time else float(np.sum(h))
     hh = h * T_ref / PHASES if free_time else h
     z0 = _guess(p, theta_e, T0, hh, prob, kind, i_hold) if z_start is None else z_start
-    sol = prob.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=prob.lbg, ubg=prob.ubg)
+    sol = prob.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = prob.solver.stats()
     if not stats.get("success", False):
         raise _Infeasible(f"PMSM {'OT' if free_time else 'fixed-time'} NLP did not converge "
