@@ -1,7 +1,9 @@
 """PMSM OT/OE speed and accuracy: ``.venv/bin/python bench/bench_pmsm.py [--quick]``.
 
 Prints, for the thesis lab machine (Table 6.3, 10 mm/rev) and the datasheet mill:
-* the one-off NLP build time per axis (CasADi problem built once per axis and constraint mode),
+* the NLP build time per axis: one problem per limit structure, parametric in the machine, its
+  functions compiled to C on first use and cached on disk (planner/nlp_compile.py); set
+  OFFCUT_COMPILE_NLP=0 to measure CasADi's virtual machine instead,
 * per typical rapid (OT axis + one OE axis at 60 % of its distance, trajectories at 10 kHz):
   the OT+OE pair time, median and p95 over the set, with the solution caches cleared per rapid
   (the NLPs stay built, warm starts from neighbouring solves stay: the planner's steady state),
@@ -22,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from planner import load_machine                      # noqa: E402
-from planner import pmsm_ocp                          # noqa: E402
+from planner import nlp_compile, pmsm_ocp             # noqa: E402
 from planner.pmsm_model import params_of              # noqa: E402
 
 TS = 1e-4
@@ -56,9 +58,11 @@ def main() -> None:
         for n in names:
             t0 = time.perf_counter()
             p = params_of(m.axes[n])
-            pmsm_ocp._problem(p, True)
-            pmsm_ocp._problem(p, False)
-            print(f"build {m.name}:{n}: {time.perf_counter() - t0:.2f} s (once per axis)")
+            probs = (pmsm_ocp._problem(p, True), pmsm_ocp._problem(p, False))
+            how = ("compiled C, " + str(nlp_compile.cache_dir()) if all(q.compiled for q in probs)
+                   else "CasADi virtual machine")
+            print(f"build {m.name}:{n}: {time.perf_counter() - t0:.2f} s wall ({how}; once per "
+                  f"limit structure, shared by every axis with it; the first build compiles)")
 
     if args.baseline_only:
         return baseline(args.timeout)

@@ -46,21 +46,22 @@ def compiler() -> "str | None":
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
-def solver(name: str, nlp: dict, options: dict) -> "tuple[object, bool]":
-    """An IPOPT ``nlpsol`` for ``nlp`` (a CasADi NLP dict) and whether it runs compiled code."""
+def solvers(name: str, nlp: dict, option_sets: "list[dict]") -> "tuple[list, bool]":
+    """IPOPT ``nlpsol`` instances for ``nlp`` (a CasADi NLP dict), one per option set (sharing one
+    compiled library), and whether they run compiled code."""
     import casadi as ca
 
-    vm = ca.nlpsol(name, "ipopt", nlp, options)
+    vms = [ca.nlpsol(name, "ipopt", nlp, o) for o in option_sets]
     cc = compiler()
     if cc is None:
-        return vm, False
+        return vms, False
     try:
-        lib = _library(name, vm, cc)
+        lib = _library(name, vms[0], cc)
     except (OSError, subprocess.SubprocessError, RuntimeError) as e:
         log.warning("could not compile the %s NLP (%s); evaluating it in CasADi's virtual "
                     "machine, which is slower", name, e)
-        return vm, False
-    return ca.nlpsol(name, "ipopt", str(lib), options), True
+        return vms, False
+    return [ca.nlpsol(name, "ipopt", str(lib), o) for o in option_sets], True
 
 
 def _library(name: str, vm, cc: str) -> Path:

@@ -82,6 +82,15 @@ IPOPT_OPTIONS = {
     "ipopt.max_iter": 150, "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-5,
     "ipopt.mu_strategy": "adaptive",
 }
+# from a cached neighbour's solution and multipliers: start near the end of its barrier path
+IPOPT_WARM_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
+    "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_slack_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+}
+# the kinds that warm-start their multipliers too: OE (fixed time) from a neighbour took 2-6
+# IPOPT iterations instead of 8-15; OT from one took more iterations than without
+WARM_MULTIPLIERS = ("oe",)
 
 
 WARM_LOG = math.log(1.5)        # warm-start only from cached moves within 1.5x the distance
@@ -144,6 +153,8 @@ class _Problem:
     ubx: np.ndarray
     free_time: bool
     compiled: bool = False
+    warm_solver: object = None      # the same NLP, IPOPT started from a primal-dual point
+    last_stats: "dict | None" = None     # IPOPT's statistics of the latest solve (benchmarks)
 
 
 _PROBLEMS: "dict[tuple, _Problem]" = {}
@@ -304,7 +315,8 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
     z = ca.vertcat(ca.vec(Xn), ca.vec(Un), *([tau] if free_time else []))
     nlp = {"x": z, "f": f, "g": ca.vertcat(*g), "p": P}
     name = f"pmsm_{'ot' if free_time else 'oe'}_{constraints}_{'fw' if field_weakening else 'nofw'}"
-    solver, compiled = nlp_compile.solver(name, nlp, IPOPT_OPTIONS)
+    (solver, warm_solver), compiled = nlp_compile.solvers(
+        name, nlp, [IPOPT_OPTIONS, {**IPOPT_OPTIONS, **IPOPT_WARM_OPTIONS}])
 
     nz = z.shape[0]
     lbx = np.full(nz, -np.inf)
@@ -321,7 +333,7 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
     if free_time:
         lbx[nX + nU:] = 1e-4
         ubx[nX + nU:] = 1e3
-    return _Problem(solver, 4, 2, M, lbx, ubx, free_time, compiled)
+    return _Problem(solver, 4, 2, M, lbx, ubx, free_time, compiled, warm_solver)
 
 
 def _g_bounds(p: PMSMParams, M: "int | None" = None, S: "int | None" = None
@@ -395,7 +407,8 @@ class _Coarse:
     split: float = 0.5       # fraction of the time in the accelerating phase
 
 
-_WARM: "dict[tuple, list[tuple[float, np.ndarray, float]]]" = {}   # (p, kind) -> [(θ, z, T)]
+# (p, kind) -> [(θ, z, T, (λ_x, λ_g))]: solved moves, to start neighbouring solves from
+_WARM: "dict[tuple, list[tuple[float, np.ndarray, float, tuple]]]" = {}
 
 
 def _trapezoid_time(p: PMSMParams, theta_e: float) -> float:
@@ -409,9 +422,10 @@ def _trapezoid_time(p: PMSMParams, theta_e: float) -> float:
 
 
 def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Problem,
-           kind: str, i_hold: float) -> np.ndarray:
-    """Initial decision vector: the nearest cached solution of the same problem kind (its
-    normalised shape carries over between distances), else a smooth cubic-position profile."""
+           kind: str, i_hold: float) -> "tuple[np.ndarray, tuple | None]":
+    """Initial decision vector and multipliers (λ_x, λ_g): the nearest cached solution of the same
+    problem kind with its multipliers (its normalised shape carries over between distances),
+    else the other kind's solution or a smooth cubic-position profile, without multipliers."""
     M = prob.M
     # only neighbours within a factor WARM_RATIO in distance: a far one starts IPOPT worse than
     # the cubic profile does
@@ -421,12 +435,11 @@ def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Proble
         other = [c for c in _WARM.get((p, "oe" if kind == "ot" else "ot"), [])
                  if abs(math.log(c[0] / theta_e)) < WARM_LOG]
         if other:
-            th, z, _ = min(other, key=lambda c: abs(math.log(c[0] / theta_e)))
-            z = z[:6 * (M + 1)]
-            return np.concatenate([z, np.full(n_tau, 1.0 / PHASES)]) if n_tau else z.copy()
+            z = min(other, key=lambda c: abs(math.log(c[0] / theta_e)))[1][:6 * (M + 1)]
+            return (np.concatenate([z, np.full(n_tau, 1.0 / PHASES)]) if n_tau else z.copy()), None
     if cached:
-        th, z, _ = min(cached, key=lambda c: abs(math.log(c[0] / theta_e)))
-        return z.copy()      # (τ is relative to T_ref, which scales with the distance)
+        _, z, _, lam = min(cached, key=lambda c: abs(math.log(c[0] / theta_e)))
+        return z.copy(), lam      # (τ is relative to T_ref, which scales with the distance)
     I, V = p.I_max_a, p.V_max_v
     W = max(p.omega_idmin_e if p.field_weakening else p.base_speed_e, 1.0)
     t = np.concatenate([[0.0], np.cumsum(h)])
@@ -446,7 +459,7 @@ def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Proble
     z = np.concatenate(parts)
     if not p.field_weakening:
         z[4 * (M + 1):6 * (M + 1):2] = 0.0
-    return z
+    return z, None
 
 
 def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref: float,
@@ -466,9 +479,15 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     lbx[4 * M:4 * M + 4] = ubx[4 * M:4 * M + 4] = xN
     T0 = T_ref if free_time else float(np.sum(h))
     hh = h * T_ref / PHASES if free_time else h
-    z0 = _guess(p, theta_e, T0, hh, prob, kind, i_hold) if z_start is None else z_start
-    sol = prob.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = prob.solver.stats()
+    z0, lam = _guess(p, theta_e, T0, hh, prob, kind, i_hold) if z_start is None else (z_start, None)
+    if lam is not None and kind in WARM_MULTIPLIERS and prob.warm_solver is not None:
+        solver = prob.warm_solver
+        sol = solver(x0=z0, lam_x0=lam[0], lam_g0=lam[1], p=par, lbx=lbx, ubx=ubx, lbg=lbg,
+                     ubg=ubg)
+    else:
+        solver = prob.solver
+        sol = solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = prob.last_stats = solver.stats()
     if not stats.get("success", False):
         raise _Infeasible(f"PMSM {'OT' if free_time else 'fixed-time'} NLP did not converge "
                            f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)")
@@ -481,13 +500,14 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
         h_s = h
     T = float(np.sum(h_s))
     T1 = float(np.sum(h_s[:m])) if PHASES == 2 else 0.5 * T
-    _remember(p, kind, theta_e, z, T)
+    _remember(p, kind, theta_e, z, T, (np.asarray(sol["lam_x"]).ravel(),
+                                       np.asarray(sol["lam_g"]).ravel()))
     return _Coarse(z=z, h_s=h_s, T_s=T, split=T1 / T if T > 0 else 0.5)
 
 
-def _remember(p, kind, theta_e, z, T, keep: int = 24):
+def _remember(p, kind, theta_e, z, T, lam, keep: int = 24):
     lst = _WARM.setdefault((p, kind), [])
-    lst.append((theta_e, z, T))
+    lst.append((theta_e, z, T, lam))
     if len(lst) > keep:
         del lst[0]
 
