@@ -70,8 +70,8 @@ G65_ARGS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F":
             "M": 13, "Q": 17, "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24,
             "Y": 25, "Z": 26}
 _MOVE_CODES = (0, 10, 20, 30)
-#: the canned-cycle G values the hot path takes (G73 G81-G86 G89)
-_CYCLE_G = frozenset(c / 10 for c in CYCLES)
+#: G value -> motion code, for the motions the hot path takes (G0-G3, G73 G81-G86 G89)
+_FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c in CYCLES}}
 
 
 #: A plain CAM line: optional N number, then literal words of the letters the hot path knows
@@ -300,6 +300,8 @@ class Interpreter:
                             letter = upper[letter]
                             i = axis_get(letter)
                             if i is not None:
+                                if g < 0 and motion != 0 and motion != 10:
+                                    break              # arc / cycle modal: _fast_words
                                 bit = 1 << i
                                 if seen & bit:
                                     break
@@ -375,36 +377,33 @@ class Interpreter:
                             break                      # not a plain line: the parser, below
                         # a plain line for _fast_words (arcs, cycle positions, ...), or, if it
                         # declines, for the general path below
-                        pairs = []
-                        for letter, number, bad in toks:
-                            if bad:
+                        try:
+                            # (a later bad item has no letter: KeyError)
+                            pairs = [(upper[letter], float(number)) for letter, number, _ in toks]
+                        except KeyError:
+                            break
+                        self.pos = list(cur)
+                        self.pos_t = cur
+                        self.motion = motion
+                        self.feed = feed_now
+                        self.line = n
+                        self.block = None
+                        self.text = text
+                        try:
+                            if not fast_words(pairs, None):
                                 break
-                            pairs.append((upper[letter], float(number)))
-                        else:
-                            self.pos = list(cur)
-                            self.pos_t = cur
-                            self.motion = motion
-                            self.feed = feed_now
-                            self.line = n
-                            self.block = None
-                            self.text = text
-                            try:
-                                if not fast_words(pairs, None):
-                                    break
-                            except GCodeError as exc:
-                                main._pos = n
-                                self.next_line = n + 1
-                                self._record(exc)
-                            cur = self.pos_t
-                            if cur is None:
-                                cur = tuple(self.pos)
-                            motion = self.motion
-                            feed_now = self.feed
-                            if out:
-                                yield from out
-                                out.clear()
-                            continue
-                        break
+                        except GCodeError as exc:
+                            main._pos = n
+                            self.next_line = n + 1
+                            self._record(exc)
+                        cur = self.pos_t
+                        if cur is None:
+                            cur = tuple(self.pos)
+                        motion = self.motion
+                        feed_now = self.feed
+                        if out:
+                            yield from out
+                            out.clear()
                     else:
                         item = None
                     self.pos = list(cur)
@@ -514,11 +513,8 @@ class Interpreter:
                     continue
                 if g_seen:
                     return False
-                if v == 0.0 or v == 1.0 or v == 2.0 or v == 3.0:
-                    motion = round(v) * 10
-                elif v in _CYCLE_G:
-                    motion = round(v * 10)
-                else:
+                motion = _FAST_MOTION.get(v)
+                if motion is None:
                     return False
                 g_seen = True
             elif letter == "F":
