@@ -858,3 +858,16 @@ def test_a_plain_program_does_not_load_the_grammar():
             "print('lark' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True"]
+
+
+@pytest.mark.parametrize("text", [
+    "G21 G90 F100\nN10 G1 X1\nN 20 X2\nn30 x3\nN40\nN50 N60 X4\nN-70 X5\nN80.5 X6\nX7 N90\nM2\n",
+    "G21 G90 F100\nN10G1X1Y2\nN20 G80\nN30 G2 X3 I1\nN40 (c)\nN50 G0 X0\nM2\n",
+])
+def test_hot_paths_equal_the_general_path_with_line_numbers(text, tmp_path, monkeypatch):
+    path = tmp_path / "n.ngc"
+    path.write_text(text)
+    for errors in ("raise", "collect"):
+        hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc", errors=errors)
+        assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc",
+                                         errors=errors), (text, errors)
