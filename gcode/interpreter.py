@@ -79,6 +79,11 @@ _FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c i
 _PLAIN_TOKEN = re.compile(
     r"[ \t]*(?:([GXYZABCFIJKRPQLgxyzabcfijkrpql])[ \t]*([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))|(.))",
     re.ASCII)
+_NUMBER = r"([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))"
+#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [F..], in this order,
+#: upper case, at most one space between words.
+_PLAIN_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([01]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
+                          rf"(?:Z{_NUMBER} ?)?(?:F{_NUMBER} ?)?", re.ASCII)
 _PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
 _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 
@@ -247,6 +252,7 @@ class Interpreter:
         hot = self.hot_path
         # the plain-line loop's constants (see the loop below)
         findall = _PLAIN_TOKEN.findall
+        shape = _PLAIN_SHAPE.fullmatch
         head = _PLAIN_HEAD.match
         upper = _UPPER
         axis_get = AXIS_INDEX.get
@@ -276,6 +282,63 @@ class Interpreter:
                     for item in lines:
                         n = item[0]
                         text = item[1]
+                        # the commonest shape first, by one match: [N..] [G0|G1] [X] [Y] [Z] [F]
+                        # in that order, absolute, in G0/G1 mode (what the token loop below would
+                        # make of it; in an arc or cycle mode such lines are for _fast_words)
+                        m = shape(text) if absolute and (motion == 0 or motion == 10) else None
+                        if m is not None:
+                            g, x, y, z, f = m.groups()
+                            mo = motion if g is None else (0 if g == "0" else 10)
+                            if x is None and y is None and z is None:
+                                new = None
+                            else:
+                                new = list(cur)
+                                if x is not None:
+                                    new[0] = float(x) * u + off[0]
+                                if y is not None:
+                                    new[1] = float(y) * u + off[1]
+                                if z is not None:
+                                    new[2] = float(z) * u + off[2]
+                            if f is not None:
+                                f = float(f) * u
+                            if (mo == 0 or mo == 10 and not (
+                                    (new is not None or g is not None)
+                                    and (feed_now if f is None else f) <= 0.0)) and (
+                                    new is not None or g is not None or f is not None):
+                                if g is not None:
+                                    if mo != motion:
+                                        self.cycle_il = None
+                                    motion = mo
+                                if f is not None and f != feed_now:
+                                    feed_now = f
+                                    yield FeedRate(f, n)
+                                if new is None:
+                                    if g is None:
+                                        continue       # F only
+                                    end = cur
+                                else:
+                                    end = tuple(new)
+                                if mo == 0:
+                                    seg = RapidTwin()
+                                    seg.start = cur
+                                    seg.end = end
+                                    seg.line = n
+                                    seg.origin = "g0"
+                                    seg.kind = "rapid"
+                                    seg.__class__ = Rapid
+                                else:
+                                    seg = FeedTwin()
+                                    seg.start = cur
+                                    seg.end = end
+                                    seg.feed_mm_min = feed_now
+                                    seg.line = n
+                                    seg.origin = "g1"
+                                    seg.inverse_time = False
+                                    seg.kind = "feed"
+                                    seg.__class__ = Feed
+                                cur = end
+                                yield seg
+                                continue
                         p0 = 0
                         if text[:1] in "Nn \t":
                             m = head(text)

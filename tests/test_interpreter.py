@@ -665,6 +665,12 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G21 G90 F100 G81 X1 Y1 Z-1 R1\nX2\nY3 F50\nG80\nX4\nM2\n",
     "G21 G90 G55 G10 L2 P2 X10\nG0 X1 A30\nG1 B5 C6 F100\nM2\n",
     "G21 G90 F100\nG1 X1\n",                          # no program end: EOF
+    "G21 G90\nG01 X1 F100\nG00 Y2\nG1X3Y4Z5F200\nN7G0X0 \nG0 Z1 F100\nG1\nF300\nM2\n",
+    "G21 G90 F100\nG1 X1.5.5\nG1 X 2\nG1 Y-.5 Z+.5\nG10 L20 P1 X0\nG0 X1\nM2\n",
+    "G21 G91 F100\nG1 X1 Y1\nX1\nG90 X1\nG20 X1 Y1 Z1 F10\nG0 X0\nM2\n",
+    "G21 G90\nG1 X1 F0\nM2\n",
+    "G21 G90 G10 L2 P1 X1 Y2 Z3\nG54 G0 X1 Y1 Z1\nG1 X2 Y2 Z2 F100\nY3\nZ4\nM2\n",
+    "G21 G90 F100\nG2 X2 Y0 I1 J0\nX4 Y0 I1\nG1 X5\nG3 X7 R1\nX9 R1\nM2\n",
 ])
 def test_hot_paths_equal_the_general_path_on_edge_cases(text, tmp_path, monkeypatch):
     path = tmp_path / "e.ngc"
