@@ -109,6 +109,12 @@ def plain_words(text: str) -> "list[tuple[str, float]] | None":
     return out
 
 
+def _ijk_free(vals: dict, plane: str) -> bool:
+    """No in-plane arc centre offset (I/J in G17, K/I in G18, J/K in G19) among the words."""
+    la, lb, _lc = ARC_OFFSET_LETTERS[plane]
+    return la not in vals and lb not in vals
+
+
 def _parser():
     return _parse_line
 
@@ -593,8 +599,8 @@ class Interpreter:
                 return False
         simple = motion == 0 or motion == 10
         if seen & 64:                  # arc / cycle words: only with an arc or cycle motion
-            if simple:
-                return False
+            if simple or not (seen & 63 or g_seen):
+                return False           # (arc/cycle words alone: the general path decides)
         elif not simple and motion not in (20, 30) and motion not in CYCLES:
             return False
         if not simple:
@@ -904,7 +910,10 @@ class Interpreter:
                     self.cycle_il = None
                 if not events_g:
                     self._move(motion, vals, wobj, g53, prev)
-        elif has_axes and not events_g:
+        elif (has_axes or self.motion in (20, 30) and not _ijk_free(vals, self.plane)) \
+                and not events_g:
+            # (LinuxCNC 2.9 also repeats a modal arc for in-plane centre offsets alone, `J1`;
+            # a modal cycle needs axis words)
             if self.motion is None:
                 raise self._err("axis words without a motion mode (no G0/G1/G2/G3 yet)",
                                 hint="LinuxCNC: 'Cannot use axis values without a g code that "

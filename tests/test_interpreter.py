@@ -671,6 +671,7 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G21 G90\nG1 X1 F0\nM2\n",
     "G21 G90 G10 L2 P1 X1 Y2 Z3\nG54 G0 X1 Y1 Z1\nG1 X2 Y2 Z2 F100\nY3\nZ4\nM2\n",
     "G21 G90 F100\nG2 X2 Y0 I1 J0\nX4 Y0 I1\nG1 X5\nG3 X7 R1\nX9 R1\nM2\n",
+    "G21 G90 F100\nG2 X2 I1\nJ1\nR1\nK1\nF50\nG81 X2 Z-1 R1\nI1\nR2\nQ1\nF60\nG80\nM2\n",
 ])
 def test_hot_paths_equal_the_general_path_on_edge_cases(text, tmp_path, monkeypatch):
     path = tmp_path / "e.ngc"
@@ -756,6 +757,8 @@ RS274_PROGRAMS = {
 "oreturn": "G21\no10 sub\no10 if [#1 GT 1]\no10 return [7]\no10 endif\nG0 X#1\no10 endsub\no10 call [5]\nG0 Y#<_value>\no10 call [0]\nM2\n",
 "ocontinue": "G21\n#1=0\no1 while [#1 LT 5]\n#1=[#1+1]\no2 if [#1 EQ 3]\no1 continue\no2 endif\nG0 X#1\no1 endwhile\nM2\n",
 "named": "G21\n#<depth> = 3\n#<_g> = 2\nG0 Z-#<depth> X#<_g>\nM2\n",
+# a modal arc repeats for in-plane centre offsets alone (rs274 rejects R, Q, cycle words alone)
+"modal_ij_alone": "G21 G90 F100\nG2 X2 I1\nJ1\nI-1\nG18 G2 X0 Z0 I-1\nI1\nG17 M2\n",
 }
 
 
