@@ -84,6 +84,10 @@ _NUMBER = r"([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))"
 #: upper case, at most one space between words.
 _PLAIN_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([01]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
                           rf"(?:Z{_NUMBER} ?)?(?:F{_NUMBER} ?)?", re.ASCII)
+#: ... and the commonest arc line: [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
+_ARC_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([23]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
+                        rf"(?:Z{_NUMBER} ?)?(?:I{_NUMBER} ?)?(?:J{_NUMBER} ?)?(?:R{_NUMBER} ?)?"
+                        rf"(?:F{_NUMBER} ?)?", re.ASCII)
 _PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
 _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 
@@ -259,6 +263,7 @@ class Interpreter:
         # the plain-line loop's constants (see the loop below)
         findall = _PLAIN_TOKEN.findall
         shape = _PLAIN_SHAPE.fullmatch
+        arc_shape = _ARC_SHAPE.fullmatch
         head = _PLAIN_HEAD.match
         upper = _UPPER
         axis_get = AXIS_INDEX.get
@@ -344,6 +349,56 @@ class Interpreter:
                                     seg.__class__ = Feed
                                 cur = end
                                 yield seg
+                                continue
+                        m = arc_shape(text) if motion not in CYCLES else None
+                        if m is not None:
+                            # the commonest arc line: [N] [G2|G3] [X] [Y] [Z] [I] [J] [R] [F]
+                            g, x, y, z, i, j, r, f = m.groups()
+                            mo = motion if g is None else (20 if g == "2" else 30)
+                            if f is not None:
+                                f = float(f) * u
+                            if (mo == 20 or mo == 30) and (
+                                    g is not None or x is not None or y is not None
+                                    or z is not None) and (
+                                    feed_now if f is None else f) > 0.0:
+                                # what _fast_words then _move do with it, minus the checks
+                                # the shape makes needless
+                                if g is not None:
+                                    if mo != motion:
+                                        self.cycle_il = None
+                                    motion = mo
+                                if f is not None and f != feed_now:
+                                    feed_now = f
+                                    out.append(FeedRate(f, n))   # (not if the arc fails)
+                                vals = {}
+                                if x is not None:
+                                    vals["X"] = float(x)
+                                if y is not None:
+                                    vals["Y"] = float(y)
+                                if z is not None:
+                                    vals["Z"] = float(z)
+                                if i is not None:
+                                    vals["I"] = float(i)
+                                if j is not None:
+                                    vals["J"] = float(j)
+                                if r is not None:
+                                    vals["R"] = float(r)
+                                self.pos = list(cur)
+                                self.motion = motion
+                                self.feed = feed_now
+                                self.line = n
+                                self.block = None
+                                self.text = text
+                                try:
+                                    self._arc(mo == 20, vals, feed_now, False)
+                                except GCodeError as exc:
+                                    main._pos = n
+                                    self.next_line = n + 1
+                                    self._record(exc)
+                                cur = tuple(self.pos)
+                                if out:
+                                    yield from out
+                                    out.clear()
                                 continue
                         p0 = 0
                         if text[:1] in "Nn \t":

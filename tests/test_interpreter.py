@@ -669,6 +669,12 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G21 G90 F100\nG1 X1.5.5\nG1 X 2\nG1 Y-.5 Z+.5\nG10 L20 P1 X0\nG0 X1\nM2\n",
     "G21 G91 F100\nG1 X1 Y1\nX1\nG90 X1\nG20 X1 Y1 Z1 F10\nG0 X0\nM2\n",
     "G21 G90\nG1 X1 F0\nM2\n",
+    "G21 G90\nG2 X1 Y1 F100\nM2\n",                  # an arc without centre: error after F
+    "G21 G90 F100\nG3 X1 Y1 I5 F200\nM2\n",           # end not on the circle
+    "G21 G90 F100\nG2 X1 R0.1\nM2\n",                 # radius too small
+    "G21 G90 F100\nG2 X1 I1 R1\nM2\n",                # both forms
+    "G21 G90 F100\nG18 G2 X2 Z0 I1\nX4 I1 K0\nG19 G3 Y2 Z0 J1\nG17 G91 G2 X2 I1\nM2\n",
+    "G20 G90 F10\nG2 X1 Y1 J1\nX2 Y0 I1 J-1 F20\nN5 G3 X1 Y1 R1\nG1 X0\nM2\n",
     "G21 G90 G10 L2 P1 X1 Y2 Z3\nG54 G0 X1 Y1 Z1\nG1 X2 Y2 Z2 F100\nY3\nZ4\nM2\n",
     "G21 G90 F100\nG2 X2 Y0 I1 J0\nX4 Y0 I1\nG1 X5\nG3 X7 R1\nX9 R1\nM2\n",
     "G21 G90 F100\nG2 X2 I1\nJ1\nR1\nK1\nF50\nG81 X2 Z-1 R1\nI1\nR2\nQ1\nF60\nG80\nM2\n",
