@@ -88,6 +88,9 @@ _PLAIN_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([01]) ?)?(?:X{_NUMBER} ?)?(?:Y
 _ARC_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([23]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
                         rf"(?:Z{_NUMBER} ?)?(?:I{_NUMBER} ?)?(?:J{_NUMBER} ?)?(?:R{_NUMBER} ?)?"
                         rf"(?:F{_NUMBER} ?)?", re.ASCII)
+#: ... and a canned-cycle hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
+_CYCLE_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?(?:Z{_NUMBER} ?)?"
+                          rf"(?:R{_NUMBER} ?)?(?:Q{_NUMBER} ?)?(?:F{_NUMBER} ?)?", re.ASCII)
 _PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
 _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 
@@ -264,6 +267,7 @@ class Interpreter:
         findall = _PLAIN_TOKEN.findall
         shape = _PLAIN_SHAPE.fullmatch
         arc_shape = _ARC_SHAPE.fullmatch
+        cycle_shape = _CYCLE_SHAPE.fullmatch
         head = _PLAIN_HEAD.match
         upper = _UPPER
         axis_get = AXIS_INDEX.get
@@ -350,6 +354,47 @@ class Interpreter:
                                 cur = end
                                 yield seg
                                 continue
+                        if motion in CYCLES:
+                            m = cycle_shape(text)
+                            if m is not None:
+                                # the commonest line of a canned cycle, a hole position:
+                                # [N] [X] [Y] [Z] [R] [Q] [F]; what _fast_words then _move do
+                                x, y, z, r, q, f = m.groups()
+                                if f is not None:
+                                    f = float(f) * u
+                                if (x is not None or y is not None or z is not None) and (
+                                        feed_now if f is None else f) > 0.0:
+                                    if f is not None and f != feed_now:
+                                        feed_now = f
+                                        out.append(FeedRate(f, n))
+                                    vals = {}
+                                    if x is not None:
+                                        vals["X"] = float(x)
+                                    if y is not None:
+                                        vals["Y"] = float(y)
+                                    if z is not None:
+                                        vals["Z"] = float(z)
+                                    if r is not None:
+                                        vals["R"] = float(r)
+                                    if q is not None:
+                                        vals["Q"] = float(q)
+                                    self.pos = list(cur)
+                                    self.motion = motion
+                                    self.feed = feed_now
+                                    self.line = n
+                                    self.block = None
+                                    self.text = text
+                                    try:
+                                        self._cycle(motion, vals, {}, motion)
+                                    except GCodeError as exc:
+                                        main._pos = n
+                                        self.next_line = n + 1
+                                        self._record(exc)
+                                    cur = tuple(self.pos)
+                                    if out:
+                                        yield from out
+                                        out.clear()
+                                    continue
                         m = arc_shape(text) if motion not in CYCLES else None
                         if m is not None:
                             # the commonest arc line: [N] [G2|G3] [X] [Y] [Z] [I] [J] [R] [F]
