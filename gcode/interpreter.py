@@ -122,6 +122,14 @@ def _ijk_free(vals: dict, plane: str) -> bool:
     return la not in vals and lb not in vals
 
 
+def _token_pairs(toks: list) -> "list[tuple[str, float]] | None":
+    """The ``(letter, value)`` pairs of :data:`_PLAIN_TOKEN` items, None if one is not a word."""
+    try:
+        return [(_UPPER[letter], float(number)) for letter, number, _ in toks]
+    except KeyError:           # (an item that is not a word has no letter)
+        return None
+
+
 def _parser():
     return _parse_line
 
@@ -261,16 +269,7 @@ class Interpreter:
         name = main.source.name
         dialect = self.dialect
         fast = self._fast
-        fast_words = self._fast_words
         hot = self.hot_path
-        # the plain-line loop's constants (see the loop below)
-        findall = _PLAIN_TOKEN.findall
-        shape = _PLAIN_SHAPE.fullmatch
-        arc_shape = _ARC_SHAPE.fullmatch
-        cycle_shape = _CYCLE_SHAPE.fullmatch
-        head = _PLAIN_HEAD.match
-        upper = _UPPER
-        axis_get = AXIS_INDEX.get
         ended = False
         while not ended:
             n = self.next_line
@@ -278,310 +277,7 @@ class Interpreter:
             if reader is main and n == main._pos + 1:
                 # the common case: the next line of the main program, read in order
                 if hot and self.fast_state:
-                    # The plain-line loop: lines of literal G0/G1, X Y Z A B C and F words only
-                    # (most of a CAM program) are read and moved right here, with the state in
-                    # locals, one segment yielded per line. It means exactly what _fast_words
-                    # means for such lines (tests/test_interpreter.py: hot paths on == off on
-                    # every corpus program). Any other line leaves the loop (state written back)
-                    # and takes the path below.
-                    cur = self.pos_t
-                    if cur is None:
-                        cur = tuple(self.pos)
-                    motion = self.motion
-                    feed_now = self.feed
-                    u = self.u
-                    off = self.off
-                    absolute = self.absolute
-                    n = n0 = main._pos
-                    item = None
-                    for item in lines:
-                        n = item[0]
-                        text = item[1]
-                        # the commonest shape first, by one match: [N..] [G0|G1] [X] [Y] [Z] [F]
-                        # in that order, absolute, in G0/G1 mode (what the token loop below would
-                        # make of it; in an arc or cycle mode such lines are for _fast_words)
-                        m = shape(text) if absolute and (motion == 0 or motion == 10) else None
-                        if m is not None:
-                            g, x, y, z, f = m.groups()
-                            mo = motion if g is None else (0 if g == "0" else 10)
-                            if x is None and y is None and z is None:
-                                new = None
-                            else:
-                                new = list(cur)
-                                if x is not None:
-                                    new[0] = float(x) * u + off[0]
-                                if y is not None:
-                                    new[1] = float(y) * u + off[1]
-                                if z is not None:
-                                    new[2] = float(z) * u + off[2]
-                            if f is not None:
-                                f = float(f) * u
-                            if (mo == 0 or mo == 10 and not (
-                                    (new is not None or g is not None)
-                                    and (feed_now if f is None else f) <= 0.0)) and (
-                                    new is not None or g is not None or f is not None):
-                                if g is not None:
-                                    if mo != motion:
-                                        self.cycle_il = None
-                                    motion = mo
-                                if f is not None and f != feed_now:
-                                    feed_now = f
-                                    yield FeedRate(f, n)
-                                if new is None:
-                                    if g is None:
-                                        continue       # F only
-                                    end = cur
-                                else:
-                                    end = tuple(new)
-                                if mo == 0:
-                                    seg = RapidTwin()
-                                    seg.start = cur
-                                    seg.end = end
-                                    seg.line = n
-                                    seg.origin = "g0"
-                                    seg.kind = "rapid"
-                                    seg.__class__ = Rapid
-                                else:
-                                    seg = FeedTwin()
-                                    seg.start = cur
-                                    seg.end = end
-                                    seg.feed_mm_min = feed_now
-                                    seg.line = n
-                                    seg.origin = "g1"
-                                    seg.inverse_time = False
-                                    seg.kind = "feed"
-                                    seg.__class__ = Feed
-                                cur = end
-                                yield seg
-                                continue
-                        if motion in CYCLES:
-                            m = cycle_shape(text)
-                            if m is not None:
-                                # the commonest line of a canned cycle, a hole position:
-                                # [N] [X] [Y] [Z] [R] [Q] [F]; what _fast_words then _move do
-                                x, y, z, r, q, f = m.groups()
-                                if f is not None:
-                                    f = float(f) * u
-                                if (x is not None or y is not None or z is not None) and (
-                                        feed_now if f is None else f) > 0.0:
-                                    if f is not None and f != feed_now:
-                                        feed_now = f
-                                        out.append(FeedRate(f, n))
-                                    vals = {}
-                                    if x is not None:
-                                        vals["X"] = float(x)
-                                    if y is not None:
-                                        vals["Y"] = float(y)
-                                    if z is not None:
-                                        vals["Z"] = float(z)
-                                    if r is not None:
-                                        vals["R"] = float(r)
-                                    if q is not None:
-                                        vals["Q"] = float(q)
-                                    self.pos = list(cur)
-                                    self.motion = motion
-                                    self.feed = feed_now
-                                    self.line = n
-                                    self.block = None
-                                    self.text = text
-                                    try:
-                                        self._cycle(motion, vals, {}, motion)
-                                    except GCodeError as exc:
-                                        main._pos = n
-                                        self.next_line = n + 1
-                                        self._record(exc)
-                                    cur = tuple(self.pos)
-                                    if out:
-                                        yield from out
-                                        out.clear()
-                                    continue
-                        m = arc_shape(text) if motion not in CYCLES else None
-                        if m is not None:
-                            # the commonest arc line: [N] [G2|G3] [X] [Y] [Z] [I] [J] [R] [F]
-                            g, x, y, z, i, j, r, f = m.groups()
-                            mo = motion if g is None else (20 if g == "2" else 30)
-                            if f is not None:
-                                f = float(f) * u
-                            if (mo == 20 or mo == 30) and (
-                                    g is not None or x is not None or y is not None
-                                    or z is not None) and (
-                                    feed_now if f is None else f) > 0.0:
-                                # what _fast_words then _move do with it, minus the checks
-                                # the shape makes needless
-                                if g is not None:
-                                    if mo != motion:
-                                        self.cycle_il = None
-                                    motion = mo
-                                if f is not None and f != feed_now:
-                                    feed_now = f
-                                    out.append(FeedRate(f, n))   # (not if the arc fails)
-                                vals = {}
-                                if x is not None:
-                                    vals["X"] = float(x)
-                                if y is not None:
-                                    vals["Y"] = float(y)
-                                if z is not None:
-                                    vals["Z"] = float(z)
-                                if i is not None:
-                                    vals["I"] = float(i)
-                                if j is not None:
-                                    vals["J"] = float(j)
-                                if r is not None:
-                                    vals["R"] = float(r)
-                                self.pos = list(cur)
-                                self.motion = motion
-                                self.feed = feed_now
-                                self.line = n
-                                self.block = None
-                                self.text = text
-                                try:
-                                    self._arc(mo == 20, vals, feed_now, False)
-                                except GCodeError as exc:
-                                    main._pos = n
-                                    self.next_line = n + 1
-                                    self._record(exc)
-                                cur = tuple(self.pos)
-                                if out:
-                                    yield from out
-                                    out.clear()
-                                continue
-                        p0 = 0
-                        if text[:1] in "Nn \t":
-                            m = head(text)
-                            if m is not None:
-                                p0 = m.end()
-                        toks = findall(text, p0)
-                        if not toks:
-                            break
-                        if len(toks) == 1:
-                            letter, number, bad = toks[0]
-                            if not bad and letter in "Gg" and float(number) == 80.0:
-                                motion = None          # G80 alone: what _run_block does
-                                self.cycle_il = None
-                                continue
-                        new = None
-                        seen = 0
-                        g = -1
-                        f = None
-                        for letter, number, bad in toks:
-                            if bad:
-                                break
-                            letter = upper[letter]
-                            i = axis_get(letter)
-                            if i is not None:
-                                if g < 0 and motion != 0 and motion != 10:
-                                    break              # arc / cycle modal: _fast_words
-                                bit = 1 << i
-                                if seen & bit:
-                                    break
-                                seen |= bit
-                                if new is None:
-                                    new = list(cur)
-                                v = float(number)
-                                if i < 3:
-                                    v *= u
-                                new[i] = v + off[i] if absolute else new[i] + v
-                            elif letter == "G":
-                                v = float(number)
-                                if v == 0.0 or v == 1.0:
-                                    if g >= 0:
-                                        bad = "G"      # two G words: the parser's path
-                                        break
-                                    g = 0 if v == 0.0 else 10
-                                else:
-                                    break              # G2, G99 G81 ...: _fast_words
-                            elif letter == "F":
-                                if f is not None:
-                                    break
-                                f = float(number)
-                            else:
-                                break
-                        else:
-                            mo = motion if g < 0 else g
-                            if mo == 0:
-                                simple = True
-                            elif mo == 10:
-                                simple = not ((new is not None or g >= 0) and (
-                                    f * u if f is not None else feed_now) <= 0.0)
-                            else:                      # arcs, cycles, no motion mode yet
-                                simple = new is None and g < 0 and f is not None
-                            if simple:
-                                if g >= 0:
-                                    if g != motion:
-                                        self.cycle_il = None
-                                    motion = g
-                                if f is not None:
-                                    f *= u
-                                    if f != feed_now:
-                                        feed_now = f
-                                        yield FeedRate(f, n)
-                                if new is None:
-                                    if g < 0:
-                                        continue       # F only
-                                    end = cur
-                                else:
-                                    end = tuple(new)
-                                if mo == 0:            # new_rapid / new_feed, inlined
-                                    seg = RapidTwin()
-                                    seg.start = cur
-                                    seg.end = end
-                                    seg.line = n
-                                    seg.origin = "g0"
-                                    seg.kind = "rapid"
-                                    seg.__class__ = Rapid
-                                else:
-                                    seg = FeedTwin()
-                                    seg.start = cur
-                                    seg.end = end
-                                    seg.feed_mm_min = feed_now
-                                    seg.line = n
-                                    seg.origin = "g1"
-                                    seg.inverse_time = False
-                                    seg.kind = "feed"
-                                    seg.__class__ = Feed
-                                cur = end
-                                yield seg
-                                continue
-                        if bad:
-                            break                      # not a plain line: the parser, below
-                        # a plain line for _fast_words (arcs, cycle positions, ...), or, if it
-                        # declines, for the general path below
-                        try:
-                            # (a later bad item has no letter: KeyError)
-                            pairs = [(upper[letter], float(number)) for letter, number, _ in toks]
-                        except KeyError:
-                            break
-                        self.pos = list(cur)
-                        self.pos_t = cur
-                        self.motion = motion
-                        self.feed = feed_now
-                        self.line = n
-                        self.block = None
-                        self.text = text
-                        try:
-                            if not fast_words(pairs, None):
-                                break
-                        except GCodeError as exc:
-                            main._pos = n
-                            self.next_line = n + 1
-                            self._record(exc)
-                        cur = self.pos_t
-                        if cur is None:
-                            cur = tuple(self.pos)
-                        motion = self.motion
-                        feed_now = self.feed
-                        if out:
-                            yield from out
-                            out.clear()
-                    else:
-                        item = None
-                    self.pos = list(cur)
-                    self.pos_t = cur
-                    self.motion = motion
-                    self.feed = feed_now
-                    if n != n0:
-                        main._pos = self.line = n
-                        self.next_line = n + 1
+                    item = yield from self._plain_lines(lines)
                 else:
                     item = next(lines, None)
                 if item is None:
@@ -630,6 +326,285 @@ class Interpreter:
             if len(self.errors) == 1 and not self.collect:
                 raise self.errors[0]
             raise GCodeErrors(self.errors)
+
+    def _plain_lines(self, lines) -> Iterator[Segment]:
+        """The hot loop: the next lines of the main program while they are plain CAM lines.
+
+        Lines of literal words only (most of a CAM program) are read here with the state in
+        locals: the commonest shapes by one regular-expression match each (a G0/G1 move, an arc,
+        a canned-cycle hole), other plain lines word by word (:data:`_PLAIN_TOKEN`); G0/G1 moves
+        are made right here, arcs and cycle holes go straight to :meth:`_arc` / :meth:`_cycle`,
+        other plain lines to :meth:`_fast_words`. It all means exactly what the parser and the
+        general path mean (tests/test_interpreter.py: hot paths on == off on every corpus
+        program). Returns the first line it does not take, ``(line_no, text)``, for the general
+        path, or None at the end of the file; the state is written back either way."""
+        out = self.out
+        main = self.main_reader
+        cur = self.pos_t
+        if cur is None:
+            cur = tuple(self.pos)
+        motion = self.motion
+        feed_now = self.feed
+        u = self.u
+        off = self.off
+        absolute = self.absolute
+        shape = _PLAIN_SHAPE.fullmatch
+        arc_shape = _ARC_SHAPE.fullmatch
+        cycle_shape = _CYCLE_SHAPE.fullmatch
+        findall = _PLAIN_TOKEN.findall
+        head = _PLAIN_HEAD.match
+        upper = _UPPER
+        axis_get = AXIS_INDEX.get
+        call = self._hot_call
+        n = n0 = main._pos
+        item = None
+        for item in lines:
+            n = item[0]
+            text = item[1]
+            toks = None
+            m = shape(text) if absolute and (motion == 0 or motion == 10) else None
+            if m is not None:
+                # [N..] [G0|G1] [X..] [Y..] [Z..] [F..]
+                gs, x, y, z, f = m.groups()
+                g = -1 if gs is None else 0 if gs == "0" else 10
+                if x is None and y is None and z is None:
+                    new = None
+                else:
+                    new = list(cur)
+                    if x is not None:
+                        new[0] = float(x) * u + off[0]
+                    if y is not None:
+                        new[1] = float(y) * u + off[1]
+                    if z is not None:
+                        new[2] = float(z) * u + off[2]
+                if f is not None:
+                    f = float(f)
+            else:
+                if motion in CYCLES:
+                    m = cycle_shape(text)
+                    if m is not None:
+                        # a hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
+                        x, y, z, r, q, f = m.groups()
+                        vals = {}
+                        if x is not None:
+                            vals["X"] = float(x)
+                        if y is not None:
+                            vals["Y"] = float(y)
+                        if z is not None:
+                            vals["Z"] = float(z)
+                        if r is not None:
+                            vals["R"] = float(r)
+                        if q is not None:
+                            vals["Q"] = float(q)
+                        if f is not None:
+                            f = float(f) * u
+                        if (("X" in vals or "Y" in vals or "Z" in vals)
+                                and (feed_now if f is None else f) > 0.0):
+                            if f is not None and f != feed_now:
+                                feed_now = f
+                                out.append(FeedRate(f, n))
+                            cur, motion, feed_now = call(self._cycle, (motion, vals, {}, motion),
+                                                         cur, motion, feed_now, n, text)
+                            if out:
+                                yield from out
+                                out.clear()
+                            continue
+                else:
+                    m = arc_shape(text)
+                    if m is not None:
+                        # [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
+                        gs, x, y, z, i, j, r, f = m.groups()
+                        mo = motion if gs is None else 20 if gs == "2" else 30
+                        vals = {}
+                        if x is not None:
+                            vals["X"] = float(x)
+                        if y is not None:
+                            vals["Y"] = float(y)
+                        if z is not None:
+                            vals["Z"] = float(z)
+                        if i is not None:
+                            vals["I"] = float(i)
+                        if j is not None:
+                            vals["J"] = float(j)
+                        if r is not None:
+                            vals["R"] = float(r)
+                        if f is not None:
+                            f = float(f) * u
+                        if ((mo == 20 or mo == 30)
+                                and (gs is not None or "X" in vals or "Y" in vals or "Z" in vals)
+                                and (feed_now if f is None else f) > 0.0):
+                            if gs is not None:
+                                if mo != motion:
+                                    self.cycle_il = None
+                                motion = mo
+                            if f is not None and f != feed_now:
+                                feed_now = f
+                                out.append(FeedRate(f, n))   # (not yielded if the arc fails)
+                            cur, motion, feed_now = call(self._arc, (mo == 20, vals, feed_now,
+                                                                     False),
+                                                         cur, motion, feed_now, n, text)
+                            if out:
+                                yield from out
+                                out.clear()
+                            continue
+                # any other plain line, word by word
+                p0 = 0
+                if text[:1] in "Nn \t":
+                    m = head(text)
+                    if m is not None:
+                        p0 = m.end()
+                toks = findall(text, p0)
+                if not toks:
+                    break
+                if len(toks) == 1:
+                    letter, number, bad = toks[0]
+                    if not bad and letter in "Gg" and float(number) == 80.0:
+                        motion = None          # G80 alone: what _run_block does
+                        self.cycle_il = None
+                        continue
+                new = None
+                seen = 0
+                g = -1
+                f = None
+                for letter, number, bad in toks:
+                    if bad:
+                        break
+                    letter = upper[letter]
+                    i = axis_get(letter)
+                    if i is not None:
+                        if g < 0 and motion != 0 and motion != 10:
+                            break              # arc / cycle modal: _fast_words
+                        bit = 1 << i
+                        if seen & bit:
+                            break
+                        seen |= bit
+                        if new is None:
+                            new = list(cur)
+                        v = float(number)
+                        if i < 3:
+                            v *= u
+                        new[i] = v + off[i] if absolute else new[i] + v
+                    elif letter == "G":
+                        v = float(number)
+                        if v == 0.0 or v == 1.0:
+                            if g >= 0:
+                                bad = "G"      # two G words: the parser's path
+                                break
+                            g = 0 if v == 0.0 else 10
+                        else:
+                            break              # G2, G99 G81 ...: _fast_words
+                    elif letter == "F":
+                        if f is not None:
+                            break
+                        f = float(number)
+                    else:
+                        break
+                else:
+                    bad = None
+                if bad is not None:            # the word loop stopped early
+                    if bad:
+                        break                  # not a plain line: the parser's path
+                    pairs = _token_pairs(toks)
+                    if pairs is None:
+                        break
+                    state = call(self._fast_words, (pairs, None), cur, motion, feed_now, n, text)
+                    if state is None:
+                        break                  # declined: the general path
+                    cur, motion, feed_now = state
+                    if out:
+                        yield from out
+                        out.clear()
+                    continue
+            # a G0/G1 line (or F alone): what _fast_words does with it
+            mo = motion if g < 0 else g
+            if mo == 0:
+                simple = True
+            elif mo == 10:
+                simple = not ((new is not None or g >= 0) and (
+                    f * u if f is not None else feed_now) <= 0.0)
+            else:                              # arcs, cycles, no motion mode yet
+                simple = new is None and g < 0 and f is not None
+            if not simple:
+                pairs = _token_pairs(toks) if toks is not None else None
+                if pairs is None:
+                    break                      # (a shape line: _fast_words would decline it)
+                state = call(self._fast_words, (pairs, None), cur, motion, feed_now, n, text)
+                if state is None:
+                    break
+                cur, motion, feed_now = state
+                if out:
+                    yield from out
+                    out.clear()
+                continue
+            if g >= 0:
+                if g != motion:
+                    self.cycle_il = None
+                motion = g
+            if f is not None:
+                f *= u
+                if f != feed_now:
+                    feed_now = f
+                    yield FeedRate(f, n)
+            if new is None:
+                if g < 0:
+                    continue                   # F only
+                end = cur
+            else:
+                end = tuple(new)
+            if mo == 0:                        # new_rapid / new_feed, inlined
+                seg = RapidTwin()
+                seg.start = cur
+                seg.end = end
+                seg.line = n
+                seg.origin = "g0"
+                seg.kind = "rapid"
+                seg.__class__ = Rapid
+            else:
+                seg = FeedTwin()
+                seg.start = cur
+                seg.end = end
+                seg.feed_mm_min = feed_now
+                seg.line = n
+                seg.origin = "g1"
+                seg.inverse_time = False
+                seg.kind = "feed"
+                seg.__class__ = Feed
+            cur = end
+            yield seg
+        else:
+            item = None
+        self.pos = list(cur)
+        self.pos_t = cur
+        self.motion = motion
+        self.feed = feed_now
+        if n != n0:
+            main._pos = self.line = n
+            self.next_line = n + 1
+        return item
+
+    def _hot_call(self, method, args: tuple, cur: tuple, motion, feed: float, n: int,
+                  text: str) -> "tuple | None":
+        """Run a general-path method for a line of :meth:`_plain_lines`: the loop's state is
+        written back first and read again after. ``(position, motion, feed)`` after the line, or
+        None when the method declined the line (having changed nothing)."""
+        self.pos = list(cur)
+        self.pos_t = None
+        self.motion = motion
+        self.feed = feed
+        self.line = n
+        self.block = None
+        self.text = text
+        try:
+            if method(*args) is False:
+                return None
+        except GCodeError as exc:
+            self.main_reader._pos = n
+            self.next_line = n + 1
+            self._record(exc)
+        cur = self.pos_t
+        if cur is None:
+            cur = tuple(self.pos)
+        return cur, self.motion, self.feed
 
     def _fast(self, blk: Block) -> bool:
         """The hot path for the lines CAM programs are made of: literal axis/F words with at most
