@@ -32,9 +32,14 @@ expanded). Not supported (a positioned error): G33/G76 threading motion under ``
 probing, G41.1/G42.1 and non-zero cutter compensation (accepted, warned, not applied), G52,
 coordinate system rotation (G10 L2 R), UVW axes.
 
-Speed: most CAM lines are read by a fused hot path (:func:`plain_words` straight from the text,
-then :meth:`Interpreter._fast_words`), proved equal to the parser + general path by tests; the
-general path (:meth:`Interpreter._execute`) handles everything else.
+Speed: most CAM lines never reach the parser. :meth:`Interpreter._plain_lines` reads the next
+lines of the main program straight from the text while they are literal words: the commonest
+shapes (a G0/G1 move, an arc, a canned-cycle hole) by one regular-expression match each, other
+plain lines word by word (:func:`plain_words`'s reading), with the state in locals; G0/G1 moves
+are made there, arcs and holes go straight to :meth:`Interpreter._arc` / ``_cycle``, other plain
+lines to :meth:`Interpreter._fast_words`. The parser itself (lark) is imported only when a line
+needs the grammar. Tests prove the hot paths equal to the parser + general path
+(:meth:`Interpreter._execute`, which handles everything else) on every corpus program.
 """
 
 from __future__ import annotations
@@ -98,7 +103,9 @@ _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 def plain_words(text: str) -> "list[tuple[str, float]] | None":
     """``[(letter, value), ...]`` of a plain line, or None when the line needs the parser.
 
-    Equal, by test on every corpus line, to the words ``gcode.parser.parse_line`` gives."""
+    Equal, by test on every corpus line, to the words ``gcode.parser.parse_line`` gives. (The hot
+    loop, :meth:`Interpreter._plain_lines`, reads the lines that are not of a common shape the
+    same way, inline.)"""
     pos = 0
     if text[:1] in "Nn \t":
         m = _PLAIN_HEAD.match(text)
