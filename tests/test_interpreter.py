@@ -670,6 +670,8 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G21 G91 F100\nG1 X1 Y1\nX1\nG90 X1\nG20 X1 Y1 Z1 F10\nG0 X0\nM2\n",
     "G21 G90\nG1 X1 F0\nM2\n",
     "G21 G90\nG2 X1 Y1 F100\nM2\n",                  # an arc without centre: error after F
+    "G21 G90 F100\n(a)\nN5 (b)\n  n6(c)\t\n(MSG, hi)\nN7 ( msg,lo)\n(x (y))\n(z)(w)\nG1 X1 (c)\n"
+    "/(d)\n(\u00e9t\u00e9)\nM2\n",
     "G21 G90 F100 G0 Z5\nG81 X1 Z-1 R1\nX2 Y1\nZ-2 R2 F50\nX3 R-3 F70\nM2\n",  # R below Z
     "G21 G90 F100 G0 Z5\nG98 G83 X1 Z-1 R1 Q.4\nX2 Q.3\nN9 Y2 F80\nG99 G73 X0 Z-2 R1 Q1\n"
     "X1\nG82 X2 Z-1 R1 P.5\nX3\nY3 P1\nG80\nX0 Y0\nM2\n",
