@@ -35,7 +35,7 @@ Method (why it is not the thesis's forward Euler at Ts = 1e-4 s over every step)
 * **Field weakening off** (``field_weakening = false``): v_d is not a free input but the decoupling
   feed-forward v_d = -ω L i_q, so i_d stays exactly 0 (a conventional drive); the voltage limit is
   checked at the substeps.
-* :func:`estimate_steps` is a closed-form trapezoid estimate that ``plan_rapid`` uses to rank axes.
+* :func:`estimate_steps` is a quasi-steady estimate that ``plan_rapid`` uses to rank axes.
 
 Negative moves use the mirror symmetry of (6.14) (i_q, v_q, ω, θ change sign; i_d, v_d do not, the
 limit sets are symmetric in q); gravity, which breaks the symmetry, flips sign in the mirrored frame.
@@ -53,6 +53,7 @@ import numpy as np
 from planner import nlp_compile
 from planner.machine import Axis
 from planner.plan import AxisSolution
+from planner.pmsm_estimate import ot_time_estimate_s
 from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon,
                                 holding_current_a, params_of, simulate_foh, voltage_hexagon,
                                 voltage_violation)
@@ -64,7 +65,11 @@ except ImportError:                       # C's module has not landed yet: a com
     class PlanRejected(Exception):
         """The optimal move could not be used; the rapid keeps its conventional profile."""
 
-M_INTERVALS = 96                # coarse shooting intervals
+M_INTERVALS = 96                # coarse shooting intervals (of a move up to MAX_OMEGA_DT ...)
+MAX_OMEGA_DT = 1.2              # electrical rad per RK4 substep at the top speed; longer moves
+                                # take 2x, 4x, 8x the intervals (RK4 on the dq rotation is
+                                # unstable beyond 2.8 and inaccurate well before)
+MAX_INTERVALS = 768
 GRADED_INTERVALS = 8            # intervals at each end shrinking geometrically ...
 GRADE_RATIO = 1.6               # ... by this ratio each
 PHASES = 1                      # 1: one end-graded grid; 2: accelerating + decelerating phases
@@ -81,6 +86,8 @@ IPOPT_OPTIONS = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
     "ipopt.max_iter": 150, "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-5,
     "ipopt.mu_strategy": "adaptive",
+    "ipopt.max_cpu_time": 20.0,         # a bound on a stuck solve (they take 0.05-1 s)
+    "show_eval_warnings": False,        # NaN reports go to IPOPT (it backtracks), not stderr
 }
 # from a cached neighbour's solution and multipliers: start near the end of its barrier path
 IPOPT_WARM_OPTIONS = {
@@ -387,11 +394,27 @@ def _current_row_bounds(p: PMSMParams, S: int) -> "tuple[np.ndarray, np.ndarray]
             np.concatenate([np.tile(mid_hi, n_mid), end_hi]))
 
 
-def _problem(p: PMSMParams, free_time: bool) -> _Problem:
-    key = (*_structure(p), free_time, M_INTERVALS, RK4_SUBSTEPS, CHECK_EVERY)
+def _problem(p: PMSMParams, free_time: bool, M: "int | None" = None) -> _Problem:
+    M = M_INTERVALS if M is None else M
+    key = (*_structure(p), free_time, M, RK4_SUBSTEPS, CHECK_EVERY)
     if key not in _PROBLEMS:
-        _PROBLEMS[key] = _build(*_structure(p), free_time)
+        _PROBLEMS[key] = _build(*_structure(p), free_time, M)
     return _PROBLEMS[key]
+
+
+def intervals_for(p: PMSMParams, T_s: float) -> int:
+    """Shooting intervals for a move of about ``T_s``: ``M_INTERVALS``, doubled until an interior
+    RK4 substep turns the dq frame by at most ``MAX_OMEGA_DT`` at the axis's top speed. Raises
+    PlanRejected beyond ``MAX_INTERVALS`` (the move keeps its conventional profile)."""
+    w = _speed_scale(p)
+    M = M_INTERVALS
+    while w * T_s * float(grid_shape(M).max()) / RK4_SUBSTEPS > MAX_OMEGA_DT:
+        if 2 * M > MAX_INTERVALS:
+            longest = MAX_OMEGA_DT * RK4_SUBSTEPS / (w * float(grid_shape(M).max()))
+            raise PlanRejected(f"PMSM move of about {T_s:.2f} s is longer than the planner's "
+                               f"grid resolves on this axis ({longest:.2f} s)")
+        M *= 2
+    return M
 
 
 # ----------------------------------------------------------------------------------------------
@@ -429,10 +452,10 @@ def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Proble
     M = prob.M
     # only neighbours within a factor WARM_RATIO in distance: a far one starts IPOPT worse than
     # the cubic profile does
-    cached = [c for c in _WARM.get((p, kind), []) if abs(math.log(c[0] / theta_e)) < WARM_LOG]
+    cached = [c for c in _WARM.get((p, kind, M), []) if abs(math.log(c[0] / theta_e)) < WARM_LOG]
     n_tau = PHASES if prob.free_time else 0
     if not cached:                      # the other kind's solution has the same layout
-        other = [c for c in _WARM.get((p, "oe" if kind == "ot" else "ot"), [])
+        other = [c for c in _WARM.get((p, "oe" if kind == "ot" else "ot", M), [])
                  if abs(math.log(c[0] / theta_e)) < WARM_LOG]
         if other:
             z = min(other, key=lambda c: abs(math.log(c[0] / theta_e)))[1][:6 * (M + 1)]
@@ -466,11 +489,11 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
            free_time: bool, kind: str, z_start: "np.ndarray | None" = None) -> _Coarse:
     """One IPOPT solve; ``z_start``: the initial point (else the nearest cached solution or a
     cubic profile, :func:`_guess`)."""
-    prob = _problem(p, free_time)
+    prob = _problem(p, free_time, len(h))
     M = prob.M
     i_hold = holding_current_a(p, direction)
     par = np.concatenate([[theta_e, direction, i_hold, T_ref], h, _machine_vector(p)])
-    lbg, ubg = _g_bounds(p)
+    lbg, ubg = _g_bounds(p, M)
     lbx, ubx = prob.lbx.copy(), prob.ubx.copy()
     # boundary conditions: rest at 0 with the holding current; rest on target
     x0 = np.array([0.0, i_hold / p.I_max_a, 0.0, 0.0])
@@ -500,13 +523,13 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
         h_s = h
     T = float(np.sum(h_s))
     T1 = float(np.sum(h_s[:m])) if PHASES == 2 else 0.5 * T
-    _remember(p, kind, theta_e, z, T, (np.asarray(sol["lam_x"]).ravel(),
-                                       np.asarray(sol["lam_g"]).ravel()))
+    _remember(p, kind, M, theta_e, z, T, (np.asarray(sol["lam_x"]).ravel(),
+                                          np.asarray(sol["lam_g"]).ravel()))
     return _Coarse(z=z, h_s=h_s, T_s=T, split=T1 / T if T > 0 else 0.5)
 
 
-def _remember(p, kind, theta_e, z, T, lam, keep: int = 24):
-    lst = _WARM.setdefault((p, kind), [])
+def _remember(p, kind, M, theta_e, z, T, lam, keep: int = 24):
+    lst = _WARM.setdefault((p, kind, M), [])
     lst.append((theta_e, z, T, lam))
     if len(lst) > keep:
         del lst[0]
@@ -528,7 +551,8 @@ def _ot_coarse(p: PMSMParams, theta_e: float, direction: float) -> _Coarse:
     key = (p, round(theta_e, 9), direction)
     if key not in _OT_CACHE:
         T_ref = _trapezoid_time(p, theta_e)
-        _OT_CACHE[key] = _solve(p, theta_e, direction, grid_shape(), T_ref, True, "ot")
+        M = intervals_for(p, T_ref)
+        _OT_CACHE[key] = _solve(p, theta_e, direction, grid_shape(M), T_ref, True, "ot")
     return _OT_CACHE[key]
 
 
@@ -568,7 +592,7 @@ def _fixed(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts: fl
         return _FINE_CACHE[key]
     t0 = time.perf_counter()
     # the OT's grid shape, stretched to n_steps·Ts (so the OT solution stays a feasible start)
-    h = grid_shape() * (n_steps * Ts)
+    h = grid_shape(intervals_for(p, n_steps * Ts)) * (n_steps * Ts)
     co = _solve(p, theta_e, direction, h, float(n_steps * Ts), False, "oe", z_start)
     M = len(h)
     U = co.z[4 * (M + 1):6 * (M + 1)].reshape(M + 1, 2) * p.V_max_v
@@ -690,20 +714,19 @@ def _still(axis: Axis, Ts: float, n_steps: int, role: str) -> AxisSolution:
 # Public interface
 
 
+# how far below min_steps estimate_steps may be (planner.rapid searches every axis within it):
+# -6 % on the datasheet mill's 600 mm moves, within 1 % on the thesis machines
+ESTIMATE_REL_ERROR = 0.07
+
+
 def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    """A closed-form estimate of :func:`min_steps` (no NLP), for ranking the axes of a rapid:
-    a trapezoid at full-current acceleration (less the load torques) and the field-weakening
-    speed ω_idmin (6.35) -- ω_b (6.22) with field weakening off. Within a few % of the OT time on
-    the thesis machines (lab: 0.524 vs 0.525 s; notional: 0.298 vs 0.2825 s)."""
+    """A cheap estimate of :func:`min_steps` (no NLP), for ranking the axes of a rapid: the
+    quasi-steady bang-bang time of :mod:`planner.pmsm_estimate`, 0-6 % low on the presets."""
     p = params_of(axis)
     theta_e = abs(distance_rad) * p.pole_pairs
     if theta_e == 0.0:
         return 0
-    load = p.pole_pairs * (p.static_torque_n_m + abs(p.gravity_torque_n_m)) / p.J_kg_m2
-    a = max(p.accel_per_a_e * p.I_max_a - load, 1e-9 * p.accel_per_a_e * p.I_max_a)
-    w = p.omega_idmin_e if p.field_weakening else p.base_speed_e
-    T = 2.0 * math.sqrt(theta_e / a) if theta_e <= w * w / a else theta_e / w + w / a
-    return max(1, math.ceil(T / Ts))
+    return max(1, math.ceil(ot_time_estimate_s(p, theta_e) / Ts))
 
 
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
@@ -727,7 +750,7 @@ def _ot_fine(axis: Axis, distance_rad: float, Ts: float) -> "tuple[int, _Fine | 
         # the free-time optimum itself, held at rest for the last fraction of a step: no second
         # NLP (a fixed-time copper-loss re-solve at N·Ts, TOMPC's last step, changes next to
         # nothing with less than one step of slack and cost as much as the OT solve)
-        M = M_INTERVALS
+        M = len(co.h_s)
         U = co.z[4 * (M + 1):6 * (M + 1)].reshape(M + 1, 2) * p.V_max_v
         X, vd, vq = _resimulate(p, theta_e, direction, co.h_s, U, n, Ts)
         fine = _Fine(n, X, vd, vq, time.perf_counter() - t0)

@@ -46,7 +46,8 @@ LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
-ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest estimate
+ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest
+                            # estimate, or a solver's own ESTIMATE_REL_ERROR when larger
 
 
 class PlanRejected(Exception):
@@ -336,8 +337,10 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
         # axis left out that were slower could not reach in N steps and its OE solve would fail
         est = {n: _estimate_steps(machine.axes[n], dist[n], Ts) for n in moving}
         top = max(est.values())
+        margin = max([ESTIMATE_MARGIN] + [getattr(solver_for(machine.axes[n]),
+                                                  "ESTIMATE_REL_ERROR", 0.0) for n in moving])
         steps = {n: _min_steps(machine.axes[n], dist[n], Ts) for n in moving
-                 if est[n] >= top * (1.0 - ESTIMATE_MARGIN) - 3}
+                 if est[n] >= top * (1.0 - margin) - 3}
     except PlanRejected:
         raise
     except Exception as exc:

@@ -14,6 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from planner import load_machine
+from planner.rapid import PlanRejected
 from planner.machine import Axis, PMSMMotor
 from planner.pmsm_model import (current_polygon, dq_rhs, params_of, simulate_foh, simulate_zoh,
                                 voltage_hexagon)
@@ -246,3 +247,42 @@ def test_zero_move_and_oe_in_too_short_a_time():
     from planner.rapid import PlanRejected
     with pytest.raises(PlanRejected):
         pmsm_ocp.solve_oe(ax, 10.0, n // 2, TS)
+
+
+# --- long moves ------------------------------------------------------------------------------------
+
+def test_a_long_move_gets_a_finer_grid_and_stays_within_its_bounds():
+    """60 revolutions (2.8 s) on the lab axis: RK4 on the 96-interval grid would turn the dq frame
+    by ~2.5 rad per substep (it diverged: NaN); the grid doubles instead. The OT time lies between
+    the unlimited-speed bound 2·sqrt(θ/a) and the trapezoid at ω_b with i_d = 0 (field weakening
+    only shortens it), and the trajectory keeps the current circle."""
+    ax = lab()
+    p = params_of(ax)
+    theta_m = 600.0 * ax.rad_per_mm
+    assert pmsm_ocp.intervals_for(p, 2.8) > pmsm_ocp.M_INTERVALS
+    ot = pmsm_ocp.solve_ot(ax, theta_m, TS)
+    T = ot.n_steps * TS
+    a = p.accel_per_a_e * p.I_max_a
+    theta_e = theta_m * p.pole_pairs
+    assert 2.0 * math.sqrt(theta_e / a) < T < theta_e / p.base_speed_e + p.base_speed_e / a
+    tr = ot.trajectory
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= p.I_max_a * (1 + 1e-6)
+    assert tr.theta_rad[-1] == pytest.approx(theta_m, abs=1e-9)
+
+
+def test_a_move_too_long_for_the_grid_is_rejected_with_its_reason():
+    ax = lab()
+    with pytest.raises(PlanRejected, match="longer than the planner's grid resolves"):
+        pmsm_ocp.solve_ot(ax, 5000.0 * ax.rad_per_mm, TS)          # 500 revolutions, ~24 s
+
+
+@pytest.mark.parametrize("preset", ["thesis-pmsm-lab", "thesis-pmsm-notional", "vmc-yaskawa-sgmsh"])
+def test_estimate_ranks_within_its_declared_error_of_the_ot(preset):
+    """plan_rapid searches every axis whose estimate is within ESTIMATE_REL_ERROR of the slowest:
+    the estimate must lie in [1 - that, 1] x the OT's steps (the NLP), short and long moves."""
+    ax = load_machine(preset).axes["z" if preset.startswith("vmc") else "x"]
+    for d_mm in (2.0, 50.0, 400.0):
+        rad = d_mm * ax.rad_per_mm
+        est = pmsm_ocp.estimate_steps(ax, rad, TS)
+        n = pmsm_ocp.min_steps(ax, rad, TS)
+        assert n * (1 - pmsm_ocp.ESTIMATE_REL_ERROR) <= est <= n + 1, (d_mm, est, n)
