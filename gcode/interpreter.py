@@ -84,18 +84,24 @@ _FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c i
 _PLAIN_TOKEN = re.compile(
     r"[ \t]*(?:([GXYZABCFIJKRPQLgxyzabcfijkrpql])[ \t]*([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))|(.))",
     re.ASCII)
-_NUMBER = r"([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))"
-#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [F..], in this order,
-#: upper case, at most one space between words.
-_PLAIN_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([01]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
-                          rf"(?:Z{_NUMBER} ?)?(?:F{_NUMBER} ?)?", re.ASCII)
-#: ... and the commonest arc line: [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
-_ARC_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:G0?([23]) ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?"
-                        rf"(?:Z{_NUMBER} ?)?(?:I{_NUMBER} ?)?(?:J{_NUMBER} ?)?(?:R{_NUMBER} ?)?"
-                        rf"(?:F{_NUMBER} ?)?", re.ASCII)
+
+
+def _shape(g_codes: str, letters: str) -> "re.Pattern":
+    """A line of one shape: ``[N..] [G<g_codes>] [<letter>..] ...``, each word optional, in the
+    order of ``letters``, upper case, at most one space between words; groups: the G digit, then
+    each letter's number. Every word is atomic and possessive: a line of another shape fails at
+    once instead of retrying every split of its numbers (that was 10x slower on 4-axis lines)."""
+    number = r"([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))"
+    return re.compile(r"(?>N[0-9]+ ?)?+" + (rf"(?>G0?([{g_codes}]) ?)?+" if g_codes else "")
+                      + "".join(rf"(?>{letter}{number} ?)?+" for letter in letters), re.ASCII)
+
+
+#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [F..]
+_PLAIN_SHAPE = _shape("01", "XYZF")
+#: ... the commonest arc line: [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
+_ARC_SHAPE = _shape("23", "XYZIJRF")
 #: ... and a canned-cycle hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
-_CYCLE_SHAPE = re.compile(rf"(?:N[0-9]+ ?)?(?:X{_NUMBER} ?)?(?:Y{_NUMBER} ?)?(?:Z{_NUMBER} ?)?"
-                          rf"(?:R{_NUMBER} ?)?(?:Q{_NUMBER} ?)?(?:F{_NUMBER} ?)?", re.ASCII)
+_CYCLE_SHAPE = _shape("", "XYZRQF")
 _PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
 _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 

@@ -893,3 +893,34 @@ def test_hot_paths_equal_the_general_path_with_line_numbers(text, tmp_path, monk
         hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc", errors=errors)
         assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc",
                                          errors=errors), (text, errors)
+
+
+def test_line_shapes_read_what_the_parser_reads(corpus):
+    """Where a hot-loop shape regex matches a line, its words are exactly the parser's (and
+    the line has nothing else), on every corpus line and on the benchmark's program."""
+    import subprocess
+    import sys
+    from gcode.interpreter import _ARC_SHAPE, _CYCLE_SHAPE, _PLAIN_SHAPE
+    from gcode.parser import parse_line
+    from tests.conftest import ROOT, corpus_files
+    shapes = ((_PLAIN_SHAPE, "GXYZF"), (_ARC_SHAPE, "GXYZIJRF"), (_CYCLE_SHAPE, "XYZRQF"))
+    texts = []
+    for path in corpus_files():
+        texts += [t for _, t in Source.from_path(path).numbered_texts()]
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "gen_program.py"), "5000", "-"],
+                         capture_output=True, text=True, check=True)
+    texts += out.stdout.splitlines() + ["G0", "G00", "G01 X1", "G10 L2", "G1X1.5.5", "X1 ",
+                                        "X1  Y2", "N10", "N10G1", "G0 1", "X+.5Y-5.", "G02X1I1"]
+    matched = 0
+    for text in texts:
+        for regex, letters in shapes:
+            m = regex.fullmatch(text)
+            if m is None:
+                continue
+            words = [(letter, float(v)) for letter, v in zip(letters, m.groups()) if v is not None]
+            if words:
+                blk = parse_line(text)
+                assert [(w.letter, w.value) for w in blk.words] == words, text
+                assert not (blk.comments or blk.assignments or blk.block_delete), text
+                matched += 1
+    assert matched > 200_000
