@@ -96,8 +96,8 @@ def _shape(g_codes: str, letters: str) -> "re.Pattern":
                       + "".join(rf"(?>{letter}{number} ?)?+" for letter in letters), re.ASCII)
 
 
-#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [F..]
-_PLAIN_SHAPE = _shape("01", "XYZF")
+#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [A..] [B..] [C..] [F..]
+_PLAIN_SHAPE = _shape("01", "XYZABCF")
 #: ... the commonest arc line: [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
 _ARC_SHAPE = _shape("23", "XYZIJRF")
 #: ... and a canned-cycle hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
@@ -377,10 +377,11 @@ class Interpreter:
             toks = None
             m = shape(text) if absolute and (motion == 0 or motion == 10) else None
             if m is not None:
-                # [N..] [G0|G1] [X..] [Y..] [Z..] [F..]
-                gs, x, y, z, f = m.groups()
+                # [N..] [G0|G1] [X..] [Y..] [Z..] [A..] [B..] [C..] [F..]
+                gs, x, y, z, a, b, c, f = m.groups()
                 g = -1 if gs is None else 0 if gs == "0" else 10
-                if x is None and y is None and z is None:
+                if x is None and y is None and z is None and a is None and b is None \
+                        and c is None:
                     new = None
                 else:
                     new = list(cur)
@@ -390,6 +391,12 @@ class Interpreter:
                         new[1] = float(y) * u + off[1]
                     if z is not None:
                         new[2] = float(z) * u + off[2]
+                    if a is not None:              # (rotary axes: degrees, no unit scale)
+                        new[3] = float(a) + off[3]
+                    if b is not None:
+                        new[4] = float(b) + off[4]
+                    if c is not None:
+                        new[5] = float(c) + off[5]
                 if f is not None:
                     f = float(f)
             else:

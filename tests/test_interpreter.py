@@ -664,6 +664,7 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G20 G91 F10\ng1 x1 y.5\nX-1 Z+.25 F20\nG90 G0 X0\nM2\n",
     "G21 G90 F100 G81 X1 Y1 Z-1 R1\nX2\nY3 F50\nG80\nX4\nM2\n",
     "G21 G90 G55 G10 L2 P2 X10\nG0 X1 A30\nG1 B5 C6 F100\nM2\n",
+    "G21 G90 G10 L2 P1 X1 A10 B20 C30\nG54 G0 X1 A1\nG1 Y2 B2 F100\nZ3 C3\nG20 X1 A1 B1 C1\nM2\n",
     "G21 G90 F100\nG1 X1\n",                          # no program end: EOF
     "G21 G90\nG01 X1 F100\nG00 Y2\nG1X3Y4Z5F200\nN7G0X0 \nG0 Z1 F100\nG1\nF300\nM2\n",
     "G21 G90 F100\nG1 X1.5.5\nG1 X 2\nG1 Y-.5 Z+.5\nG10 L20 P1 X0\nG0 X1\nM2\n",
@@ -903,7 +904,7 @@ def test_line_shapes_read_what_the_parser_reads(corpus):
     from gcode.interpreter import _ARC_SHAPE, _CYCLE_SHAPE, _PLAIN_SHAPE
     from gcode.parser import parse_line
     from tests.conftest import ROOT, corpus_files
-    shapes = ((_PLAIN_SHAPE, "GXYZF"), (_ARC_SHAPE, "GXYZIJRF"), (_CYCLE_SHAPE, "XYZRQF"))
+    shapes = ((_PLAIN_SHAPE, "GXYZABCF"), (_ARC_SHAPE, "GXYZIJRF"), (_CYCLE_SHAPE, "XYZRQF"))
     texts = []
     for path in corpus_files():
         texts += [t for _, t in Source.from_path(path).numbered_texts()]
