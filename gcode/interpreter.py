@@ -102,6 +102,8 @@ _PLAIN_SHAPE = _shape("01", "XYZABCF")
 _ARC_SHAPE = _shape("23", "XYZIJRF")
 #: ... and a canned-cycle hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
 _CYCLE_SHAPE = _shape("", "XYZRQF")
+#: ... and a line of one comment: [N..] ( ... ) (what gcode.lexer.parse_fast reads as such)
+_COMMENT_LINE = re.compile(r"[ \t]*(?:[Nn][ \t]*[0-9]+)?[ \t]*\(([^()]*)\)[ \t]*", re.ASCII)
 _PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
 _UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
 
@@ -347,10 +349,11 @@ class Interpreter:
         locals: the commonest shapes by one regular-expression match each (a G0/G1 move, an arc,
         a canned-cycle hole), other plain lines word by word (:data:`_PLAIN_TOKEN`); G0/G1 moves
         are made right here, arcs and cycle holes go straight to :meth:`_arc` / :meth:`_cycle`,
-        other plain lines to :meth:`_fast_words`. It all means exactly what the parser and the
-        general path mean (tests/test_interpreter.py: hot paths on == off on every corpus
-        program). Returns the first line it does not take, ``(line_no, text)``, for the general
-        path, or None at the end of the file; the state is written back either way."""
+        other plain lines to :meth:`_fast_words`; a line of one comment (not ``MSG,``) does
+        nothing. It all means exactly what the parser and the general path mean
+        (tests/test_interpreter.py: hot paths on == off on every corpus program). Returns the
+        first line it does not take, ``(line_no, text)``, for the general path, or None at the
+        end of the file; the state is written back either way."""
         out = self.out
         main = self.main_reader
         cur = self.pos_t
@@ -364,6 +367,7 @@ class Interpreter:
         shape = _PLAIN_SHAPE.fullmatch
         arc_shape = _ARC_SHAPE.fullmatch
         cycle_shape = _CYCLE_SHAPE.fullmatch
+        comment_line = _COMMENT_LINE.fullmatch
         findall = _PLAIN_TOKEN.findall
         head = _PLAIN_HEAD.match
         upper = _UPPER
@@ -467,6 +471,10 @@ class Interpreter:
                                 yield from out
                                 out.clear()
                             continue
+                if text[-1:] == ")":
+                    m = comment_line(text)
+                    if m is not None and m.group(1).lstrip()[:4].upper() != "MSG,":
+                        continue               # [N..] (a comment): nothing to do
                 # any other plain line, word by word
                 p0 = 0
                 if text[:1] in "Nn \t":

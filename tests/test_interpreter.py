@@ -925,3 +925,14 @@ def test_line_shapes_read_what_the_parser_reads(corpus):
                 assert not (blk.comments or blk.assignments or blk.block_delete), text
                 matched += 1
     assert matched > 200_000
+    from gcode.interpreter import _COMMENT_LINE
+    comments = 0
+    for text in texts + ["(a)", " N5 ( b ) ", "n6(c)\t", "(x (y))", "(z)(w)", "/(d)", "N1.5 (e)"]:
+        m = _COMMENT_LINE.fullmatch(text)
+        if m is not None:               # a comment-only line, as the parser reads it
+            blk = parse_line(text)
+            assert [c.text for c in blk.comments] == [m.group(1)], text
+            assert not (blk.words or blk.assignments or blk.block_delete or blk.oword
+                        or blk.macro or blk.special or blk.tape_mark), text
+            comments += 1
+    assert comments > 10_000
