@@ -72,9 +72,12 @@ def main() -> None:
     if args.quick:
         cases = cases[::3]
     times = []
-    # one untimed warm-up rapid per machine (numba compile of the re-simulation, first warm start)
+    # untimed warm-up rapids per machine (numba compile of the re-simulation, first warm start,
+    # and the NLPs of the finer grid that long moves use: built once per process, like the
+    # 96-interval ones above)
     pair(lab, "x", "y", 33.0)
     pair(mill, "x", "y", 33.0)
+    pair(mill, "x", "y", 330.0)
     for m, a, b, d, frac in cases:
         clear_solutions()
         dt, T = pair(m, a, b, d, frac)

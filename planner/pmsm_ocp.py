@@ -66,9 +66,12 @@ except ImportError:                       # C's module has not landed yet: a com
         """The optimal move could not be used; the rapid keeps its conventional profile."""
 
 M_INTERVALS = 96                # coarse shooting intervals (of a move up to MAX_OMEGA_DT ...)
-MAX_OMEGA_DT = 1.2              # electrical rad per RK4 substep at the top speed; longer moves
+MAX_OMEGA_DT = 2.0              # electrical rad per RK4 substep at the peak speed; longer moves
                                 # take 2x, 4x, 8x the intervals (RK4 on the dq rotation is
-                                # unstable beyond 2.8 and inaccurate well before)
+                                # unstable beyond 2.83: the lab's 600 mm move diverged at 2.9;
+                                # at 3.1 the mill's 400 mm OT read 0.13 % slower than at 1.45;
+                                # at 2.3 the notional 400 mm move's current bulged 0.04 % out)
+PEAK_OVER_MEAN = 1.6            # peak / mean speed of OT moves (1.55-1.6 on the mill)
 MAX_INTERVALS = 768
 GRADED_INTERVALS = 8            # intervals at each end shrinking geometrically ...
 GRADE_RATIO = 1.6               # ... by this ratio each
@@ -402,17 +405,18 @@ def _problem(p: PMSMParams, free_time: bool, M: "int | None" = None) -> _Problem
     return _PROBLEMS[key]
 
 
-def intervals_for(p: PMSMParams, T_s: float) -> int:
-    """Shooting intervals for a move of about ``T_s``: ``M_INTERVALS``, doubled until an interior
-    RK4 substep turns the dq frame by at most ``MAX_OMEGA_DT`` at the axis's top speed. Raises
-    PlanRejected beyond ``MAX_INTERVALS`` (the move keeps its conventional profile)."""
-    w = _speed_scale(p)
+def intervals_for(p: PMSMParams, theta_e: float, T_s: float) -> int:
+    """Shooting intervals for a move over ``theta_e`` in about ``T_s``: ``M_INTERVALS``, doubled
+    until an interior RK4 substep turns the dq frame by at most ``MAX_OMEGA_DT`` at the move's
+    peak speed (taken as PEAK_OVER_MEAN x the mean). Raises PlanRejected beyond
+    ``MAX_INTERVALS`` (the move keeps its conventional profile)."""
+    w = PEAK_OVER_MEAN * theta_e / max(T_s, 1e-12)
     M = M_INTERVALS
     while w * T_s * float(grid_shape(M).max()) / RK4_SUBSTEPS > MAX_OMEGA_DT:
         if 2 * M > MAX_INTERVALS:
-            longest = MAX_OMEGA_DT * RK4_SUBSTEPS / (w * float(grid_shape(M).max()))
-            raise PlanRejected(f"PMSM move of about {T_s:.2f} s is longer than the planner's "
-                               f"grid resolves on this axis ({longest:.2f} s)")
+            raise PlanRejected(f"PMSM move of {theta_e:.0f} rad (electrical) in about {T_s:.2f} s "
+                               f"is longer than the planner's grid resolves "
+                               f"({MAX_INTERVALS} intervals)")
         M *= 2
     return M
 
@@ -551,7 +555,7 @@ def _ot_coarse(p: PMSMParams, theta_e: float, direction: float) -> _Coarse:
     key = (p, round(theta_e, 9), direction)
     if key not in _OT_CACHE:
         T_ref = _trapezoid_time(p, theta_e)
-        M = intervals_for(p, T_ref)
+        M = intervals_for(p, theta_e, ot_time_estimate_s(p, theta_e))
         _OT_CACHE[key] = _solve(p, theta_e, direction, grid_shape(M), T_ref, True, "ot")
     return _OT_CACHE[key]
 
@@ -592,7 +596,7 @@ def _fixed(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts: fl
         return _FINE_CACHE[key]
     t0 = time.perf_counter()
     # the OT's grid shape, stretched to n_steps·Ts (so the OT solution stays a feasible start)
-    h = grid_shape(intervals_for(p, n_steps * Ts)) * (n_steps * Ts)
+    h = grid_shape(intervals_for(p, theta_e, n_steps * Ts)) * (n_steps * Ts)
     co = _solve(p, theta_e, direction, h, float(n_steps * Ts), False, "oe", z_start)
     M = len(h)
     U = co.z[4 * (M + 1):6 * (M + 1)].reshape(M + 1, 2) * p.V_max_v

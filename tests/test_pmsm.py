@@ -253,13 +253,13 @@ def test_zero_move_and_oe_in_too_short_a_time():
 
 def test_a_long_move_gets_a_finer_grid_and_stays_within_its_bounds():
     """60 revolutions (2.8 s) on the lab axis: RK4 on the 96-interval grid would turn the dq frame
-    by ~2.5 rad per substep (it diverged: NaN); the grid doubles instead. The OT time lies between
+    by ~2.9 rad per substep (it diverged: NaN); the grid doubles instead. The OT time lies between
     the unlimited-speed bound 2·sqrt(θ/a) and the trapezoid at ω_b with i_d = 0 (field weakening
     only shortens it), and the trajectory keeps the current circle."""
     ax = lab()
     p = params_of(ax)
     theta_m = 600.0 * ax.rad_per_mm
-    assert pmsm_ocp.intervals_for(p, 2.8) > pmsm_ocp.M_INTERVALS
+    assert pmsm_ocp.intervals_for(p, theta_m * p.pole_pairs, 2.8) > pmsm_ocp.M_INTERVALS
     ot = pmsm_ocp.solve_ot(ax, theta_m, TS)
     T = ot.n_steps * TS
     a = p.accel_per_a_e * p.I_max_a
