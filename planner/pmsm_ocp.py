@@ -87,7 +87,8 @@ END_TOL_REL = 2e-3              # end-angle error of the re-simulation, fraction
 END_TOL_ABS_E_RAD = 0.02        # ... or this many electrical rad, whichever is larger
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-    "ipopt.max_iter": 150, "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-5,
+    # tol 1e-7 took 10-20 % more iterations for T* 3e-5 shorter (one step of 2712 on the lab)
+    "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-5,
     "ipopt.mu_strategy": "adaptive",
     "ipopt.max_cpu_time": 20.0,         # a bound on a stuck solve (they take 0.05-1 s)
     "show_eval_warnings": False,        # NaN reports go to IPOPT (it backtracks), not stderr
