@@ -93,6 +93,17 @@ IPOPT_OPTIONS = {
     "ipopt.max_cpu_time": 20.0,         # a bound on a stuck solve (they take 0.05-1 s)
     "show_eval_warnings": False,        # NaN reports go to IPOPT (it backtracks), not stderr
 }
+def ipopt_options(base: dict) -> dict:
+    """``base`` with IPOPT's console output at ``$OFFCUT_IPOPT_PRINT_LEVEL`` (0-12; IPOPT's own
+    levels, 5 = one line per iteration) when the user asks for it; silent otherwise."""
+    import os
+    level = os.environ.get("OFFCUT_IPOPT_PRINT_LEVEL", "").strip()
+    if not level.isdigit() or int(level) == 0:
+        return dict(base)
+    return {**base, "ipopt.print_level": min(int(level), 12), "print_time": True,
+            "show_eval_warnings": True}
+
+
 # from a cached neighbour's solution and multipliers: start near the end of its barrier path
 IPOPT_WARM_OPTIONS = {
     "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
@@ -326,8 +337,9 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
     z = ca.vertcat(ca.vec(Xn), ca.vec(Un), *([tau] if free_time else []))
     nlp = {"x": z, "f": f, "g": ca.vertcat(*g), "p": P}
     name = f"pmsm_{'ot' if free_time else 'oe'}_{constraints}_{'fw' if field_weakening else 'nofw'}"
+    opts = ipopt_options(IPOPT_OPTIONS)
     (solver, warm_solver), compiled = nlp_compile.solvers(
-        name, nlp, [IPOPT_OPTIONS, {**IPOPT_OPTIONS, **IPOPT_WARM_OPTIONS}])
+        name, nlp, [opts, {**opts, **IPOPT_WARM_OPTIONS}])
 
     nz = z.shape[0]
     lbx = np.full(nz, -np.inf)

@@ -20,8 +20,10 @@ import math
 import numpy as np
 
 from planner.pmsm_model import PMSMParams, current_polygon, voltage_hexagon
+from planner.pmsm_ocp import ipopt_options
 
-_OPTS = {"ipopt.print_level": int(__import__("os").environ.get("REF_PL", "0")), "print_time": False, "ipopt.sb": "yes"}   # IPOPT defaults otherwise
+# IPOPT defaults otherwise; $OFFCUT_IPOPT_PRINT_LEVEL shows its log (planner.pmsm_ocp)
+_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
 
 
 def _opti(p: PMSMParams, theta_e: float, N: int, T_fixed: "float | None", T_guess: float):
@@ -63,7 +65,7 @@ def _opti(p: PMSMParams, theta_e: float, N: int, T_fixed: "float | None", T_gues
         opti.minimize(T)
     else:
         opti.minimize(0)                              # pure feasibility check at the fixed step
-    opti.solver("ipopt", _OPTS)
+    opti.solver("ipopt", ipopt_options(_OPTS))
     return opti, T
 
 

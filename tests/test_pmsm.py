@@ -238,6 +238,15 @@ def test_vertical_axis_holds_against_gravity_up_and_down(capfd):
     assert out == "" and err == ""
 
 
+def test_ipopt_output_is_shown_when_asked_for(capfd, monkeypatch):
+    monkeypatch.setenv("OFFCUT_IPOPT_PRINT_LEVEL", "5")
+    for cache in ("_PROBLEMS", "_OT_CACHE", "_FINE_CACHE"):
+        monkeypatch.setattr(pmsm_ocp, cache, {})
+    pmsm_ocp.solve_ot(lab(), 7.0, TS)
+    out, _ = capfd.readouterr()
+    assert "EXIT: Optimal Solution Found." in out and "iter" in out
+
+
 def test_zero_move_and_oe_in_too_short_a_time():
     ax = lab()
     assert pmsm_ocp.min_steps(ax, 0.0, TS) == 0
