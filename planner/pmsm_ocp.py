@@ -90,7 +90,9 @@ IPOPT_OPTIONS = {
     # tol 1e-7 took 10-20 % more iterations for T* 3e-5 shorter (one step of 2712 on the lab)
     "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-5,
     "ipopt.mu_strategy": "adaptive",
-    "ipopt.max_cpu_time": 20.0,         # a bound on a stuck solve (they take 0.05-1 s)
+    # a bound on a stuck solve: they take 0.05-1 s (M = 96) to ~3 s (M = 384); a slow OE of the
+    # gravity axis (1.5 mm in 11x its OT time) took 150 iterations of ~0.1 s without converging
+    "ipopt.max_cpu_time": 5.0,
     "show_eval_warnings": False,        # NaN reports go to IPOPT (it backtracks), not stderr
 }
 def ipopt_options(base: dict) -> dict:
@@ -240,14 +242,14 @@ def _interval_function(constraints: str, field_weakening: bool, S: int):
                           accel * i_q - B_J * w - load,
                           w), vd
 
-    def cur_rows(x, full: bool):
-        """Current-limit rows at a checkpoint (the circle or the polygon), and at the interval's
-        end (``full``) ω >= 0 too; bounds in :func:`_current_row_bounds`."""
+    def cur_rows(x):
+        """Current-limit rows at a checkpoint (the circle or the polygon) and ω >= 0; bounds in
+        :func:`_current_row_bounds`."""
         if constraints == "circle":
             c = (x[0] ** 2 + x[1] ** 2) / Ic ** 2
         else:
             c = ca.mtimes(Ai, x[:2]) / Ic
-        return ca.vertcat(c, x[2] / W) if full else c     # last row: ω >= 0 (monotone motion)
+        return ca.vertcat(c, x[2] / W)            # last row: ω >= 0 (monotone motion)
 
     def volt_rows(vd, vq):
         if constraints == "circle":
@@ -273,7 +275,7 @@ def _interval_function(constraints: str, field_weakening: bool, S: int):
             volt.append(volt_rows(vd1, u0[1]))
         x = xn
         if s % CHECK_EVERY == CHECK_EVERY - 1 or s == S - 1:
-            cur.append(cur_rows(x, s == S - 1))
+            cur.append(cur_rows(x))
     if decouple:
         _, vd_end = rhs(x, Ub)
         volt.append(volt_rows(vd_end, Ub[1]))
@@ -393,21 +395,17 @@ def _g_bounds(p: PMSMParams, M: "int | None" = None, S: "int | None" = None
 
 
 def _current_row_bounds(p: PMSMParams, S: int) -> "tuple[np.ndarray, np.ndarray]":
-    """Bounds of one interval's current rows, as :func:`_interval_function` stacks them: at each
-    intermediate checkpoint the circle or the polygon; at the interval's end also ω >= 0 (the
-    speed sign does not bulge between nodes the way |i| on its limit does). Dropping the i_d
-    faces between nodes let |i| out of the circle by 0.05 % in re-simulation."""
-    n_mid = len([s for s in range(S - 1) if s % CHECK_EVERY == CHECK_EVERY - 1])
+    """Bounds of one interval's current rows, as :func:`_interval_function` stacks them: the
+    circle or the polygon, and ω >= 0, at every checkpoint. (Both were tried at the nodes only:
+    without the i_d faces |i| left the circle by 0.05 %; without ω >= 0 a slow OE of the
+    gravity axis reversed between nodes and broke the path check.)"""
+    n = len([s for s in range(S) if s % CHECK_EVERY == CHECK_EVERY - 1 or s == S - 1])
     if p.constraints == "circle":
-        mid_lo, mid_hi = np.array([-np.inf]), np.ones(1)
-        end_lo, end_hi = np.array([-np.inf, -1e-6]), np.array([1.0, np.inf])
+        lo, hi = np.array([-np.inf, -1e-6]), np.array([1.0, np.inf])
     else:
         _, bi = current_polygon(p)
-        b = bi / p.I_max_a
-        mid_lo, mid_hi = np.full(4, -np.inf), b
-        end_lo, end_hi = np.r_[np.full(4, -np.inf), -1e-6], np.r_[b, np.inf]
-    return (np.concatenate([np.tile(mid_lo, n_mid), end_lo]),
-            np.concatenate([np.tile(mid_hi, n_mid), end_hi]))
+        lo, hi = np.r_[np.full(4, -np.inf), -1e-6], np.r_[bi / p.I_max_a, np.inf]
+    return np.tile(lo, n), np.tile(hi, n)
 
 
 def _problem(p: PMSMParams, free_time: bool, M: "int | None" = None) -> _Problem:
@@ -462,24 +460,27 @@ def _trapezoid_time(p: PMSMParams, theta_e: float) -> float:
 
 
 def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Problem,
-           kind: str, i_hold: float) -> "tuple[np.ndarray, tuple | None]":
+           kind: str, i_hold: float, cached_ok: bool = True
+           ) -> "tuple[np.ndarray, tuple | None, bool]":
     """Initial decision vector and multipliers (λ_x, λ_g): the nearest cached solution of the same
     problem kind with its multipliers (its normalised shape carries over between distances),
-    else the other kind's solution or a smooth cubic-position profile, without multipliers."""
+    else the other kind's solution or a smooth cubic-position profile, without multipliers; and
+    whether the start came from a cached solve (``cached_ok`` False: always the cubic)."""
     M = prob.M
     # only neighbours within a factor WARM_RATIO in distance: a far one starts IPOPT worse than
     # the cubic profile does
-    cached = [c for c in _WARM.get((p, kind, M), []) if abs(math.log(c[0] / theta_e)) < WARM_LOG]
+    cached = [c for c in _WARM.get((p, kind, M), []) if abs(math.log(c[0] / theta_e)) < WARM_LOG
+              and cached_ok]
     n_tau = PHASES if prob.free_time else 0
-    if not cached:                      # the other kind's solution has the same layout
+    if not cached and cached_ok:        # the other kind's solution has the same layout
         other = [c for c in _WARM.get((p, "oe" if kind == "ot" else "ot", M), [])
                  if abs(math.log(c[0] / theta_e)) < WARM_LOG]
         if other:
             z = min(other, key=lambda c: abs(math.log(c[0] / theta_e)))[1][:6 * (M + 1)]
-            return (np.concatenate([z, np.full(n_tau, 1.0 / PHASES)]) if n_tau else z.copy()), None
+            return (np.concatenate([z, np.full(n_tau, 1.0 / PHASES)]) if n_tau else z.copy()), None, True
     if cached:
         _, z, _, lam = min(cached, key=lambda c: abs(math.log(c[0] / theta_e)))
-        return z.copy(), lam      # (τ is relative to T_ref, which scales with the distance)
+        return z.copy(), lam, True      # (τ is relative to T_ref, which scales with the distance)
     I, V = p.I_max_a, p.V_max_v
     W = max(p.omega_idmin_e if p.field_weakening else p.base_speed_e, 1.0)
     t = np.concatenate([[0.0], np.cumsum(h)])
@@ -499,7 +500,7 @@ def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Proble
     z = np.concatenate(parts)
     if not p.field_weakening:
         z[4 * (M + 1):6 * (M + 1):2] = 0.0
-    return z, None
+    return z, None, False
 
 
 def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref: float,
@@ -519,15 +520,15 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     lbx[4 * M:4 * M + 4] = ubx[4 * M:4 * M + 4] = xN
     T0 = T_ref if free_time else float(np.sum(h))
     hh = h * T_ref / PHASES if free_time else h
-    z0, lam = _guess(p, theta_e, T0, hh, prob, kind, i_hold) if z_start is None else (z_start, None)
-    if lam is not None and kind in WARM_MULTIPLIERS and prob.warm_solver is not None:
-        solver = prob.warm_solver
-        sol = solver(x0=z0, lam_x0=lam[0], lam_g0=lam[1], p=par, lbx=lbx, ubx=ubx, lbg=lbg,
-                     ubg=ubg)
-    else:
-        solver = prob.solver
-        sol = solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = prob.last_stats = solver.stats()
+    z0, lam, from_cache = (_guess(p, theta_e, T0, hh, prob, kind, i_hold) if z_start is None
+                           else (z_start, None, False))
+    sol, stats = _ipopt(prob, kind, z0, lam, par, lbx, ubx, lbg, ubg)
+    if not stats.get("success", False) and from_cache:
+        # a neighbour's solution can start IPOPT in a bad place (seen: an OE 11x slower than its
+        # axis's OT, from a neighbour at another time ratio, ran out of iterations; from the
+        # cubic it took 37): once more from the cubic
+        z0, lam, _ = _guess(p, theta_e, T0, hh, prob, kind, i_hold, cached_ok=False)
+        sol, stats = _ipopt(prob, kind, z0, lam, par, lbx, ubx, lbg, ubg)
     if not stats.get("success", False):
         raise _Infeasible(f"PMSM {'OT' if free_time else 'fixed-time'} NLP did not converge "
                            f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)")
@@ -543,6 +544,19 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     _remember(p, kind, M, theta_e, z, T, (np.asarray(sol["lam_x"]).ravel(),
                                           np.asarray(sol["lam_g"]).ravel()))
     return _Coarse(z=z, h_s=h_s, T_s=T, split=T1 / T if T > 0 else 0.5)
+
+
+def _ipopt(prob: _Problem, kind: str, z0, lam, par, lbx, ubx, lbg, ubg):
+    """One IPOPT run from z0 (and multipliers ``lam`` where this kind warm-starts them)."""
+    if lam is not None and kind in WARM_MULTIPLIERS and prob.warm_solver is not None:
+        solver = prob.warm_solver
+        sol = solver(x0=z0, lam_x0=lam[0], lam_g0=lam[1], p=par, lbx=lbx, ubx=ubx, lbg=lbg,
+                     ubg=ubg)
+    else:
+        solver = prob.solver
+        sol = solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    prob.last_stats = solver.stats()
+    return sol, prob.last_stats
 
 
 def _remember(p, kind, M, theta_e, z, T, lam, keep: int = 24):

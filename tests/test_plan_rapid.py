@@ -197,3 +197,13 @@ def test_property_random_machines(m, a, b):
         assert "slower than G00" not in exc.reason
         return
     _assert_safe(m, plan, a, b)
+
+
+@pytest.mark.xfail(strict=True, raises=PlanRejected, reason=(
+    "known bug (found by the property test above, session 2): for a few downward Z moves, where "
+    "gravity helps, dc_ot's greedy+window search finds no feasible N within estimate + 196 "
+    "steps (1 of 240 distances on a 0.25 mm grid over +-30 mm); the rapid keeps its G00"))
+@pytest.mark.parametrize("start_z, end_z", [(9.369140625, -12.212890625), (0.0, -24.5)])
+def test_downward_z_moves_that_the_ot_search_misses(thesis, start_z, end_z):
+    plan = plan_rapid(thesis, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
+    _assert_safe(thesis, plan, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
