@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcode.motion import Dwell, Feed, Rapid, Spindle
-from gcode.segment_build import FeedTwin, RapidTwin
+from gcode.motion import Dwell, Spindle
+from gcode.segment_build import new_feed, new_rapid
 
 #: LinuxCNC's G83_RAPID_DELTA (0.010 inch): how far above the last depth a peck rapid stops (G83)
 #: and how far a G73 peck backs off.
@@ -82,7 +82,6 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         raise CycleError("canned cycle Q (peck depth) must be positive")
 
     last = tuple(pos)
-    # (new_rapid / new_feed inlined: a cycle line makes several segments, the most of any line)
 
     def traverse(pa: float, pb: float, pc: float) -> None:
         nonlocal last
@@ -90,13 +89,7 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         pos[b] = pb
         pos[c] = pc
         end = tuple(pos)
-        seg = RapidTwin()
-        seg.start = last
-        seg.end = end
-        seg.line = line
-        seg.origin = "cycle"
-        seg.kind = "rapid"
-        seg.__class__ = Rapid
+        seg = new_rapid(last, end, line, "cycle")
         out.append(seg)
         last = end
 
@@ -106,15 +99,7 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         pos[b] = pb
         pos[c] = pc
         end = tuple(pos)
-        seg = FeedTwin()
-        seg.start = last
-        seg.end = end
-        seg.feed_mm_min = feed_mm_min
-        seg.line = line
-        seg.origin = "cycle"
-        seg.inverse_time = inverse_time
-        seg.kind = "feed"
-        seg.__class__ = Feed
+        seg = new_feed(last, end, feed_mm_min, line, "cycle", inverse_time)
         out.append(seg)
         last = end
 
