@@ -51,16 +51,17 @@ def solvers(name: str, nlp: dict, option_sets: "list[dict]") -> "tuple[list, boo
     compiled library), and whether they run compiled code."""
     import casadi as ca
 
-    vms = [ca.nlpsol(name, "ipopt", nlp, o) for o in option_sets]
+    vm = ca.nlpsol(name, "ipopt", nlp, option_sets[0])    # also the source of the C code
+    lib = None
     cc = compiler()
-    if cc is None:
-        return vms, False
-    try:
-        lib = _library(name, vms[0], cc)
-    except (OSError, subprocess.SubprocessError, RuntimeError) as e:
-        log.warning("could not compile the %s NLP (%s); evaluating it in CasADi's virtual "
-                    "machine, which is slower", name, e)
-        return vms, False
+    if cc is not None:
+        try:
+            lib = _library(name, vm, cc)
+        except (OSError, subprocess.SubprocessError, RuntimeError) as e:
+            log.warning("could not compile the %s NLP (%s); evaluating it in CasADi's virtual "
+                        "machine, which is slower", name, e)
+    if lib is None:
+        return [vm] + [ca.nlpsol(name, "ipopt", nlp, o) for o in option_sets[1:]], False
     return [ca.nlpsol(name, "ipopt", str(lib), o) for o in option_sets], True
 
 

@@ -368,7 +368,7 @@ def _g_bounds(p: PMSMParams, M: "int | None" = None, S: "int | None" = None
     the nodes)."""
     M = M_INTERVALS if M is None else M
     S = RK4_SUBSTEPS if S is None else S
-    key = (p, M, S)
+    key = (p, M, S, CHECK_EVERY)
     if key in _G_BOUNDS:
         return _G_BOUNDS[key]
     decouple = not p.field_weakening
