@@ -686,6 +686,9 @@ def test_hot_paths_equal_the_general_path_on_a_generated_program(seed, tmp_path,
     "G21 G90 G10 L2 P1 X1 Y2 Z3\nG54 G0 X1 Y1 Z1\nG1 X2 Y2 Z2 F100\nY3\nZ4\nM2\n",
     "G21 G90 F100\nG2 X2 Y0 I1 J0\nX4 Y0 I1\nG1 X5\nG3 X7 R1\nX9 R1\nM2\n",
     "G21 G90 F100\nG2 X2 I1\nJ1\nR1\nK1\nF50\nG81 X2 Z-1 R1\nI1\nR2\nQ1\nF60\nG80\nM2\n",
+    # line numbers
+    "G21 G90 F100\nN10 G1 X1\nN 20 X2\nn30 x3\nN40\nN50 N60 X4\nN-70 X5\nN80.5 X6\nX7 N90\nM2\n",
+    "G21 G90 F100\nN10G1X1Y2\nN20 G80\nN30 G2 X3 I1\nN40 (c)\nN50 G0 X0\nM2\n",
 ])
 def test_hot_paths_equal_the_general_path_on_edge_cases(text, tmp_path, monkeypatch):
     path = tmp_path / "e.ngc"
@@ -881,19 +884,6 @@ def test_a_plain_program_does_not_load_the_grammar():
             "print('lark' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True"]
-
-
-@pytest.mark.parametrize("text", [
-    "G21 G90 F100\nN10 G1 X1\nN 20 X2\nn30 x3\nN40\nN50 N60 X4\nN-70 X5\nN80.5 X6\nX7 N90\nM2\n",
-    "G21 G90 F100\nN10G1X1Y2\nN20 G80\nN30 G2 X3 I1\nN40 (c)\nN50 G0 X0\nM2\n",
-])
-def test_hot_paths_equal_the_general_path_with_line_numbers(text, tmp_path, monkeypatch):
-    path = tmp_path / "n.ngc"
-    path.write_text(text)
-    for errors in ("raise", "collect"):
-        hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc", errors=errors)
-        assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc",
-                                         errors=errors), (text, errors)
 
 
 def test_line_shapes_read_what_the_parser_reads(corpus):
