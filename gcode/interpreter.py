@@ -56,7 +56,7 @@ from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
 from gcode.lexer import parse_fast
 from gcode.modal import (CYCLES, FANUC_EVENT_G, FANUC_EVENT_M, G_GROUPS, GROUP_NAMES, M_GROUPS,
-                         g_name)
+                         add_g_code, g_name)
 from gcode.motion import (ORIGIN, PLANE_AXES, PLANE_NORMAL, Arc, Coolant, Dwell, Event, Feed,
                           FeedRate, ProgramEnd, Rapid, Segment, Spindle, ToolChange)
 from gcode.segment_build import FeedTwin, RapidTwin, new_arc, new_feed, new_rapid
@@ -851,10 +851,10 @@ class Interpreter:
                 raise self._err(f"unknown G code {g_name(code)}", w.col,
                                 hint=None if self.fanuc else
                                 "if this is a Fanuc/Haas program, try --dialect fanuc")
-            if grp in groups:
-                raise self._err(f"{g_name(groups[grp])} and {g_name(code)} are both in the "
+            clash = add_g_code(groups, grp, code)
+            if clash is not None:
+                raise self._err(f"{g_name(clash)} and {g_name(code)} are both in the "
                                 f"{GROUP_NAMES[grp]} group: one per line", w.col)
-            groups[grp] = code
         mgroups: dict[int, int] = {}
         m_events: list = []
         m_flow: list = []

@@ -70,6 +70,27 @@ FANUC_EVENT_M = frozenset((10, 11, 12, 13, 16, 19, 21, 22, 23, 29, 31, 33, 34, 3
                            144, 145, 146, 147, 148, 149, 150, 155))
 
 
+#: G80 (cancel motion), in tenths.
+G80 = 800
+
+
+def add_g_code(groups: dict[int, int], group: int, code: int) -> "int | None":
+    """Put ``code`` (tenths) of modal ``group`` into a block's ``groups``; the code already there
+    when the two conflict (the caller's error), else None.
+
+    One code per group, with LinuxCNC's exception (``read_g`` in its interp_read.cc): G80 beside
+    another code of its group is ignored, whichever comes first, so the Fanuc-style safe-start
+    line ``G00 G17 G21 G40 G49 G80 G90`` is a G0 block, while ``G0 G1`` or ``G0 G80 G1`` stay
+    errors."""
+    have = groups.get(group)
+    if have is None or have == G80:
+        groups[group] = code
+        return None
+    if code == G80:
+        return None
+    return have
+
+
 def g_name(code10: int) -> str:
     """``G59.1`` for 591, ``G1`` for 10."""
     whole, tenth = divmod(code10, 10)
