@@ -223,20 +223,20 @@ def shared_comments(a: "tuple[list[int], list[str]]", b: "tuple[list[int], list[
     return keep(a), keep(b)
 
 
-def _program_ops(paths, dialect: str):
+def _program_ops(paths, dialect: str, settings=None):
     from gcode import interpret
     from gcode.source import Source
     sources = [Source.from_path(p) for p in paths]
     comments = shared_comments(*(comment_lines(s.lines()) for s in sources))
-    return [(src, operations(interpret(src, dialect=dialect), c))
+    return [(src, operations(interpret(src, dialect=dialect, settings=settings), c))
             for src, c in zip(sources, comments)]
 
 
 def diff_programs(a, b, *, machine: Any = None, dialect: str = "auto", energy: bool = True,
-                  replan_options: Any = None) -> ProgramDiff:
+                  replan_options: Any = None, settings: Any = None) -> ProgramDiff:
     """Diff two program files. ``machine`` is used for the energy comparison (``energy=False``
-    skips the audits: motion only)."""
-    (src_a, ops_a), (src_b, ops_b) = _program_ops((a, b), dialect)
+    skips the audits: motion only); ``settings`` are the interpreter's (``gcode.Settings``)."""
+    (src_a, ops_a), (src_b, ops_b) = _program_ops((a, b), dialect, settings)
     result = ProgramDiff(a=str(a), b=str(b), ops_a=ops_a, ops_b=ops_b,
                          differences=diff_operations(ops_a, ops_b),
                          text_a=src_a.line_text, text_b=src_b.line_text)
@@ -244,9 +244,9 @@ def diff_programs(a, b, *, machine: Any = None, dialect: str = "auto", energy: b
         from energy.pipeline import audit
         from planner.errors import MachineError
         try:
-            result.summary_a = audit(str(a), machine, dialect=dialect,
+            result.summary_a = audit(str(a), machine, dialect=dialect, settings=settings,
                                      replan_options=replan_options, keep_top=0).summary
-            result.summary_b = audit(str(b), machine, dialect=dialect,
+            result.summary_b = audit(str(b), machine, dialect=dialect, settings=settings,
                                      replan_options=replan_options, keep_top=0).summary
         except MachineError as exc:
             # e.g. a 4-axis program on a 3-axis machine: the motion diff still stands

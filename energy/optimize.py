@@ -463,12 +463,12 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
              mode: str = "annotate", tolerance_mm: float = DEFAULT_TOLERANCE_MM,
              dialect: str = "auto", replan_options: Any = None, in_place: bool = False,
              on_segment: "Callable | None" = None, progress: "Callable | None" = None,
-             audit: "Callable | None" = None) -> OptimizeResult:
+             audit: "Callable | None" = None, settings: Any = None) -> OptimizeResult:
     """Audit ``source`` (a path or ``gcode.source.Source``) on ``machine`` and write the annotated
     or rewritten program to ``output`` (atomically; ``None`` = do not write). ``on_segment`` is
     passed on to the audit (the MCAP logger). ``audit`` replaces ``energy.pipeline.audit`` (tests).
     Raises ``ValueError`` for a bad mode/tolerance or when ``output`` is the input without
-    ``in_place``."""
+    ``in_place``. ``settings``: the interpreter's ``gcode.Settings`` (None: its defaults)."""
     from gcode.source import Source
 
     if mode not in MODES:
@@ -485,8 +485,8 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
     collector = _Collector(mode, tolerance_mm, on_segment)
     # a path goes to the audit as a path: it names the file in the summary and sizes the progress
     result = audit(src if isinstance(source, Source) else str(source), machine, dialect=dialect,
-                   replan_options=replan_options,
-                   on_segment=collector, progress=progress)
+                   replan_options=replan_options, on_segment=collector, progress=progress,
+                   **({} if settings is None else {"settings": settings}))
     _energies_from_accounts(collector.rapids, getattr(result, "accounts", None))
     for seg in getattr(result, "segments", None) or []:
         # rapids that were never simulated (zero length, zero time) still get their note

@@ -126,15 +126,15 @@ def _resolve_machine(machine) -> Machine:
     return load_machine(machine)
 
 
-def _motion_of(path_or_source, dialect: str):
-    """The motion stream and a label for the file."""
+def _motion_of(path_or_source, dialect: str, settings=None):
+    """The motion stream and a label for the file (``settings``: ``gcode.Settings`` or None)."""
     if isinstance(path_or_source, (str, os.PathLike)):
         from gcode import interpret
-        return interpret(path_or_source, dialect=dialect), str(path_or_source)
+        return interpret(path_or_source, dialect=dialect, settings=settings), str(path_or_source)
     if hasattr(path_or_source, "lines"):           # a gcode Source
         from gcode import interpret
-        return interpret(path_or_source, dialect=dialect), str(getattr(path_or_source, "path",
-                                                                        "<source>"))
+        return interpret(path_or_source, dialect=dialect, settings=settings), str(
+            getattr(path_or_source, "path", "<source>"))
     return iter(path_or_source), "<motion>"        # already canonical segments
 
 
@@ -158,15 +158,16 @@ class _DialectTap:
 def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None,
           on_segment: "OnSegment | None" = None, keep_top: int = 10,
           progress: "Progress | None" = None,
-          simulation: "SimulationOptions | None" = None) -> AuditResult:
+          simulation: "SimulationOptions | None" = None, settings=None) -> AuditResult:
     """Audit a program: ``path_or_source`` is a path, a ``gcode.Source`` or an iterable of canonical
-    segments; ``machine`` a :class:`Machine`, a preset name or a TOML path. Raises ``GCodeError`` /
+    segments; ``machine`` a :class:`Machine`, a preset name or a TOML path; ``settings`` the
+    interpreter's ``gcode.Settings`` (default: its defaults). Raises ``GCodeError`` /
     ``MachineError`` for the user's mistakes."""
     machine = _resolve_machine(machine)
     sim_opts = simulation or SimulationOptions()
     plant = sim_opts.plant or machine
     dt = machine.sample_time_s
-    motion, label = _motion_of(path_or_source, dialect)
+    motion, label = _motion_of(path_or_source, dialect, settings)
     tap = _DialectTap(motion, dialect)
     total_lines = 0
     if progress is not None and isinstance(path_or_source, (str, os.PathLike)):

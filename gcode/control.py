@@ -150,9 +150,11 @@ class Frame:
 
 @dataclass(slots=True)
 class Control:
-    """An open O-word block or Fanuc WHILE loop: ``kind`` is if/while/do/repeat/fanuc_while."""
+    """An open O-word block, Fanuc WHILE loop or backward GOTO: ``kind`` is
+    if/while/do/repeat/fanuc_while/goto."""
     kind: str
     label: object
     line: int
     count: int = 0          # iterations so far (loop guard) / repeats left for ``repeat``
     taken: bool = False     # an if/elseif branch already ran
+    last_state: object = None   # the state at the previous pass of the head (gcode.runaway)

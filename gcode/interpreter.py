@@ -44,9 +44,11 @@ needs the grammar. Tests prove the hot paths equal to the parser + general path
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
+from itertools import islice
 from pathlib import Path
 from typing import Iterator
 
@@ -57,6 +59,8 @@ from gcode.errors import GCodeError, GCodeErrors
 from gcode.lexer import parse_fast
 from gcode.modal import (CYCLES, FANUC_EVENT_G, FANUC_EVENT_M, G_GROUPS, GROUP_NAMES, M_GROUPS,
                          add_g_code, g_name)
+from gcode.runaway import (RunawayError, budget_message, loop_name, no_progress_message,
+                           same_state)
 from gcode.motion import (ORIGIN, PLANE_AXES, PLANE_NORMAL, Arc, Coolant, Dwell, Event, Feed,
                           FeedRate, ProgramEnd, Rapid, Segment, Spindle, ToolChange)
 from gcode.segment_build import FeedTwin, RapidTwin, new_arc, new_feed, new_rapid
@@ -186,8 +190,12 @@ def interpret(source, *, dialect: str = "auto", settings: "Settings | None" = No
         chosen, reason = dialects.detect(src.raw)
     else:
         chosen, reason = dialects.normalise(dialect), "chosen"
-    return Interpreter(src, chosen, settings or Settings(), errors == "collect",
-                       reason).run()
+    if settings is None:
+        settings = Settings()
+    else:       # a run writes its tool table (G10 L1): never into the caller's settings
+        settings = dataclasses.replace(settings, tools=dict(settings.tools),
+                                       work_offsets=dict(settings.work_offsets))
+    return Interpreter(src, chosen, settings, errors == "collect", reason).run()
 
 
 def read_motion(path, **kw) -> list[Segment]:
@@ -260,7 +268,9 @@ class Interpreter:
         self.named: dict[str, float] = {}
         self.frames: list[Frame] = []
         self.controls: list[Control] = []
-        self.goto_counts: dict[int, int] = {}
+        self.goto_loops: dict[int, Control] = {}
+        self.executed = 0                      # blocks run so far (Settings.max_blocks)
+        self.last_loop: "Control | None" = None   # the loop whose head was passed last
         self.next_line = 1
         self.line = 0
         self.block: "Block | None" = None
@@ -292,7 +302,12 @@ class Interpreter:
             if reader is main and n == main._pos + 1:
                 # the common case: the next line of the main program, read in order
                 if hot and self.fast_state:
-                    item = yield from self._plain_lines(lines)
+                    p0 = main._pos
+                    item = yield from self._plain_lines(
+                        islice(lines, max(self.settings.max_blocks - self.executed, 0)))
+                    self.executed += main._pos - p0 - (item is not None)
+                    if item is None and self.executed >= self.settings.max_blocks:
+                        item = next(lines, None)          # the bound, or the end of the file?
                 else:
                     item = next(lines, None)
                 if item is None:
@@ -322,13 +337,20 @@ class Interpreter:
                     self._record(blk)
                     continue
                 self.line = n
+                self.executed += 1
                 try:
+                    if self.executed > self.settings.max_blocks:
+                        raise RunawayError(budget_message(self.settings.max_blocks,
+                                                          self.last_loop),
+                                           file=reader.source.name, line=n, source_line=blk.text)
                     if not fast(blk):
                         self.pos_t = None
                         self._execute(blk)
                 except _Stop:
                     ended = True
                 except GCodeError as exc:
+                    if isinstance(exc, RunawayError):
+                        ended = True               # (fatal under errors="collect" too)
                     self._record(exc)
                     if not self.collect:
                         ended = True
@@ -1662,16 +1684,37 @@ class Interpreter:
         return ctl[-1]
 
     def _count(self, ctrl: Control, limit_only: bool = False) -> None:
-        ctrl.count += 0 if limit_only else 1
-        if not limit_only and ctrl.count > self.settings.loop_limit:
-            raise GCodeError(
-                f"loop o{ctrl.label} {ctrl.kind} ran more than {self.settings.loop_limit} "
-                "iterations: stopped as a runaway loop (Settings.loop_limit)",
-                file=self.reader.source.name, line=ctrl.line,
+        """One more pass of a loop's head: the per-loop limit (if set) and, for loops that can
+        run for ever (not ``repeat``), the no-progress check of :mod:`gcode.runaway`."""
+        limit = self.settings.loop_limit
+        if limit_only:
+            if limit is not None and ctrl.count > limit:
+                raise RunawayError(f"repeat of more than {limit} iterations",
+                                   file=self.reader.source.name, line=ctrl.line,
+                                   source_line=self._line_text(ctrl.line))
+            return
+        ctrl.count += 1
+        self.last_loop = ctrl
+        if limit is not None and ctrl.count > limit:
+            raise RunawayError(
+                f"loop {loop_name(ctrl)} ran more than {limit} iterations: stopped as a runaway "
+                "loop (Settings.loop_limit)", file=self.reader.source.name, line=ctrl.line,
                 source_line=self._line_text(ctrl.line))
-        if limit_only and ctrl.count > self.settings.loop_limit:
-            raise GCodeError(f"repeat of more than {self.settings.loop_limit} iterations",
-                             file=self.reader.source.name, line=ctrl.line)
+        if same_state(ctrl, self._loop_state()):
+            raise RunawayError(no_progress_message(ctrl), file=self.reader.source.name,
+                               line=ctrl.line, source_line=self._line_text(ctrl.line))
+
+    def _loop_state(self) -> tuple:
+        """Everything a loop's condition or body can read, at a loop head (see
+        :func:`gcode.runaway.same_state`)."""
+        return (dict(self.params), dict(self.named), tuple(self.pos), tuple(self.off),
+                tuple(tuple(w) for w in self.work.values()), tuple(self.g92), tuple(self.tlo),
+                tuple(self.g28), tuple(self.g30), dict(self.settings.tools), self.motion,
+                self.feed, self.feed_mode, self.absolute, self.arc_absolute, self.inch,
+                self.plane, self.system, self.tool_selected, self.tool_in_spindle,
+                self.spindle_dir, self.speed, self.mist, self.flood, self.cycle_r, self.cycle_z,
+                self.cycle_p, self.cycle_q, self.cycle_il, self.retract_to_r,
+                self.diameter_mode, self.cutter_comp, tuple(self.g92_saved), len(self.frames))
 
     def _line_text(self, line: int) -> "str | None":
         getter = getattr(self.reader.source, "line_text", None)
@@ -1738,8 +1781,12 @@ class Interpreter:
 
     def _push(self, frame: Frame) -> None:
         if len(self.frames) >= self.settings.call_depth_limit:
-            raise self._err(f"subprogram calls nested deeper than "
-                            f"{self.settings.call_depth_limit} (runaway recursion?)")
+            blk = self.block
+            raise RunawayError(
+                f"subprogram calls nested deeper than {self.settings.call_depth_limit}: stopped "
+                "as a runaway recursion (a subprogram that calls itself without end?)",
+                file=self.reader.source.name, line=self.line,
+                source_line=blk.text if blk is not None else self.text)
         frame.controls = self.controls
         self.frames.append(frame)
         self.controls = []
@@ -1805,13 +1852,12 @@ class Interpreter:
 
     def _goto(self, n: int) -> None:
         target = self._n_line(n, self.line)
-        if target <= self.line:
-            count = self.goto_counts.get(target, 0) + 1
-            self.goto_counts[target] = count
-            if count > self.settings.loop_limit:
-                raise self._err(f"GOTO N{n} jumped back more than {self.settings.loop_limit} "
-                                "times: stopped as a runaway loop (Settings.loop_limit)")
         self.controls = [c for c in self.controls if c.line < target]
+        if target <= self.line:
+            loop = self.goto_loops.get(target)
+            if loop is None:
+                loop = self.goto_loops[target] = Control("goto", n, self.line)
+            self._count(loop)
         self.next_line = target
 
     def _fanuc_flow(self, code: int, vals: dict) -> None:

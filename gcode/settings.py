@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gcode.errors import GCodeError
+from gcode.runaway import DEFAULT_MAX_BLOCKS
 from gcode.motion import ORIGIN, Pose
 
 #: Work coordinate systems by number (1 = G54 ... 6 = G59, 7 = G59.1, 8 = G59.2, 9 = G59.3),
@@ -49,8 +50,11 @@ class Settings:
     ``block_delete`` is the controller's block-delete switch: when on, lines starting with ``/``
     are skipped; off by default (so they run), as in LinuxCNC's ``rs274``.
 
-    ``loop_limit`` bounds the iterations of any one loop (O-word while/do/repeat, Fanuc WHILE, a
-    backwards GOTO) and ``call_depth_limit`` the nesting of subprogram calls. ``subprogram_dir`` is
+    ``max_blocks`` bounds the blocks executed in one run (a loop or subprogram body counts at each
+    pass; ``--max-blocks``), ``loop_limit`` (off by default) the iterations of any one loop
+    (O-word while/do/repeat, Fanuc WHILE, a backwards GOTO) and ``call_depth_limit`` the nesting of
+    subprogram calls; a loop that comes back to its head in the same state is stopped at once
+    (``gcode.runaway``). ``subprogram_dir`` is
     the only folder external O-word subroutine files are read from (default: the program's own
     folder).
     """
@@ -59,7 +63,8 @@ class Settings:
     fanuc_dwell_ms: bool = True
     fanuc_least_increment: "float | None" = None
     missing_feed_mm_min: float = 0.0
-    loop_limit: int = 100_000
+    max_blocks: int = DEFAULT_MAX_BLOCKS
+    loop_limit: "int | None" = None
     call_depth_limit: int = 64
     subprogram_dir: "Path | None" = None
     g28_position: Pose = ORIGIN

@@ -34,6 +34,25 @@ def add_dialect_option(parser: argparse.ArgumentParser, what: str = "") -> None:
                         help=f"G-code dialect{what} (default: %(default)s, guessed from the program)")
 
 
+def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "") -> None:
+    """``--dialect`` and the options of how the interpreter runs a program (every command that
+    reads G-code has them; :func:`interpreter_settings` turns them into ``gcode.Settings``)."""
+    add_dialect_option(parser, what)
+    from gcode.runaway import DEFAULT_MAX_BLOCKS
+    parser.add_argument("--max-blocks", metavar="N", type=int, default=DEFAULT_MAX_BLOCKS,
+                        help="stop a program that runs more than N blocks (a loop or subprogram "
+                             "body counts at every pass) as one that does not end "
+                             "(default: %(default)s)")
+
+
+def interpreter_settings(args) -> "Settings":
+    """``gcode.Settings`` from the options of :func:`add_interpreter_options`."""
+    from gcode import Settings
+    if args.max_blocks < 1:
+        raise UsageError(f"--max-blocks {args.max_blocks}: must be at least 1")
+    return Settings(max_blocks=args.max_blocks)
+
+
 def input_program(path: "str | Path") -> Path:
     """The program file a command reads, refused with a readable message when it is missing or a
     folder."""

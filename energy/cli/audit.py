@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from energy.cli import UsageError, add_dialect_option, input_program
+from energy.cli import UsageError, add_interpreter_options, input_program, interpreter_settings
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -28,7 +28,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--machine", "-m", metavar="M", default=None,
                    help="machine preset name or TOML file (default: the package default, "
                         "thesis-dc; `offcut machines` lists the presets)")
-    add_dialect_option(p)
+    add_interpreter_options(p)
     p.add_argument("--json", action="store_true",
                    help="print the summary as one JSON object (energies in J, times in s)")
     p.add_argument("--csv", metavar="OUT.csv", type=Path,
@@ -143,6 +143,7 @@ def run(args) -> int:
     bar = ProgressBar(sys.stderr, label=f"audit {source.name}")
     try:
         result = audit(str(source), machine, dialect=args.dialect, replan_options=options,
+                       settings=interpreter_settings(args),
                        on_segment=logger.on_segment if logger is not None else None,
                        keep_top=max(args.top, 0), progress=bar)
     except BaseException:

@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from energy.cli import UsageError, add_dialect_option
+from energy.cli import UsageError, add_interpreter_options, interpreter_settings
 from energy.cli.audit import replan_options
 
 
@@ -26,7 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--machine", "-m", metavar="M", default=None,
                    help="machine preset name or TOML file for the time/energy comparison "
                         "(default: thesis-dc)")
-    add_dialect_option(p, ' of both programs')
+    add_interpreter_options(p, ' of both programs')
     p.add_argument("--json", action="store_true", help="print one JSON object (J, s, mm)")
     p.add_argument("--no-energy", action="store_true",
                    help="compare the motion only (no simulation; fast)")
@@ -56,6 +56,7 @@ def run(args) -> int:
         from planner import DEFAULT_MACHINE, load_machine
         machine = load_machine(args.machine or DEFAULT_MACHINE)
     result = diff_programs(args.a, args.b, machine=machine, dialect=args.dialect,
+                           settings=interpreter_settings(args),
                            energy=not args.no_energy, replan_options=replan_options(args))
     if args.json:
         sys.stdout.write(json.dumps(to_json(result), allow_nan=False) + "\n")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from gcode import GCodeError, GCodeErrors, Settings, interpret, load_tool_table
 from gcode.motion import AXES, segment_dict
-from energy.cli import add_dialect_option
+from energy.cli import add_interpreter_options, interpreter_settings
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -27,7 +27,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "feeds, arcs, dwells, tool/spindle/coolant changes and events, in machine "
                     "coordinates (mm). Exit status 2 with every error listed on bad input.")
     p.add_argument("file", metavar="FILE", type=Path, help="NC program (G-code)")
-    add_dialect_option(p)
+    add_interpreter_options(p)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument("--tool-table", metavar="F", type=Path,
                    help="LinuxCNC .tbl tool table (lengths in mm) for G43 tool length offsets "
@@ -37,7 +37,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    settings = Settings(tools=load_tool_table(args.tool_table)) if args.tool_table else Settings()
+    settings = interpreter_settings(args)
+    if args.tool_table:
+        settings.tools = load_tool_table(args.tool_table)
     out = sys.stdout
     write = out.write
     errors: list[GCodeError] = []

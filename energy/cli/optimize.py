@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from energy.cli import UsageError, add_dialect_option, input_program
+from energy.cli import UsageError, add_interpreter_options, input_program, interpreter_settings
 from energy.cli.audit import add_replan_options, check_output_path, open_logger, replan_options
 
 
@@ -44,7 +44,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--machine", "-m", metavar="M", default=None,
                    help="machine preset name or TOML file (default: thesis-dc; "
                         "`offcut machines` lists the presets)")
-    add_dialect_option(p)
+    add_interpreter_options(p)
     p.add_argument("--log", metavar="OUT.mcap", type=Path,
                    help="also write an MCAP log of the simulated drives (for Foxglove)")
     p.add_argument("--log-rate", metavar="HZ", type=float, default=1000.0,
@@ -89,6 +89,7 @@ def run(args) -> int:
     try:
         result = optimize(source, output, machine, mode=args.mode, tolerance_mm=args.tolerance,
                           dialect=args.dialect, replan_options=options, in_place=args.in_place,
+                          settings=interpreter_settings(args),
                           on_segment=logger.on_segment if logger is not None else None,
                           progress=bar)
     except BaseException:
