@@ -28,8 +28,8 @@ Also: canned cycles G73 G81-G86 G89 in any plane (``cycles``), G33.1 rigid tappi
 G5/G5.1 splines (as eight chords each, origin ``"g5"``/``"g5.1"``: the motion contract has no
 spline), LinuxCNC polar words ``@``/``^``, G7/G8 diameter mode, Fanuc/Haas lathe programs (X as a
 diameter, G98/G99 as feed per minute/revolution, G70-G76 lathe cycles reported as events, not
-expanded). Not supported (a positioned error): G33/G76 threading motion under ``linuxcnc``, G38
-probing, G41.1/G42.1 and non-zero cutter compensation (accepted, warned, not applied), G52,
+expanded), G38.2-G38.5 probing (``probe``: a feed to the end point, the probe never trips).
+Not supported (a positioned error): G33/G76 threading motion under ``linuxcnc``, G41.1/G42.1 and non-zero cutter compensation (accepted, warned, not applied), G52,
 coordinate system rotation (G10 L2 R), UVW axes.
 
 Speed: most CAM lines never reach the parser. :meth:`Interpreter._plain_lines` reads the next
@@ -52,7 +52,7 @@ from itertools import islice
 from pathlib import Path
 from typing import Iterator
 
-from gcode import arcs, cycles, dialects
+from gcode import arcs, cycles, dialects, probe
 from gcode.blocks import Binary, Block, Num, Param, Unary
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
@@ -263,6 +263,7 @@ class Interpreter:
         self.tool_in_spindle: "int | None" = None
         self.cutter_comp = 400
         self.warned_missing_feed = False
+        self.probed = False
         # parameters
         self.params: dict[int, float] = {}
         self.named: dict[str, float] = {}
@@ -1235,6 +1236,9 @@ class Interpreter:
         if motion in CYCLES:
             self._cycle(motion, vals, wobj, prev)
             return
+        if motion in probe.PROBE_CODES:
+            self._probe(motion, vals)
+            return
         if g53 and motion != 10:
             raise self._err("G53 can only be used with G0 or G1")
         feed, inverse = self._move_feed(vals) if motion != 331 else (0.0, False)
@@ -1253,6 +1257,29 @@ class Interpreter:
             self._rigid_tap(vals)
         else:
             raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _probe(self, code: int, vals: dict) -> None:
+        """G38.2-G38.5 (``gcode.probe``): the feed to the end point, rs274's back-off, the probe
+        parameters."""
+        start = tuple(self.pos)
+        end = tuple(self._target(vals))
+        try:
+            probe.check(code, start, end,
+                        has_axes=not _AXIS_SET.isdisjoint(vals) or "@" in vals or "^" in vals,
+                        feed_mm_min=self.feed, feed_mode=self.feed_mode,
+                        cutter_comp=self.cutter_comp)
+        except probe.ProbeError as exc:
+            raise self._err(str(exc)) from None
+        if not self.probed:
+            self.probed = True
+            self.out.append(Event("G38", "probe moves run to their end points (no part model: "
+                                         "the probe never trips), so their time is an upper "
+                                         "bound", self.line))
+        segs = probe.moves(code, start, end, self.feed, self.line)
+        self.out.extend(segs)
+        self.pos = list(segs[-1].end)
+        self.params.update(probe.parameters(
+            [(end[i] - self.off[i]) / (self.u if i < 3 else 1.0) for i in range(6)]))
 
     def _move_feed(self, vals: dict) -> tuple[float, bool]:
         if self.feed_mode == 930:

@@ -62,8 +62,8 @@ def _floats(text: str) -> list[float]:
 
 
 def parse_canon(stdout: str) -> list[tuple]:
-    """Moves from rs274's output: ``("rapid"|"feed", end6, u)``, ``("arc", end6, center6, plane,
-    rotation, u)``, ``("nurbs",)``; positions in machine mm, ``u`` = mm per program unit."""
+    """Moves from rs274's output: ``("rapid"|"feed"|"probe", end6, u)``, ``("arc", end6, center6,
+    plane, rotation, u)``, ``("nurbs",)``; positions in machine mm, ``u`` = mm per program unit."""
     u = 1.0
     g5x = [0.0] * 6
     g92 = [0.0] * 6
@@ -110,6 +110,8 @@ def parse_canon(stdout: str) -> list[tuple]:
             center[i] = c1 * u + g5x[i] + g92[i] + tlo[i]
             center[j] = c2 * u + g5x[j] + g92[j] + tlo[j]
             moves.append(("arc", end, tuple(center), plane, int(rot), u))
+        elif name == "STRAIGHT_PROBE":
+            moves.append(("probe", machine(_floats(args)[:6]), u))
         elif name == "RIGID_TAP":
             v = _floats(args)[:3]
             moves.append(("tap", machine(v + [0.0, 0.0, 0.0])[:3], u))
@@ -154,6 +156,19 @@ def compare(theirs: list[tuple], ours: list, *, name: str = "") -> "str | None":
                 return f"{name}: move {i}: rs274 RIGID_TAP to {_fmt(t[1])}, we have {_show(ours, j)}"
             i += 1
             j += 2
+            continue
+        if t[0] == "probe":
+            # STRAIGHT_PROBE to the end point; our probe feed, then (for X/Y/Z travel) the
+            # feed of rs274's 0.254 mm back-off, which rs274 does not print as a move
+            s = ours[j] if j < len(ours) else None
+            if not (isinstance(s, Feed) and s.origin.startswith("g38.")) \
+                    or not _close(t[1], s.end, TOL_UNITS * t[-1] + 1e-9):
+                return f"{name}: move {i}: rs274 STRAIGHT_PROBE to {_fmt(t[1])}, we have " \
+                       f"{_show(ours, j)}"
+            j += 1
+            if j < len(ours) and isinstance(ours[j], Feed) and ours[j].origin == "probe_retract":
+                j += 1
+            i += 1
             continue
         if j >= len(ours):
             return f"{name}: move {i}: rs274 has {t[0]} to {_fmt(t[1])}, we have no more moves"
