@@ -52,7 +52,7 @@ from itertools import islice
 from pathlib import Path
 from typing import Iterator
 
-from gcode import arcs, cycles, dialects, probe
+from gcode import arcs, cycles, dialects, probe, subprogram_files
 from gcode.blocks import Binary, Block, Num, Param, Unary
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
@@ -225,9 +225,8 @@ class Interpreter:
         self.parse = _parser()
         self.reader = LineReader(source, self.parse, dialect)
         self.main_reader = self.reader
-        self.folder = Path(settings.subprogram_dir) if settings.subprogram_dir else (
-            Path(source.name).resolve().parent if source.name and not source.name.startswith("<")
-            else None)
+        self.folders = subprogram_files.search_folders(source.name, settings.subroutine_path)
+        self.sub_readers: dict[Path, LineReader] = {}
         self.out: list = []
         # position and frames (machine mm / deg)
         self.pos = [0.0] * 6
@@ -1796,15 +1795,37 @@ class Interpreter:
         self.next_line = start + 1
 
     def _external_sub(self, label: str) -> LineReader:
+        return self._subprogram_file(subprogram_files.oword_file_names(label),
+                                     f"unknown subroutine o<{label}>")
+
+    def _subprogram_file(self, names: list, what: str) -> LineReader:
+        """The reader of the file holding a subprogram (``gcode.subprogram_files``), read once
+        per run."""
         from gcode.source import Source
-        if self.folder is None or not label or any(ch in label for ch in "/\\") or ".." in label:
-            raise self._err(f"unknown subroutine o<{label}> (not defined in this file)")
-        for name in (f"{label}.ngc", f"{label}.nc"):
-            path = self.folder / name
-            if path.is_file():
-                return LineReader(Source.from_path(path), self.parse, self.dialect)
-        raise self._err(f"unknown subroutine o<{label}>: not in this file nor {label}.ngc in "
-                        f"{self.folder}")
+        try:
+            path = subprogram_files.find(self.folders, names, what)
+        except subprogram_files.SubprogramNotFound as exc:
+            raise self._err(str(exc), hint="subprogram files are read from the program's folder "
+                                           "and --subroutine-path DIR") from None
+        reader = self.sub_readers.get(path)
+        if reader is None:
+            try:
+                source = Source.from_path(path)
+            except OSError as exc:
+                raise self._err(f"cannot read {path}: {exc.strerror or exc}") from None
+            reader = self.sub_readers[path] = LineReader(source, self.parse, self.dialect)
+        return reader
+
+    def _program_of(self, number: int, code: str) -> "tuple[LineReader, int]":
+        """Reader and first body line of Fanuc program ``O<number>`` (M98 / G65): in this file,
+        else in its own file (whose ``O<number>`` line, if any, is skipped)."""
+        start = self.reader.program_line(number)
+        if start is not None:
+            return self.reader, start + 1
+        reader = self._subprogram_file(subprogram_files.program_file_names(number),
+                                       f"{code}: unknown program O{number}")
+        start = reader.program_line(number)
+        return reader, 1 if start is None else start + 1
 
     def _push(self, frame: Frame) -> None:
         if len(self.frames) >= self.settings.call_depth_limit:
@@ -1904,34 +1925,31 @@ class Interpreter:
         if repeats < 1:
             return
         if code == 97:
-            start = self._n_line(number, self.line)
+            reader, start = self.reader, self._n_line(number, self.line)
         else:
-            start = self.reader.program_line(number)
-            if start is None:
-                raise self._err(f"M98: program O{number} not found in this file")
-            start += 1
+            reader, start = self._program_of(number, "M98")
         frame = Frame(self.reader, self.next_line, self.line, {}, {}, None,
                       repeats_left=repeats - 1, start_line=start, kind=f"m{code}")
         self._push(frame)
+        self.reader = reader
         self.next_line = start
 
     def _g65(self, vals: dict, wobj: dict) -> None:
         p = vals.get("P")
         if p is None:
             raise self._err("G65 needs a P word (macro program number)")
-        start = self.reader.program_line(int(p))
-        if start is None:
-            raise self._err(f"G65: program O{int(p)} not found in this file")
+        reader, start = self._program_of(int(p), "G65")
         repeats = int(vals.get("L", 1))
         saved = {n: self.params[n] for n in range(1, 34) if n in self.params}
         self._push(Frame(self.reader, self.next_line, self.line, saved, {}, None,
-                         repeats_left=repeats - 1, start_line=start + 1, kind="g65"))
+                         repeats_left=repeats - 1, start_line=start, kind="g65"))
         for n in range(1, 34):
             self.params.pop(n, None)
         for letter, n in G65_ARGS.items():
             if letter in vals and letter not in ("L", "P"):
                 self.params[n] = vals[letter]
-        self.next_line = start + 1
+        self.reader = reader
+        self.next_line = start
 
 
 __all__ = ["interpret", "read_motion", "Interpreter", "Settings", "ORIGIN", "Binary", "Unary",

@@ -54,9 +54,9 @@ class Settings:
     pass; ``--max-blocks``), ``loop_limit`` (off by default) the iterations of any one loop
     (O-word while/do/repeat, Fanuc WHILE, a backwards GOTO) and ``call_depth_limit`` the nesting of
     subprogram calls; a loop that comes back to its head in the same state is stopped at once
-    (``gcode.runaway``). ``subprogram_dir`` is
-    the only folder external O-word subroutine files are read from (default: the program's own
-    folder).
+    (``gcode.runaway``). Subprograms that are not in the program's file (``o<name> call``,
+    ``M98 P..``, ``G65 P..``) are read from the program's own folder, then from the folders of
+    ``subroutine_path`` in order, and from nowhere else (``gcode.subprogram_files``).
     """
     work_offsets: dict[int, Pose] = field(default_factory=dict)
     tools: dict[int, Tool] = field(default_factory=dict)
@@ -66,7 +66,7 @@ class Settings:
     max_blocks: int = DEFAULT_MAX_BLOCKS
     loop_limit: "int | None" = None
     call_depth_limit: int = 64
-    subprogram_dir: "Path | None" = None
+    subroutine_path: "tuple[Path, ...]" = ()
     g28_position: Pose = ORIGIN
     g30_position: Pose = ORIGIN
     cutter_radius_warning: bool = True

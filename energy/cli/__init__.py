@@ -43,14 +43,32 @@ def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "") -> 
                         help="stop a program that runs more than N blocks (a loop or subprogram "
                              "body counts at every pass) as one that does not end "
                              "(default: %(default)s)")
+    parser.add_argument("--subroutine-path", metavar="DIR", type=Path, action="append",
+                        default=[],
+                        help="a folder to read subprogram files from (o<name> call -> name.ngc, "
+                             "M98 P1234 -> O1234.nc), after the program's own folder; repeat "
+                             "for more (LinuxCNC's SUBROUTINE_PATH)")
+    parser.add_argument("--tool-table", metavar="FILE", type=Path,
+                        help="LinuxCNC .tbl tool table (lengths and diameters in mm) for G43 tool "
+                             "length offsets (default: every tool has zero length)")
 
 
 def interpreter_settings(args) -> "Settings":
-    """``gcode.Settings`` from the options of :func:`add_interpreter_options`."""
-    from gcode import Settings
+    """``gcode.Settings`` from the options of :func:`add_interpreter_options` (a bad tool table
+    raises its positioned ``GCodeError``)."""
+    from gcode import Settings, load_tool_table
     if args.max_blocks < 1:
         raise UsageError(f"--max-blocks {args.max_blocks}: must be at least 1")
-    return Settings(max_blocks=args.max_blocks)
+    for folder in args.subroutine_path:
+        if not folder.is_dir():
+            raise UsageError(f"--subroutine-path {folder}: not a folder")
+    tools = {}
+    if args.tool_table is not None:
+        if not args.tool_table.is_file():
+            raise UsageError(f"--tool-table {args.tool_table}: no such file")
+        tools = load_tool_table(args.tool_table)
+    return Settings(max_blocks=args.max_blocks, subroutine_path=tuple(args.subroutine_path),
+                    tools=tools)
 
 
 def input_program(path: "str | Path") -> Path:

@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from gcode import GCodeError, GCodeErrors, Settings, interpret, load_tool_table
+from gcode import GCodeError, GCodeErrors, interpret
 from gcode.motion import AXES, segment_dict
 from energy.cli import add_interpreter_options, interpreter_settings
 
@@ -29,17 +29,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", type=Path, help="NC program (G-code)")
     add_interpreter_options(p)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
-    p.add_argument("--tool-table", metavar="F", type=Path,
-                   help="LinuxCNC .tbl tool table (lengths in mm) for G43 tool length offsets "
-                        "(default: all tools have zero length)")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
     settings = interpreter_settings(args)
-    if args.tool_table:
-        settings.tools = load_tool_table(args.tool_table)
     out = sys.stdout
     write = out.write
     errors: list[GCodeError] = []
