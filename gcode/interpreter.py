@@ -21,16 +21,19 @@ integer without ``.``     whole units                           fanuc: least inc
 ========================  ===================================  ===================================
 
 Control flow: LinuxCNC O-words (sub/call/return/if/elseif/else/while/do/repeat/break/continue) and
-Fanuc Custom Macro B (IF..GOTO, IF..THEN, GOTO, WHILE..DO/END, M98/M99, M97, G65) run with a loop
-guard that names the loop's line. Only the blocks of re-read lines are cached (see ``control``).
+Fanuc Custom Macro B (IF..GOTO, IF..THEN, GOTO, WHILE..DO/END, M98/M99, M97, G65) run under the
+runaway guards of ``runaway`` (a block bound, loops without progress, call depth); subprogram
+files come from ``subprogram_files``. Only the blocks of re-read lines are cached (see ``control``).
 
 Also: canned cycles G73 G81-G86 G89 in any plane (``cycles``), G33.1 rigid tapping (two feeds),
 G5/G5.1 splines (as eight chords each, origin ``"g5"``/``"g5.1"``: the motion contract has no
 spline), LinuxCNC polar words ``@``/``^``, G7/G8 diameter mode, Fanuc/Haas lathe programs (X as a
 diameter, G98/G99 as feed per minute/revolution, G70-G76 lathe cycles reported as events, not
 expanded), G38.2-G38.5 probing (``probe``: a feed to the end point, the probe never trips).
-Not supported (a positioned error): G33/G76 threading motion under ``linuxcnc``, G41.1/G42.1 and non-zero cutter compensation (accepted, warned, not applied), G52,
-coordinate system rotation (G10 L2 R), UVW axes.
+G52 local offsets and G10 L2 R coordinate rotation (``frames``; under a rotation arcs in G17 and
+canned cycles in G17 G90 only), G10 L1/L10/L11 tool table writes.
+Not supported (a positioned error): G33/G76 threading motion under ``linuxcnc``, G41.1/G42.1
+and non-zero cutter compensation (accepted, warned, not applied), UVW axes.
 
 Speed: most CAM lines never reach the parser. :meth:`Interpreter._plain_lines` reads the next
 lines of the main program straight from the text while they are literal words: the commonest
@@ -52,7 +55,7 @@ from itertools import islice
 from pathlib import Path
 from typing import Iterator
 
-from gcode import arcs, cycles, dialects, probe, subprogram_files
+from gcode import arcs, cycles, dialects, frames, probe, subprogram_files, threading
 from gcode.blocks import Binary, Block, Num, Param, Unary
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
@@ -236,6 +239,8 @@ class Interpreter:
         self.g92_saved = [0.0] * 6
         self.tlo = [0.0] * 6
         self.off = [0.0] * 6
+        self.rotations = {n: 0.0 for n in range(1, 10)}   # G10 L2/L20 R, deg, per system
+        self.rot = 0.0                                     # the active system's
         self._update_offsets()
         self.g28 = list(settings.g28_position)
         self.g30 = list(settings.g30_position)
@@ -774,10 +779,10 @@ class Interpreter:
         return True
 
     def _refresh_fast_state(self) -> None:
-        # the hot path assumes units-per-minute feeds and radius X; it keeps the position also
-        # as a tuple (pos_t), which the general path does not maintain
+        # the hot path assumes units-per-minute feeds, radius X and no coordinate rotation; it
+        # keeps the position also as a tuple (pos_t), which the general path does not maintain
         self.fast_state = (self.feed_mode == 940 and not self.diameter_mode
-                           and self.least_increment is None)
+                           and self.least_increment is None and not self.rot)
         self.pos_t = None
 
     def _record(self, exc: GCodeError) -> None:
@@ -1067,6 +1072,16 @@ class Interpreter:
         w = self.work[self.system]
         g92, tlo = self.g92, self.tlo
         self.off = [w[i] + g92[i] + tlo[i] for i in range(6)]
+        self.rot = self.rotations[self.system]
+
+    def _program_pos(self, pos=None) -> list:
+        """The program point (mm / deg) of machine point ``pos`` (default: where the tool is),
+        ``gcode.frames``."""
+        return frames.to_program(self.pos if pos is None else pos, self.g92,
+                                 self.work[self.system], self.tlo, self.rot)
+
+    def _machine_pos(self, prog) -> list:
+        return frames.to_machine(prog, self.g92, self.work[self.system], self.tlo, self.rot)
 
     def _eval(self, expr, col: int = 0) -> float:
         from gcode.expressions import evaluate
@@ -1116,7 +1131,7 @@ class Interpreter:
         axes = {"_x": 0, "_y": 1, "_z": 2, "_a": 3, "_b": 4, "_c": 5}
         if key in axes:
             i = axes[key]
-            return (self.pos[i] - self.off[i]) / (self.u if i < 3 else 1.0)
+            return self._program_pos()[i] / (self.u if i < 3 else 1.0)
         if key == "_value":
             return 0.0
         return None
@@ -1139,15 +1154,17 @@ class Interpreter:
             i = (n - 5221) % 20
             if system <= 9:
                 return self.work[system][i] / (u if i < 3 else 1.0)
+        if 5230 <= n <= 5390 and (n - 5230) % 20 == 0:
+            return self.rotations[(n - 5230) // 20 + 1]
         if n == 5400:
             return float(self.tool_in_spindle or 0)
         if 5420 <= n <= 5425:
             i = n - 5420
-            return (self.pos[i] - self.off[i]) / (u if i < 3 else 1.0)
+            return self._program_pos()[i] / (u if i < 3 else 1.0)
         if self.fanuc:
             if 5001 <= n <= 5006 or 5041 <= n <= 5046:   # block end / current, work coords
                 i = (n - 5001) % 40
-                return (self.pos[i] - self.off[i]) / (u if i < 3 else 1.0)
+                return self._program_pos()[i] / (u if i < 3 else 1.0)
             if 5021 <= n <= 5026:                      # machine coordinates
                 i = n - 5021
                 return self.pos[i] / (u if i < 3 else 1.0)
@@ -1198,6 +1215,8 @@ class Interpreter:
                 if i is not None:
                     t[i] = v * u if i < 3 else v
             return t
+        if self.rot:
+            return self._target_rotated(vals)
         for letter, v in vals.items():
             i = AXIS_INDEX.get(letter)
             if i is None:
@@ -1225,6 +1244,38 @@ class Interpreter:
                 t[1] = self.pos[1] + rad * math.sin(ang)
         return t
 
+    def _target_rotated(self, vals: dict) -> list:
+        """:meth:`_target` in a rotated coordinate system: the words (and polar ``@``/``^``)
+        apply in the program frame, which ``gcode.frames`` takes to the machine."""
+        u = self.u
+        cur = self._program_pos()
+        t = cur[:]
+        for letter, v in vals.items():
+            i = AXIS_INDEX.get(letter)
+            if i is None:
+                continue
+            if i < 3:
+                v *= u
+                if i == 0 and self.diameter_mode:
+                    v /= 2.0
+            t[i] = v if self.absolute else t[i] + v
+        if self.fanuc:
+            for letter, i in (("U", 0), ("V", 1), ("W", 2)):
+                if letter in vals:
+                    t[i] += vals[letter] * u
+        if "@" in vals or "^" in vals:
+            if self.absolute:
+                rad = vals["@"] * u if "@" in vals else math.hypot(cur[0], cur[1])
+                ang = vals["^"] if "^" in vals else math.degrees(math.atan2(cur[1], cur[0]))
+                t[0] = rad * math.cos(math.radians(ang))
+                t[1] = rad * math.sin(math.radians(ang))
+            else:
+                rad = vals.get("@", 0.0) * u
+                ang = math.radians(vals.get("^", 0.0))
+                t[0] = cur[0] + rad * math.cos(ang)
+                t[1] = cur[1] + rad * math.sin(ang)
+        return self._machine_pos(t)
+
     def _move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
         line = self.line
         if motion == 0:
@@ -1237,6 +1288,9 @@ class Interpreter:
             return
         if motion in probe.PROBE_CODES:
             self._probe(motion, vals)
+            return
+        if motion in (330, 760):
+            self._spindle_synced(motion, vals)
             return
         if g53 and motion != 10:
             raise self._err("G53 can only be used with G0 or G1")
@@ -1256,6 +1310,45 @@ class Interpreter:
             self._rigid_tap(vals)
         else:
             raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _spindle_synced(self, code: int, vals: dict) -> None:
+        """G33 (a feed advancing K per spindle revolution) and LinuxCNC's G76 threading cycle
+        (``gcode.threading``): feeds at (mm per revolution) x S, origin ``"g33"``/``"g76"``, and
+        the cycle's traverses as rapids of origin ``"cycle"``."""
+        name = g_name(code)
+        if self.spindle_dir == "off":
+            raise self._err(f"spindle not turning in {name} (M3 or M4 first)")
+        if self.cutter_comp != 400:
+            raise self._err(f"cannot use {name} with cutter radius compensation on")
+        u = self.u
+        end = self._target(vals)
+        if code == 330:
+            if "K" not in vals:
+                raise self._err("G33 needs K (distance per spindle revolution)")
+            self.out.append(Feed(tuple(self.pos), tuple(end), vals["K"] * u * self.speed,
+                                 self.line, "g33"))
+            self.pos = end
+            return
+        if any(end[i] != self.pos[i] for i in range(3, 6)):
+            raise self._err("cannot move rotary axes with G76")
+        half = 2.0 if self.diameter_mode else 1.0
+        words = {k: vals[k] * u / (half if k in "IJK" else 1.0) for k in "PIJKE" if k in vals}
+        words.update({k: vals[k] for k in "QHRL" if k in vals})
+        cur = self._program_pos()
+        try:
+            moves = threading.g76_moves(cur[0], cur[2], self._program_pos(end)[2], words)
+        except threading.ThreadingError as exc:
+            raise self._err(str(exc)) from None
+        start = tuple(self.pos)
+        for kind, x, z, sync in moves:
+            p = cur[:]
+            p[0], p[2] = x, z
+            nxt = tuple(self._machine_pos(p))
+            self.out.append(Rapid(start, nxt, self.line, "cycle") if kind == "rapid" else
+                            Feed(start, nxt, sync * self.speed, self.line, "g76"))
+            start = nxt
+        self.out.append(Rapid(start, tuple(end), self.line, "cycle"))
+        self.pos = end
 
     def _probe(self, code: int, vals: dict) -> None:
         """G38.2-G38.5 (``gcode.probe``): the feed to the end point, rs274's back-off, the probe
@@ -1277,8 +1370,9 @@ class Interpreter:
         segs = probe.moves(code, start, end, self.feed, self.line)
         self.out.extend(segs)
         self.pos = list(segs[-1].end)
+        prog = self._program_pos(end)
         self.params.update(probe.parameters(
-            [(end[i] - self.off[i]) / (self.u if i < 3 else 1.0) for i in range(6)]))
+            [prog[i] / (self.u if i < 3 else 1.0) for i in range(6)]))
 
     def _move_feed(self, vals: dict) -> tuple[float, bool]:
         if self.feed_mode == 930:
@@ -1305,6 +1399,9 @@ class Interpreter:
         start = self.pos
         end = self._target(vals)
         la, lb, lc = ARC_OFFSET_LETTERS[plane]
+        if self.rot and plane != "xy":
+            raise self._err(f"arcs in the {plane.upper()} plane of a rotated coordinate system "
+                            "(G10 L2 R) are not supported: the arc would leave its plane")
         turns = 1
         if "P" in vals:
             p = vals["P"]
@@ -1328,7 +1425,17 @@ class Interpreter:
                                     f"{plane.upper()} plane")
                 ia = vals.get(la, 0.0) * self.u
                 ib = vals.get(lb, 0.0) * self.u
-                if self.arc_absolute:
+                if self.rot:
+                    # (plane is XY: checked above) the offsets are a program-frame vector
+                    if self.arc_absolute:
+                        prog = self._program_pos()
+                        cm = self._machine_pos([ia if la in vals else prog[a],
+                                                ib if lb in vals else prog[b]] + prog[2:])
+                        ia, ib = cm[a] - start[a], cm[b] - start[b]
+                    else:
+                        ia, ib = frames.rotate_xy(ia, ib, self.rot)
+                    ca, cb = start[a] + ia, start[b] + ib
+                elif self.arc_absolute:
                     ca = (ia + self.off[a]) if la in vals else start[a]
                     cb = (ib + self.off[b]) if lb in vals else start[b]
                 else:
@@ -1452,6 +1559,8 @@ class Interpreter:
             code, vals[la] * u if la in vals else None, vals[lb] * u if lb in vals else None,
             self.cycle_z, self.cycle_r, int(repeats), self.cycle_q, self.cycle_p,
             vals["@"] * u if "@" in vals else None, vals.get("^"))
+        if self.rot:
+            call = self._cycle_rotated(call)
         if self.cycle_il is None:
             self.cycle_il = self.pos[c]
         try:
@@ -1460,6 +1569,20 @@ class Interpreter:
                           self.cycle_il)
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
+
+    def _cycle_rotated(self, call: "cycles.CycleCall") -> "cycles.CycleCall":
+        """A cycle call in a rotated coordinate system (G17 G90, Cartesian words only): the hole
+        position taken to the machine (``gcode.frames``) and given back as words that
+        ``cycles.expand`` offsets by translation only."""
+        if self.plane != "xy" or not self.absolute or call.polar_radius is not None \
+                or call.polar_angle_deg is not None:
+            raise self._err("canned cycles in a rotated coordinate system (G10 L2 R) are "
+                            "supported in G17 G90 with X/Y words only")
+        prog = self._program_pos()
+        hole = self._machine_pos([prog[0] if call.a_word is None else call.a_word,
+                                  prog[1] if call.b_word is None else call.b_word] + prog[2:])
+        return dataclasses.replace(call, a_word=hole[0] - self.off[0],
+                                   b_word=hole[1] - self.off[1])
 
     # ---------------------------------------------------------------------- non-modal codes
     def _dwell_seconds(self, vals: dict, wobj: dict) -> float:
@@ -1502,12 +1625,15 @@ class Interpreter:
         elif code == 920:
             if not any(k in vals for k in AXIS_LETTERS):
                 raise self._err("G92 needs at least one axis word")
+            # R(p + g92) = machine - work - tool (gcode.frames), p the words
+            base = frames.to_program(self.pos, [0.0] * 6, self.work[self.system], self.tlo,
+                                     self.rot)
             for letter, v in vals.items():
                 i = AXIS_INDEX.get(letter)
                 if i is None:
                     continue
                 v = v * u if i < 3 else v
-                self.g92[i] = self.pos[i] - self.work[self.system][i] - self.tlo[i] - v
+                self.g92[i] = base[i] - v
             self.g92_saved = self.g92[:]
             self._update_offsets()
         elif code in (921, 922):
@@ -1519,7 +1645,16 @@ class Interpreter:
             self.g92 = self.g92_saved[:]
             self._update_offsets()
         elif code == 520:
-            raise self._err("G52 (local coordinate system) is not supported")
+            # LinuxCNC: G52 writes the G92 offsets themselves (the same registers), named axes
+            # only, whatever the distance mode
+            if not any(k in vals for k in AXIS_LETTERS):
+                raise self._err("G52 needs at least one axis word")
+            for letter, v in vals.items():
+                i = AXIS_INDEX.get(letter)
+                if i is not None:
+                    self.g92[i] = v * u if i < 3 else v
+            self.g92_saved = self.g92[:]
+            self._update_offsets()
         else:
             raise self._err(f"{g_name(code)} is not supported")
 
@@ -1533,28 +1668,61 @@ class Interpreter:
             system = int(p) if p else self.system
             if not 1 <= system <= 9:
                 raise self._err(f"G10 L{ell:g} P{p:g}: work system number must be 0..9")
-            if vals.get("R", 0.0):
-                raise self._err("G10 L2 R (coordinate system rotation) is not supported")
             offs = self.work[system]
-            for letter, v in vals.items():
-                i = AXIS_INDEX.get(letter)
-                if i is None:
-                    continue
-                v = v * u if i < 3 else v
-                if ell == 2:
-                    offs[i] = v
-                else:
-                    offs[i] = self.pos[i] - self.g92[i] - self.tlo[i] - v
+            if ell == 2:
+                if "R" in vals:
+                    self.rotations[system] = vals["R"]      # deg about Z (gcode.frames)
+                for letter, v in vals.items():
+                    i = AXIS_INDEX.get(letter)
+                    if i is not None:
+                        offs[i] = v * u if i < 3 else v
+            else:
+                if "R" in vals:
+                    raise self._err("R (rotation) is not allowed with G10 L20: use G10 L2 R")
+                # the offsets that make the current point read as the words in system P:
+                # machine = R(p + g92) + work + tool (gcode.frames), p the words where given
+                prog = frames.to_program(self.pos, self.g92, offs, self.tlo,
+                                         self.rotations[system])
+                for letter, v in vals.items():
+                    i = AXIS_INDEX.get(letter)
+                    if i is not None:
+                        prog[i] = v * u if i < 3 else v
+                placed = frames.to_machine(prog, self.g92, [0.0] * 6, self.tlo,
+                                           self.rotations[system])
+                named = [AXIS_INDEX[k] for k in AXIS_LETTERS if k in vals]
+                if 0 in named or 1 in named:
+                    named = sorted(set(named) | {0, 1})   # (rotation couples X and Y)
+                for i in named:
+                    offs[i] = self.pos[i] - placed[i]
             self._update_offsets()
         elif ell in (1, 10, 11):
-            tool = int(p)
-            old = self.settings.tool(tool)
-            z = vals.get("Z", old.z_offset_mm / u) * u
-            x = vals.get("X", old.x_offset_mm / u) * u
-            d = vals["R"] * 2 * u if "R" in vals else old.diameter_mm
-            self.settings.tools[tool] = Tool(tool, z, x, d)
+            self._g10_tool(int(ell), vals)
         else:
             raise self._err(f"G10 L{ell:g} is not supported")
+
+    def _g10_tool(self, ell: int, vals: dict) -> None:
+        """G10 L1 (tool table entry P as written), L10 (the offsets that make the current point
+        read as the words in the current system), L11 (... in G59.3 without G92/G52); LinuxCNC's
+        X and Z offsets and R radius."""
+        if "P" not in vals:
+            raise self._err(f"G10 L{ell} needs a P word (the tool number)")
+        tool = round(vals["P"])
+        if tool < 0 or abs(vals["P"] - tool) > 1e-4:
+            raise self._err(f"G10 L{ell} P{vals['P']:g}: the tool number must be a whole "
+                            "number >= 0")
+        u = self.u
+        old = self.settings.tool(tool)
+        offset = {0: old.x_offset_mm, 2: old.z_offset_mm}
+        if ell == 10:
+            point = self._program_pos()
+        elif ell == 11:
+            point = [self.pos[i] - self.work[9][i] - self.tlo[i] for i in range(6)]
+        for letter, i in (("X", 0), ("Z", 2)):
+            if letter in vals:
+                v = vals[letter] * u
+                offset[i] = v if ell == 1 else point[i] + self.tlo[i] - v
+        d = vals["R"] * 2 * u if "R" in vals else old.diameter_mm
+        self.settings.tools[tool] = Tool(tool, offset[2], offset[0], d)
 
     def _tool_length(self, code: int, vals: dict) -> None:
         if code == 490:

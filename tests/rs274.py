@@ -17,6 +17,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from gcode import frames
 from gcode.motion import PLANE_AXES, Arc, Feed, Rapid
 
 _CALL = re.compile(r"^\s*\d+\s+N[.\d]*\s*([A-Z_][A-Z_0-9]*)\((.*)\)\s*$")
@@ -68,12 +69,14 @@ def parse_canon(stdout: str) -> list[tuple]:
     g5x = [0.0] * 6
     g92 = [0.0] * 6
     tlo = [0.0] * 6
+    xy_rot = 0.0
     plane = "xy"
     moves: list[tuple] = []
 
     def machine(prog):
-        return tuple((p * (u if i < 3 else 1.0)) + g5x[i] + g92[i] + tlo[i]
-                     for i, p in enumerate(prog))
+        # LinuxCNC's canon: R(p + g92) + g5x + tool (gcode.frames has the same order)
+        return tuple(frames.to_machine([p * (u if i < 3 else 1.0) for i, p in enumerate(prog)],
+                                       g92, g5x, tlo, xy_rot))
 
     for line in stdout.splitlines():
         m = _CALL.match(line)
@@ -92,6 +95,8 @@ def parse_canon(stdout: str) -> list[tuple]:
             v = _floats(args)
             # x y z, a b c, u v w
             tlo = [v[0] * u, v[1] * u, v[2] * u, v[3], v[4], v[5]]
+        elif name == "SET_XY_ROTATION":
+            xy_rot = _floats(args)[0]
         elif name == "SELECT_PLANE":
             plane = PLANES.get(args.strip(), plane)
         elif name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):
@@ -106,9 +111,11 @@ def parse_canon(stdout: str) -> list[tuple]:
             prog_end[i], prog_end[j], prog_end[k] = e1, e2, axis_end
             prog_end[3:] = [a, b, c]
             end = machine(prog_end)
+            prog_center = list(prog_end)
+            prog_center[i], prog_center[j] = c1, c2
             center = list(end)
-            center[i] = c1 * u + g5x[i] + g92[i] + tlo[i]
-            center[j] = c2 * u + g5x[j] + g92[j] + tlo[j]
+            cm = machine(prog_center)
+            center[i], center[j] = cm[i], cm[j]
             moves.append(("arc", end, tuple(center), plane, int(rot), u))
         elif name == "STRAIGHT_PROBE":
             moves.append(("probe", machine(_floats(args)[:6]), u))
