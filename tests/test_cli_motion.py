@@ -79,3 +79,36 @@ def test_corpus_program_runs(corpus, capsys):
     assert main(["motion", "--json", str(corpus / "pcb2gcode_drill_g81_inch.ngc")]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert sum(r["kind"] == "rapid" for r in rows) == 110      # manifest: rs274_traverses
+
+
+def test_templated_lines_equal_the_general_formatters(corpus):
+    """``text_line`` / ``JsonLines`` (the fast output path) write exactly what
+    ``format_segment`` / ``json.dumps(segment_dict)`` write, on every corpus program and on
+    edge values (-0.0, tiny and huge floats, NaN/inf feeds, rotary axes, other origins)."""
+    import math
+
+    from gcode import interpret
+    from gcode.motion import Arc, Feed, FeedRate, Rapid, segment_dict
+    from energy.cli.motion import JsonLines, _json_ready, format_segment, text_line
+
+    def check(segments):
+        fast = JsonLines()
+        for seg in segments:
+            assert text_line(seg) == format_segment(seg)
+            assert fast(seg) == json.dumps(_json_ready(segment_dict(seg)))
+
+    from gcode import GCodeError
+    for path in sorted(corpus.glob("*")):
+        # (the programs of a few thousand lines: the big ones add time, not shapes)
+        if path.suffix.lower() in (".nc", ".ngc", ".tap", ".gcode", ".txt") \
+                and path.stat().st_size < 150_000:
+            try:
+                check(interpret(path))
+            except GCodeError:                         # (checked up to the error)
+                pass
+    p = (1.0, -0.0, 1e-7, 0.0, 0.0, 0.0)
+    q = (1e20, 2.5, -3.25, 90.0, -0.0, 1e-300)
+    check([Rapid(p, q, 3), Rapid(q, p, 4, "cycle"), Feed(p, q, 100.0, 5),
+           Feed(q, p, math.nan, 6, "g38.2"), Feed(p, q, math.inf, 7, "g76", True),
+           Arc(p, q, q, "zx", True, 2, 50.0, 8), Arc(q, p, p, "xy", False, 1, 12.5, 9, True),
+           FeedRate(0.1, 10), FeedRate(math.nan, 11)])

@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 from gcode.errors import GCodeError
-from planner.errors import MachineError
 
 #: The command modules, in the order ``offcut --help`` lists them.
 COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
@@ -108,7 +107,7 @@ def main(argv: "list[str] | None" = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (GCodeError, MachineError, UsageError) as exc:
+    except (GCodeError, UsageError) as exc:
         if args.debug:
             raise
         print(f"offcut: {exc}" if isinstance(exc, UsageError) else str(exc), file=sys.stderr)
@@ -121,6 +120,13 @@ def main(argv: "list[str] | None" = None) -> int:
     except KeyboardInterrupt:
         print("offcut: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        # (planner is imported only here: `offcut motion` starts without it)
+        from planner.errors import MachineError
+        if not isinstance(exc, MachineError) or args.debug:
+            raise
+        print(str(exc), file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from gcode import GCodeError, GCodeErrors, interpret
-from gcode.motion import AXES, segment_dict
+from gcode.motion import AXES, Arc, Event, Feed, FeedRate, Rapid, segment_dict
 from energy.cli import add_interpreter_options, interpreter_settings
 
 
@@ -33,24 +33,37 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+#: Lines written to stdout at once (one write per chunk, not per segment).
+CHUNK_LINES = 4096
+
+
 def run(args) -> int:
     settings = interpreter_settings(args)
     out = sys.stdout
     write = out.write
+    line_of = JsonLines() if args.json else text_line
     errors: list[GCodeError] = []
+    buf: list[str] = []
+    append = buf.append
     try:
         for seg in interpret(args.file, dialect=args.dialect, settings=settings,
                              errors="collect"):
-            if seg.kind == "event" and seg.code == "dialect":
+            if seg.__class__ is Event and seg.code == "dialect":
                 print(f"dialect: {seg.detail}", file=sys.stderr)
                 if not args.json:
                     continue
-            write((json.dumps(_json_ready(segment_dict(seg))) if args.json else format_segment(seg))
-                  + "\n")
+            append(line_of(seg))
+            if len(buf) >= CHUNK_LINES:
+                buf.append("")
+                write("\n".join(buf))
+                buf.clear()
     except GCodeErrors as exc:
         errors = exc.errors
     except GCodeError as exc:
         errors = [exc]
+    if buf:
+        buf.append("")
+        write("\n".join(buf))
     if errors:
         out.flush()
         for e in errors:
@@ -59,6 +72,103 @@ def run(args) -> int:
               file=sys.stderr)
         return 2
     return 0
+
+
+_POSE_JSON = '{"x": %r, "y": %r, "z": %r, "a": %r, "b": %r, "c": %r}'
+_RAPID_JSON = '{"kind": "rapid", "line": %d, "start": %s, "end": %s, "origin": %s}'
+_FEED_JSON = ('{"kind": "feed", "line": %d, "start": %s, "end": %s, "feed_mm_min": %r, '
+              '"origin": %s, "inverse_time": %s}')
+_ARC_JSON = ('{"kind": "arc", "line": %d, "start": %s, "end": %s, "center": %s, "plane": %s, '
+             '"clockwise": %s, "turns": %d, "feed_mm_min": %r, "inverse_time": %s}')
+_BOOL = {True: "true", False: "false"}
+
+
+_FEED_RATE_JSON = '{"kind": "feed_rate", "line": %d, "feed_mm_min": %r}'
+
+
+class JsonLines:
+    """``json.dumps`` of each segment's :func:`segment_dict` (NaN as null): by template for the
+    moves and feed changes whose numbers are all finite (the same text, equal by test), else by
+    ``json``. A move starts where the one before ended, so the text of the last end pose is kept
+    for the next start."""
+
+    def __init__(self):
+        self._pose: "tuple | None" = None
+        self._pose_text = ""
+        self._strings: dict[str, str] = {}
+
+    def __call__(self, seg) -> str:
+        cls = seg.__class__
+        if cls is Rapid or cls is Feed or cls is Arc:
+            e = seg.end
+            t = e[0] + e[1] + e[2] + e[3] + e[4] + e[5]
+            if cls is not Rapid:
+                t += seg.feed_mm_min
+            s = seg.start
+            if s is self._pose or s == self._pose:
+                start = self._pose_text
+            else:
+                t += s[0] + s[1] + s[2] + s[3] + s[4] + s[5]
+                start = None
+            if t - t == 0.0 and seg.line.__class__ is int:
+                if start is None:
+                    start = _POSE_JSON % s
+                end = self._pose_text = _POSE_JSON % e
+                self._pose = e
+                if cls is Arc:
+                    c = seg.center
+                    if sum(c) - sum(c) != 0.0 or seg.turns.__class__ is not int:
+                        return json.dumps(_json_ready(segment_dict(seg)))
+                    return _ARC_JSON % (seg.line, start, end, _POSE_JSON % c,
+                                        self._string(seg.plane), _BOOL[seg.clockwise],
+                                        seg.turns, seg.feed_mm_min, _BOOL[seg.inverse_time])
+                origin = self._strings.get(seg.origin) or self._string(seg.origin)
+                if cls is Rapid:
+                    return _RAPID_JSON % (seg.line, start, end, origin)
+                return _FEED_JSON % (seg.line, start, end, seg.feed_mm_min, origin,
+                                     _BOOL[seg.inverse_time])
+        elif cls is FeedRate:
+            f = seg.feed_mm_min
+            if f - f == 0.0 and seg.line.__class__ is int:
+                return _FEED_RATE_JSON % (seg.line, f)
+        return json.dumps(_json_ready(segment_dict(seg)))
+
+    def _string(self, text: str) -> str:
+        got = self._strings.get(text)
+        if got is None:
+            got = self._strings[text] = json.dumps(text)
+        return got
+
+
+_RAPID_TEXT = f"%6d  {'rapid':<11} X%.4f Y%.4f Z%.4f"
+_FEED_TEXT = f"%6d  {'feed':<11} X%.4f Y%.4f Z%.4f  F%.4g"
+_ARC_TEXT = f"%6d  {'arc':<11} X%.4f Y%.4f Z%.4f  centre X%.4f Y%.4f Z%.4f  %s %s  F%.4g"
+_FEED_RATE_TEXT = f"%6d  {'feed_rate':<11} F%g mm/min"
+
+
+def text_line(seg) -> str:
+    """:func:`format_segment`, by template for the common moves (the same text, equal by test)."""
+    cls = seg.__class__
+    if cls is Rapid:
+        e = seg.end
+        if not (e[3] or e[4] or e[5]):
+            origin = seg.origin
+            text = _RAPID_TEXT % (seg.line, e[0], e[1], e[2])
+            return text if origin == "g0" else f"{text}  ({origin})"
+    elif cls is Feed:
+        e = seg.end
+        if not (e[3] or e[4] or e[5]):
+            origin = seg.origin
+            text = _FEED_TEXT % (seg.line, e[0], e[1], e[2], seg.feed_mm_min)
+            return text if origin == "g1" else f"{text}  ({origin})"
+    elif cls is FeedRate:
+        return _FEED_RATE_TEXT % (seg.line, seg.feed_mm_min)
+    elif cls is Arc:
+        e, c = seg.end, seg.center
+        if not (e[3] or e[4] or e[5] or c[3] or c[4] or c[5]) and seg.turns == 1:
+            return _ARC_TEXT % (seg.line, e[0], e[1], e[2], c[0], c[1], c[2],
+                                "cw" if seg.clockwise else "ccw", seg.plane, seg.feed_mm_min)
+    return format_segment(seg)
 
 
 def _json_ready(d: dict) -> dict:
