@@ -55,7 +55,8 @@ from itertools import islice
 from pathlib import Path
 from typing import Iterator
 
-from gcode import arcs, cycles, dialects, frames, probe, subprogram_files, threading
+from gcode import (arcs, cycles, dialects, fanuc_threading, frames, probe, subprogram_files,
+                   threading)
 from gcode.blocks import Binary, Block, Num, Param, Unary
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError, GCodeErrors
@@ -268,6 +269,7 @@ class Interpreter:
         self.cutter_comp = 400
         self.warned_missing_feed = False
         self.probed = False
+        self.thread_setup = fanuc_threading.ThreadSetup()   # Fanuc G76 first block
         # parameters
         self.params: dict[int, float] = {}
         self.named: dict[str, float] = {}
@@ -291,7 +293,8 @@ class Interpreter:
         yield Event("dialect", f"{self.dialect} ({self.reason})", 0)
         if self.lathe:
             yield Event("lathe", "Fanuc/Haas lathe program: X is a diameter, G98/G99 = feed per "
-                                 "minute/revolution, lathe cycles are not expanded", 0)
+                                 "minute/revolution, lathe cycles other than G76 are not "
+                                 "expanded", 0)
         out = self.out
         main = self.main_reader
         lines = main._lines
@@ -910,7 +913,8 @@ class Interpreter:
             self._g65(vals, wobj)
             return
         for code, w in events_g:
-            out.append(Event(g_name(code), FANUC_EVENT_G.get(code, "not simulated"), line))
+            if code != 760:                # (G76 threading is expanded below)
+                out.append(Event(g_name(code), FANUC_EVENT_G.get(code, "not simulated"), line))
         # ---- 1. feed mode, F, S, T (LinuxCNC's order of execution)
         fm = groups.get(5)
         if fm is not None:
@@ -1051,6 +1055,8 @@ class Interpreter:
             self._move(self.motion, vals, wobj, g53, self.motion)
         elif g53:
             pass
+        if any(code == 760 for code, _w in events_g):
+            self._fanuc_g76(vals, wobj)
         # ---- 5. stops and program end, subprogram flow
         stop = mgroups.get(104)
         for code, w in m_flow:
@@ -1310,6 +1316,60 @@ class Interpreter:
             self._rigid_tap(vals)
         else:
             raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _fanuc_g76(self, vals: dict, wobj: dict) -> None:
+        """Fanuc/Haas G76 (``gcode.fanuc_threading``): the first block of the two-block form
+        sets the cycle up; a block with X/Z (U/W) cuts, from where the tool is (point A) and back
+        to it: rapids of origin ``"cycle"``, thread feeds (origin ``"g76"``) at lead x S."""
+        u = self.u
+        incr = 0.0001 * 25.4 if self.inch else 0.001        # least increment, mm
+
+        def increments(letter: str) -> "float | None":
+            # P k / Q dd / Q dmin: integers in least increments (Fanuc accepts no point there)
+            if letter not in vals:
+                return None
+            w = wobj.get(letter)
+            plain = w is not None and w.value.__class__ is float and "." not in (w.text or ".")
+            return vals[letter] * incr if plain else vals[letter] * u
+
+        try:
+            if not any(k in vals for k in "XZUW"):
+                self.thread_setup = fanuc_threading.setup_from_words(
+                    vals.get("P"), increments("Q"), vals["R"] * u if "R" in vals else None,
+                    self.thread_setup)
+                return
+            if "F" not in vals:
+                raise fanuc_threading.FanucThreadingError("G76 needs F (the lead)")
+            if "K" in vals and "D" in vals:                    # Haas one-block form
+                height, first = vals["K"] * u, vals["D"] * u
+                taper = vals.get("I", 0.0) * u
+                setup = fanuc_threading.ThreadSetup(
+                    tool_angle_deg=vals.get("A", 0.0))
+            elif "P" in vals and "Q" in vals:                  # Fanuc second block
+                height, first = increments("P"), increments("Q")
+                taper = vals.get("R", 0.0) * u
+                setup = self.thread_setup
+            else:
+                raise fanuc_threading.FanucThreadingError(
+                    "G76 needs K and D (Haas) or P and Q (Fanuc) with X/Z")
+            if self.spindle_dir == "off" or self.speed <= 0:
+                raise fanuc_threading.FanucThreadingError("G76 needs the spindle turning (S, M3)")
+            cur = self._program_pos()
+            end = self._program_pos(self._target(vals))
+            moves = fanuc_threading.passes(cur[0], cur[2], end[0], end[2], height, first,
+                                           taper, setup)
+        except fanuc_threading.FanucThreadingError as exc:
+            raise self._err(str(exc)) from None
+        feed = vals["F"] * u * self.speed
+        start = tuple(self.pos)
+        for kind, x, z in moves:
+            p = cur[:]
+            p[0], p[2] = x, z
+            nxt = tuple(self._machine_pos(p))
+            self.out.append(Feed(start, nxt, feed, self.line, "g76") if kind == "thread" else
+                            Rapid(start, nxt, self.line, "cycle"))
+            start = nxt
+        self.pos = list(start)
 
     def _spindle_synced(self, code: int, vals: dict) -> None:
         """G33 (a feed advancing K per spindle revolution) and LinuxCNC's G76 threading cycle

@@ -54,7 +54,7 @@ FANUC_EVENT_G: dict[int, str] = {
     710: "lathe roughing cycle G71 not expanded (no motion simulated)",
     720: "lathe facing cycle G72 not expanded (no motion simulated)",
     750: "lathe grooving cycle G75 not expanded (no motion simulated)",
-    760: "threading / fine boring cycle G76 not expanded (no motion simulated)",
+    760: "G76 threading cycle (expanded: gcode.fanuc_threading)",
     740: "lathe peck drilling / tapping cycle G74 not expanded (no motion simulated)",
     1870: "Haas smoothness setting G187", 1030: "Haas block look-ahead limit G103",
     680: "coordinate rotation G68 not applied", 690: "coordinate rotation cancel G69",
