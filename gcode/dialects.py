@@ -2,8 +2,10 @@
 
 ``fanuc`` (also Haas): an ``O1234`` / ``:1234`` program-number line (not a LinuxCNC ``o100 sub``),
 ``M98``/``M99``/``M97``, ``G65``, Custom Macro B (``#100=`` style variables with ``IF [..] GOTO``,
-``WHILE [..] DO1``, ``END1``, ``GOTO``), Haas-only M codes (``M31``...). ``grbl``: ``$`` lines.
-Otherwise ``linuxcnc``. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
+``WHILE [..] DO1``, ``END1``, ``GOTO``), Haas-only M codes (``M31``...). ``grbl``: ``$`` lines, a
+header comment that names grbl (FreeCAD's ``(Post Processor: grbl_post)``, Fusion's and other
+posts' "grbl" headers), or laser-style power words (``S`` on G1/G2/G3 lines after M3/M4, grbl's
+laser mode). Otherwise ``linuxcnc``. The reason returned names the sign found. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
 cheap on huge files; the signs of a Fanuc program are in its header anyway.
 """
 
@@ -27,6 +29,13 @@ _FANUC_SIGNS = [
     (re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*(29|31|33)(?![\d.])"), "Haas M29/M31/M33"),
 ]
 _GRBL_SIGN = re.compile(rb"(?m)^[ \t]*\$")
+#: A comment in the first lines that names grbl (post processors write it in their header).
+_GRBL_HEADER = re.compile(rb"(?i)[(;]([^()\r\n]*\bgrbl(?![a-z])[^()\r\n]*)")
+HEADER_LINES = 40
+#: Laser power on motion lines: ``G1 X.. S..`` (grbl's laser mode changes S on the fly).
+_LASER_MOVE = re.compile(rb"(?im)^[ \t]*(?:N\d+[ \t]*)?G[ \t]*0*[123](?![\d.])[^\r\n]*?"
+                         rb"(?<![A-Z#])S[ \t]*[\d.]")
+_SPINDLE_ON = re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*[34](?![\d.])")
 
 
 def normalise(dialect: str) -> str:
@@ -49,6 +58,12 @@ def detect(raw: bytes) -> tuple[str, str]:
             return "fanuc", reason
     if _GRBL_SIGN.search(head):
         return "grbl", "$ command lines"
+    first = b"\n".join(raw[:SCAN_BYTES].splitlines()[:HEADER_LINES])
+    m = _GRBL_HEADER.search(first)
+    if m:
+        return "grbl", "header comment names grbl: " + m.group(1).decode("latin-1").strip()
+    if _SPINDLE_ON.search(head) and len(_LASER_MOVE.findall(head)) >= 3:
+        return "grbl", "laser power S words on G1/G2/G3 lines (grbl laser mode)"
     return "linuxcnc", "no Fanuc/Haas or grbl signs"
 
 
