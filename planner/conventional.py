@@ -169,8 +169,13 @@ def _axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[st
         e = float(end_mm.get(name, s))
         if name not in machine.axes:
             if abs(e - s) > _EPS_MM:
+                from planner.machine_file import presets_with_axis
+                having = presets_with_axis(name)
+                hint = (f"; presets with axis {name}: {', '.join(having)} (--machine NAME)"
+                        if having else f"; no preset has axis {name}: describe the machine in a "
+                                       "TOML file (offcut machines show NAME for a start)")
                 raise MachineError(f"{what} moves axis {name} ({s:g} -> {e:g}), which this machine "
-                                   f"does not have (axes: {', '.join(machine.axes)})",
+                                   f"does not have (axes: {', '.join(machine.axes)}){hint}",
                                    source=machine.source or machine.name)
             continue
         out.append((machine.axes[name], s, e))

@@ -233,6 +233,19 @@ def list_presets() -> "list[tuple[str, str]]":
     return out
 
 
+def presets_with_axis(axis: str) -> "list[str]":
+    """The names of the presets that have axis ``axis`` (``"a"``), sorted."""
+    out = []
+    for path in sorted(PRESETS_DIR.glob("*.toml")):
+        try:
+            with path.open("rb") as fh:
+                if axis in tomllib.load(fh).get("axes", {}):
+                    out.append(path.stem)
+        except (OSError, tomllib.TOMLDecodeError):
+            continue
+    return out
+
+
 def resolve(name_or_path: "str | Path") -> "tuple[Path, str]":
     """The file a machine argument names, and the ``source`` label: a preset name (``thesis-dc``) or a
     path to a TOML file."""
