@@ -83,6 +83,7 @@ G65_ARGS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F":
             "M": 13, "Q": 17, "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24,
             "Y": 25, "Z": 26}
 _MOVE_CODES = (0, 10, 20, 30)
+_NO_OFFSET = (0.0,) * 6
 #: G value -> motion code, for the motions the hot path takes (G0-G3, G73 G81-G86 G89)
 _FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c in CYCLES}}
 
@@ -1222,7 +1223,26 @@ class Interpreter:
                     t[i] = v * u if i < 3 else v
             return t
         if self.rot:
-            return self._target_rotated(vals)
+            # a rotated system: the words apply in the program frame (gcode.frames)
+            cur = self._program_pos()
+            t = self._axis_words(cur[:], vals, _NO_OFFSET)
+            if "@" in vals or "^" in vals:
+                t[0], t[1] = self._polar(vals, cur[0], cur[1])
+            return self._machine_pos(t)
+        t = self._axis_words(t, vals, off)
+        if "@" in vals or "^" in vals:
+            if absolute:
+                x, y = self._polar(vals, self.pos[0] - off[0], self.pos[1] - off[1])
+                t[0], t[1] = x + off[0], y + off[1]
+            else:
+                t[0], t[1] = self._polar(vals, self.pos[0], self.pos[1])
+        return t
+
+    def _axis_words(self, t: list, vals: dict, off) -> list:
+        """``t`` (the current point) with the axis words applied: absolute ones plus ``off``,
+        incremental ones added; X halved in diameter mode, Fanuc U/V/W incremental."""
+        u = self.u
+        absolute = self.absolute
         for letter, v in vals.items():
             i = AXIS_INDEX.get(letter)
             if i is None:
@@ -1236,51 +1256,19 @@ class Interpreter:
             for letter, i in (("U", 0), ("V", 1), ("W", 2)):
                 if letter in vals:
                     t[i] += vals[letter] * u
-        if "@" in vals or "^" in vals:
-            if absolute:
-                px, py = self.pos[0] - off[0], self.pos[1] - off[1]
-                rad = vals["@"] * u if "@" in vals else math.hypot(px, py)
-                ang = vals["^"] if "^" in vals else math.degrees(math.atan2(py, px))
-                t[0] = rad * math.cos(math.radians(ang)) + off[0]
-                t[1] = rad * math.sin(math.radians(ang)) + off[1]
-            else:
-                rad = vals.get("@", 0.0) * u
-                ang = math.radians(vals.get("^", 0.0))
-                t[0] = self.pos[0] + rad * math.cos(ang)
-                t[1] = self.pos[1] + rad * math.sin(ang)
         return t
 
-    def _target_rotated(self, vals: dict) -> list:
-        """:meth:`_target` in a rotated coordinate system: the words (and polar ``@``/``^``)
-        apply in the program frame, which ``gcode.frames`` takes to the machine."""
+    def _polar(self, vals: dict, px: float, py: float) -> "tuple[float, float]":
+        """The X/Y of polar words ``@`` (radius) ``^`` (angle, deg) from ``(px, py)``: about the
+        origin of that frame in G90, from the point in G91."""
         u = self.u
-        cur = self._program_pos()
-        t = cur[:]
-        for letter, v in vals.items():
-            i = AXIS_INDEX.get(letter)
-            if i is None:
-                continue
-            if i < 3:
-                v *= u
-                if i == 0 and self.diameter_mode:
-                    v /= 2.0
-            t[i] = v if self.absolute else t[i] + v
-        if self.fanuc:
-            for letter, i in (("U", 0), ("V", 1), ("W", 2)):
-                if letter in vals:
-                    t[i] += vals[letter] * u
-        if "@" in vals or "^" in vals:
-            if self.absolute:
-                rad = vals["@"] * u if "@" in vals else math.hypot(cur[0], cur[1])
-                ang = vals["^"] if "^" in vals else math.degrees(math.atan2(cur[1], cur[0]))
-                t[0] = rad * math.cos(math.radians(ang))
-                t[1] = rad * math.sin(math.radians(ang))
-            else:
-                rad = vals.get("@", 0.0) * u
-                ang = math.radians(vals.get("^", 0.0))
-                t[0] = cur[0] + rad * math.cos(ang)
-                t[1] = cur[1] + rad * math.sin(ang)
-        return self._machine_pos(t)
+        if self.absolute:
+            rad = vals["@"] * u if "@" in vals else math.hypot(px, py)
+            ang = vals["^"] if "^" in vals else math.degrees(math.atan2(py, px))
+            return rad * math.cos(math.radians(ang)), rad * math.sin(math.radians(ang))
+        rad = vals.get("@", 0.0) * u
+        ang = math.radians(vals.get("^", 0.0))
+        return px + rad * math.cos(ang), py + rad * math.sin(ang)
 
     def _move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
         line = self.line

@@ -210,3 +210,25 @@ def _show(ours, j) -> str:
         return "nothing"
     s = ours[j]
     return f"{s.kind} to {_fmt(s.end)} (line {s.line})"
+
+
+def agree(text: str, ours: list, tmp_path: Path, name: str = "t.ngc") -> None:
+    """Where rs274 is installed: it accepts ``text`` and its moves equal ``ours`` (our moves of
+    the same program); nothing without rs274."""
+    if not have_rs274():
+        return
+    path = tmp_path / name
+    path.write_text(text)
+    out, err, rc = run_rs274(path)
+    assert rc == 0, err
+    problem = compare(parse_canon(out), ours, name=name)
+    assert problem is None, problem
+
+
+def refuses(text: str, tmp_path: Path, name: str = "t.ngc") -> bool:
+    """True when rs274 refuses ``text`` (exit status not 0), or when it is not installed."""
+    if not have_rs274():
+        return True
+    path = tmp_path / name
+    path.write_text(text)
+    return run_rs274(path)[2] != 0

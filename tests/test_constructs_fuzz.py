@@ -13,7 +13,8 @@ from __future__ import annotations
 import random
 import re
 
-from gcode import GCodeError, Settings, Source, interpret
+from gcode import Settings
+from tests.fuzzing import outcome
 
 TEMPLATES = {
     "linuxcnc": [
@@ -67,14 +68,5 @@ def test_malformed_constructs_give_segments_or_gcode_errors(tmp_path):
         prefix = "G21 G90\n" if dialect == "linuxcnc" else ""
         text = prefix + "\n".join(lines) + "\nM2\n"
         name = tmp_path / f"case{case}.{'ngc' if dialect == 'linuxcnc' else 'nc'}"
-        try:
-            for _ in interpret(Source.from_text(text, name=str(name)), dialect=dialect,
-                               settings=settings, errors="collect"):
-                pass
-            outcomes["ok"] += 1
-        except GCodeError:
-            outcomes["error"] += 1
-        except Exception as exc:  # noqa: BLE001 - the point of the test
-            raise AssertionError(f"case {case} ({dialect}) raised {type(exc).__name__}: {exc}\n"
-                                 f"--- program ---\n{text}") from exc
+        outcomes[outcome(text, str(name), dialect, settings)] += 1
     assert outcomes["ok"] >= 20 and outcomes["error"] >= 100, outcomes

@@ -11,18 +11,13 @@ import pytest
 
 from gcode import GCodeError, Source, interpret
 from gcode.frames import rotate_xy, to_machine, to_program
-from tests.rs274 import compare, have_rs274, our_moves, parse_canon, run_rs274
+from tests.rs274 import agree, our_moves, refuses
 
 
 def moves(text: str, tmp_path=None) -> list:
     ours = our_moves(interpret(Source.from_text(text, name="t.ngc"), dialect="linuxcnc"))
-    if tmp_path is not None and have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        out, err, rc = run_rs274(path)
-        assert rc == 0, err
-        problem = compare(parse_canon(out), ours, name="t.ngc")
-        assert problem is None, problem
+    if tmp_path is not None:
+        agree(text, ours, tmp_path)
     return ours
 
 
@@ -108,10 +103,7 @@ def test_malformed_frame_words(line, words, tmp_path):
     with pytest.raises(GCodeError, match=words) as info:
         moves(text)
     assert info.value.line == 2
-    if have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        assert run_rs274(path)[2] != 0
+    assert refuses(text, tmp_path)
 
 
 @pytest.mark.parametrize("text,words", [

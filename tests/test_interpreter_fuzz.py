@@ -12,8 +12,9 @@ import random
 
 import pytest
 
-from gcode import GCodeError, Settings, Source, interpret
+from gcode import Settings, Source
 from tests.conftest import corpus_files
+from tests.fuzzing import outcome
 
 CASES = 3000
 LINES_PER_CASE = 6
@@ -62,14 +63,5 @@ def test_mutated_corpus_programs_only_raise_gcode_errors():
         picked = [rng.choice(lines) for _ in range(LINES_PER_CASE)]
         text = "\n".join(_mutate(rng, t) if rng.random() < 0.5 else t for t in picked)
         dialect = ("linuxcnc", "fanuc", "grbl", "auto")[case % 4]
-        try:
-            for _ in interpret(Source.from_text(text, name=f"case{case}"), dialect=dialect,
-                               settings=settings, errors="collect"):
-                pass
-            outcomes["ok"] += 1
-        except GCodeError:
-            outcomes["error"] += 1
-        except Exception as exc:  # noqa: BLE001 - the point of the test
-            raise AssertionError(f"case {case} ({dialect}) raised {type(exc).__name__}: {exc}\n"
-                                 f"--- program ---\n{text}") from exc
+        outcomes[outcome(text, f"case{case}", dialect, settings)] += 1
     assert outcomes["ok"] >= 10 and outcomes["error"] > 1000

@@ -10,17 +10,13 @@ import pytest
 
 from gcode import GCodeError, Source, interpret
 from gcode.probe import BACKOFF_MM, is_probe
-from tests.rs274 import compare, have_rs274, our_moves, parse_canon, run_rs274
+from tests.rs274 import agree, our_moves, refuses
 
 
 def run(text: str, tmp_path=None, **kw) -> list:
     segs = list(interpret(Source.from_text(text, name="t.ngc"), dialect="linuxcnc", **kw))
-    if tmp_path is not None and have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        out, err, rc = run_rs274(path)
-        assert rc == 0, err
-        assert compare(parse_canon(out), our_moves(segs), name="t.ngc") is None
+    if tmp_path is not None:
+        agree(text, our_moves(segs), tmp_path)
     return segs
 
 
@@ -90,10 +86,7 @@ def test_malformed_probes_are_positioned_errors(line, words, tmp_path):
     with pytest.raises(GCodeError, match=words) as info:
         run(text)
     assert info.value.line == 2
-    if have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        assert run_rs274(path)[2] != 0
+    assert refuses(text, tmp_path)
 
 
 def test_probe_grid_for_auto_levelling_runs_on(tmp_path):

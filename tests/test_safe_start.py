@@ -14,7 +14,7 @@ import pytest
 
 from gcode import GCodeError, Source, interpret
 from gcode.modal import add_g_code
-from tests.rs274 import compare, have_rs274, our_moves, parse_canon, run_rs274
+from tests.rs274 import agree, our_moves, refuses
 
 #: (line, accepted by LinuxCNC) -- G21 before and M2 after each line.
 LINES = [
@@ -56,14 +56,10 @@ def test_g80_beside_another_motion_code(line, accepted, tmp_path):
         with pytest.raises(GCodeError) as info:
             ours(text)
         assert info.value.line == 2
-    if not have_rs274():
-        return
-    path = tmp_path / "t.ngc"
-    path.write_text(text)
-    out, err, rc = run_rs274(path)
-    assert (rc == 0) == accepted, f"rs274 rc={rc}: {err}"
     if accepted:
-        assert compare(parse_canon(out), moves, name=line) is None
+        agree(text, moves, tmp_path)
+    else:
+        assert refuses(text, tmp_path)
 
 
 def test_safe_start_line_is_one_zero_length_rapid():

@@ -7,18 +7,13 @@ from __future__ import annotations
 import pytest
 
 from gcode import GCodeError, Source, interpret
-from tests.rs274 import compare, have_rs274, our_moves, parse_canon, run_rs274
+from tests.rs274 import agree, our_moves, refuses
 
 
 def moves(text: str, tmp_path=None) -> list:
     ours = our_moves(interpret(Source.from_text(text, name="t.ngc"), dialect="linuxcnc"))
-    if tmp_path is not None and have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        out, err, rc = run_rs274(path)
-        assert rc == 0, err
-        problem = compare(parse_canon(out), ours, name="t.ngc")
-        assert problem is None, problem
+    if tmp_path is not None:
+        agree(text, ours, tmp_path)
     return ours
 
 
@@ -75,7 +70,4 @@ def test_malformed_threading(lines, words, tmp_path):
     with pytest.raises(GCodeError, match=words) as info:
         moves(text)
     assert info.value.line == text.count("\n") - 1
-    if have_rs274():
-        path = tmp_path / "t.ngc"
-        path.write_text(text)
-        assert run_rs274(path)[2] != 0
+    assert refuses(text, tmp_path)
