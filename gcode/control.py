@@ -144,8 +144,9 @@ class Frame:
     label: "str | None" = None          # O-word sub label (LinuxCNC) or None (Fanuc)
     repeats_left: int = 0               # M98 L / P-prefix repeat count still to run
     start_line: int = 0                 # first line of the body (for repeats)
-    kind: str = "oword"                 # "oword", "m98", "m97", "g65"
+    kind: str = "oword"                 # "oword", "m98", "m97", "g65", "g70"
     controls: list = field(default_factory=list)
+    end_line: int = 0                   # G70: the last line of the finishing shape
 
 
 @dataclass(slots=True)

@@ -355,6 +355,10 @@ class Interpreter:
                     if not fast(blk):
                         self.pos_t = None
                         self._execute(blk)
+                    frames = self.frames
+                    if frames and frames[-1].kind == "g70" and n == frames[-1].end_line \
+                            and reader is frames[-1].reader:
+                        self._return()             # the end of G70's finishing shape
                 except _Stop:
                     ended = True
                 except GCodeError as exc:
@@ -914,7 +918,7 @@ class Interpreter:
             self._g65(vals, wobj)
             return
         for code, w in events_g:
-            if code != 760:                # (G76 threading is expanded below)
+            if code not in (700, 760):     # (G70 and G76 run below)
                 out.append(Event(g_name(code), FANUC_EVENT_G.get(code, "not simulated"), line))
         # ---- 1. feed mode, F, S, T (LinuxCNC's order of execution)
         fm = groups.get(5)
@@ -1058,6 +1062,8 @@ class Interpreter:
             pass
         if any(code == 760 for code, _w in events_g):
             self._fanuc_g76(vals, wobj)
+        if any(code == 700 for code, _w in events_g):
+            self._fanuc_g70(vals)
         # ---- 5. stops and program end, subprogram flow
         stop = mgroups.get(104)
         for code, w in m_flow:
@@ -1304,6 +1310,21 @@ class Interpreter:
             self._rigid_tap(vals)
         else:
             raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _fanuc_g70(self, vals: dict) -> None:
+        """Fanuc/Haas G70 P Q: run the finishing shape, the blocks from N<P> to N<Q> (written
+        before the G70, as for the G71/G72/G73 before it), then go on after the G70 block."""
+        if "P" not in vals or "Q" not in vals:
+            raise self._err("G70 needs P and Q (the sequence numbers of the finishing shape's "
+                            "first and last blocks)")
+        first = self._n_line(int(vals["P"]), 0)
+        last = self._n_line(int(vals["Q"]), first - 1)
+        if not first <= last < self.line:
+            raise self._err(f"G70 P{int(vals['P'])} Q{int(vals['Q'])}: the blocks N{int(vals['P'])}"
+                            f" to N{int(vals['Q'])} must come before the G70, in that order")
+        self._push(Frame(self.reader, self.next_line, self.line, {}, {}, None, kind="g70",
+                         start_line=first, end_line=last))
+        self.next_line = first
 
     def _fanuc_g76(self, vals: dict, wobj: dict) -> None:
         """Fanuc/Haas G76 (``gcode.fanuc_threading``): the first block of the two-block form

@@ -50,7 +50,7 @@ CYCLES = frozenset((730, 810, 820, 830, 840, 850, 860, 890))
 #: (motion they would make, e.g. lathe roughing cycles, is *not* simulated; the event says so).
 FANUC_EVENT_G: dict[int, str] = {
     500: "spindle speed clamp / coordinate setting (G50), not simulated",
-    700: "lathe finishing cycle G70 not expanded (no motion simulated)",
+    700: "G70 finishing cycle (runs the finishing shape)",
     710: "lathe roughing cycle G71 not expanded (no motion simulated)",
     720: "lathe facing cycle G72 not expanded (no motion simulated)",
     750: "lathe grooving cycle G75 not expanded (no motion simulated)",
