@@ -1,0 +1,426 @@
+"""Executing one parsed block (the general path): words, modal groups, then the codes in order.
+
+What the hot loop (``gcode.line_shapes``) does not take comes here: any block the parser reads.
+"""
+
+from __future__ import annotations
+
+from gcode.blocks import Block
+from gcode.modal import (CYCLES, FANUC_EVENT_G, G_GROUPS, GROUP_NAMES, M_GROUPS, g_name)
+from gcode.motion import Coolant, Dwell, Event, FeedRate, ProgramEnd, Rapid, Spindle, ToolChange
+from gcode.settings import WORK_SYSTEMS, Tool
+from gcode.state import ARC_OFFSET_LETTERS, AXIS_INDEX, AXIS_LETTERS, AXIS_SET, ProgramStop
+
+PLANE_OF = {170: "xy", 180: "zx", 190: "yz"}
+
+
+def _ijk_free(vals: dict, plane: str) -> bool:
+    """No in-plane arc centre offset (I/J in G17, K/I in G18, J/K in G19) among the words."""
+    la, lb, _lc = ARC_OFFSET_LETTERS[plane]
+    return la not in vals and lb not in vals
+
+
+
+
+class BlockExecution:
+    """The block-execution methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+
+    # --------------------------------------------------------------------------- one block
+    def _execute(self, blk: Block) -> None:
+        self.block = blk
+        self.text = blk.text
+        if blk.block_delete and self.settings.block_delete:
+            return
+        if blk.oword is not None:
+            self._oword(blk.oword)
+            return
+        if blk.macro is not None:
+            self._macro(blk.macro)
+            return
+        if blk.special is not None:
+            self.out.append(Event(blk.special.split()[0] if blk.special.strip() else "$",
+                                  blk.special, self.line))
+            return
+        for c in blk.comments:
+            t = c.text.lstrip()
+            if t[:4].upper() == "MSG,":
+                self.out.append(Event("MSG", t[4:].strip(), self.line))
+        words = blk.words
+        if not words:
+            if blk.assignments:
+                self._assign(blk.assignments)
+            return
+        vals: dict[str, float] = {}
+        gs: list = []
+        ms: list = []
+        wobj: dict = {}
+        for w in words:
+            v = w.value
+            if v.__class__ is not float:
+                v = self._eval(v, w.col)
+            letter = w.letter
+            if letter == "G":
+                code = round(v * 10)
+                if abs(v * 10 - code) > 1e-6:
+                    raise self._err(f"unknown G code G{v:g}", w.col)
+                gs.append((code, w))
+            elif letter == "M":
+                code = round(v)
+                if abs(v - code) > 1e-6:
+                    raise self._err(f"unknown M code M{v:g}", w.col)
+                ms.append((code, w))
+            else:
+                if letter in vals:
+                    raise self._err(f"two {letter} words on one line", w.col)
+                if (self.least_increment is not None and letter in "XYZIJKRQUVW"
+                        and w.value.__class__ is float and "." not in (w.text or ".")):
+                    v *= self.least_increment
+                vals[letter] = v
+                wobj[letter] = w
+        if blk.assignments:
+            self._assign(blk.assignments)
+        self._run_block(blk, vals, gs, ms, wobj)
+        self._refresh_fast_state()
+
+    def _run_block(self, blk, vals, gs, ms, wobj) -> None:
+        out = self.out
+        line = self.line
+        # ---- sort codes into groups, checking one code per group
+        groups: dict[int, int] = {}
+        events_g: list = []
+        g65 = False
+        for code, w in gs:
+            if self.fanuc and code in FANUC_EVENT_G:
+                events_g.append((code, w))
+                continue
+            if self.fanuc and code == 650:
+                g65 = True
+                continue
+            if self.fanuc and code == 440:
+                raise self._err("G44 (negative tool length offset) is not supported", w.col)
+            grp = G_GROUPS.get(code)
+            if code == 800 and self.fanuc:
+                grp = 9   # Fanuc: G80 is in the canned-cycle group, not the motion group
+            if grp is None:
+                if self.fanuc and code in (1540, 541, 150, 160, 120, 130, 1500):
+                    events_g.append((code, w))
+                    continue
+                raise self._err(f"unknown G code {g_name(code)}", w.col,
+                                hint=None if self.fanuc else
+                                "if this is a Fanuc/Haas program, try --dialect fanuc")
+            if grp in groups:
+                raise self._err(f"{g_name(groups[grp])} and {g_name(code)} are both in the "
+                                f"{GROUP_NAMES[grp]} group: one per line", w.col)
+            groups[grp] = code
+        mgroups: dict[int, int] = {}
+        m_events: list = []
+        m_flow: list = []
+        for code, w in ms:
+            grp = M_GROUPS.get(code)
+            if grp is None:
+                if self.fanuc and code in (97, 98, 99):
+                    m_flow.append((code, w))
+                    continue
+                if self.lenient:
+                    m_events.append((code, w))
+                    continue
+                if 100 <= code <= 199 or code in (62, 63, 64, 65, 66, 67, 68, 70, 71, 72, 73):
+                    m_events.append((code, w))
+                    continue
+                raise self._err(f"unknown M code M{code}", w.col,
+                                hint="Haas/Fanuc machine codes are accepted with --dialect fanuc")
+            if grp in mgroups and not (grp == 108 and {mgroups[grp], code} == {7, 8}):
+                raise self._err(f"M{mgroups[grp]} and M{code} are both in the "
+                                f"{GROUP_NAMES[grp]} group: one per line", w.col)
+            if grp == 108 and grp in mgroups:
+                mgroups[1080] = code
+            else:
+                mgroups[grp] = code
+        if g65:
+            self._g65(vals, wobj)
+            return
+        for code, w in events_g:
+            out.append(Event(g_name(code), FANUC_EVENT_G.get(code, "not simulated"), line))
+        # ---- 1. feed mode, F, S, T (LinuxCNC's order of execution)
+        fm = groups.get(5)
+        if fm is not None:
+            self.feed_mode = fm
+            if fm == 950:
+                out.append(Event("G95", "feed per revolution: feeds converted with the "
+                                        "programmed S", line))
+        if "F" in vals:
+            f = vals["F"]
+            if self.feed_mode == 930:
+                self._inverse_f = f
+            else:
+                new = f * self.u
+                if new != self.feed:
+                    self.feed = new
+                    out.append(FeedRate(self._feed_out(), line))
+        if "S" in vals:
+            s = vals["S"]
+            if s != self.speed:
+                self.speed = s
+                if self.spindle_dir != "off" and 107 not in mgroups:
+                    out.append(Spindle(self.spindle_dir, s, line))
+        if "T" in vals:
+            self.tool_selected = int(vals["T"])
+            if self.lathe:
+                # lathe turret: T0101 indexes tool 1 (offset 01) at once, no M6
+                self.tool_selected = self.tool_in_spindle = self.tool_selected // 100
+                out.append(ToolChange(self.tool_selected, tuple(self.pos), line))
+        # ---- 2. M6, spindle, coolant, other M codes
+        if mgroups.get(106) == 6:
+            self.tool_in_spindle = self.tool_selected
+            out.append(ToolChange(self.tool_selected, tuple(self.pos), line))
+        elif mgroups.get(106) == 61:
+            self.tool_in_spindle = int(vals.get("Q", 0))
+        sp = mgroups.get(107)
+        if sp is not None:
+            self.spindle_dir = {3: "cw", 4: "ccw", 5: "off"}[sp]
+            out.append(Spindle(self.spindle_dir, self.speed, line))
+        cl = mgroups.get(108)
+        if cl is not None:
+            for code in (cl, mgroups.get(1080)):
+                if code == 7:
+                    self.mist = True
+                elif code == 8:
+                    self.flood = True
+                elif code == 9:
+                    self.mist = self.flood = False
+            out.append(Coolant(self.mist, self.flood, line))
+        for code, w in m_events:
+            out.append(Event(f"M{code}", "machine-specific M code (no motion)", line))
+        if 109 in mgroups:
+            out.append(Event(f"M{mgroups[109]}", "override switches", line))
+        # ---- 3. dwell, plane, units, comp, tool length, work system, path, distance, retract
+        g0 = groups.get(0)
+        if g0 == 40:
+            out.append(Dwell(self._dwell_seconds(vals, wobj), tuple(self.pos), line))
+        pl = groups.get(2)
+        if pl is not None:
+            if pl not in PLANE_OF:
+                raise self._err(f"{g_name(pl)} (UVW planes) is not supported")
+            self.plane = PLANE_OF[pl]
+        un = groups.get(6)
+        if un is not None:
+            self.inch = un == 200
+            self.u = 25.4 if self.inch else 1.0
+        cc = groups.get(7)
+        if cc is not None:
+            self._cutter_comp(cc, vals)
+        tl = groups.get(8)
+        if tl is not None:
+            self._tool_length(tl, vals)
+        ws = groups.get(12)
+        if ws is not None:
+            self.system = WORK_SYSTEMS[ws / 10]
+            self._update_offsets()
+        pc = groups.get(13)
+        if pc is not None:
+            detail = "exact path" if pc == 610 else "exact stop" if pc == 611 else " ".join(
+                f"{k}{vals[k]:g}" for k in ("P", "Q") if k in vals) or "blending"
+            out.append(Event(g_name(pc), detail, line))
+        dm = groups.get(3)
+        if dm is not None:
+            self.absolute = dm == 900
+        am = groups.get(4)
+        if am is not None:
+            self.arc_absolute = am == 901
+        rm = groups.get(10)
+        if rm is not None and self.lathe:
+            self.feed_mode = 940 if rm == 980 else 950
+        elif rm is not None:
+            self.retract_to_r = rm == 990
+        lm = groups.get(15)
+        if lm is not None:
+            self.diameter_mode = lm == 70
+        if 14 in groups:
+            out.append(Event(g_name(groups[14]), "spindle speed mode", line))
+        # ---- 4. non-modal codes that use axis words, then motion
+        has_axes = not AXIS_SET.isdisjoint(vals) or ("@" in vals or "^" in vals)
+        if self.fanuc and ("U" in vals or "W" in vals or "V" in vals) and not events_g:
+            has_axes = True
+        g53 = False
+        if g0 is not None and g0 != 40:
+            if g0 == 530:
+                g53 = True
+            else:
+                if has_axes and 1 in groups and groups[1] != 800:
+                    raise self._err(f"{g_name(g0)} and {g_name(groups[1])} both use the axis "
+                                    "words of this line")
+                self._non_modal(g0, vals)
+                has_axes = False
+        motion = groups.get(1)
+        if 9 in groups:           # Fanuc G80 beside G0/G1: cancel the cycle, then move
+            if motion is None:
+                motion = 800
+            elif self.motion in CYCLES:
+                self.motion = None
+        if motion is not None:
+            if motion == 800:
+                self.motion = None
+                self.cycle_il = None
+                if has_axes:
+                    raise self._err("axis words with G80 (no motion mode to use them)")
+            else:
+                prev = self.motion
+                self.motion = motion
+                if motion not in CYCLES:
+                    self.cycle_il = None
+                if not events_g:
+                    self._move(motion, vals, wobj, g53, prev)
+        elif (has_axes or self.motion in (20, 30) and not _ijk_free(vals, self.plane)) \
+                and not events_g:
+            # (LinuxCNC 2.9 also repeats a modal arc for in-plane centre offsets alone, `J1`;
+            # a modal cycle needs axis words)
+            if self.motion is None:
+                raise self._err("axis words without a motion mode (no G0/G1/G2/G3 yet)",
+                                hint="LinuxCNC: 'Cannot use axis values without a g code that "
+                                     "uses them'")
+            self._move(self.motion, vals, wobj, g53, self.motion)
+        elif g53:
+            pass
+        # ---- 5. stops and program end, subprogram flow
+        stop = mgroups.get(104)
+        for code, w in m_flow:
+            self._fanuc_flow(code, vals)
+        if stop is not None:
+            if stop in (0, 1, 60):
+                out.append(Event(f"M{stop}", {0: "program stop", 1: "optional stop",
+                                              60: "pallet change pause"}[stop], line))
+            else:
+                self._program_end(f"M{stop}")
+
+
+    # ---------------------------------------------------------------------- non-modal codes
+    def _dwell_seconds(self, vals: dict, wobj: dict) -> float:
+        if self.fanuc and "X" in vals:
+            return vals["X"]
+        if self.fanuc and "U" in vals:
+            return vals["U"]
+        if "P" not in vals:
+            raise self._err("G4 dwell needs a P word (time)")
+        return self._seconds(vals["P"], wobj.get("P"))
+
+    def _seconds(self, p: float, word) -> float:
+        if self.fanuc and self.settings.fanuc_dwell_ms and word is not None:
+            text = word.text or ""
+            if "." not in text and word.value.__class__ is float:
+                return p / 1000.0
+        if p < 0:
+            raise self._err("negative dwell time")
+        return p
+
+    def _non_modal(self, code: int, vals: dict) -> None:
+        u = self.u
+        line = self.line
+        if code == 100:
+            self._g10(vals)
+        elif code in (280, 300):
+            stored = self.g28 if code == 280 else self.g30
+            origin = "g28" if code == 280 else "g30"
+            named = [AXIS_INDEX[k] for k in AXIS_LETTERS if k in vals]
+            mid = self._target(vals)
+            self.out.append(Rapid(tuple(self.pos), tuple(mid), line, origin))
+            end = mid[:]
+            for i in (named or range(6)):
+                end[i] = stored[i]
+            self.out.append(Rapid(tuple(mid), tuple(end), line, origin))
+            self.pos = end
+        elif code in (281, 301):
+            target = self.g28 if code == 281 else self.g30
+            target[:] = self.pos
+        elif code == 920:
+            if not any(k in vals for k in AXIS_LETTERS):
+                raise self._err("G92 needs at least one axis word")
+            for letter, v in vals.items():
+                i = AXIS_INDEX.get(letter)
+                if i is None:
+                    continue
+                v = v * u if i < 3 else v
+                self.g92[i] = self.pos[i] - self.work[self.system][i] - self.tlo[i] - v
+            self.g92_saved = self.g92[:]
+            self._update_offsets()
+        elif code in (921, 922):
+            self.g92 = [0.0] * 6
+            if code == 921:
+                self.g92_saved = [0.0] * 6
+            self._update_offsets()
+        elif code == 923:
+            self.g92 = self.g92_saved[:]
+            self._update_offsets()
+        elif code == 520:
+            raise self._err("G52 (local coordinate system) is not supported")
+        else:
+            raise self._err(f"{g_name(code)} is not supported")
+
+    def _g10(self, vals: dict) -> None:
+        u = self.u
+        ell = vals.get("L")
+        if ell is None:
+            raise self._err("G10 needs an L word (L1, L2, L10, L20)")
+        p = vals.get("P", 0.0)
+        if ell in (2, 20):
+            system = int(p) if p else self.system
+            if not 1 <= system <= 9:
+                raise self._err(f"G10 L{ell:g} P{p:g}: work system number must be 0..9")
+            if vals.get("R", 0.0):
+                raise self._err("G10 L2 R (coordinate system rotation) is not supported")
+            offs = self.work[system]
+            for letter, v in vals.items():
+                i = AXIS_INDEX.get(letter)
+                if i is None:
+                    continue
+                v = v * u if i < 3 else v
+                if ell == 2:
+                    offs[i] = v
+                else:
+                    offs[i] = self.pos[i] - self.g92[i] - self.tlo[i] - v
+            self._update_offsets()
+        elif ell in (1, 10, 11):
+            tool = int(p)
+            old = self.settings.tool(tool)
+            z = vals.get("Z", old.z_offset_mm / u) * u
+            x = vals.get("X", old.x_offset_mm / u) * u
+            d = vals["R"] * 2 * u if "R" in vals else old.diameter_mm
+            self.settings.tools[tool] = Tool(tool, z, x, d)
+        else:
+            raise self._err(f"G10 L{ell:g} is not supported")
+
+    def _tool_length(self, code: int, vals: dict) -> None:
+        if code == 490:
+            self.tlo = [0.0] * 6
+        elif code == 430:
+            h = int(vals["H"]) if "H" in vals else self.tool_in_spindle
+            if h is None:
+                h = 0
+            tool = self.settings.tool(h)
+            self.tlo = [tool.x_offset_mm, 0.0, tool.z_offset_mm, 0.0, 0.0, 0.0]
+        elif code in (431, 432):
+            base = self.tlo[:] if code == 432 else [0.0] * 6
+            for letter, i in (("X", 0), ("Y", 1), ("Z", 2), ("I", 0), ("K", 2)):
+                if letter in vals:
+                    base[i] += vals[letter] * self.u
+            self.tlo = base
+            for k in AXIS_LETTERS:
+                vals.pop(k, None)
+        self._update_offsets()
+
+    def _cutter_comp(self, code: int, vals: dict) -> None:
+        self.cutter_comp = code
+        if code == 400:
+            return
+        d = vals.get("D")
+        number = int(d) if d is not None else self.tool_in_spindle
+        radius = self.settings.tool(number or 0).diameter_mm / 2 if number is not None else 0.0
+        if code in (411, 421):
+            radius = (d or 0.0) * self.u / 2
+        if radius and self.settings.cutter_radius_warning:
+            self.out.append(Event(g_name(code), f"cutter radius compensation of {radius:g} mm "
+                                  "is not applied (path is the programmed one)", self.line))
+
+    def _program_end(self, code: str) -> None:
+        self.out.append(ProgramEnd(code, tuple(self.pos), self.line))
+        raise ProgramStop()
+

@@ -1,0 +1,500 @@
+"""The hot loop: the plain lines of a CAM program read straight from the text.
+
+Most CAM lines are literal words (``N120 G1 X10.5 Y-3. F800``). :meth:`HotPath._plain_lines`
+*recognises* their shape (the commonest by one regular-expression match each, the others word by
+word) and hands the line's motion, target words and feed to the same apply functions the general
+path uses (``gcode.moves``); it never parses. Lines it does not take go to the parser and
+``gcode.block``. Tests prove both paths equal on every corpus program.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Iterator
+
+from gcode.blocks import Block
+from gcode.errors import GCodeError
+from gcode.modal import CYCLES
+from gcode.motion import Feed, FeedRate, Rapid, Segment
+from gcode.segment_build import FeedTwin, RapidTwin, new_feed, new_rapid
+from gcode.state import AXIS_INDEX
+
+_MOVE_CODES = (0, 10, 20, 30)
+#: G value -> motion code, for the motions the hot path takes (G0-G3, G73 G81-G86 G89)
+_FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c in CYCLES}}
+
+
+#: A plain CAM line: optional N number, then literal words of the letters the hot path knows
+#: (``G1 X10.5 Y-3. F800``), nothing else (no comments, parameters, block delete ...).
+_PLAIN_TOKEN = re.compile(
+    r"[ \t]*(?:([GXYZABCFIJKRPQLgxyzabcfijkrpql])[ \t]*([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))|(.))",
+    re.ASCII)
+
+
+def _shape(g_codes: str, letters: str) -> "re.Pattern":
+    """A line of one shape: ``[N..] [G<g_codes>] [<letter>..] ...``, each word optional, in the
+    order of ``letters``, upper case, at most one space between words; groups: the G digit, then
+    each letter's number. Every word is atomic and possessive: a line of another shape fails at
+    once instead of retrying every split of its numbers (that was 10x slower on 4-axis lines)."""
+    number = r"([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+))"
+    return re.compile(r"(?>N[0-9]+ ?)?+" + (rf"(?>G0?([{g_codes}]) ?)?+" if g_codes else "")
+                      + "".join(rf"(?>{letter}{number} ?)?+" for letter in letters), re.ASCII)
+
+
+#: The commonest plain line, in one match: [N..] [G0|G1] [X..] [Y..] [Z..] [A..] [B..] [C..] [F..]
+PLAIN_SHAPE = _shape("01", "XYZABCF")
+#: ... the commonest arc line: [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
+ARC_SHAPE = _shape("23", "XYZIJRF")
+#: ... and a canned-cycle hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
+CYCLE_SHAPE = _shape("", "XYZRQF")
+#: ... and a line of one comment: [N..] ( ... ) (what gcode.lexer.parse_fast reads as such)
+COMMENT_LINE = re.compile(r"[ \t]*(?:[Nn][ \t]*[0-9]+)?[ \t]*\(([^()]*)\)[ \t]*", re.ASCII)
+_PLAIN_HEAD = re.compile(r"[ \t]*[Nn][ \t]*[0-9]+", re.ASCII)
+_UPPER = {c: c.upper() for c in "GXYZABCFIJKRPQLgxyzabcfijkrpql"}
+
+
+def plain_words(text: str) -> "list[tuple[str, float]] | None":
+    """``[(letter, value), ...]`` of a plain line, or None when the line needs the parser.
+
+    Equal, by test on every corpus line, to the words ``gcode.parser.parse_line`` gives. (The hot
+    loop, :meth:`Interpreter._plain_lines`, reads the lines that are not of a common shape the
+    same way, inline.)"""
+    pos = 0
+    if text[:1] in "Nn \t":
+        m = _PLAIN_HEAD.match(text)
+        if m is not None:
+            pos = m.end()
+    toks = _PLAIN_TOKEN.findall(text, pos)
+    if not toks:
+        return None
+    upper = _UPPER
+    out = []
+    for letter, number, bad in toks:
+        if bad:
+            return None
+        out.append((upper[letter], float(number)))
+    return out
+
+
+def _token_pairs(toks: list) -> "list[tuple[str, float]] | None":
+    """The ``(letter, value)`` pairs of :data:`_PLAIN_TOKEN` items, None if one is not a word."""
+    try:
+        return [(_UPPER[letter], float(number)) for letter, number, _ in toks]
+    except KeyError:           # (an item that is not a word has no letter)
+        return None
+
+
+
+
+class HotPath:
+    """The hot-path methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+
+    def _plain_lines(self, lines) -> Iterator[Segment]:
+        """The hot loop: the next lines of the main program while they are plain CAM lines.
+
+        Lines of literal words only (most of a CAM program) are read here with the state in
+        locals: the commonest shapes by one regular-expression match each (a G0/G1 move, an arc,
+        a canned-cycle hole), other plain lines word by word (:data:`_PLAIN_TOKEN`); G0/G1 moves
+        are made right here, arcs and cycle holes go straight to :meth:`_arc` / :meth:`_cycle`,
+        other plain lines to :meth:`_fast_words`; a line of one comment (not ``MSG,``) does
+        nothing. It all means exactly what the parser and the general path mean
+        (tests/test_interpreter.py: hot paths on == off on every corpus program). Returns the
+        first line it does not take, ``(line_no, text)``, for the general path, or None at the
+        end of the file; the state is written back either way."""
+        out = self.out
+        main = self.main_reader
+        cur = self.pos_t
+        if cur is None:
+            cur = tuple(self.pos)
+        motion = self.motion
+        feed_now = self.feed
+        u = self.u
+        off = self.off
+        absolute = self.absolute
+        shape = PLAIN_SHAPE.fullmatch
+        arc_shape = ARC_SHAPE.fullmatch
+        cycle_shape = CYCLE_SHAPE.fullmatch
+        comment_line = COMMENT_LINE.fullmatch
+        findall = _PLAIN_TOKEN.findall
+        head = _PLAIN_HEAD.match
+        upper = _UPPER
+        axis_get = AXIS_INDEX.get
+        call = self._hot_call
+        n = n0 = main._pos
+        item = None
+        for item in lines:
+            n = item[0]
+            text = item[1]
+            toks = None
+            m = shape(text) if absolute and (motion == 0 or motion == 10) else None
+            if m is not None:
+                # [N..] [G0|G1] [X..] [Y..] [Z..] [A..] [B..] [C..] [F..]
+                gs, x, y, z, a, b, c, f = m.groups()
+                g = -1 if gs is None else 0 if gs == "0" else 10
+                if x is None and y is None and z is None and a is None and b is None \
+                        and c is None:
+                    new = None
+                else:
+                    new = list(cur)
+                    if x is not None:
+                        new[0] = float(x) * u + off[0]
+                    if y is not None:
+                        new[1] = float(y) * u + off[1]
+                    if z is not None:
+                        new[2] = float(z) * u + off[2]
+                    if a is not None:              # (rotary axes: degrees, no unit scale)
+                        new[3] = float(a) + off[3]
+                    if b is not None:
+                        new[4] = float(b) + off[4]
+                    if c is not None:
+                        new[5] = float(c) + off[5]
+                if f is not None:
+                    f = float(f)
+            else:
+                if motion in CYCLES:
+                    m = cycle_shape(text)
+                    if m is not None:
+                        # a hole position: [N..] [X..] [Y..] [Z..] [R..] [Q..] [F..]
+                        x, y, z, r, q, f = m.groups()
+                        vals = {}
+                        if x is not None:
+                            vals["X"] = float(x)
+                        if y is not None:
+                            vals["Y"] = float(y)
+                        if z is not None:
+                            vals["Z"] = float(z)
+                        if r is not None:
+                            vals["R"] = float(r)
+                        if q is not None:
+                            vals["Q"] = float(q)
+                        if f is not None:
+                            f = float(f) * u
+                        if (("X" in vals or "Y" in vals or "Z" in vals)
+                                and (feed_now if f is None else f) > 0.0):
+                            if f is not None and f != feed_now:
+                                feed_now = f
+                                out.append(FeedRate(f, n))
+                            cur, motion, feed_now = call(self._cycle, (motion, vals, {}, motion),
+                                                         cur, motion, feed_now, n, text)
+                            if out:
+                                yield from out
+                                out.clear()
+                            continue
+                else:
+                    m = arc_shape(text)
+                    if m is not None:
+                        # [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
+                        gs, x, y, z, i, j, r, f = m.groups()
+                        mo = motion if gs is None else 20 if gs == "2" else 30
+                        vals = {}
+                        if x is not None:
+                            vals["X"] = float(x)
+                        if y is not None:
+                            vals["Y"] = float(y)
+                        if z is not None:
+                            vals["Z"] = float(z)
+                        if i is not None:
+                            vals["I"] = float(i)
+                        if j is not None:
+                            vals["J"] = float(j)
+                        if r is not None:
+                            vals["R"] = float(r)
+                        if f is not None:
+                            f = float(f) * u
+                        if ((mo == 20 or mo == 30)
+                                and (gs is not None or "X" in vals or "Y" in vals or "Z" in vals)
+                                and (feed_now if f is None else f) > 0.0):
+                            if gs is not None:
+                                if mo != motion:
+                                    self.cycle_il = None
+                                motion = mo
+                            if f is not None and f != feed_now:
+                                feed_now = f
+                                out.append(FeedRate(f, n))   # (not yielded if the arc fails)
+                            cur, motion, feed_now = call(self._arc, (mo == 20, vals, feed_now,
+                                                                     False),
+                                                         cur, motion, feed_now, n, text)
+                            if out:
+                                yield from out
+                                out.clear()
+                            continue
+                if text[-1:] == ")":
+                    m = comment_line(text)
+                    if m is not None and m.group(1).lstrip()[:4].upper() != "MSG,":
+                        continue               # [N..] (a comment): nothing to do
+                # any other plain line, word by word
+                p0 = 0
+                if text[:1] in "Nn \t":
+                    m = head(text)
+                    if m is not None:
+                        p0 = m.end()
+                toks = findall(text, p0)
+                if not toks:
+                    break
+                if len(toks) == 1:
+                    letter, number, bad = toks[0]
+                    if not bad and letter in "Gg" and float(number) == 80.0:
+                        motion = None          # G80 alone: what _run_block does
+                        self.cycle_il = None
+                        continue
+                new = None
+                seen = 0
+                g = -1
+                f = None
+                for letter, number, bad in toks:
+                    if bad:
+                        break
+                    letter = upper[letter]
+                    i = axis_get(letter)
+                    if i is not None:
+                        if g < 0 and motion != 0 and motion != 10:
+                            break              # arc / cycle modal: _fast_words
+                        bit = 1 << i
+                        if seen & bit:
+                            break
+                        seen |= bit
+                        if new is None:
+                            new = list(cur)
+                        v = float(number)
+                        if i < 3:
+                            v *= u
+                        new[i] = v + off[i] if absolute else new[i] + v
+                    elif letter == "G":
+                        v = float(number)
+                        if v == 0.0 or v == 1.0:
+                            if g >= 0:
+                                bad = "G"      # two G words: the parser's path
+                                break
+                            g = 0 if v == 0.0 else 10
+                        else:
+                            break              # G2, G99 G81 ...: _fast_words
+                    elif letter == "F":
+                        if f is not None:
+                            break
+                        f = float(number)
+                    else:
+                        break
+                else:
+                    bad = None
+                if bad is not None:            # the word loop stopped early
+                    if bad:
+                        break                  # not a plain line: the parser's path
+                    pairs = _token_pairs(toks)
+                    if pairs is None:
+                        break
+                    state = call(self._fast_words, (pairs, None), cur, motion, feed_now, n, text)
+                    if state is None:
+                        break                  # declined: the general path
+                    cur, motion, feed_now = state
+                    if out:
+                        yield from out
+                        out.clear()
+                    continue
+            # a G0/G1 line (or F alone): what _fast_words does with it
+            mo = motion if g < 0 else g
+            if mo == 0:
+                simple = True
+            elif mo == 10:
+                simple = not ((new is not None or g >= 0) and (
+                    f * u if f is not None else feed_now) <= 0.0)
+            else:                              # arcs, cycles, no motion mode yet
+                simple = new is None and g < 0 and f is not None
+            if not simple:
+                pairs = _token_pairs(toks) if toks is not None else None
+                if pairs is None:
+                    break                      # (a shape line: _fast_words would decline it)
+                state = call(self._fast_words, (pairs, None), cur, motion, feed_now, n, text)
+                if state is None:
+                    break
+                cur, motion, feed_now = state
+                if out:
+                    yield from out
+                    out.clear()
+                continue
+            if g >= 0:
+                if g != motion:
+                    self.cycle_il = None
+                motion = g
+            if f is not None:
+                f *= u
+                if f != feed_now:
+                    feed_now = f
+                    yield FeedRate(f, n)
+            if new is None:
+                if g < 0:
+                    continue                   # F only
+                end = cur
+            else:
+                end = tuple(new)
+            if mo == 0:                        # new_rapid / new_feed, inlined
+                seg = RapidTwin()
+                seg.start = cur
+                seg.end = end
+                seg.line = n
+                seg.origin = "g0"
+                seg.kind = "rapid"
+                seg.__class__ = Rapid
+            else:
+                seg = FeedTwin()
+                seg.start = cur
+                seg.end = end
+                seg.feed_mm_min = feed_now
+                seg.line = n
+                seg.origin = "g1"
+                seg.inverse_time = False
+                seg.kind = "feed"
+                seg.__class__ = Feed
+            cur = end
+            yield seg
+        else:
+            item = None
+        self.pos = list(cur)
+        self.pos_t = cur
+        self.motion = motion
+        self.feed = feed_now
+        if n != n0:
+            main._pos = self.line = n
+            self.next_line = n + 1
+        return item
+
+    def _hot_call(self, method, args: tuple, cur: tuple, motion, feed: float, n: int,
+                  text: str) -> "tuple | None":
+        """Run a general-path method for a line of :meth:`_plain_lines`: the loop's state is
+        written back first and read again after. ``(position, motion, feed)`` after the line, or
+        None when the method declined the line (having changed nothing)."""
+        self.pos = list(cur)
+        self.pos_t = None
+        self.motion = motion
+        self.feed = feed
+        self.line = n
+        self.block = None
+        self.text = text
+        try:
+            if method(*args) is False:
+                return None
+        except GCodeError as exc:
+            self.main_reader._pos = n
+            self.next_line = n + 1
+            self._record(exc)
+        cur = self.pos_t
+        if cur is None:
+            cur = tuple(self.pos)
+        return cur, self.motion, self.feed
+
+    def _fast(self, blk: Block) -> bool:
+        """The hot path for the lines CAM programs are made of: literal axis/F words with at most
+        one G0/G1/G2/G3 (arc words I J K R P allowed), or the modal X/Y lines of a canned cycle.
+        G0/G1 moves are made right here; arcs and cycle lines go straight to :meth:`_move`,
+        skipping the general block analysis. Returns False, having changed nothing, for anything
+        else: the general path (:meth:`_execute`) then handles the block. It must mean exactly
+        what the general path means (the corpus oracle test exercises both)."""
+        if (blk.assignments or blk.oword is not None or blk.macro is not None or blk.block_delete
+                or blk.special is not None or not self.fast_state or not blk.words
+                or not self.hot_path):
+            return False
+        for c in blk.comments:
+            if c.text.lstrip()[:4].upper() == "MSG,":
+                return False
+        return self._fast_words([(w.letter, w.value) for w in blk.words], blk)
+
+    def _fast_words(self, pairs: list, blk: "Block | None") -> bool:
+        """:meth:`_fast` on ``(letter, value)`` pairs (from a Block, or straight from the text of
+        a plain line, see :func:`plain_words`)."""
+        motion = self.motion
+        u = self.u
+        off = self.off
+        absolute = self.absolute
+        pos = self.pos
+        new = pos[:]
+        seen = 0
+        feed = None
+        g_seen = False
+        retract = None
+        extra = None
+        axis = AXIS_INDEX
+        for letter, v in pairs:
+            if v.__class__ is not float:
+                return False
+            i = axis.get(letter)
+            if i is not None:
+                bit = 1 << i
+                if seen & bit:
+                    return False
+                seen |= bit
+                if i < 3:
+                    v *= u
+                new[i] = v + off[i] if absolute else new[i] + v
+            elif letter == "G":
+                if v == 98.0 or v == 99.0:     # retract mode, set before a cycle moves
+                    if retract is not None:
+                        return False
+                    retract = v == 99.0
+                    continue
+                if g_seen:
+                    return False
+                motion = _FAST_MOTION.get(v)
+                if motion is None:
+                    return False
+                g_seen = True
+            elif letter == "F":
+                if feed is not None:
+                    return False
+                feed = v
+            elif letter in "IJKRPQL":
+                seen |= 64
+            else:
+                return False
+        if motion is None:
+            if seen or feed is None:
+                return False
+        simple = motion == 0 or motion == 10
+        if seen & 64:                  # arc / cycle words: only with an arc or cycle motion
+            if simple or not (seen & 63 or g_seen):
+                return False           # (arc/cycle words alone: the general path decides)
+        elif not simple and motion not in (20, 30) and motion not in CYCLES:
+            return False
+        if not simple:
+            extra = dict(pairs)
+            g_words = g_seen + (retract is not None)
+            if (len(extra) != len(pairs) - (g_words - 1 if g_words else 0)
+                    or (self.fanuc and "P" in extra)):
+                return False           # a repeated letter (an error) / Fanuc P (ms) dwell
+            extra.pop("G", None)
+        if motion == 10 and (seen or g_seen):
+            f = self.feed if feed is None else feed * u
+            if f <= 0.0:
+                return False                       # the general path reports / warns
+        # commit
+        line = self.line
+        out = self.out
+        prev = self.motion
+        if retract is not None:
+            self.retract_to_r = retract
+        if g_seen:
+            if prev != motion and motion not in CYCLES:
+                self.cycle_il = None
+            self.motion = motion
+        if feed is not None:
+            feed *= u
+            if feed != self.feed:
+                self.feed = feed
+                out.append(FeedRate(feed, line))
+        if not (seen or g_seen):
+            return True
+        if simple:
+            start = self.pos_t
+            if start is None:
+                start = tuple(pos)
+            end = tuple(new)
+            if motion == 0:
+                out.append(new_rapid(start, end, line))
+            else:
+                out.append(new_feed(start, end, self.feed, line))
+            self.pos = new
+            self.pos_t = end
+        else:
+            self.block = blk
+            self.pos_t = None
+            self._move(motion, extra, {}, False, prev)
+        return True
+

@@ -1,0 +1,271 @@
+"""Motion: the apply functions of G0/G1, arcs, splines, rigid tapping and canned cycles.
+
+Every path of the interpreter (the hot loop of ``gcode.line_shapes`` and the general block
+execution of ``gcode.block``) makes its moves here.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcode import arcs, cycles
+from gcode.modal import CYCLES, g_name
+from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Event, Feed, Rapid, Spindle
+from gcode.segment_build import new_arc
+from gcode.state import ARC_OFFSET_LETTERS, AXIS_INDEX, AXIS_LETTERS
+
+
+class Motion:
+    """The motion methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+
+    # ------------------------------------------------------------------------------ motion
+    def _target(self, vals: dict, g53: bool = False) -> list:
+        t = self.pos[:]
+        u = self.u
+        off = self.off
+        absolute = self.absolute
+        if g53:
+            if not absolute:
+                raise self._err("G53 cannot be used in incremental distance mode (G91)")
+            for letter, v in vals.items():
+                i = AXIS_INDEX.get(letter)
+                if i is not None:
+                    t[i] = v * u if i < 3 else v
+            return t
+        for letter, v in vals.items():
+            i = AXIS_INDEX.get(letter)
+            if i is None:
+                continue
+            if i < 3:
+                v *= u
+                if i == 0 and self.diameter_mode:
+                    v /= 2.0
+            t[i] = v + off[i] if absolute else t[i] + v
+        if self.fanuc:
+            for letter, i in (("U", 0), ("V", 1), ("W", 2)):
+                if letter in vals:
+                    t[i] += vals[letter] * u
+        if "@" in vals or "^" in vals:
+            if absolute:
+                px, py = self.pos[0] - off[0], self.pos[1] - off[1]
+                rad = vals["@"] * u if "@" in vals else math.hypot(px, py)
+                ang = vals["^"] if "^" in vals else math.degrees(math.atan2(py, px))
+                t[0] = rad * math.cos(math.radians(ang)) + off[0]
+                t[1] = rad * math.sin(math.radians(ang)) + off[1]
+            else:
+                rad = vals.get("@", 0.0) * u
+                ang = math.radians(vals.get("^", 0.0))
+                t[0] = self.pos[0] + rad * math.cos(ang)
+                t[1] = self.pos[1] + rad * math.sin(ang)
+        return t
+
+    def _move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
+        line = self.line
+        if motion == 0:
+            end = self._target(vals, g53)
+            self.out.append(Rapid(tuple(self.pos), tuple(end), line, "g53" if g53 else "g0"))
+            self.pos = end
+            return
+        if motion in CYCLES:
+            self._cycle(motion, vals, wobj, prev)
+            return
+        if g53 and motion != 10:
+            raise self._err("G53 can only be used with G0 or G1")
+        feed, inverse = self._move_feed(vals) if motion != 331 else (0.0, False)
+        if motion == 10:
+            end = self._target(vals, g53)
+            if inverse:
+                feed = math.dist(self.pos[:3], end[:3]) * feed or \
+                    math.dist(self.pos[3:], end[3:]) * feed
+            self.out.append(Feed(tuple(self.pos), tuple(end), feed, line, "g1", inverse))
+            self.pos = end
+        elif motion in (20, 30):
+            self._arc(motion == 20, vals, feed, inverse)
+        elif motion in (50, 51):
+            self._spline(motion, vals, feed, inverse)
+        elif motion == 331:
+            self._rigid_tap(vals)
+        else:
+            raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _move_feed(self, vals: dict) -> tuple[float, bool]:
+        if self.feed_mode == 930:
+            if "F" not in vals:
+                raise self._err("inverse time feed (G93) needs an F word on every feed move")
+            return vals["F"], True
+        feed = self._feed_out()
+        if feed <= 0.0:
+            if not self.lenient:
+                raise self._err("cannot do a feed move with zero feed rate (no F word yet)",
+                                hint="LinuxCNC refuses this; other controllers may use a "
+                                     "default (try --dialect grbl or fanuc)")
+            if not self.warned_missing_feed:
+                self.warned_missing_feed = True
+                self.out.append(Event("F", "feed move with no feed rate programmed; using "
+                                      f"{self.settings.missing_feed_mm_min:g} mm/min", self.line))
+            feed = self.settings.missing_feed_mm_min
+        return feed, False
+
+    def _arc(self, clockwise: bool, vals: dict, feed: float, inverse: bool) -> None:
+        plane = self.plane
+        a, b = PLANE_AXES[plane]
+        c = PLANE_NORMAL[plane]
+        start = self.pos
+        end = self._target(vals)
+        la, lb, lc = ARC_OFFSET_LETTERS[plane]
+        turns = 1
+        if "P" in vals:
+            p = vals["P"]
+            turns = round(p)
+            if abs(p - turns) > 1e-6 or turns < 1:
+                raise self._err(f"arc P (number of turns) must be a whole number >= 1 (P{p:g})")
+        if lc in vals and vals[lc] != 0.0:
+            if not self.lenient:
+                raise self._err(f"{lc} word given for an arc in the {plane.upper()} plane")
+            self.out.append(Event(lc, f"{lc} word ignored on an arc in the {plane.upper()} plane",
+                                  self.line))
+        try:
+            if "R" in vals:
+                if la in vals or lb in vals:
+                    raise self._err("arc with both R and I/J/K words")
+                center = arcs.center_r((start[a], start[b]), (end[a], end[b]), vals["R"] * self.u,
+                                       clockwise, inch=self.inch)
+            else:
+                if la not in vals and lb not in vals:
+                    raise self._err(f"arc needs {la}/{lb} centre offsets or R in the "
+                                    f"{plane.upper()} plane")
+                ia = vals.get(la, 0.0) * self.u
+                ib = vals.get(lb, 0.0) * self.u
+                if self.arc_absolute:
+                    ca = (ia + self.off[a]) if la in vals else start[a]
+                    cb = (ib + self.off[b]) if lb in vals else start[b]
+                else:
+                    ca, cb = start[a] + ia, start[b] + ib
+                center = arcs.center_ijk((start[a], start[b]), (end[a], end[b]), (ca, cb),
+                                         inch=self.inch)
+        except arcs.ArcError as exc:
+            raise self._err(str(exc)) from None
+        cpose = list(start)
+        cpose[a], cpose[b] = center
+        arc = new_arc(tuple(start), tuple(end), tuple(cpose), plane, clockwise, turns, feed,
+                      self.line, inverse)
+        if inverse:
+            length = arcs.arc_length_mm((start[a], start[b]), center, arc.sweep_rad,
+                                        end[c] - start[c])
+            arc = Arc(arc.start, arc.end, arc.center, plane, clockwise, turns, length * feed,
+                      self.line, True)
+        self.out.append(arc)
+        self.pos = end
+
+    def _rigid_tap(self, vals: dict) -> None:
+        """G33.1 rigid tapping (LinuxCNC RIGID_TAP): feed along Z to the bottom at pitch K x
+        spindle speed, reverse, and feed back out to the start (origin ``"g33.1"``)."""
+        if "K" not in vals:
+            raise self._err("G33.1 needs K (thread pitch)")
+        start = self.pos[:]
+        bottom = self._target(vals)
+        feed = vals["K"] * self.u * self.speed
+        if feed <= 0.0:
+            raise self._err("G33.1 needs the spindle speed S and a positive pitch K")
+        self.out.append(Feed(tuple(start), tuple(bottom), feed, self.line, "g33.1"))
+        if self.spindle_dir != "off":
+            self.out.append(Spindle("ccw" if self.spindle_dir == "cw" else "cw", self.speed,
+                                    self.line))
+        self.out.append(Feed(tuple(bottom), tuple(start), feed, self.line, "g33.1"))
+        if self.spindle_dir != "off":
+            self.out.append(Spindle(self.spindle_dir, self.speed, self.line))
+
+    def _spline(self, motion: int, vals: dict, feed: float, inverse: bool) -> None:
+        """G5 (cubic) / G5.1 (quadratic) splines in XY, as chords (origin ``"g5"``/``"g5.1"``):
+        the motion contract has no spline segment, and LinuxCNC itself prints only NURBS_FEED."""
+        if self.plane != "xy":
+            raise self._err(f"{g_name(motion)} splines need the XY plane (G17)")
+        start = self.pos[:]
+        end = self._target(vals)
+        u = self.u
+        if motion == 51:
+            if "I" not in vals and "J" not in vals:
+                raise self._err("G5.1 needs I and/or J (control point offset)")
+            c1 = (start[0] + vals.get("I", 0.0) * u, start[1] + vals.get("J", 0.0) * u)
+
+            def point(t):
+                s = 1 - t
+                return (s * s * start[0] + 2 * s * t * c1[0] + t * t * end[0],
+                        s * s * start[1] + 2 * s * t * c1[1] + t * t * end[1])
+        else:
+            if not ("P" in vals and "Q" in vals):
+                raise self._err("G5 needs P and Q (second control point offset)")
+            c1 = (start[0] + vals.get("I", 0.0) * u, start[1] + vals.get("J", 0.0) * u)
+            c2 = (end[0] + vals["P"] * u, end[1] + vals["Q"] * u)
+
+            def point(t):
+                s = 1 - t
+                return (s ** 3 * start[0] + 3 * s * s * t * c1[0] + 3 * s * t * t * c2[0]
+                        + t ** 3 * end[0],
+                        s ** 3 * start[1] + 3 * s * s * t * c1[1] + 3 * s * t * t * c2[1]
+                        + t ** 3 * end[1])
+        pieces = 8
+        origin = g_name(motion).lower()
+        prev = start
+        for k in range(1, pieces + 1):
+            t = k / pieces
+            if k == pieces:
+                nxt = end[:]
+            else:
+                x, y = point(t)
+                nxt = start[:]
+                nxt[0], nxt[1] = x, y
+                for i in range(2, 6):
+                    nxt[i] = start[i] + (end[i] - start[i]) * t
+            self.out.append(Feed(tuple(prev), tuple(nxt), feed, self.line, origin, inverse))
+            prev = nxt
+        self.pos = end
+
+    def _cycle(self, code: int, vals: dict, wobj: dict, prev) -> None:
+        a, b = PLANE_AXES[self.plane]
+        c = PLANE_NORMAL[self.plane]
+        letters = AXIS_LETTERS
+        la, lb, lc = letters[a], letters[b], letters[c]
+        u = self.u
+        first = prev != code
+        if lc in vals:
+            self.cycle_z = vals[lc] * u
+        elif first:
+            raise self._err(f"{lc} value unspecified in {g_name(code)} canned cycle "
+                            f"({self.plane.upper()} plane)")
+        if "R" in vals:
+            self.cycle_r = vals["R"] * u
+        elif self.cycle_r is None or first and not self.lenient:
+            if self.cycle_r is None:
+                raise self._err(f"R clearance plane unspecified in {g_name(code)} canned cycle")
+        if code in (820, 860, 890, 840):
+            if "P" in vals:
+                self.cycle_p = self._seconds(vals["P"], wobj.get("P"))
+            elif first and code != 840:
+                raise self._err(f"dwell time P missing with {g_name(code)}")
+            elif first:
+                self.cycle_p = 0.0
+        if code in (730, 830):
+            if "Q" in vals:
+                self.cycle_q = vals["Q"] * u
+            elif first:
+                raise self._err(f"Q (peck depth) missing with {g_name(code)}")
+        repeats = vals.get("L", vals.get("K", 1.0) if self.fanuc else 1.0)
+        if repeats != int(repeats):
+            raise self._err("canned cycle repeat count L must be a whole number")
+        feed, inverse = self._move_feed(vals)
+        if self.diameter_mode and "X" in vals:
+            raise self._err("canned cycles in lathe diameter mode (G7) are not supported")
+        call = cycles.CycleCall(
+            code, vals[la] * u if la in vals else None, vals[lb] * u if lb in vals else None,
+            self.cycle_z, self.cycle_r, int(repeats), self.cycle_q, self.cycle_p,
+            vals["@"] * u if "@" in vals else None, vals.get("^"))
+        if self.cycle_il is None:
+            self.cycle_il = self.pos[c]
+        try:
+            cycles.expand(call, self.pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
+                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse,
+                          self.cycle_il)
+        except cycles.CycleError as exc:
+            raise self._err(str(exc)) from None
+

@@ -1,0 +1,255 @@
+"""The interpreter's machine state: position, frames, modal state, parameters, error reporting.
+
+:class:`MachineState` holds what a running program changes (machine mm / deg; G codes as integer
+tenths, see ``gcode.modal``) and the parameter table (``#n``, ``#<name>``, the system parameters
+LinuxCNC and Fanuc programs read). The other parts of the interpreter (``line_shapes``, ``block``,
+``moves``, ``control``) are mixins over it; ``gcode.interpreter.Interpreter`` joins them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from gcode import dialects
+from gcode.blocks import Block, Num
+from gcode.control import Control, Frame, LineReader
+from gcode.errors import GCodeError
+from gcode.lexer import parse_fast
+from gcode.settings import Settings
+
+AXIS_LETTERS = ("X", "Y", "Z", "A", "B", "C")
+AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2, "A": 3, "B": 4, "C": 5}
+AXIS_SET = frozenset(AXIS_LETTERS)
+#: In-plane centre-offset letters per plane, in PLANE_AXES order.
+ARC_OFFSET_LETTERS = {"xy": ("I", "J", "K"), "zx": ("K", "I", "J"), "yz": ("J", "K", "I")}
+
+
+def parse_block(text: str, line_no: int = 1, *, file: str = "<string>",
+                dialect: str = "linuxcnc") -> Block:
+    """``gcode.parser.parse_line`` for a known dialect, importing the parser (and lark, and
+    building the grammar: a tenth of a second) only when a line first needs the grammar."""
+    block = parse_fast(text, line_no)
+    if block is not None:
+        return block
+    from gcode.parser import parse_line_grammar
+    return parse_line_grammar(text, line_no, file=file, dialect=dialect)
+
+
+class ProgramStop(Exception):
+    """Program end reached (M2/M30/M99 in the main program)."""
+
+
+class MachineState:
+    """The machine state while one program runs."""
+
+    def __init__(self, source, dialect: str, settings: Settings, collect: bool,
+                 reason: str = ""):
+        self.dialect = dialect
+        self.reason = reason
+        self.fanuc = dialect == "fanuc"
+        self.lenient = dialect != "linuxcnc"
+        self.settings = settings
+        self.collect = collect
+        self.errors: list[GCodeError] = []
+        self.parse = parse_block
+        self.reader = LineReader(source, self.parse, dialect)
+        self.main_reader = self.reader
+        self.folder = Path(settings.subprogram_dir) if settings.subprogram_dir else (
+            Path(source.name).resolve().parent if source.name and not source.name.startswith("<")
+            else None)
+        self.out: list = []
+        # position and frames (machine mm / deg)
+        self.pos = [0.0] * 6
+        self.system = 1
+        self.work = {n: list(settings.work_offset(n)) for n in range(1, 10)}
+        self.g92 = [0.0] * 6
+        self.g92_saved = [0.0] * 6
+        self.tlo = [0.0] * 6
+        self.off = [0.0] * 6
+        self._update_offsets()
+        self.g28 = list(settings.g28_position)
+        self.g30 = list(settings.g30_position)
+        # modal state
+        self.u = 1.0
+        self.inch = False
+        self.absolute = True
+        self.arc_absolute = False
+        self.plane = "xy"
+        self.motion: "int | None" = 0 if self.lenient else None
+        self.feed = 0.0
+        self.feed_mode = 940
+        self.retract_to_r = not self.fanuc
+        self.diameter_mode = False
+        self.cycle_r: "float | None" = None
+        self.cycle_z: "float | None" = None
+        self.cycle_p = 0.0
+        self.cycle_q = 0.0
+        self.cycle_il: "float | None" = None   # height before the first of a run of cycles
+        self.spindle_dir = "off"
+        self.speed = 0.0
+        self.mist = self.flood = False
+        self.tool_selected: "int | None" = None
+        self.tool_in_spindle: "int | None" = None
+        self.cutter_comp = 400
+        self.warned_missing_feed = False
+        # parameters
+        self.params: dict[int, float] = {}
+        self.named: dict[str, float] = {}
+        self.frames: list[Frame] = []
+        self.controls: list[Control] = []
+        self.goto_counts: dict[int, int] = {}
+        self.next_line = 1
+        self.line = 0
+        self.block: "Block | None" = None
+        self.text: "str | None" = None
+        self.least_increment = settings.fanuc_least_increment if self.fanuc else None
+        self.lathe = self.fanuc and dialects.is_fanuc_lathe(source.raw)
+        if self.lathe:
+            self.diameter_mode = True
+        self._refresh_fast_state()
+
+    def _refresh_fast_state(self) -> None:
+        # the hot path assumes units-per-minute feeds and radius X; it keeps the position also
+        # as a tuple (pos_t), which the general path does not maintain
+        self.fast_state = (self.feed_mode == 940 and not self.diameter_mode
+                           and self.least_increment is None)
+        self.pos_t = None
+
+    def _record(self, exc: GCodeError) -> None:
+        self.errors.append(exc)
+        if not self.collect:
+            raise exc
+
+    def _err(self, message: str, col: int = 0, hint: "str | None" = None) -> GCodeError:
+        blk = self.block
+        return GCodeError(message, file=self.reader.source.name, line=self.line, col=col,
+                          source_line=blk.text if blk is not None else self.text, hint=hint)
+
+
+    # ------------------------------------------------------------------------------ helpers
+    def _feed_out(self) -> float:
+        if self.feed_mode == 950:
+            return self.feed * self.speed
+        return self.feed
+
+    def _update_offsets(self) -> None:
+        w = self.work[self.system]
+        g92, tlo = self.g92, self.tlo
+        self.off = [w[i] + g92[i] + tlo[i] for i in range(6)]
+
+    def _eval(self, expr, col: int = 0) -> float:
+        from gcode.expressions import evaluate
+        try:
+            return float(evaluate(expr, self._get_param, exists=self._exists))
+        except GCodeError as exc:
+            if exc.line:
+                raise
+            raise self._err(exc.message, col) from None
+        except (ZeroDivisionError, OverflowError, ValueError) as exc:
+            raise self._err(f"cannot evaluate expression: {exc}", col) from None
+
+    def _exists(self, name) -> bool:
+        name = str(name).lower()
+        return name in self.named
+
+    def _param_number(self, ref, col: int = 0) -> "int | str":
+        if isinstance(ref, str):
+            return ref
+        if isinstance(ref, Num):
+            v = ref.value
+        elif isinstance(ref, float | int):
+            v = float(ref)
+        else:
+            v = self._eval(ref, col)
+        n = round(v)
+        if abs(v - n) > 1e-4 or n < 0:
+            raise self._err(f"parameter number #{v:g} is not a whole number", col)
+        return n
+
+    def _get_param(self, ref) -> float:
+        if isinstance(ref, str):
+            key = ref.lower()
+            if key in self.named:
+                return self.named[key]
+            sysval = self._named_system(key)
+            if sysval is not None:
+                return sysval
+            raise GCodeError(f"named parameter #<{ref}> is not defined")
+        if not isinstance(ref, int):
+            ref = self._param_number(ref)
+        if ref in self.params:
+            return self.params[ref]
+        return self._system_param(ref)
+
+    def _named_system(self, key: str) -> "float | None":
+        axes = {"_x": 0, "_y": 1, "_z": 2, "_a": 3, "_b": 4, "_c": 5}
+        if key in axes:
+            i = axes[key]
+            return (self.pos[i] - self.off[i]) / (self.u if i < 3 else 1.0)
+        if key == "_value":
+            return 0.0
+        return None
+
+    def _system_param(self, n: int) -> float:
+        u = self.u
+        if 5161 <= n <= 5166:
+            i = n - 5161
+            return self.g28[i] / (u if i < 3 else 1.0)
+        if 5181 <= n <= 5186:
+            i = n - 5181
+            return self.g30[i] / (u if i < 3 else 1.0)
+        if 5211 <= n <= 5216:
+            i = n - 5211
+            return self.g92[i] / (u if i < 3 else 1.0)
+        if n == 5220:
+            return float(self.system)
+        if 5221 <= n <= 5400 and (n - 5221) % 20 < 6:
+            system = (n - 5221) // 20 + 1
+            i = (n - 5221) % 20
+            if system <= 9:
+                return self.work[system][i] / (u if i < 3 else 1.0)
+        if n == 5400:
+            return float(self.tool_in_spindle or 0)
+        if 5420 <= n <= 5425:
+            i = n - 5420
+            return (self.pos[i] - self.off[i]) / (u if i < 3 else 1.0)
+        if self.fanuc:
+            if 5001 <= n <= 5006 or 5041 <= n <= 5046:   # block end / current, work coords
+                i = (n - 5001) % 40
+                return (self.pos[i] - self.off[i]) / (u if i < 3 else 1.0)
+            if 5021 <= n <= 5026:                      # machine coordinates
+                i = n - 5021
+                return self.pos[i] / (u if i < 3 else 1.0)
+            if n == 4001:
+                return float(self.motion or 0) / 10
+            if n == 4003:
+                return 90.0 if self.absolute else 91.0
+            if n == 4006:
+                return 20.0 if self.inch else 21.0
+            if n == 4014:
+                return 53.0 + self.system
+            if n == 4109:
+                return self.feed / u
+            if n == 4120:
+                return float(self.tool_in_spindle or 0)
+        return 0.0
+
+    def _assign(self, assignments) -> None:
+        # LinuxCNC: all right-hand sides are evaluated before any parameter is set
+        values = [(self._param_number(a.target.ref, a.col), self._eval(a.value, a.col), a.col)
+                  for a in assignments]
+        for key, value, col in values:
+            self._set_param(key, value, col)
+
+    def _set_param(self, key, value: float, col: int = 0) -> None:
+        if isinstance(key, str):
+            self.named[key.lower()] = value
+            return
+        if self.fanuc and key == 3000:
+            raise self._err(f"program alarm #3000 = {value:g}", col)
+        if key == 0 and self.fanuc:
+            raise self._err("#0 (vacant) cannot be assigned", col)
+        if key > 5602 and not self.fanuc:
+            raise self._err(f"parameter #{key} out of range (1..5602)", col)
+        self.params[key] = value
+
