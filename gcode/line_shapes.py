@@ -14,14 +14,13 @@ from typing import Iterator
 
 from gcode.blocks import Block
 from gcode.errors import GCodeError
-from gcode.modal import CYCLES
-from gcode.motion import Feed, FeedRate, Rapid, Segment
-from gcode.segment_build import FeedTwin, RapidTwin, new_feed, new_rapid
+from gcode.modal import CYCLES, G0, G1, G2, G3
+from gcode.motion import FeedRate, Segment
+from gcode.moves import NO_WORDS, linear_move
 from gcode.state import AXIS_INDEX
 
-_MOVE_CODES = (0, 10, 20, 30)
 #: G value -> motion code, for the motions the hot path takes (G0-G3, G73 G81-G86 G89)
-_FAST_MOTION = {**{float(c // 10): c for c in _MOVE_CODES}, **{c / 10: c for c in CYCLES}}
+_FAST_MOTION = {c / 10: c for c in (G0, G1, G2, G3, *CYCLES)}
 
 
 #: A plain CAM line: optional N number, then literal words of the letters the hot path knows
@@ -126,28 +125,16 @@ class HotPath:
             n = item[0]
             text = item[1]
             toks = None
-            m = shape(text) if absolute and (motion == 0 or motion == 10) else None
+            m = shape(text) if motion == G0 or motion == G1 else None
             if m is not None:
                 # [N..] [G0|G1] [X..] [Y..] [Z..] [A..] [B..] [C..] [F..]
-                gs, x, y, z, a, b, c, f = m.groups()
-                g = -1 if gs is None else 0 if gs == "0" else 10
-                if x is None and y is None and z is None and a is None and b is None \
-                        and c is None:
-                    new = None
-                else:
-                    new = list(cur)
-                    if x is not None:
-                        new[0] = float(x) * u + off[0]
-                    if y is not None:
-                        new[1] = float(y) * u + off[1]
-                    if z is not None:
-                        new[2] = float(z) * u + off[2]
-                    if a is not None:              # (rotary axes: degrees, no unit scale)
-                        new[3] = float(a) + off[3]
-                    if b is not None:
-                        new[4] = float(b) + off[4]
-                    if c is not None:
-                        new[5] = float(c) + off[5]
+                groups = m.groups()
+                gs = groups[0]
+                g = -1 if gs is None else G0 if gs == "0" else G1
+                words = groups[1:7]
+                if words == NO_WORDS:
+                    words = None
+                f = groups[7]
                 if f is not None:
                     f = float(f)
             else:
@@ -237,7 +224,7 @@ class HotPath:
                         motion = None          # G80 alone: what _run_block does
                         self.cycle_il = None
                         continue
-                new = None
+                words = None
                 seen = 0
                 g = -1
                 f = None
@@ -247,25 +234,22 @@ class HotPath:
                     letter = upper[letter]
                     i = axis_get(letter)
                     if i is not None:
-                        if g < 0 and motion != 0 and motion != 10:
+                        if g < 0 and motion != G0 and motion != G1:
                             break              # arc / cycle modal: _fast_words
                         bit = 1 << i
                         if seen & bit:
                             break
                         seen |= bit
-                        if new is None:
-                            new = list(cur)
-                        v = float(number)
-                        if i < 3:
-                            v *= u
-                        new[i] = v + off[i] if absolute else new[i] + v
+                        if words is None:
+                            words = [None] * 6
+                        words[i] = number
                     elif letter == "G":
                         v = float(number)
                         if v == 0.0 or v == 1.0:
                             if g >= 0:
                                 bad = "G"      # two G words: the parser's path
                                 break
-                            g = 0 if v == 0.0 else 10
+                            g = G0 if v == 0.0 else G1
                         else:
                             break              # G2, G99 G81 ...: _fast_words
                     elif letter == "F":
@@ -292,13 +276,13 @@ class HotPath:
                     continue
             # a G0/G1 line (or F alone): what _fast_words does with it
             mo = motion if g < 0 else g
-            if mo == 0:
+            if mo == G0:
                 simple = True
-            elif mo == 10:
-                simple = not ((new is not None or g >= 0) and (
+            elif mo == G1:
+                simple = not ((words is not None or g >= 0) and (
                     f * u if f is not None else feed_now) <= 0.0)
             else:                              # arcs, cycles, no motion mode yet
-                simple = new is None and g < 0 and f is not None
+                simple = words is None and g < 0 and f is not None
             if not simple:
                 pairs = _token_pairs(toks) if toks is not None else None
                 if pairs is None:
@@ -320,31 +304,12 @@ class HotPath:
                 if f != feed_now:
                     feed_now = f
                     yield FeedRate(f, n)
-            if new is None:
+            if words is None:
                 if g < 0:
                     continue                   # F only
-                end = cur
-            else:
-                end = tuple(new)
-            if mo == 0:                        # new_rapid / new_feed, inlined
-                seg = RapidTwin()
-                seg.start = cur
-                seg.end = end
-                seg.line = n
-                seg.origin = "g0"
-                seg.kind = "rapid"
-                seg.__class__ = Rapid
-            else:
-                seg = FeedTwin()
-                seg.start = cur
-                seg.end = end
-                seg.feed_mm_min = feed_now
-                seg.line = n
-                seg.origin = "g1"
-                seg.inverse_time = False
-                seg.kind = "feed"
-                seg.__class__ = Feed
-            cur = end
+                words = NO_WORDS
+            seg = linear_move(mo, cur, words, feed_now, n, u, off, absolute)
+            cur = seg.end
             yield seg
         else:
             item = None
@@ -402,10 +367,7 @@ class HotPath:
         a plain line, see :func:`plain_words`)."""
         motion = self.motion
         u = self.u
-        off = self.off
-        absolute = self.absolute
-        pos = self.pos
-        new = pos[:]
+        words = [None] * 6
         seen = 0
         feed = None
         g_seen = False
@@ -421,9 +383,7 @@ class HotPath:
                 if seen & bit:
                     return False
                 seen |= bit
-                if i < 3:
-                    v *= u
-                new[i] = v + off[i] if absolute else new[i] + v
+                words[i] = v
             elif letter == "G":
                 if v == 98.0 or v == 99.0:     # retract mode, set before a cycle moves
                     if retract is not None:
@@ -447,11 +407,11 @@ class HotPath:
         if motion is None:
             if seen or feed is None:
                 return False
-        simple = motion == 0 or motion == 10
+        simple = motion == G0 or motion == G1
         if seen & 64:                  # arc / cycle words: only with an arc or cycle motion
             if simple or not (seen & 63 or g_seen):
                 return False           # (arc/cycle words alone: the general path decides)
-        elif not simple and motion not in (20, 30) and motion not in CYCLES:
+        elif not simple and motion != G2 and motion != G3 and motion not in CYCLES:
             return False
         if not simple:
             extra = dict(pairs)
@@ -460,7 +420,7 @@ class HotPath:
                     or (self.fanuc and "P" in extra)):
                 return False           # a repeated letter (an error) / Fanuc P (ms) dwell
             extra.pop("G", None)
-        if motion == 10 and (seen or g_seen):
+        if motion == G1 and (seen or g_seen):
             f = self.feed if feed is None else feed * u
             if f <= 0.0:
                 return False                       # the general path reports / warns
@@ -484,14 +444,11 @@ class HotPath:
         if simple:
             start = self.pos_t
             if start is None:
-                start = tuple(pos)
-            end = tuple(new)
-            if motion == 0:
-                out.append(new_rapid(start, end, line))
-            else:
-                out.append(new_feed(start, end, self.feed, line))
-            self.pos = new
-            self.pos_t = end
+                start = tuple(self.pos)
+            seg = linear_move(motion, start, words, self.feed, line, u, self.off, self.absolute)
+            out.append(seg)
+            self.pos_t = end = seg.end
+            self.pos = list(end)
         else:
             self.block = blk
             self.pos_t = None

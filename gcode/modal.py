@@ -7,25 +7,51 @@ codes of the same group is an error, except M7 with M8 (LinuxCNC allows both coo
 
 from __future__ import annotations
 
+# G codes in tenths, by name (``G59_1`` is G59.1)
+G0, G1, G2, G3, G4, G5, G5_1, G5_2 = 0, 10, 20, 30, 40, 50, 51, 52
+G7, G8, G10 = 70, 80, 100
+G17, G18, G19, G17_1, G18_1, G19_1 = 170, 180, 190, 171, 181, 191
+G20, G21, G28, G28_1, G30, G30_1, G33_1 = 200, 210, 280, 281, 300, 301, 331
+G38_2, G38_3, G38_4, G38_5 = 382, 383, 384, 385
+G40, G41, G41_1, G42, G42_1, G43, G43_1, G43_2, G44, G49 = (400, 410, 411, 420, 421, 430, 431,
+                                                            432, 440, 490)
+G52, G53, G54, G55, G56, G57, G58, G59, G59_1, G59_2, G59_3 = (520, 530, 540, 550, 560, 570, 580,
+                                                               590, 591, 592, 593)
+G61, G61_1, G64, G65 = 610, 611, 640, 650
+G73, G74, G76, G80, G81, G82, G83, G84, G85, G86, G87, G88, G89 = (730, 740, 760, 800, 810, 820,
+                                                                   830, 840, 850, 860, 870, 880,
+                                                                   890)
+G90, G90_1, G91, G91_1, G92, G92_1, G92_2, G92_3 = 900, 901, 910, 911, 920, 921, 922, 923
+G93, G94, G95, G96, G97, G98, G99 = 930, 940, 950, 960, 970, 980, 990
+G15, G16 = 150, 160
+
+# modal groups (M groups offset by 100)
+NON_MODAL, MOTION, PLANE, DISTANCE, ARC_DISTANCE, FEED_MODE, UNITS = 0, 1, 2, 3, 4, 5, 6
+CUTTER_COMP, TOOL_LENGTH, CANNED_CYCLE, CYCLE_RETURN, COORD_SYSTEM, PATH_CONTROL = 7, 8, 9, 10, 12, 13
+SPEED_MODE, LATHE_DIAMETER, POLAR = 14, 15, 16
+M_STOPPING, M_TOOL_CHANGE, M_SPINDLE, M_COOLANT, M_OVERRIDE = 104, 106, 107, 108, 109
+#: the second coolant code of a block (M7 with M8)
+M_COOLANT_2 = 1080
+
 #: G code (tenths) -> modal group. Group 0 is the non-modal group; group 1 motion.
 G_GROUPS: dict[int, int] = {}
 for _codes, _group in (
-        ((40, 100, 280, 281, 300, 301, 530, 920, 921, 922, 923, 520), 0),
-        ((0, 10, 20, 30, 50, 51, 52, 331, 800, 730, 740, 760, 810, 820, 830, 840, 850, 860, 870,
-          880, 890, 382, 383, 384, 385), 1),
-        ((170, 180, 190, 171, 181, 191), 2),
-        ((900, 910), 3),
-        ((901, 911), 4),
-        ((930, 940, 950), 5),
-        ((200, 210), 6),
-        ((400, 410, 420, 411, 421), 7),
-        ((430, 431, 432, 490), 8),
-        ((980, 990), 10),
-        ((540, 550, 560, 570, 580, 590, 591, 592, 593), 12),
-        ((610, 611, 640), 13),
-        ((960, 970), 14),
-        ((70, 80), 15),
-        ((150, 160), 16)):
+        ((G4, G10, G28, G28_1, G30, G30_1, G53, G92, G92_1, G92_2, G92_3, G52), NON_MODAL),
+        ((G0, G1, G2, G3, G5, G5_1, G5_2, G33_1, G80, G73, G74, G76, G81, G82, G83, G84, G85, G86,
+          G87, G88, G89, G38_2, G38_3, G38_4, G38_5), MOTION),
+        ((G17, G18, G19, G17_1, G18_1, G19_1), PLANE),
+        ((G90, G91), DISTANCE),
+        ((G90_1, G91_1), ARC_DISTANCE),
+        ((G93, G94, G95), FEED_MODE),
+        ((G20, G21), UNITS),
+        ((G40, G41, G42, G41_1, G42_1), CUTTER_COMP),
+        ((G43, G43_1, G43_2, G49), TOOL_LENGTH),
+        ((G98, G99), CYCLE_RETURN),
+        ((G54, G55, G56, G57, G58, G59, G59_1, G59_2, G59_3), COORD_SYSTEM),
+        ((G61, G61_1, G64), PATH_CONTROL),
+        ((G96, G97), SPEED_MODE),
+        ((G7, G8), LATHE_DIAMETER),
+        ((G15, G16), POLAR)):
     for _c in _codes:
         G_GROUPS[_c] = _group
 
@@ -38,13 +64,14 @@ GROUP_NAMES = {0: "non-modal", 1: "motion", 2: "plane", 3: "distance mode", 4: "
 
 #: M code -> modal group (offset by 100 so G and M groups share one number space).
 M_GROUPS: dict[int, int] = {}
-for _codes, _group in (((0, 1, 2, 30, 60), 104), ((6, 61), 106), ((3, 4, 5), 107),
-                       ((7, 8, 9), 108), ((48, 49, 50, 51, 52, 53), 109)):
+for _codes, _group in (((0, 1, 2, 30, 60), M_STOPPING), ((6, 61), M_TOOL_CHANGE),
+                       ((3, 4, 5), M_SPINDLE), ((7, 8, 9), M_COOLANT),
+                       ((48, 49, 50, 51, 52, 53), M_OVERRIDE)):
     for _c in _codes:
         M_GROUPS[_c] = _group
 
 #: Canned drilling cycles (tenths) the interpreter expands into moves.
-CYCLES = frozenset((730, 810, 820, 830, 840, 850, 860, 890))
+CYCLES = frozenset((G73, G81, G82, G83, G84, G85, G86, G89))
 
 #: Fanuc/Haas G codes with no LinuxCNC equivalent that are accepted as events under ``fanuc``
 #: (motion they would make, e.g. lathe roughing cycles, is *not* simulated; the event says so).

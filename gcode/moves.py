@@ -9,10 +9,64 @@ from __future__ import annotations
 import math
 
 from gcode import arcs, cycles
-from gcode.modal import CYCLES, g_name
+from gcode.modal import CYCLES, G0, g_name
 from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Event, Feed, Rapid, Spindle
-from gcode.segment_build import new_arc
-from gcode.state import ARC_OFFSET_LETTERS, AXIS_INDEX, AXIS_LETTERS
+from gcode.segment_build import new_arc, new_feed, new_rapid
+from gcode.state import ARC_OFFSET_LETTERS, AXIS_LETTERS
+
+
+#: Target words of a line that names no axis.
+NO_WORDS = (None,) * 6
+#: Offsets that change nothing, for G53 machine coordinates: ``v + -0.0 == v`` for every v
+#: (``-0.0`` included, which ``+ 0.0`` would turn into ``0.0``).
+MACHINE_FRAME = (-0.0,) * 6
+
+
+def axis_target(start: tuple, words, u: float, off, absolute: bool) -> tuple:
+    """Where the axis words of a line take the machine (mm / deg): the one definition of units,
+    G90/G91 and offsets for every path and every motion.
+
+    ``words`` are the X Y Z A B C words in program units (a number or its text, None for an axis
+    the line does not name); ``u`` mm per program unit (linear axes only, rotary axes are in
+    degrees); ``off`` the work + G92 + tool offsets (machine mm / deg)."""
+    t = list(start)
+    x, y, z, a, b, c = words
+    if x is not None:
+        v = float(x) * u
+        t[0] = v + off[0] if absolute else t[0] + v
+    if y is not None:
+        v = float(y) * u
+        t[1] = v + off[1] if absolute else t[1] + v
+    if z is not None:
+        v = float(z) * u
+        t[2] = v + off[2] if absolute else t[2] + v
+    if a is not None:
+        v = float(a)
+        t[3] = v + off[3] if absolute else t[3] + v
+    if b is not None:
+        v = float(b)
+        t[4] = v + off[4] if absolute else t[4] + v
+    if c is not None:
+        v = float(c)
+        t[5] = v + off[5] if absolute else t[5] + v
+    return tuple(t)
+
+
+def linear_move(motion: int, start: tuple, words, feed_mm_min: float, line: int, u: float, off,
+                absolute: bool) -> "Rapid | Feed":
+    """The G0/G1 move of a line from ``start`` (its ``.end`` is the new position): the apply
+    function the hot loop and the hot block path share (``words`` etc. as for
+    :func:`axis_target`; ``feed_mm_min`` the modal feed, unused for G0)."""
+    end = axis_target(start, words, u, off, absolute)
+    if motion == G0:
+        return new_rapid(start, end, line)
+    return new_feed(start, end, feed_mm_min, line)
+
+
+def words_of(vals: dict) -> tuple:
+    """The X Y Z A B C words of a block's ``{letter: value}`` (None for the axes it lacks)."""
+    get = vals.get
+    return get("X"), get("Y"), get("Z"), get("A"), get("B"), get("C")
 
 
 class Motion:
@@ -20,27 +74,20 @@ class Motion:
 
     # ------------------------------------------------------------------------------ motion
     def _target(self, vals: dict, g53: bool = False) -> list:
-        t = self.pos[:]
+        """:func:`axis_target` of a block's words, with what only the general path has: G53
+        machine coordinates, lathe diameter X (G7), Fanuc U/V/W incremental words and the
+        LinuxCNC polar words ``@`` ``^``."""
         u = self.u
         off = self.off
         absolute = self.absolute
+        words = words_of(vals)
         if g53:
             if not absolute:
                 raise self._err("G53 cannot be used in incremental distance mode (G91)")
-            for letter, v in vals.items():
-                i = AXIS_INDEX.get(letter)
-                if i is not None:
-                    t[i] = v * u if i < 3 else v
-            return t
-        for letter, v in vals.items():
-            i = AXIS_INDEX.get(letter)
-            if i is None:
-                continue
-            if i < 3:
-                v *= u
-                if i == 0 and self.diameter_mode:
-                    v /= 2.0
-            t[i] = v + off[i] if absolute else t[i] + v
+            return list(axis_target(self.pos, words, u, MACHINE_FRAME, True))
+        if self.diameter_mode and words[0] is not None:
+            words = (words[0] / 2.0,) + words[1:]
+        t = list(axis_target(self.pos, words, u, off, absolute))
         if self.fanuc:
             for letter, i in (("U", 0), ("V", 1), ("W", 2)):
                 if letter in vals:
@@ -61,9 +108,9 @@ class Motion:
 
     def _move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
         line = self.line
-        if motion == 0:
+        if motion == G0:
             end = self._target(vals, g53)
-            self.out.append(Rapid(tuple(self.pos), tuple(end), line, "g53" if g53 else "g0"))
+            self.out.append(new_rapid(tuple(self.pos), tuple(end), line, "g53" if g53 else "g0"))
             self.pos = end
             return
         if motion in CYCLES:
@@ -77,7 +124,7 @@ class Motion:
             if inverse:
                 feed = math.dist(self.pos[:3], end[:3]) * feed or \
                     math.dist(self.pos[3:], end[3:]) * feed
-            self.out.append(Feed(tuple(self.pos), tuple(end), feed, line, "g1", inverse))
+            self.out.append(new_feed(tuple(self.pos), tuple(end), feed, line, "g1", inverse))
             self.pos = end
         elif motion in (20, 30):
             self._arc(motion == 20, vals, feed, inverse)
