@@ -6,12 +6,19 @@ What the hot loop (``gcode.line_shapes``) does not take comes here: any block th
 from __future__ import annotations
 
 from gcode.blocks import Block
-from gcode.modal import (CYCLES, FANUC_EVENT_G, G_GROUPS, GROUP_NAMES, M_GROUPS, g_name)
+from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLE_RETURN, CYCLES,
+                         DISTANCE, FANUC_EVENT_G, FEED_MODE, G2, G3, G4, G7, G10, G15, G16, G17,
+                         G18, G19, G20, G28, G28_1, G30, G30_1, G40, G41_1, G42_1, G43, G43_1,
+                         G43_2, G44, G49, G52, G53, G61, G61_1, G65, G80, G90, G90_1, G92, G92_1,
+                         G92_2, G92_3, G93, G94, G95, G98, G99, G_GROUPS, GROUP_NAMES,
+                         LATHE_DIAMETER, M_COOLANT, M_COOLANT_2, M_GROUPS, M_OVERRIDE, M_SPINDLE,
+                         M_STOPPING, M_TOOL_CHANGE, MOTION, NON_MODAL, PATH_CONTROL, PLANE,
+                         SPEED_MODE, TOOL_LENGTH, UNITS, g_name)
 from gcode.motion import Coolant, Dwell, Event, FeedRate, ProgramEnd, Rapid, Spindle, ToolChange
 from gcode.settings import WORK_SYSTEMS, Tool
 from gcode.state import ARC_OFFSET_LETTERS, AXIS_INDEX, AXIS_LETTERS, AXIS_SET, ProgramStop
 
-PLANE_OF = {170: "xy", 180: "zx", 190: "yz"}
+PLANE_OF = {G17: "xy", G18: "zx", G19: "yz"}
 
 
 def _ijk_free(vals: dict, plane: str) -> bool:
@@ -83,30 +90,46 @@ class BlockExecution:
         self._refresh_fast_state()
 
     def _run_block(self, blk, vals, gs, ms, wobj) -> None:
-        out = self.out
-        line = self.line
-        # ---- sort codes into groups, checking one code per group
+        """Execute one block's codes, grbl's way (``grbl/gcode.c``): the words have been read
+        (:meth:`_execute`); sort the codes into their modal groups and check the block as a
+        whole, and only then execute, in LinuxCNC's order. The checks that need the moves
+        themselves (an arc's geometry, a cycle's words) run while executing: the caller keeps a
+        copy of the modal state (``MachineState._save``) and puts it back if the block raises,
+        so a block that raises changes nothing."""
+        codes = self._sort_codes(gs, ms)
+        groups, mgroups, events_g, m_events, m_flow, g65 = codes
+        if g65:
+            self._g65(vals, wobj)
+            return
+        motion, has_axes = self._check_block(groups, vals, events_g)
+        self._execute_codes(vals, wobj, codes, motion, has_axes)
+
+    def _sort_codes(self, gs: list, ms: list) -> tuple:
+        """``(groups, mgroups, events_g, m_events, m_flow, g65)``: the G and M codes of a block by
+        modal group (one per group), the Fanuc event codes, the M event and flow codes; raises
+        for an unknown code or two codes of one group. Changes nothing."""
         groups: dict[int, int] = {}
         events_g: list = []
         g65 = False
+        fanuc = self.fanuc
         for code, w in gs:
-            if self.fanuc and code in FANUC_EVENT_G:
+            if fanuc and code in FANUC_EVENT_G:
                 events_g.append((code, w))
                 continue
-            if self.fanuc and code == 650:
+            if fanuc and code == G65:
                 g65 = True
                 continue
-            if self.fanuc and code == 440:
+            if fanuc and code == G44:
                 raise self._err("G44 (negative tool length offset) is not supported", w.col)
             grp = G_GROUPS.get(code)
-            if code == 800 and self.fanuc:
-                grp = 9   # Fanuc: G80 is in the canned-cycle group, not the motion group
+            if code == G80 and fanuc:
+                grp = CANNED_CYCLE   # Fanuc: G80 is in the canned-cycle group, not the motion one
             if grp is None:
-                if self.fanuc and code in (1540, 541, 150, 160, 120, 130, 1500):
+                if fanuc and code in (1540, 541, G15, G16, 120, 130, 1500):
                     events_g.append((code, w))
                     continue
                 raise self._err(f"unknown G code {g_name(code)}", w.col,
-                                hint=None if self.fanuc else
+                                hint=None if fanuc else
                                 "if this is a Fanuc/Haas program, try --dialect fanuc")
             if grp in groups:
                 raise self._err(f"{g_name(groups[grp])} and {g_name(code)} are both in the "
@@ -118,7 +141,7 @@ class BlockExecution:
         for code, w in ms:
             grp = M_GROUPS.get(code)
             if grp is None:
-                if self.fanuc and code in (97, 98, 99):
+                if fanuc and code in (97, 98, 99):
                     m_flow.append((code, w))
                     continue
                 if self.lenient:
@@ -129,39 +152,75 @@ class BlockExecution:
                     continue
                 raise self._err(f"unknown M code M{code}", w.col,
                                 hint="Haas/Fanuc machine codes are accepted with --dialect fanuc")
-            if grp in mgroups and not (grp == 108 and {mgroups[grp], code} == {7, 8}):
+            if grp in mgroups and not (grp == M_COOLANT and {mgroups[grp], code} == {7, 8}):
                 raise self._err(f"M{mgroups[grp]} and M{code} are both in the "
                                 f"{GROUP_NAMES[grp]} group: one per line", w.col)
-            if grp == 108 and grp in mgroups:
-                mgroups[1080] = code
+            if grp == M_COOLANT and grp in mgroups:
+                mgroups[M_COOLANT_2] = code
             else:
                 mgroups[grp] = code
-        if g65:
-            self._g65(vals, wobj)
-            return
+        return groups, mgroups, events_g, m_events, m_flow, g65
+
+    def _check_block(self, groups: dict, vals: dict, events_g: list) -> tuple:
+        """The checks of a block as a whole, before anything runs: ``(motion, has_axes)``, the
+        motion code the block names (None: the modal one, if its axis words need it) and whether
+        axis words are left for the motion once the non-modal codes have used theirs."""
+        pl = groups.get(PLANE)
+        if pl is not None and pl not in PLANE_OF:
+            raise self._err(f"{g_name(pl)} (UVW planes) is not supported")
+        if groups.get(TOOL_LENGTH) in (G43_1, G43_2):
+            # the X/Y/Z (and I/K) words are the tool length offsets, no axis words
+            has_axes = "@" in vals or "^" in vals
+        else:
+            has_axes = not AXIS_SET.isdisjoint(vals) or ("@" in vals or "^" in vals)
+        if self.fanuc and ("U" in vals or "W" in vals or "V" in vals) and not events_g:
+            has_axes = True
+        g0 = groups.get(NON_MODAL)
+        if g0 is not None and g0 != G4 and g0 != G53:
+            if has_axes and MOTION in groups and groups[MOTION] != G80:
+                raise self._err(f"{g_name(g0)} and {g_name(groups[MOTION])} both use the axis "
+                                "words of this line")
+            has_axes = False
+        motion = groups.get(MOTION)
+        modal = self.motion
+        if CANNED_CYCLE in groups:      # Fanuc G80 beside G0/G1: cancel the cycle, then move
+            if motion is None:
+                motion = G80
+            elif modal in CYCLES:
+                modal = None
+        if motion == G80:
+            if has_axes:
+                raise self._err("axis words with G80 (no motion mode to use them)")
+        elif motion is None and modal is None and not events_g and has_axes:
+            raise self._err("axis words without a motion mode (no G0/G1/G2/G3 yet)",
+                            hint="LinuxCNC: 'Cannot use axis values without a g code that "
+                                 "uses them'")
+        return motion, has_axes
+
+    def _execute_codes(self, vals: dict, wobj: dict, codes: tuple, motion, has_axes: bool) -> None:
+        """Execute a checked block (:meth:`_check_block`) in LinuxCNC's order."""
+        groups, mgroups, events_g, m_events, m_flow, _g65 = codes
+        out = self.out
+        line = self.line
         for code, w in events_g:
             out.append(Event(g_name(code), FANUC_EVENT_G.get(code, "not simulated"), line))
-        # ---- 1. feed mode, F, S, T (LinuxCNC's order of execution)
-        fm = groups.get(5)
+        # ---- 1. feed mode, F, S, T
+        fm = groups.get(FEED_MODE)
         if fm is not None:
             self.feed_mode = fm
-            if fm == 950:
+            if fm == G95:
                 out.append(Event("G95", "feed per revolution: feeds converted with the "
                                         "programmed S", line))
-        if "F" in vals:
-            f = vals["F"]
-            if self.feed_mode == 930:
-                self._inverse_f = f
-            else:
-                new = f * self.u
-                if new != self.feed:
-                    self.feed = new
-                    out.append(FeedRate(self._feed_out(), line))
+        if "F" in vals and self.feed_mode != G93:   # (G93: F is read by each move)
+            new = vals["F"] * self.u
+            if new != self.feed:
+                self.feed = new
+                out.append(FeedRate(self._feed_out(), line))
         if "S" in vals:
             s = vals["S"]
             if s != self.speed:
                 self.speed = s
-                if self.spindle_dir != "off" and 107 not in mgroups:
+                if self.spindle_dir != "off" and M_SPINDLE not in mgroups:
                     out.append(Spindle(self.spindle_dir, s, line))
         if "T" in vals:
             self.tool_selected = int(vals["T"])
@@ -170,18 +229,18 @@ class BlockExecution:
                 self.tool_selected = self.tool_in_spindle = self.tool_selected // 100
                 out.append(ToolChange(self.tool_selected, tuple(self.pos), line))
         # ---- 2. M6, spindle, coolant, other M codes
-        if mgroups.get(106) == 6:
+        if mgroups.get(M_TOOL_CHANGE) == 6:
             self.tool_in_spindle = self.tool_selected
             out.append(ToolChange(self.tool_selected, tuple(self.pos), line))
-        elif mgroups.get(106) == 61:
+        elif mgroups.get(M_TOOL_CHANGE) == 61:
             self.tool_in_spindle = int(vals.get("Q", 0))
-        sp = mgroups.get(107)
+        sp = mgroups.get(M_SPINDLE)
         if sp is not None:
             self.spindle_dir = {3: "cw", 4: "ccw", 5: "off"}[sp]
             out.append(Spindle(self.spindle_dir, self.speed, line))
-        cl = mgroups.get(108)
+        cl = mgroups.get(M_COOLANT)
         if cl is not None:
-            for code in (cl, mgroups.get(1080)):
+            for code in (cl, mgroups.get(M_COOLANT_2)):
                 if code == 7:
                     self.mist = True
                 elif code == 8:
@@ -191,98 +250,74 @@ class BlockExecution:
             out.append(Coolant(self.mist, self.flood, line))
         for code, w in m_events:
             out.append(Event(f"M{code}", "machine-specific M code (no motion)", line))
-        if 109 in mgroups:
-            out.append(Event(f"M{mgroups[109]}", "override switches", line))
+        if M_OVERRIDE in mgroups:
+            out.append(Event(f"M{mgroups[M_OVERRIDE]}", "override switches", line))
         # ---- 3. dwell, plane, units, comp, tool length, work system, path, distance, retract
-        g0 = groups.get(0)
-        if g0 == 40:
+        g0 = groups.get(NON_MODAL)
+        if g0 == G4:
             out.append(Dwell(self._dwell_seconds(vals, wobj), tuple(self.pos), line))
-        pl = groups.get(2)
+        pl = groups.get(PLANE)
         if pl is not None:
-            if pl not in PLANE_OF:
-                raise self._err(f"{g_name(pl)} (UVW planes) is not supported")
             self.plane = PLANE_OF[pl]
-        un = groups.get(6)
+        un = groups.get(UNITS)
         if un is not None:
-            self.inch = un == 200
+            self.inch = un == G20
             self.u = 25.4 if self.inch else 1.0
-        cc = groups.get(7)
+        cc = groups.get(CUTTER_COMP)
         if cc is not None:
             self._cutter_comp(cc, vals)
-        tl = groups.get(8)
+        tl = groups.get(TOOL_LENGTH)
         if tl is not None:
             self._tool_length(tl, vals)
-        ws = groups.get(12)
+        ws = groups.get(COORD_SYSTEM)
         if ws is not None:
             self.system = WORK_SYSTEMS[ws / 10]
             self._update_offsets()
-        pc = groups.get(13)
+        pc = groups.get(PATH_CONTROL)
         if pc is not None:
-            detail = "exact path" if pc == 610 else "exact stop" if pc == 611 else " ".join(
+            detail = "exact path" if pc == G61 else "exact stop" if pc == G61_1 else " ".join(
                 f"{k}{vals[k]:g}" for k in ("P", "Q") if k in vals) or "blending"
             out.append(Event(g_name(pc), detail, line))
-        dm = groups.get(3)
+        dm = groups.get(DISTANCE)
         if dm is not None:
-            self.absolute = dm == 900
-        am = groups.get(4)
+            self.absolute = dm == G90
+        am = groups.get(ARC_DISTANCE)
         if am is not None:
-            self.arc_absolute = am == 901
-        rm = groups.get(10)
+            self.arc_absolute = am == G90_1
+        rm = groups.get(CYCLE_RETURN)
         if rm is not None and self.lathe:
-            self.feed_mode = 940 if rm == 980 else 950
+            self.feed_mode = G94 if rm == G98 else G95
         elif rm is not None:
-            self.retract_to_r = rm == 990
-        lm = groups.get(15)
+            self.retract_to_r = rm == G99
+        lm = groups.get(LATHE_DIAMETER)
         if lm is not None:
-            self.diameter_mode = lm == 70
-        if 14 in groups:
-            out.append(Event(g_name(groups[14]), "spindle speed mode", line))
+            self.diameter_mode = lm == G7
+        if SPEED_MODE in groups:
+            out.append(Event(g_name(groups[SPEED_MODE]), "spindle speed mode", line))
         # ---- 4. non-modal codes that use axis words, then motion
-        has_axes = not AXIS_SET.isdisjoint(vals) or ("@" in vals or "^" in vals)
-        if self.fanuc and ("U" in vals or "W" in vals or "V" in vals) and not events_g:
-            has_axes = True
-        g53 = False
-        if g0 is not None and g0 != 40:
-            if g0 == 530:
-                g53 = True
-            else:
-                if has_axes and 1 in groups and groups[1] != 800:
-                    raise self._err(f"{g_name(g0)} and {g_name(groups[1])} both use the axis "
-                                    "words of this line")
-                self._non_modal(g0, vals)
-                has_axes = False
-        motion = groups.get(1)
-        if 9 in groups:           # Fanuc G80 beside G0/G1: cancel the cycle, then move
-            if motion is None:
-                motion = 800
-            elif self.motion in CYCLES:
-                self.motion = None
+        g53 = g0 == G53
+        if g0 is not None and g0 != G4 and not g53:
+            self._non_modal(g0, vals)
         if motion is not None:
-            if motion == 800:
+            if motion == G80:
                 self.motion = None
                 self.cycle_il = None
-                if has_axes:
-                    raise self._err("axis words with G80 (no motion mode to use them)")
             else:
                 prev = self.motion
+                if CANNED_CYCLE in groups and prev in CYCLES:
+                    prev = None         # (Fanuc G80 beside G0/G1 cancelled the cycle)
                 self.motion = motion
                 if motion not in CYCLES:
                     self.cycle_il = None
                 if not events_g:
                     self._move(motion, vals, wobj, g53, prev)
-        elif (has_axes or self.motion in (20, 30) and not _ijk_free(vals, self.plane)) \
-                and not events_g:
+        elif (has_axes or (self.motion == G2 or self.motion == G3)
+              and not _ijk_free(vals, self.plane)) and not events_g:
             # (LinuxCNC 2.9 also repeats a modal arc for in-plane centre offsets alone, `J1`;
             # a modal cycle needs axis words)
-            if self.motion is None:
-                raise self._err("axis words without a motion mode (no G0/G1/G2/G3 yet)",
-                                hint="LinuxCNC: 'Cannot use axis values without a g code that "
-                                     "uses them'")
             self._move(self.motion, vals, wobj, g53, self.motion)
-        elif g53:
-            pass
         # ---- 5. stops and program end, subprogram flow
-        stop = mgroups.get(104)
+        stop = mgroups.get(M_STOPPING)
         for code, w in m_flow:
             self._fanuc_flow(code, vals)
         if stop is not None:
@@ -315,11 +350,11 @@ class BlockExecution:
     def _non_modal(self, code: int, vals: dict) -> None:
         u = self.u
         line = self.line
-        if code == 100:
+        if code == G10:
             self._g10(vals)
-        elif code in (280, 300):
-            stored = self.g28 if code == 280 else self.g30
-            origin = "g28" if code == 280 else "g30"
+        elif code in (G28, G30):
+            stored = self.g28 if code == G28 else self.g30
+            origin = "g28" if code == G28 else "g30"
             named = [AXIS_INDEX[k] for k in AXIS_LETTERS if k in vals]
             mid = self._target(vals)
             self.out.append(Rapid(tuple(self.pos), tuple(mid), line, origin))
@@ -328,29 +363,32 @@ class BlockExecution:
                 end[i] = stored[i]
             self.out.append(Rapid(tuple(mid), tuple(end), line, origin))
             self.pos = end
-        elif code in (281, 301):
-            target = self.g28 if code == 281 else self.g30
-            target[:] = self.pos
-        elif code == 920:
+        elif code == G28_1:
+            self.g28 = self.pos[:]
+        elif code == G30_1:
+            self.g30 = self.pos[:]
+        elif code == G92:
             if not any(k in vals for k in AXIS_LETTERS):
                 raise self._err("G92 needs at least one axis word")
+            g92 = self.g92[:]          # (a new list: MachineState._save keeps the old one)
             for letter, v in vals.items():
                 i = AXIS_INDEX.get(letter)
                 if i is None:
                     continue
                 v = v * u if i < 3 else v
-                self.g92[i] = self.pos[i] - self.work[self.system][i] - self.tlo[i] - v
-            self.g92_saved = self.g92[:]
+                g92[i] = self.pos[i] - self.work[self.system][i] - self.tlo[i] - v
+            self.g92 = g92
+            self.g92_saved = g92[:]
             self._update_offsets()
-        elif code in (921, 922):
+        elif code in (G92_1, G92_2):
             self.g92 = [0.0] * 6
-            if code == 921:
+            if code == G92_1:
                 self.g92_saved = [0.0] * 6
             self._update_offsets()
-        elif code == 923:
+        elif code == G92_3:
             self.g92 = self.g92_saved[:]
             self._update_offsets()
-        elif code == 520:
+        elif code == G52:
             raise self._err("G52 (local coordinate system) is not supported")
         else:
             raise self._err(f"{g_name(code)} is not supported")
@@ -367,7 +405,7 @@ class BlockExecution:
                 raise self._err(f"G10 L{ell:g} P{p:g}: work system number must be 0..9")
             if vals.get("R", 0.0):
                 raise self._err("G10 L2 R (coordinate system rotation) is not supported")
-            offs = self.work[system]
+            offs = self.work[system][:]    # (new lists: MachineState._save keeps the old)
             for letter, v in vals.items():
                 i = AXIS_INDEX.get(letter)
                 if i is None:
@@ -377,6 +415,7 @@ class BlockExecution:
                     offs[i] = v
                 else:
                     offs[i] = self.pos[i] - self.g92[i] - self.tlo[i] - v
+            self.work = {**self.work, system: offs}
             self._update_offsets()
         elif ell in (1, 10, 11):
             tool = int(p)
@@ -389,16 +428,16 @@ class BlockExecution:
             raise self._err(f"G10 L{ell:g} is not supported")
 
     def _tool_length(self, code: int, vals: dict) -> None:
-        if code == 490:
+        if code == G49:
             self.tlo = [0.0] * 6
-        elif code == 430:
+        elif code == G43:
             h = int(vals["H"]) if "H" in vals else self.tool_in_spindle
             if h is None:
                 h = 0
             tool = self.settings.tool(h)
             self.tlo = [tool.x_offset_mm, 0.0, tool.z_offset_mm, 0.0, 0.0, 0.0]
-        elif code in (431, 432):
-            base = self.tlo[:] if code == 432 else [0.0] * 6
+        elif code in (G43_1, G43_2):
+            base = self.tlo[:] if code == G43_2 else [0.0] * 6
             for letter, i in (("X", 0), ("Y", 1), ("Z", 2), ("I", 0), ("K", 2)):
                 if letter in vals:
                     base[i] += vals[letter] * self.u
@@ -409,12 +448,12 @@ class BlockExecution:
 
     def _cutter_comp(self, code: int, vals: dict) -> None:
         self.cutter_comp = code
-        if code == 400:
+        if code == G40:
             return
         d = vals.get("D")
         number = int(d) if d is not None else self.tool_in_spindle
         radius = self.settings.tool(number or 0).diameter_mm / 2 if number is not None else 0.0
-        if code in (411, 421):
+        if code in (G41_1, G42_1):
             radius = (d or 0.0) * self.u / 2
         if radius and self.settings.cutter_radius_warning:
             self.out.append(Event(g_name(code), f"cutter radius compensation of {radius:g} mm "

@@ -161,6 +161,7 @@ class Interpreter(HotPath, BlockExecution, Motion, ControlFlow, MachineState):
                     self._record(blk)
                     continue
                 self.line = n
+                saved = self._save()
                 try:
                     if not fast(blk):
                         self.pos_t = None
@@ -168,6 +169,7 @@ class Interpreter(HotPath, BlockExecution, Motion, ControlFlow, MachineState):
                 except ProgramStop:
                     ended = True
                 except GCodeError as exc:
+                    self._rollback(saved)      # a block that raises changes nothing
                     self._record(exc)
                     if not self.collect:
                         ended = True

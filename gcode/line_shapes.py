@@ -158,11 +158,8 @@ class HotPath:
                             f = float(f) * u
                         if (("X" in vals or "Y" in vals or "Z" in vals)
                                 and (feed_now if f is None else f) > 0.0):
-                            if f is not None and f != feed_now:
-                                feed_now = f
-                                out.append(FeedRate(f, n))
                             cur, motion, feed_now = call(self._cycle, (motion, vals, {}, motion),
-                                                         cur, motion, feed_now, n, text)
+                                                         cur, motion, feed_now, n, text, None, f)
                             if out:
                                 yield from out
                                 out.clear()
@@ -172,7 +169,7 @@ class HotPath:
                     if m is not None:
                         # [N..] [G2|G3] [X..] [Y..] [Z..] [I..] [J..] [R..] [F..]
                         gs, x, y, z, i, j, r, f = m.groups()
-                        mo = motion if gs is None else 20 if gs == "2" else 30
+                        mo = motion if gs is None else G2 if gs == "2" else G3
                         vals = {}
                         if x is not None:
                             vals["X"] = float(x)
@@ -188,19 +185,12 @@ class HotPath:
                             vals["R"] = float(r)
                         if f is not None:
                             f = float(f) * u
-                        if ((mo == 20 or mo == 30)
+                        fe = feed_now if f is None else f
+                        if ((mo == G2 or mo == G3)
                                 and (gs is not None or "X" in vals or "Y" in vals or "Z" in vals)
-                                and (feed_now if f is None else f) > 0.0):
-                            if gs is not None:
-                                if mo != motion:
-                                    self.cycle_il = None
-                                motion = mo
-                            if f is not None and f != feed_now:
-                                feed_now = f
-                                out.append(FeedRate(f, n))   # (not yielded if the arc fails)
-                            cur, motion, feed_now = call(self._arc, (mo == 20, vals, feed_now,
-                                                                     False),
-                                                         cur, motion, feed_now, n, text)
+                                and fe > 0.0):
+                            cur, motion, feed_now = call(self._arc, (mo == G2, vals, fe, False),
+                                                         cur, motion, feed_now, n, text, mo, f)
                             if out:
                                 yield from out
                                 out.clear()
@@ -323,10 +313,11 @@ class HotPath:
         return item
 
     def _hot_call(self, method, args: tuple, cur: tuple, motion, feed: float, n: int,
-                  text: str) -> "tuple | None":
+                  text: str, line_motion=None, line_feed: "float | None" = None) -> "tuple | None":
         """Run a general-path method for a line of :meth:`_plain_lines`: the loop's state is
-        written back first and read again after. ``(position, motion, feed)`` after the line, or
-        None when the method declined the line (having changed nothing)."""
+        written back first and read again after; the line's own motion code and feed (mm/min),
+        when given, are set first. ``(position, motion, feed)`` after the line, or None when the
+        method declined the line. A line that raises or is declined changes nothing."""
         self.pos = list(cur)
         self.pos_t = None
         self.motion = motion
@@ -334,10 +325,20 @@ class HotPath:
         self.line = n
         self.block = None
         self.text = text
+        saved = self._save()
         try:
+            if line_motion is not None:
+                if line_motion != motion:
+                    self.cycle_il = None
+                self.motion = line_motion
+            if line_feed is not None and line_feed != feed:
+                self.feed = line_feed
+                self.out.append(FeedRate(line_feed, n))
             if method(*args) is False:
+                self._rollback(saved)
                 return None
         except GCodeError as exc:
+            self._rollback(saved)
             self.main_reader._pos = n
             self.next_line = n + 1
             self._record(exc)

@@ -310,9 +310,11 @@ class Motion:
         if self.cycle_il is None:
             self.cycle_il = self.pos[c]
         try:
-            cycles.expand(call, self.pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
+            pos = self.pos[:]       # (expand moves it; MachineState._save keeps the old list)
+            cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
                           feed, (self.spindle_dir, self.speed), self.line, self.out, inverse,
                           self.cycle_il)
+            self.pos = pos
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
 

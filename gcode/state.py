@@ -8,6 +8,7 @@ LinuxCNC and Fanuc programs read). The other parts of the interpreter (``line_sh
 
 from __future__ import annotations
 
+import operator
 from pathlib import Path
 
 from gcode import dialects
@@ -33,6 +34,17 @@ def parse_block(text: str, line_no: int = 1, *, file: str = "<string>",
         return block
     from gcode.parser import parse_line_grammar
     return parse_line_grammar(text, line_no, file=file, dialect=dialect)
+
+
+#: What a block can change (the ``MachineState`` attributes :meth:`MachineState._save` copies).
+#: Control flow (subprogram frames, loops, the next line) is not in it, nor the tool table G10 L1
+#: writes (``Settings.tools``).
+MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved", "tlo", "off",
+               "g28", "g30", "u", "inch", "absolute", "arc_absolute", "plane", "motion", "feed",
+               "feed_mode", "retract_to_r", "diameter_mode", "cycle_r", "cycle_z", "cycle_p",
+               "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
+               "tool_in_spindle", "cutter_comp", "warned_missing_feed", "params", "named")
+_modal_state = operator.itemgetter(*MODAL_STATE)
 
 
 class ProgramStop(Exception):
@@ -114,6 +126,19 @@ class MachineState:
         self.fast_state = (self.feed_mode == 940 and not self.diameter_mode
                            and self.least_increment is None)
         self.pos_t = None
+
+    def _save(self) -> tuple:
+        """A copy of the machine state, for :meth:`_rollback` when a block raises (grbl keeps
+        the block's new state apart until the block has passed every check; the same, cheaper:
+        the state is changed by replacing values, never in place, so this copy is references)."""
+        return _modal_state(self.__dict__), len(self.out)
+
+    def _rollback(self, saved: tuple) -> None:
+        """Back to the state of :meth:`_save`: the block that raised changes nothing and its
+        events are dropped."""
+        values, mark = saved
+        self.__dict__.update(zip(MODAL_STATE, values))
+        del self.out[mark:]
 
     def _record(self, exc: GCodeError) -> None:
         self.errors.append(exc)
@@ -238,6 +263,9 @@ class MachineState:
         # LinuxCNC: all right-hand sides are evaluated before any parameter is set
         values = [(self._param_number(a.target.ref, a.col), self._eval(a.value, a.col), a.col)
                   for a in assignments]
+        # new tables, not changed in place: MachineState._save keeps the old ones
+        self.params = dict(self.params)
+        self.named = dict(self.named)
         for key, value, col in values:
             self._set_param(key, value, col)
 

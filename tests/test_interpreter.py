@@ -426,6 +426,51 @@ def test_errors_collect_reports_every_bad_line():
     assert [e.line for e in info.value.errors] == [2, 3, 5]
 
 
+#: Lines that raise after changing modal state or queueing events in the order the codes run
+#: (feed, units, distance mode, plane, feed mode, motion mode, cycle words, offsets).
+_BAD_BLOCKS = [
+    "G2 X10 Y0 R5 I1 F300",              # arc with both R and I/J, after its F
+    "G2 X10 Y0 R5 I1",                   # the same without F
+    "G3 X1 Y1 I5 F300",                  # end off the circle: the hot arc shape
+    "G91 G2 X1 Y1 F300",                 # no centre, after G91 and F
+    "G20 G2 X1 I1 R1 F10",               # after G20
+    "G18 G2 X1 I1 R1",                   # after G18
+    "G93 G1 X3",                         # inverse time without F, after G93
+    "G80 X5 F200",                       # axis words with G80 (motion mode would be cancelled)
+    "G91 G53 G0 X1",                     # G53 in G91, after G91
+    "G81 X1 Y1 R1 F50",                  # cycle without Z the first time, after F and G81
+    "G82 X1 Y1 Z-1 R1 F50",              # G82 without P
+    "S900 M3 M8 G92 G1 X3",              # G92 and G1 both use the axis words, after S M3 M8
+    "G10 L2 P1 G1 X3",                   # the same with G10
+    "(MSG, hello) G4",                   # G4 without P, after the message
+]
+
+
+@pytest.mark.parametrize("bad", _BAD_BLOCKS)
+def test_a_block_that_raises_changes_nothing(bad, tmp_path, monkeypatch):
+    """grbl's order inside a block (``grbl/gcode.c``: copy the modal state, read the words,
+    check everything, execute): under ``errors="collect"`` a bad line yields nothing and changes
+    no state, so the program gives exactly the motion of the same program with that line blank,
+    on the hot paths and on the general path."""
+    head = ["G21 G90 G17 G94", "G0 X0 Y0 Z1", "S500 M3", "G1 X1 F100"]
+    tail = ["X2 Y2", "G1 X3 Y3", "G0 X5 Y5 Z5", "G2 X7 Y5 I1 J0", "G81 X1 Y1 Z-1 R1", "X2",
+            "G80", "G0 X0 Y0", "M2"]
+    with_bad = tmp_path / "bad.ngc"
+    with_bad.write_text("\n".join(head + [bad] + tail) + "\n")
+    blank = tmp_path / "blank.ngc"
+    blank.write_text("\n".join(head + [""] + tail) + "\n")
+    bad_line = len(head) + 1
+    for hot in (True, False):
+        from gcode.interpreter import Interpreter
+        monkeypatch.setattr(Interpreter, "hot_path", hot)
+        got = []
+        with pytest.raises(GCodeErrors) as info:
+            for seg in interpret(with_bad, dialect="linuxcnc", errors="collect"):
+                got.append(seg)
+        assert [e.line for e in info.value.errors] == [bad_line], (bad, hot)
+        assert got == list(interpret(blank, dialect="linuxcnc")), (bad, hot)
+
+
 # ------------------------------------------------------------------------ LinuxCNC O-words
 def test_oword_sub_call_if_while_repeat(tmp_path):
     text = """
