@@ -6,13 +6,13 @@ What the hot loop (``gcode.line_shapes``) does not take comes here: any block th
 from __future__ import annotations
 
 from gcode.blocks import Block
-from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLE_RETURN, CYCLES,
-                         DISTANCE, FANUC_EVENT_G, FEED_MODE, G2, G3, G4, G7, G10, G15, G16, G17,
-                         G18, G19, G20, G28, G28_1, G30, G30_1, G40, G41_1, G42_1, G43, G43_1,
-                         G43_2, G44, G49, G52, G53, G61, G61_1, G65, G80, G90, G90_1, G92, G92_1,
-                         G92_2, G92_3, G93, G94, G95, G98, G99, G_GROUPS, GROUP_NAMES,
-                         LATHE_DIAMETER, M_COOLANT, M_COOLANT_2, M_GROUPS, M_OVERRIDE, M_SPINDLE,
-                         M_STOPPING, M_TOOL_CHANGE, MOTION, NON_MODAL, PATH_CONTROL, PLANE,
+from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLES,
+                         CYCLE_RETURN, DISTANCE, FANUC_EVENT_G, FEED_MODE, G10, G15, G16, G17, G18,
+                         G19, G2, G20, G28, G28_1, G3, G30, G30_1, G4, G40, G41_1, G42_1, G43,
+                         G43_1, G43_2, G44, G49, G52, G53, G61, G61_1, G65, G7, G80, G90, G90_1,
+                         G92, G92_1, G92_2, G92_3, G93, G94, G95, G98, G99, GROUP_NAMES, G_GROUPS,
+                         LATHE_DIAMETER, MOTION, M_COOLANT, M_COOLANT_2, M_GROUPS, M_OVERRIDE,
+                         M_SPINDLE, M_STOPPING, M_TOOL_CHANGE, NON_MODAL, PATH_CONTROL, PLANE,
                          SPEED_MODE, TOOL_LENGTH, UNITS, g_name)
 from gcode.motion import Coolant, Dwell, Event, FeedRate, ProgramEnd, Rapid, Spindle, ToolChange
 from gcode.settings import WORK_SYSTEMS, Tool
@@ -30,7 +30,7 @@ def _ijk_free(vals: dict, plane: str) -> bool:
 
 
 class BlockExecution:
-    """The block-execution methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+    """The block-execution methods of the interpreter (a mixin over ``MachineState``)."""
 
     # --------------------------------------------------------------------------- one block
     def _execute(self, blk: Block) -> None:

@@ -165,7 +165,7 @@ G65_ARGS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F":
 
 
 class ControlFlow:
-    """The control-flow methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+    """The control-flow methods of the interpreter (a mixin over ``MachineState``)."""
 
     # ------------------------------------------------------------------- LinuxCNC O-words
     def _label(self, ow) -> str:

@@ -32,14 +32,24 @@ expanded). Not supported (a positioned error): G33/G76 threading motion under ``
 probing, G41.1/G42.1 and non-zero cutter compensation (accepted, warned, not applied), G52,
 coordinate system rotation (G10 L2 R), UVW axes.
 
+Layout: ``gcode.state`` holds the machine state and the parameters, ``gcode.line_shapes`` the hot
+loop, ``gcode.block`` the execution of one parsed block, ``gcode.moves`` the moves (one apply
+function per motion kind, shared by every path), ``gcode.control`` the control flow; this module
+joins them and runs the loop.
+
 Speed: most CAM lines never reach the parser. :meth:`Interpreter._plain_lines` reads the next
-lines of the main program straight from the text while they are literal words: the commonest
-shapes (a G0/G1 move, an arc, a canned-cycle hole) by one regular-expression match each, other
-plain lines word by word (:func:`plain_words`'s reading), with the state in locals; G0/G1 moves
-are made there, arcs and holes go straight to :meth:`Interpreter._arc` / ``_cycle``, other plain
-lines to :meth:`Interpreter._fast_words`. The parser itself (lark) is imported only when a line
-needs the grammar. Tests prove the hot paths equal to the parser + general path
+lines of the main program straight from the text while they are literal words: it recognises the
+commonest shapes (a G0/G1 move, an arc, a canned-cycle hole) by one regular-expression match
+each, other plain lines word by word (:func:`plain_words`'s reading), with the state in locals,
+and hands each line's motion, target words and feed to the apply functions of ``gcode.moves``
+(``linear_move``, ``Motion._arc``, ``Motion._cycle``). The parser itself (lark) is imported only
+when a line needs the grammar. Tests prove the hot paths equal to the parser + general path
 (:meth:`Interpreter._execute`, which handles everything else) on every corpus program.
+
+A block that raises changes nothing (grbl's order, ``grbl/gcode.c``): its codes are sorted into
+modal groups and the block is checked as a whole before anything runs, and the machine state is
+saved before each block and put back, with the block's events dropped, when a check that needs
+the move itself (an arc's geometry, a cycle's words) fails while it runs.
 """
 
 from __future__ import annotations

@@ -86,7 +86,7 @@ def _token_pairs(toks: list) -> "list[tuple[str, float]] | None":
 
 
 class HotPath:
-    """The hot-path methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+    """The hot-path methods of the interpreter (a mixin over ``MachineState``)."""
 
     def _plain_lines(self, lines) -> Iterator[Segment]:
         """The hot loop: the next lines of the main program while they are plain CAM lines.
@@ -94,9 +94,9 @@ class HotPath:
         Lines of literal words only (most of a CAM program) are read here with the state in
         locals: the commonest shapes by one regular-expression match each (a G0/G1 move, an arc,
         a canned-cycle hole), other plain lines word by word (:data:`_PLAIN_TOKEN`); G0/G1 moves
-        are made right here, arcs and cycle holes go straight to :meth:`_arc` / :meth:`_cycle`,
-        other plain lines to :meth:`_fast_words`; a line of one comment (not ``MSG,``) does
-        nothing. It all means exactly what the parser and the general path mean
+        go to :func:`gcode.moves.linear_move`, arcs and cycle holes to :meth:`_arc` /
+        :meth:`_cycle`, other plain lines to :meth:`_fast_words`; a line of one comment (not
+        ``MSG,``) does nothing. It all means exactly what the parser and the general path mean
         (tests/test_interpreter.py: hot paths on == off on every corpus program). Returns the
         first line it does not take, ``(line_no, text)``, for the general path, or None at the
         end of the file; the state is written back either way."""
@@ -211,7 +211,7 @@ class HotPath:
                 if len(toks) == 1:
                     letter, number, bad = toks[0]
                     if not bad and letter in "Gg" and float(number) == 80.0:
-                        motion = None          # G80 alone: what _run_block does
+                        motion = None          # G80 alone: what the general path does
                         self.cycle_il = None
                         continue
                 words = None
@@ -325,7 +325,7 @@ class HotPath:
         self.line = n
         self.block = None
         self.text = text
-        saved = self._save()
+        saved = self._save_move()
         try:
             if line_motion is not None:
                 if line_motion != motion:
@@ -335,10 +335,9 @@ class HotPath:
                 self.feed = line_feed
                 self.out.append(FeedRate(line_feed, n))
             if method(*args) is False:
-                self._rollback(saved)
-                return None
+                return None                # (a method declines a line before changing anything)
         except GCodeError as exc:
-            self._rollback(saved)
+            self._rollback_move(saved, cur, motion, feed)
             self.main_reader._pos = n
             self.next_line = n + 1
             self._record(exc)
@@ -350,7 +349,7 @@ class HotPath:
     def _fast(self, blk: Block) -> bool:
         """The hot path for the lines CAM programs are made of: literal axis/F words with at most
         one G0/G1/G2/G3 (arc words I J K R P allowed), or the modal X/Y lines of a canned cycle.
-        G0/G1 moves are made right here; arcs and cycle lines go straight to :meth:`_move`,
+        G0/G1 moves go to :func:`gcode.moves.linear_move`, arcs and cycle lines to :meth:`_move`,
         skipping the general block analysis. Returns False, having changed nothing, for anything
         else: the general path (:meth:`_execute`) then handles the block. It must mean exactly
         what the general path means (the corpus oracle test exercises both)."""

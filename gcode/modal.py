@@ -27,7 +27,8 @@ G15, G16 = 150, 160
 
 # modal groups (M groups offset by 100)
 NON_MODAL, MOTION, PLANE, DISTANCE, ARC_DISTANCE, FEED_MODE, UNITS = 0, 1, 2, 3, 4, 5, 6
-CUTTER_COMP, TOOL_LENGTH, CANNED_CYCLE, CYCLE_RETURN, COORD_SYSTEM, PATH_CONTROL = 7, 8, 9, 10, 12, 13
+CUTTER_COMP, TOOL_LENGTH, CANNED_CYCLE, CYCLE_RETURN, COORD_SYSTEM = 7, 8, 9, 10, 12
+PATH_CONTROL = 13
 SPEED_MODE, LATHE_DIAMETER, POLAR = 14, 15, 16
 M_STOPPING, M_TOOL_CHANGE, M_SPINDLE, M_COOLANT, M_OVERRIDE = 104, 106, 107, 108, 109
 #: the second coolant code of a block (M7 with M8)
@@ -55,12 +56,15 @@ for _codes, _group in (
     for _c in _codes:
         G_GROUPS[_c] = _group
 
-GROUP_NAMES = {0: "non-modal", 1: "motion", 2: "plane", 3: "distance mode", 4: "arc distance mode",
-               5: "feed rate mode", 6: "units", 7: "cutter compensation", 8: "tool length offset",
-               10: "canned cycle return", 12: "coordinate system", 13: "path control",
-               9: "canned cycle", 14: "spindle speed mode", 15: "lathe diameter mode", 16: "polar coordinates",
-               104: "stopping", 106: "tool change", 107: "spindle", 108: "coolant",
-               109: "override switches"}
+GROUP_NAMES = {NON_MODAL: "non-modal", MOTION: "motion", PLANE: "plane",
+               DISTANCE: "distance mode", ARC_DISTANCE: "arc distance mode",
+               FEED_MODE: "feed rate mode", UNITS: "units", CUTTER_COMP: "cutter compensation",
+               TOOL_LENGTH: "tool length offset", CYCLE_RETURN: "canned cycle return",
+               COORD_SYSTEM: "coordinate system", PATH_CONTROL: "path control",
+               CANNED_CYCLE: "canned cycle", SPEED_MODE: "spindle speed mode",
+               LATHE_DIAMETER: "lathe diameter mode", POLAR: "polar coordinates",
+               M_STOPPING: "stopping", M_TOOL_CHANGE: "tool change", M_SPINDLE: "spindle",
+               M_COOLANT: "coolant", M_OVERRIDE: "override switches"}
 
 #: M code -> modal group (offset by 100 so G and M groups share one number space).
 M_GROUPS: dict[int, int] = {}

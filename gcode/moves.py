@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 
 from gcode import arcs, cycles
-from gcode.modal import CYCLES, G0, g_name
+from gcode.modal import (CYCLES, G0, G1, G2, G3, G5, G5_1, G33_1, G73, G82, G83, G84, G86, G89,
+                         G93, g_name)
 from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Event, Feed, Rapid, Spindle
 from gcode.segment_build import new_arc, new_feed, new_rapid
 from gcode.state import ARC_OFFSET_LETTERS, AXIS_LETTERS
@@ -22,7 +23,7 @@ NO_WORDS = (None,) * 6
 MACHINE_FRAME = (-0.0,) * 6
 
 
-def axis_target(start: tuple, words, u: float, off, absolute: bool) -> tuple:
+def axis_target(start: tuple, words, u: float, off, absolute: bool) -> list:
     """Where the axis words of a line take the machine (mm / deg): the one definition of units,
     G90/G91 and offsets for every path and every motion.
 
@@ -49,7 +50,7 @@ def axis_target(start: tuple, words, u: float, off, absolute: bool) -> tuple:
     if c is not None:
         v = float(c)
         t[5] = v + off[5] if absolute else t[5] + v
-    return tuple(t)
+    return t
 
 
 def linear_move(motion: int, start: tuple, words, feed_mm_min: float, line: int, u: float, off,
@@ -57,20 +58,14 @@ def linear_move(motion: int, start: tuple, words, feed_mm_min: float, line: int,
     """The G0/G1 move of a line from ``start`` (its ``.end`` is the new position): the apply
     function the hot loop and the hot block path share (``words`` etc. as for
     :func:`axis_target`; ``feed_mm_min`` the modal feed, unused for G0)."""
-    end = axis_target(start, words, u, off, absolute)
+    end = tuple(axis_target(start, words, u, off, absolute))
     if motion == G0:
         return new_rapid(start, end, line)
     return new_feed(start, end, feed_mm_min, line)
 
 
-def words_of(vals: dict) -> tuple:
-    """The X Y Z A B C words of a block's ``{letter: value}`` (None for the axes it lacks)."""
-    get = vals.get
-    return get("X"), get("Y"), get("Z"), get("A"), get("B"), get("C")
-
-
 class Motion:
-    """The motion methods of the interpreter (a mixin over ``gcode.state.MachineState``)."""
+    """The motion methods of the interpreter (a mixin over ``MachineState``)."""
 
     # ------------------------------------------------------------------------------ motion
     def _target(self, vals: dict, g53: bool = False) -> list:
@@ -80,14 +75,15 @@ class Motion:
         u = self.u
         off = self.off
         absolute = self.absolute
-        words = words_of(vals)
+        get = vals.get
+        words = get("X"), get("Y"), get("Z"), get("A"), get("B"), get("C")
         if g53:
             if not absolute:
                 raise self._err("G53 cannot be used in incremental distance mode (G91)")
-            return list(axis_target(self.pos, words, u, MACHINE_FRAME, True))
+            return axis_target(self.pos, words, u, MACHINE_FRAME, True)
         if self.diameter_mode and words[0] is not None:
             words = (words[0] / 2.0,) + words[1:]
-        t = list(axis_target(self.pos, words, u, off, absolute))
+        t = axis_target(self.pos, words, u, off, absolute)
         if self.fanuc:
             for letter, i in (("U", 0), ("V", 1), ("W", 2)):
                 if letter in vals:
@@ -116,27 +112,27 @@ class Motion:
         if motion in CYCLES:
             self._cycle(motion, vals, wobj, prev)
             return
-        if g53 and motion != 10:
+        if g53 and motion != G1:
             raise self._err("G53 can only be used with G0 or G1")
-        feed, inverse = self._move_feed(vals) if motion != 331 else (0.0, False)
-        if motion == 10:
+        feed, inverse = self._move_feed(vals) if motion != G33_1 else (0.0, False)
+        if motion == G1:
             end = self._target(vals, g53)
             if inverse:
                 feed = math.dist(self.pos[:3], end[:3]) * feed or \
                     math.dist(self.pos[3:], end[3:]) * feed
             self.out.append(new_feed(tuple(self.pos), tuple(end), feed, line, "g1", inverse))
             self.pos = end
-        elif motion in (20, 30):
-            self._arc(motion == 20, vals, feed, inverse)
-        elif motion in (50, 51):
+        elif motion == G2 or motion == G3:
+            self._arc(motion == G2, vals, feed, inverse)
+        elif motion == G5 or motion == G5_1:
             self._spline(motion, vals, feed, inverse)
-        elif motion == 331:
+        elif motion == G33_1:
             self._rigid_tap(vals)
         else:
             raise self._err(f"{g_name(motion)} motion is not supported")
 
     def _move_feed(self, vals: dict) -> tuple[float, bool]:
-        if self.feed_mode == 930:
+        if self.feed_mode == G93:
             if "F" not in vals:
                 raise self._err("inverse time feed (G93) needs an F word on every feed move")
             return vals["F"], True
@@ -230,7 +226,7 @@ class Motion:
         start = self.pos[:]
         end = self._target(vals)
         u = self.u
-        if motion == 51:
+        if motion == G5_1:
             if "I" not in vals and "J" not in vals:
                 raise self._err("G5.1 needs I and/or J (control point offset)")
             c1 = (start[0] + vals.get("I", 0.0) * u, start[1] + vals.get("J", 0.0) * u)
@@ -269,32 +265,36 @@ class Motion:
         self.pos = end
 
     def _cycle(self, code: int, vals: dict, wobj: dict, prev) -> None:
+        """One canned-cycle block: the cycle's sticky words are checked and expanded first and
+        kept only when the moves have been made (a cycle that raises changes nothing but the
+        events it queued, which the caller drops)."""
         a, b = PLANE_AXES[self.plane]
         c = PLANE_NORMAL[self.plane]
         letters = AXIS_LETTERS
         la, lb, lc = letters[a], letters[b], letters[c]
         u = self.u
         first = prev != code
+        z, r, p, q = self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q
         if lc in vals:
-            self.cycle_z = vals[lc] * u
+            z = vals[lc] * u
         elif first:
             raise self._err(f"{lc} value unspecified in {g_name(code)} canned cycle "
                             f"({self.plane.upper()} plane)")
         if "R" in vals:
-            self.cycle_r = vals["R"] * u
-        elif self.cycle_r is None or first and not self.lenient:
-            if self.cycle_r is None:
+            r = vals["R"] * u
+        elif r is None or first and not self.lenient:
+            if r is None:
                 raise self._err(f"R clearance plane unspecified in {g_name(code)} canned cycle")
-        if code in (820, 860, 890, 840):
+        if code in (G82, G86, G89, G84):
             if "P" in vals:
-                self.cycle_p = self._seconds(vals["P"], wobj.get("P"))
-            elif first and code != 840:
+                p = self._seconds(vals["P"], wobj.get("P"))
+            elif first and code != G84:
                 raise self._err(f"dwell time P missing with {g_name(code)}")
             elif first:
-                self.cycle_p = 0.0
-        if code in (730, 830):
+                p = 0.0
+        if code in (G73, G83):
             if "Q" in vals:
-                self.cycle_q = vals["Q"] * u
+                q = vals["Q"] * u
             elif first:
                 raise self._err(f"Q (peck depth) missing with {g_name(code)}")
         repeats = vals.get("L", vals.get("K", 1.0) if self.fanuc else 1.0)
@@ -305,16 +305,16 @@ class Motion:
             raise self._err("canned cycles in lathe diameter mode (G7) are not supported")
         call = cycles.CycleCall(
             code, vals[la] * u if la in vals else None, vals[lb] * u if lb in vals else None,
-            self.cycle_z, self.cycle_r, int(repeats), self.cycle_q, self.cycle_p,
-            vals["@"] * u if "@" in vals else None, vals.get("^"))
-        if self.cycle_il is None:
-            self.cycle_il = self.pos[c]
+            z, r, int(repeats), q, p, vals["@"] * u if "@" in vals else None, vals.get("^"))
+        il = self.cycle_il
+        if il is None:
+            il = self.pos[c]
+        pos = self.pos[:]               # (expand moves it)
         try:
-            pos = self.pos[:]       # (expand moves it; MachineState._save keeps the old list)
             cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
-                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse,
-                          self.cycle_il)
-            self.pos = pos
+                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il)
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
+        self.pos = pos
+        self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q, self.cycle_il = z, r, p, q, il
 

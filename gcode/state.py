@@ -8,7 +8,6 @@ LinuxCNC and Fanuc programs read). The other parts of the interpreter (``line_sh
 
 from __future__ import annotations
 
-import operator
 from pathlib import Path
 
 from gcode import dialects
@@ -16,6 +15,7 @@ from gcode.blocks import Block, Num
 from gcode.control import Control, Frame, LineReader
 from gcode.errors import GCodeError
 from gcode.lexer import parse_fast
+from gcode.modal import G0, G40, G94, G95
 from gcode.settings import Settings
 
 AXIS_LETTERS = ("X", "Y", "Z", "A", "B", "C")
@@ -36,7 +36,7 @@ def parse_block(text: str, line_no: int = 1, *, file: str = "<string>",
     return parse_line_grammar(text, line_no, file=file, dialect=dialect)
 
 
-#: What a block can change (the ``MachineState`` attributes :meth:`MachineState._save` copies).
+#: What a block can change: the ``MachineState`` attributes :meth:`MachineState._save` copies.
 #: Control flow (subprogram frames, loops, the next line) is not in it, nor the tool table G10 L1
 #: writes (``Settings.tools``).
 MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved", "tlo", "off",
@@ -44,7 +44,9 @@ MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved
                "feed_mode", "retract_to_r", "diameter_mode", "cycle_r", "cycle_z", "cycle_p",
                "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
                "tool_in_spindle", "cutter_comp", "warned_missing_feed", "params", "named")
-_modal_state = operator.itemgetter(*MODAL_STATE)
+#: What the apply functions a hot-loop line is handed to can change besides the position, motion
+#: and feed (:meth:`MachineState._save_move` copies these).
+MOVE_STATE = ("retract_to_r", "cycle_il", "warned_missing_feed")
 
 
 class ProgramStop(Exception):
@@ -87,9 +89,9 @@ class MachineState:
         self.absolute = True
         self.arc_absolute = False
         self.plane = "xy"
-        self.motion: "int | None" = 0 if self.lenient else None
+        self.motion: "int | None" = G0 if self.lenient else None
         self.feed = 0.0
-        self.feed_mode = 940
+        self.feed_mode = G94
         self.retract_to_r = not self.fanuc
         self.diameter_mode = False
         self.cycle_r: "float | None" = None
@@ -102,7 +104,7 @@ class MachineState:
         self.mist = self.flood = False
         self.tool_selected: "int | None" = None
         self.tool_in_spindle: "int | None" = None
-        self.cutter_comp = 400
+        self.cutter_comp = G40
         self.warned_missing_feed = False
         # parameters
         self.params: dict[int, float] = {}
@@ -123,22 +125,54 @@ class MachineState:
     def _refresh_fast_state(self) -> None:
         # the hot path assumes units-per-minute feeds and radius X; it keeps the position also
         # as a tuple (pos_t), which the general path does not maintain
-        self.fast_state = (self.feed_mode == 940 and not self.diameter_mode
+        self.fast_state = (self.feed_mode == G94 and not self.diameter_mode
                            and self.least_increment is None)
         self.pos_t = None
 
     def _save(self) -> tuple:
-        """A copy of the machine state, for :meth:`_rollback` when a block raises (grbl keeps
-        the block's new state apart until the block has passed every check; the same, cheaper:
-        the state is changed by replacing values, never in place, so this copy is references)."""
-        return _modal_state(self.__dict__), len(self.out)
+        """A copy of the machine state (the attributes of :data:`MODAL_STATE`, in that order,
+        then the number of queued events), for :meth:`_rollback` when a block raises. grbl keeps
+        a block's new state apart until the block has passed every check; the same, cheaper:
+        the state is changed by replacing values, never in place, so this copy is references.
+        (Attribute by attribute: reading ``__dict__`` would slow every attribute access.)"""
+        return (self.pos, self.pos_t, self.fast_state, self.system, self.work, self.g92,
+                self.g92_saved, self.tlo, self.off, self.g28, self.g30, self.u, self.inch,
+                self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
+                self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
+                self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
+                self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+                self.warned_missing_feed, self.params, self.named,
+                len(self.out))
 
     def _rollback(self, saved: tuple) -> None:
         """Back to the state of :meth:`_save`: the block that raised changes nothing and its
         events are dropped."""
-        values, mark = saved
-        self.__dict__.update(zip(MODAL_STATE, values))
+        (self.pos, self.pos_t, self.fast_state, self.system, self.work, self.g92,
+         self.g92_saved, self.tlo, self.off, self.g28, self.g30, self.u, self.inch,
+         self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
+         self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
+         self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
+         self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+         self.warned_missing_feed, self.params, self.named,
+         mark) = saved
         del self.out[mark:]
+
+    def _save_move(self) -> tuple:
+        """:meth:`_save` for a line of the hot loop, which hands only moves to the apply
+        functions (``Motion._arc``, ``Motion._cycle``, ``HotPath._fast_words``): what those can
+        change besides the position, motion and feed (the loop holds those), and the number of
+        queued events (``Motion._cycle`` keeps its sticky words only once it has made its moves).
+        A tenth of :meth:`_save`'s work: every attribute read counts here."""
+        return self.retract_to_r, self.cycle_il, self.warned_missing_feed, len(self.out)
+
+    def _rollback_move(self, saved: tuple, pos: tuple, motion, feed: float) -> None:
+        """Back to the state of :meth:`_save_move` and the loop's ``pos``, ``motion``, ``feed``."""
+        self.retract_to_r, self.cycle_il, self.warned_missing_feed, mark = saved
+        del self.out[mark:]
+        self.pos = list(pos)
+        self.pos_t = None
+        self.motion = motion
+        self.feed = feed
 
     def _record(self, exc: GCodeError) -> None:
         self.errors.append(exc)
@@ -153,7 +187,7 @@ class MachineState:
 
     # ------------------------------------------------------------------------------ helpers
     def _feed_out(self) -> float:
-        if self.feed_mode == 950:
+        if self.feed_mode == G95:
             return self.feed * self.speed
         return self.feed
 

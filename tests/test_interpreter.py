@@ -471,6 +471,27 @@ def test_a_block_that_raises_changes_nothing(bad, tmp_path, monkeypatch):
         assert got == list(interpret(blank, dialect="linuxcnc")), (bad, hot)
 
 
+def test_the_saved_state_is_every_modal_attribute():
+    """``_save``/``_rollback`` (and ``_save_move``/``_rollback_move``) list the attributes by
+    hand, for speed: they must be exactly ``MODAL_STATE`` (``MOVE_STATE``), in order."""
+    from gcode.interpreter import Interpreter
+    from gcode.state import MODAL_STATE, MOVE_STATE
+    it = Interpreter(Source.from_text("M2\n"), "linuxcnc", Settings(), False)
+    for names, save, rollback in ((MODAL_STATE, it._save, it._rollback),
+                                  (MOVE_STATE, it._save_move,
+                                   lambda saved: it._rollback_move(saved, (0.0,) * 6, None, 0.0))):
+        assert set(MOVE_STATE) <= set(MODAL_STATE)
+        before = {name: object() for name in names}
+        for name, value in before.items():
+            setattr(it, name, value)
+        saved = save()
+        assert saved[:-1] == tuple(before.values())
+        for name in names:
+            setattr(it, name, object())
+        rollback(saved)
+        assert all(getattr(it, name) is value for name, value in before.items())
+
+
 # ------------------------------------------------------------------------ LinuxCNC O-words
 def test_oword_sub_call_if_while_repeat(tmp_path):
     text = """
