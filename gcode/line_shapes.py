@@ -325,7 +325,9 @@ class HotPath:
         self.line = n
         self.block = None
         self.text = text
-        saved = self._save_move()
+        out = self.out
+        # (MOVE_STATE, for _rollback_move: written out, a call here would cost 0.5 % of a run)
+        saved = self.retract_to_r, self.cycle_il, self.warned_missing_feed, len(out)
         try:
             if line_motion is not None:
                 if line_motion != motion:
@@ -333,7 +335,7 @@ class HotPath:
                 self.motion = line_motion
             if line_feed is not None and line_feed != feed:
                 self.feed = line_feed
-                self.out.append(FeedRate(line_feed, n))
+                out.append(FeedRate(line_feed, n))
             if method(*args) is False:
                 return None                # (a method declines a line before changing anything)
         except GCodeError as exc:

@@ -23,13 +23,18 @@ NO_WORDS = (None,) * 6
 MACHINE_FRAME = (-0.0,) * 6
 
 
-def axis_target(start: tuple, words, u: float, off, absolute: bool) -> list:
-    """Where the axis words of a line take the machine (mm / deg): the one definition of units,
-    G90/G91 and offsets for every path and every motion.
+def linear_move(motion, start: tuple, words, feed_mm_min: float, line: int, u: float, off,
+                absolute: bool) -> "Rapid | Feed | list":
+    """The G0/G1 move of a line from ``start`` (its ``.end`` is the new position): the apply
+    function the hot loop, the hot block path and the general path share. With ``motion`` None,
+    only where the words take the machine (a list, mm / deg): the one definition of units,
+    G90/G91 and offsets, for every motion (``Motion._target``).
 
     ``words`` are the X Y Z A B C words in program units (a number or its text, None for an axis
     the line does not name); ``u`` mm per program unit (linear axes only, rotary axes are in
-    degrees); ``off`` the work + G92 + tool offsets (machine mm / deg)."""
+    degrees); ``off`` the work + G92 + tool offsets (machine mm / deg); ``feed_mm_min`` the
+    modal feed (unused for G0). (One function, not a target function and a move function: a
+    call costs 1 % of a CAM program's run.)"""
     t = list(start)
     x, y, z, a, b, c = words
     if x is not None:
@@ -50,15 +55,9 @@ def axis_target(start: tuple, words, u: float, off, absolute: bool) -> list:
     if c is not None:
         v = float(c)
         t[5] = v + off[5] if absolute else t[5] + v
-    return t
-
-
-def linear_move(motion: int, start: tuple, words, feed_mm_min: float, line: int, u: float, off,
-                absolute: bool) -> "Rapid | Feed":
-    """The G0/G1 move of a line from ``start`` (its ``.end`` is the new position): the apply
-    function the hot loop and the hot block path share (``words`` etc. as for
-    :func:`axis_target`; ``feed_mm_min`` the modal feed, unused for G0)."""
-    end = tuple(axis_target(start, words, u, off, absolute))
+    if motion is None:
+        return t
+    end = tuple(t)
     if motion == G0:
         return new_rapid(start, end, line)
     return new_feed(start, end, feed_mm_min, line)
@@ -69,9 +68,9 @@ class Motion:
 
     # ------------------------------------------------------------------------------ motion
     def _target(self, vals: dict, g53: bool = False) -> list:
-        """:func:`axis_target` of a block's words, with what only the general path has: G53
-        machine coordinates, lathe diameter X (G7), Fanuc U/V/W incremental words and the
-        LinuxCNC polar words ``@`` ``^``."""
+        """Where a block's words take the machine (:func:`linear_move`), with what only the
+        general path has: G53 machine coordinates, lathe diameter X (G7), Fanuc U/V/W
+        incremental words and the LinuxCNC polar words ``@`` ``^``."""
         u = self.u
         off = self.off
         absolute = self.absolute
@@ -80,10 +79,10 @@ class Motion:
         if g53:
             if not absolute:
                 raise self._err("G53 cannot be used in incremental distance mode (G91)")
-            return axis_target(self.pos, words, u, MACHINE_FRAME, True)
+            return linear_move(None, self.pos, words, 0.0, 0, u, MACHINE_FRAME, True)
         if self.diameter_mode and words[0] is not None:
             words = (words[0] / 2.0,) + words[1:]
-        t = axis_target(self.pos, words, u, off, absolute)
+        t = linear_move(None, self.pos, words, 0.0, 0, u, off, absolute)
         if self.fanuc:
             for letter, i in (("U", 0), ("V", 1), ("W", 2)):
                 if letter in vals:

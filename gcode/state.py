@@ -45,7 +45,7 @@ MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved
                "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
                "tool_in_spindle", "cutter_comp", "warned_missing_feed", "params", "named")
 #: What the apply functions a hot-loop line is handed to can change besides the position, motion
-#: and feed (:meth:`MachineState._save_move` copies these).
+#: and feed (``HotPath._hot_call`` copies them, ``MachineState._rollback_move`` puts them back).
 MOVE_STATE = ("retract_to_r", "cycle_il", "warned_missing_feed")
 
 
@@ -157,16 +157,11 @@ class MachineState:
          mark) = saved
         del self.out[mark:]
 
-    def _save_move(self) -> tuple:
-        """:meth:`_save` for a line of the hot loop, which hands only moves to the apply
-        functions (``Motion._arc``, ``Motion._cycle``, ``HotPath._fast_words``): what those can
-        change besides the position, motion and feed (the loop holds those), and the number of
-        queued events (``Motion._cycle`` keeps its sticky words only once it has made its moves).
-        A tenth of :meth:`_save`'s work: every attribute read counts here."""
-        return self.retract_to_r, self.cycle_il, self.warned_missing_feed, len(self.out)
-
     def _rollback_move(self, saved: tuple, pos: tuple, motion, feed: float) -> None:
-        """Back to the state of :meth:`_save_move` and the loop's ``pos``, ``motion``, ``feed``."""
+        """Back to the state saved for a line of the hot loop (``HotPath._hot_call``: the
+        attributes of :data:`MOVE_STATE`, in order, and the number of queued events; the loop
+        holds the position, motion and feed) when the line raises. ``Motion._cycle`` keeps its
+        sticky words only once it has made its moves, so they need no copy."""
         self.retract_to_r, self.cycle_il, self.warned_missing_feed, mark = saved
         del self.out[mark:]
         self.pos = list(pos)

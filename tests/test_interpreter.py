@@ -472,13 +472,17 @@ def test_a_block_that_raises_changes_nothing(bad, tmp_path, monkeypatch):
 
 
 def test_the_saved_state_is_every_modal_attribute():
-    """``_save``/``_rollback`` (and ``_save_move``/``_rollback_move``) list the attributes by
-    hand, for speed: they must be exactly ``MODAL_STATE`` (``MOVE_STATE``), in order."""
+    """``_save``/``_rollback`` (and the hot loop's save with ``_rollback_move``) list the
+    attributes by hand, for speed: they must be exactly ``MODAL_STATE`` (``MOVE_STATE``), in
+    order."""
     from gcode.interpreter import Interpreter
     from gcode.state import MODAL_STATE, MOVE_STATE
     it = Interpreter(Source.from_text("M2\n"), "linuxcnc", Settings(), False)
+    def save_move():
+        return tuple(getattr(it, name) for name in MOVE_STATE) + (len(it.out),)
+
     for names, save, rollback in ((MODAL_STATE, it._save, it._rollback),
-                                  (MOVE_STATE, it._save_move,
+                                  (MOVE_STATE, save_move,
                                    lambda saved: it._rollback_move(saved, (0.0,) * 6, None, 0.0))):
         assert set(MOVE_STATE) <= set(MODAL_STATE)
         before = {name: object() for name in names}
@@ -490,6 +494,11 @@ def test_the_saved_state_is_every_modal_attribute():
             setattr(it, name, object())
         rollback(saved)
         assert all(getattr(it, name) is value for name, value in before.items())
+    # the hot loop's save, written out for speed
+    import inspect
+    from gcode.line_shapes import HotPath
+    assert ("saved = " + ", ".join(f"self.{name}" for name in MOVE_STATE) + ", len(out)"
+            in inspect.getsource(HotPath._hot_call))
 
 
 # ------------------------------------------------------------------------ LinuxCNC O-words
