@@ -33,8 +33,10 @@ _GRBL_SIGN = re.compile(rb"(?m)^[ \t]*\$")
 _GRBL_HEADER = re.compile(rb"(?i)[(;]([^()\r\n]*\bgrbl(?![a-z])[^()\r\n]*)")
 HEADER_LINES = 40
 #: Laser power on motion lines: ``G1 X.. S..`` (grbl's laser mode changes S on the fly).
-_LASER_MOVE = re.compile(rb"(?im)^[ \t]*(?:N\d+[ \t]*)?G[ \t]*0*[123](?![\d.])[^\r\n]*?"
-                         rb"(?<![A-Z#])S[ \t]*[\d.]")
+_LASER_MOVE = re.compile(
+    rb"(?im)^[ \t]*(?:N\d+[ \t]*)?G[ \t]*0*[123](?![\d.])[^\r\nS]*S[ \t]*[\d.]")
+#: Bytes looked at for the laser sign (laser programs put S on most motion lines).
+LASER_SCAN_BYTES = 64 * 1024
 _SPINDLE_ON = re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*[34](?![\d.])")
 
 
@@ -58,11 +60,17 @@ def detect(raw: bytes) -> tuple[str, str]:
             return "fanuc", reason
     if _GRBL_SIGN.search(head):
         return "grbl", "$ command lines"
-    first = b"\n".join(raw[:SCAN_BYTES].splitlines()[:HEADER_LINES])
-    m = _GRBL_HEADER.search(first)
+    end = 0
+    for _ in range(HEADER_LINES):
+        end = raw.find(b"\n", end, SCAN_BYTES) + 1
+        if not end:
+            end = SCAN_BYTES
+            break
+    m = _GRBL_HEADER.search(raw, 0, end)
     if m:
         return "grbl", "header comment names grbl: " + m.group(1).decode("latin-1").strip()
-    if _SPINDLE_ON.search(head) and len(_LASER_MOVE.findall(head)) >= 3:
+    laser = head[:LASER_SCAN_BYTES]
+    if _SPINDLE_ON.search(laser) and len(_LASER_MOVE.findall(laser)) >= 3:
         return "grbl", "laser power S words on G1/G2/G3 lines (grbl laser mode)"
     return "linuxcnc", "no Fanuc/Haas or grbl signs"
 
