@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import planner  # noqa: E402
-from planner import dc_oe, dc_ot, rapid  # noqa: E402
+from planner import dc_common, dc_ot, rapid  # noqa: E402
 from planner.rapid import PlanRejected, plan_rapid  # noqa: E402
 
 PROGRAM = ROOT.parent / "shared" / "corpus" / "freecad_script_module_backfastening_102k.nc"
@@ -59,8 +59,8 @@ def literal_plan(machine, start, end):
     N = steps[ot]
     for a, d in dist.items():
         if a != ot:
-            p, _ = dc_oe.oriented_plant(machine.axes[a], d)
-            dc_oe._clarabel_states(p, Ts, abs(d), N)
+            p, _ = dc_common.oriented_plant(machine.axes[a], d)
+            dc_common.clarabel_states(p, Ts, abs(d), N)
     return N
 
 
@@ -112,7 +112,7 @@ def main():
             rejected[exc.reason.split(":")[0]] += 1
         times.append(time.perf_counter() - t)
     times_ms = np.array(times) * 1e3
-    solvers = Counter(sol.solver for sol in rapid._solution_cache.values())
+    solvers = rapid.solutions_by_solver()
     print(f"plan_rapid over {len(rapids)} random rapids (2-300 mm, moves {min(durations):.3f}-"
           f"{max(durations):.3f} s): median {np.median(times_ms):.1f} ms, p95 "
           f"{np.percentile(times_ms, 95):.1f} ms, max {times_ms.max():.1f} ms; rejected "
@@ -125,7 +125,7 @@ def main():
     lit, fast = [], []
     for s, e in sub:
         rapid.clear_cache()
-        dc_ot._ot_search.cache_clear()
+        dc_ot.clear_cache()
         t = time.perf_counter()
         try:
             plan_rapid(m, s, e)

@@ -31,8 +31,7 @@ TS = 1e-4
 
 
 def clear_solutions() -> None:
-    pmsm_ocp._OT_CACHE.clear()
-    pmsm_ocp._FINE_CACHE.clear()
+    pmsm_ocp.clear_solution_caches()
 
 
 def pair(machine, ot_axis: str, oe_axis: str, dist_mm: float, frac: float = 0.6
@@ -58,7 +57,7 @@ def main() -> None:
         for n in names:
             t0 = time.perf_counter()
             p = params_of(m.axes[n])
-            probs = (pmsm_ocp._problem(p, True), pmsm_ocp._problem(p, False))
+            probs = (pmsm_ocp.problem_for(p, True), pmsm_ocp.problem_for(p, False))
             how = ("compiled C, " + str(nlp_compile.cache_dir()) if all(q.compiled for q in probs)
                    else "CasADi virtual machine")
             print(f"build {m.name}:{n}: {time.perf_counter() - t0:.2f} s wall ({how}; once per "

@@ -1,20 +1,6 @@
-"""Optimal-energy (OE) move of a DC axis: the sparse QP of thesis (5.16), and its fast exact path.
+"""Optimal-energy (OE) move of a DC axis: the QP of thesis (5.16) (``planner.dc_common``) and its
+fast exact paths.
 
-Problem, for ``N`` steps of ``Ts`` from rest to rest over ``X`` shaft radians (a forward move; a
-backward one is mirrored by ``oriented_plant``)::
-
-    min  Σ_{k=0..N} i_k²            (copper loss ∝ R·Ts·Σ i²; the end currents are fixed)
-    s.t. x_{k+1} = Ad x_k + Bd u_k + ed      (ZOH, planner.dc_model)
-         x_0 = [i_rest, 0, 0],  x_N = [i_rest, 0, X]
-         |i_k| ≤ I_max,  |u_k| ≤ V_max,  ω_k ≥ 0   (ω ≥ 0 keeps the motion monotone: path in the box)
-
-Two solvers of the same problem:
-
-* ``OEQP`` — the literal sparse QP (decision vector = all states and inputs) in OSQP, built once per
-  (plant, Ts, N) and cached; between solves only the bound vectors change, warm-started. Variables
-  are scaled (i/I_max, ω/ω_top, θ/(ω_top·N·Ts), u/V_max) and the cost is normalised so OSQP's
-  default tolerances mean the same thing for every N; ``polish=True`` makes the answer exact on its
-  active set. This is also the feasibility test of the literal TOMPC (planner.dc_ot).
 * ``solve_fast`` — exact without a general QP solver. Eliminating the input, ``u_k`` is fixed by
   ``i_{k+1}`` and the state, and the mechanical state ``[ω, θ]`` is affine in the current sequence,
   so the end conditions are two linear equations ``W c = r`` on the free currents ``c``. Dropping
@@ -22,7 +8,11 @@ Two solvers of the same problem:
   ``c = clip(Wᵀμ, ±I_max)`` with ``μ ∈ ℝ²`` found by a (semismooth) Newton method on the concave
   dual. If that relaxed optimum also satisfies ``|u| ≤ V_max`` and ``ω ≥ 0`` it is the optimum of
   the full problem (the optimum of a relaxation that is feasible for the original is optimal for
-  it); otherwise ``solve_oe`` falls back to the OSQP QP. Tests check both against Clarabel.
+  it); otherwise the violated rows join the dual (a few, else it gives up).
+* ``solve_active_set`` — a primal-dual active set on the sparse formulation, for the nearly
+  time-optimal moves with long stretches at the voltage limit.
+* the fallbacks: Clarabel on the sparse QP, a blend with the OT move, OSQP. Tests check the exact
+  paths against Clarabel.
 """
 
 from __future__ import annotations
@@ -33,126 +23,17 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
 from scipy.signal import lfilter
 
-from planner.dc_model import DCDiscrete, DCPlant, plant, rest_state, zoh
+from planner import dc_ot
+from planner.dc_common import (SOLVED, V_WEIGHT, clarabel_states, copper_loss_j, make_trajectory,
+                               oe_qp, oriented_plant, sparse_constraints)
+from planner.dc_model import DCDiscrete, DCPlant, rest_state, simulate, zoh
 from planner.machine import Axis
+from planner.plan import AxisSolution
 
-OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-5, eps_rel=1e-5, max_iter=4000,
-                     polish_refine_iter=10)
-COST_SCALE = 100.0        # the issue: cost x100 (and polish) is what makes OSQP converge here
 CLARABEL_MAX_STEPS = 8000  # beyond this the interior-point fallback takes many seconds: blend
-V_WEIGHT = 1e-9           # tiny weight on the scaled voltage, for conditioning only
-
-
-def oriented_plant(axis: Axis, distance_rad: float) -> "tuple[DCPlant, float]":
-    """The plant in coordinates where the move is forward, and the sign to map back.
-
-    A backward move of a DC axis is the forward move of the mirrored axis (i, ω, θ, v negated),
-    whose disturbance torque is ``−T_gravity + T_static`` instead of ``T_gravity + T_static``.
-    """
-    sgn = -1.0 if distance_rad < 0 else 1.0
-    p = plant(axis, sgn)
-    if sgn < 0:
-        p = DCPlant(**{**p.__dict__, "T_dist_n_m": -p.T_dist_n_m})
-    return p, sgn
-
-
-# ---------------------------------------------------------------------------------------------
-# The literal sparse QP (5.16) in OSQP
-# ---------------------------------------------------------------------------------------------
-
-def sparse_constraints(d: DCDiscrete, n_steps: int, scale: np.ndarray, v_scale: float):
-    """(A, l, u) of the sparse formulation in scaled variables, end position left free
-    (rows: x_0, dynamics k = 0..N-1, end i and ω; then bounds on every variable).
-
-    Variable order: z_0..z_N (3 each, scaled by ``scale``), then w_0..w_{N-1} (u / v_scale).
-    The equality rows are divided by the state scale so each row is O(1).
-    Returns the matrix and the index of the end-position row (θ_N = X) so callers can fix it.
-    """
-    N = n_steps
-    nx = 3 * (N + 1)
-    Dinv = 1.0 / scale
-    Ad_s = (Dinv[:, None] * d.Ad) * scale[None, :]
-    Bd_s = d.Bd * v_scale * Dinv
-    eye = sp.identity(N + 1, format="csr")
-    sub = sp.eye(N + 1, k=-1, format="csr")
-    Ax = sp.kron(eye, sp.identity(3)) - sp.kron(sub, sp.csr_matrix(Ad_s))
-    Au = sp.kron(sp.eye(N + 1, N, k=-1), sp.csr_matrix(Bd_s.reshape(3, 1)))
-    dyn = sp.hstack([Ax, -Au])
-    end = sp.csr_matrix((np.ones(3), ([0, 1, 2], [3 * N, 3 * N + 1, 3 * N + 2])),
-                        shape=(3, nx + N))
-    box = sp.identity(nx + N, format="csr")
-    A = sp.vstack([dyn, end, box]).tocsc()
-    return A, nx
-
-
-class OEQP:
-    """The sparse OE QP (5.16) for one plant, step and horizon, set up once in OSQP."""
-
-    def __init__(self, p: DCPlant, Ts: float, n_steps: int):
-        self.p, self.Ts, self.N = p, Ts, n_steps
-        self.d = d = zoh(p, Ts)
-        N = n_steps
-        w_top = max(p.omega_top_rad_s, 1e-9)
-        self.scale = np.array([p.I_max_a, w_top, w_top * N * Ts])
-        self.v_scale = p.V_max_v
-        A, nx = sparse_constraints(d, N, self.scale, self.v_scale)
-        self.nx = nx
-        n = nx + N
-        diag = np.zeros(n)
-        diag[0:nx:3] = 2.0 * COST_SCALE / N
-        diag[nx:] = 2.0 * V_WEIGHT / N
-        self.P = sp.diags(diag, format="csc")
-        self.q = np.zeros(n)
-        self.A = A
-        n_eq = 3 * (N + 1) + 3
-        self.n_eq = n_eq
-        # equality right-hand sides that do not depend on the target
-        self._beq = np.concatenate([rest_state(p) / self.scale, np.tile(d.ed / self.scale, N),
-                                    [p.i_rest_a / self.scale[0], 0.0, 0.0]])
-        lo = np.empty(n)
-        hi = np.empty(n)
-        lo[:nx].reshape(-1, 3)[:] = [-1.0, 0.0, -np.inf]       # |i| <= I_max, ω >= 0
-        hi[:nx].reshape(-1, 3)[:] = [1.0, np.inf, np.inf]
-        lo[nx:], hi[nx:] = -1.0, 1.0                             # |u| <= V_max
-        self._blo, self._bhi = lo, hi
-        self.solver = osqp.OSQP()
-        l, u = self._bounds(0.0)
-        self.solver.setup(self.P, self.q, self.A, l, u, **OSQP_SETTINGS)
-        self._last_x = None
-
-    def _bounds(self, X: float):
-        beq = self._beq.copy()
-        beq[self.n_eq - 1] = X / self.scale[2]
-        return np.concatenate([beq, self._blo]), np.concatenate([beq, self._bhi])
-
-    def solve(self, X: float):
-        """Solve for a forward distance X (rad). Returns (status, states (N+1,3), inputs (N,))."""
-        l, u = self._bounds(X)
-        self.solver.update(l=l, u=u)
-        if self._last_x is not None:
-            self.solver.warm_start(x=self._last_x)
-        res = self.solver.solve(raise_error=False)
-        status = res.info.status_val
-        if res.x is None or not np.all(np.isfinite(res.x)):
-            return status, None, None
-        self._last_x = res.x.copy()
-        Z = res.x[:self.nx].reshape(-1, 3) * self.scale
-        U = res.x[self.nx:] * self.v_scale
-        return status, Z, U
-
-
-@lru_cache(maxsize=64)
-def oe_qp(p: DCPlant, Ts: float, n_steps: int) -> OEQP:
-    """One OSQP problem per (plant, Ts, N), reused by every rapid with that horizon."""
-    return OEQP(p, Ts, n_steps)
-
-
-SOLVED = (osqp.SolverStatus.OSQP_SOLVED,)
-
 
 # ---------------------------------------------------------------------------------------------
 # The fast exact path
@@ -218,50 +99,6 @@ def _end_map(p: DCPlant, Ts: float, n_steps: int):
     Wt = cf.m * (cf.g0w * S[N - 1 - j] + cf.g1w * S[N - j]) + cf.g0t + cf.g1t
     W = np.vstack([Ww, Wt])
     return cf, W
-
-
-def _solve_box_ls(W: np.ndarray, r: np.ndarray, bound: float, tol: float = 1e-12):
-    """min ½‖c‖² s.t. W c = r, |c| ≤ bound. Returns c, or None (infeasible / no convergence).
-
-    Dual: c(μ) = clip(Wᵀμ, ±bound) minimises the Lagrangian ½‖c‖² − μᵀ(W c − r) over the box;
-    the dual q(μ) is concave with gradient r − W c(μ). Newton steps with the generalised Hessian
-    W_F W_Fᵀ (F = the unclipped entries) and backtracking; exact in a few steps.
-    """
-    rs = np.abs(r) + 1.0
-
-    def dual(mu):
-        c = np.clip(W.T @ mu, -bound, bound)
-        return 0.5 * (c @ c) - mu @ (W @ c - r), c
-
-    try:
-        mu = np.linalg.solve(W @ W.T, r)
-    except np.linalg.LinAlgError:
-        return None
-    q, c = dual(mu)
-    for _ in range(200):
-        g = r - W @ c
-        if np.all(np.abs(g) <= tol * rs):
-            return c
-        free = np.abs(W.T @ mu) < bound
-        if not free.any():
-            return None
-        Wf = W[:, free]
-        H = Wf @ Wf.T
-        try:
-            step = np.linalg.solve(H + 1e-15 * np.trace(H) * np.eye(2), g)
-        except np.linalg.LinAlgError:
-            return None
-        t = 1.0
-        while True:
-            q1, c1 = dual(mu + t * step)
-            if q1 >= q or t < 1e-12:
-                break
-            t *= 0.5
-        if t < 1e-12:
-            break
-        mu, q, c = mu + t * step, q1, c1
-    g = r - W @ c
-    return c if np.all(np.abs(g) <= 1e-9 * rs) else None
 
 
 class _Rows:
@@ -361,7 +198,6 @@ def _dual_box_qp(M: np.ndarray, b: np.ndarray, n_eq: int, bound: float, y0: np.n
 
 
 MAX_ACTIVE_ROWS = 240
-_LAST_RELAXED: list = [None]     # currents of the last relaxed iterate when solve_fast gave up
 
 
 def blend_with_ot(p: DCPlant, Ts: float, X: float, n_steps: int, i_relaxed: np.ndarray):
@@ -373,9 +209,8 @@ def blend_with_ot(p: DCPlant, Ts: float, X: float, n_steps: int, i_relaxed: np.n
     ω >= 0 gives a move within every limit whose copper loss is at most the OT move's (convexity).
     Not the exact optimum (measured: 5-120 % above it when the relaxed optimum is far from
     feasible), only used without Clarabel. Returns (states, inputs) or None."""
-    from planner import dc_ot
     try:
-        n_own, S1, U1 = dc_ot._ot_search(p, float(Ts), round(float(X), 12))
+        n_own, S1, U1 = dc_ot.ot_search(p, Ts, X)
     except (ValueError, RuntimeError):
         return None
     if n_own > n_steps:
@@ -403,12 +238,14 @@ def blend_with_ot(p: DCPlant, Ts: float, X: float, n_steps: int, i_relaxed: np.n
 
 
 def solve_fast(p: DCPlant, Ts: float, X: float, n_steps: int, tol: float = 1e-9):
-    """Exact OE optimum (states (N+1,3), inputs (N,)) by the current-form dual active set, or None
-    when it does not converge or would need more than MAX_ACTIVE_ROWS voltage/speed rows (a move
-    that is nearly time-optimal itself)."""
+    """``(solution, relaxed)``: the exact OE optimum (states (N+1,3), inputs (N,)) by the
+    current-form dual active set, or None when it does not converge or would need more than
+    MAX_ACTIVE_ROWS voltage/speed rows (a move that is nearly time-optimal itself); in that last
+    case ``relaxed`` holds the currents (N+1,) of the last relaxed iterate (the start of
+    ``solve_active_set``), else None."""
     N = n_steps
     if N < 3:
-        return None
+        return None, None
     cf, W = _end_map(p, float(Ts), int(N))
     ir = p.i_rest_a
     base = np.zeros(N + 1)
@@ -427,7 +264,7 @@ def solve_fast(p: DCPlant, Ts: float, X: float, n_steps: int, tol: float = 1e-9)
     for _ in range(12):
         y, c, ok = _dual_box_qp(M, b, 2, p.I_max_a, y, tol=1e-11)
         if not ok:
-            return None
+            return None, None
         i[1:-1] = c
         omega, theta, u = states_from_currents(cf, i)
         viol_hi = np.flatnonzero(u > V + vtol)
@@ -435,15 +272,14 @@ def solve_fast(p: DCPlant, Ts: float, X: float, n_steps: int, tol: float = 1e-9)
         viol_w = np.flatnonzero(omega < -wtol)
         if not (len(viol_hi) or len(viol_lo) or len(viol_w)):
             if abs(omega[-1]) > 1e-6 or abs(theta[-1] - X) > 1e-8 * max(abs(X), 1.0):
-                return None
-            return np.column_stack([i, np.maximum(omega, 0.0), theta]), u
+                return None, None
+            return (np.column_stack([i, np.maximum(omega, 0.0), theta]), u), None
         # a long saturated stretch: give up before building hundreds of O(N) rows (measured:
         # up to 0.9 s wasted at N = 13000 before the budget check below tripped)
         n_new = sum(1 for kind, idx in (("u+", viol_hi), ("u-", viol_lo), ("w", viol_w))
                     for k in idx if (kind, int(k)) not in keys)
         if len(keys) + n_new > MAX_ACTIVE_ROWS:
-            _LAST_RELAXED[0] = i.copy()
-            return None
+            return None, i.copy()
         new_rows, new_b = [], []
         for kind, idx in (("u+", viol_hi), ("u-", viol_lo), ("w", viol_w)):
             for k in idx:
@@ -458,12 +294,11 @@ def solve_fast(p: DCPlant, Ts: float, X: float, n_steps: int, tol: float = 1e-9)
                 else:                     # ω_k >= 0  ->  dω·c >= -ω0_k
                     new_rows.append(rows.domega(k)); new_b.append(-w0[k])
         if not new_rows or len(keys) > MAX_ACTIVE_ROWS:
-            _LAST_RELAXED[0] = i.copy()
-            return None
+            return None, i.copy()
         M = np.vstack([M, np.array(new_rows)])
         b = np.concatenate([b, new_b])
         y = np.concatenate([y, np.zeros(len(new_rows))])
-    return None
+    return None, None
 
 
 def solve_active_set(p: DCPlant, Ts: float, X: float, n_steps: int, i_start: np.ndarray,
@@ -479,7 +314,6 @@ def solve_active_set(p: DCPlant, Ts: float, X: float, n_steps: int, i_start: np.
     KKT system is singular (an over-determined guess) or it does not settle: Clarabel decides.
     Same cost as the Clarabel path (including the V_WEIGHT conditioning term)."""
     import scipy.sparse.linalg as spla
-    from planner.dc_model import simulate
     N = n_steps
     d = zoh(p, Ts)
     w_top = max(p.omega_top_rad_s, 1e-9)
@@ -535,91 +369,40 @@ def solve_active_set(p: DCPlant, Ts: float, X: float, n_steps: int, i_start: np.
     return None
 
 
-# ---------------------------------------------------------------------------------------------
-# Public: the solver-module interface shared with planner.pmsm_ocp
-# ---------------------------------------------------------------------------------------------
-
-def copper_loss_j(R_ohm: float, current_a: np.ndarray, Ts: float) -> float:
-    """∫ R i² dt of a sampled current by the trapezoidal rule."""
-    i2 = np.asarray(current_a) ** 2
-    return float(R_ohm * Ts * (i2.sum() - 0.5 * (i2[0] + i2[-1])))
-
-
-def _clarabel_states(p: DCPlant, Ts: float, X: float, N: int, *, want_status: bool = False):
-    """The sparse QP (5.16) by Clarabel (interior point: dependable where OSQP stalls), or None
-    when Clarabel is not installed or reports no solution. Only used when the fast path gives up
-    (a move that is itself nearly time-optimal, with long stretches at the voltage limit)."""
-    try:
-        import clarabel
-    except ImportError:
-        return "unavailable" if want_status else None
-    d = zoh(p, Ts)
-    A, nx = sparse_constraints(d, N, np.ones(3), 1.0)
-    n = nx + N
-    n_eq = 3 * (N + 1) + 3
-    beq = np.concatenate([rest_state(p), np.tile(d.ed, N), [p.i_rest_a, 0.0, X]])
-    diag = np.zeros(n)
-    diag[0:nx:3] = 2.0
-    diag[nx:] = 2.0 * V_WEIGHT
-    m_i, m_u = N + 1, N
-    Ri = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(0, nx, 3))), shape=(m_i, n))
-    Rw = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(1, nx, 3))), shape=(m_i, n))
-    Ru = sp.csr_matrix((np.ones(m_u), (np.arange(m_u), nx + np.arange(m_u))), shape=(m_u, n))
-    G = sp.vstack([Ri, -Ri, Ru, -Ru, -Rw])
-    h = np.concatenate([np.full(m_i, p.I_max_a)] * 2 + [np.full(m_u, p.V_max_v)] * 2 + [np.zeros(m_i)])
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    sol = clarabel.DefaultSolver(sp.diags(diag, format="csc"), np.zeros(n),
-                                 sp.vstack([A[:n_eq], G]).tocsc(), np.concatenate([beq, h]),
-                                 [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(len(h))],
-                                 settings).solve()
-    if want_status:
-        return str(sol.status)
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
-        return None
-    x = np.array(sol.x)
-    U = np.clip(x[nx:], -p.V_max_v, p.V_max_v)
-    # one consistent trajectory: the inputs through the exact ZOH model
-    from planner.dc_model import simulate
-    return simulate(d, U, rest_state(p)), U
-
-
 def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
                     method: str = "auto"):
     """OE states (N+1,3) and inputs (N,) in the move's own sign, θ from 0; and the solver name.
 
     ``method``: "auto" — the fast exact path; if it gives up: when N is this axis's own OT horizon,
     the OT trajectory (the feasible set is then a sliver around it); else Clarabel when installed
-    (exact, ~1-2 s at N = 3500); else ``blend_with_ot`` (feasible, not minimal); last OSQP. "fast" / "osqp" force one solver. Raises RuntimeError when nothing works.
+    (exact, ~1-2 s at N = 3500); else ``blend_with_ot`` (feasible, not minimal); last OSQP.
+    "fast" / "osqp" force one solver. Raises RuntimeError when nothing works.
     """
     p, sgn = oriented_plant(axis, distance_rad)
     X = abs(distance_rad)
     out = None
     name = ""
-    from planner import dc_ot
     try:
         at_ot_horizon = (method == "auto"
-                         and dc_ot._estimate_steps(dc_ot.greedy_pieces(p, float(Ts)), X) >= n_steps - 2
-                         and dc_ot._min_steps_plant(p, Ts, X) == n_steps)
+                         and dc_ot.estimate_steps_plant(p, Ts, X) >= n_steps - 2
+                         and dc_ot.min_steps_plant(p, Ts, X) == n_steps)
     except (ValueError, RuntimeError):          # no fast OT for this plant: the QPs decide
         at_ot_horizon = False
     if at_ot_horizon:
         out = dc_ot.ot_states(p, Ts, X, n_steps)
         name = "oe-at-ot-horizon"
-    _LAST_RELAXED[0] = None
+    relaxed = None
     if out is None and method in ("auto", "fast"):
-        out = solve_fast(p, Ts, X, n_steps)
+        out, relaxed = solve_fast(p, Ts, X, n_steps)
         name = "oe-fast"
-    if out is None and method == "auto" and _LAST_RELAXED[0] is not None \
-            and len(_LAST_RELAXED[0]) == n_steps + 1:
-        out = solve_active_set(p, float(Ts), X, int(n_steps), _LAST_RELAXED[0])
+    if out is None and method == "auto" and relaxed is not None:
+        out = solve_active_set(p, float(Ts), X, int(n_steps), relaxed)
         name = "oe-active-set"
     if out is None and method == "auto" and n_steps <= CLARABEL_MAX_STEPS:
-        out = _clarabel_states(p, float(Ts), X, int(n_steps))
+        out = clarabel_states(p, float(Ts), X, int(n_steps))
         name = "oe-clarabel"
-    if out is None and method == "auto" and _LAST_RELAXED[0] is not None \
-            and len(_LAST_RELAXED[0]) == n_steps + 1:
-        out = blend_with_ot(p, Ts, X, n_steps, _LAST_RELAXED[0])
+    if out is None and method == "auto" and relaxed is not None:
+        out = blend_with_ot(p, Ts, X, n_steps, relaxed)
         name = "oe-blend"
     if out is None and method in ("auto", "osqp"):
         qp = oe_qp(p, float(Ts), int(n_steps))
@@ -634,34 +417,10 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     return Xs * sgn, U * sgn, name
 
 
-def make_trajectory(axis: Axis, states: np.ndarray, inputs: np.ndarray, Ts: float,
-                    theta0_rad: float = 0.0):
-    """AxisTrajectory from states (N+1,3) and inputs (N,) (the last voltage repeats: ZOH)."""
-    from planner.trajectory import AxisTrajectory
-    n = len(states)
-    t = np.arange(n) * Ts
-    omega = states[:, 1]
-    alpha = np.empty(n)
-    if n > 1:
-        alpha[:-1] = np.diff(omega) / Ts
-        alpha[-1] = 0.0
-    else:
-        alpha[:] = 0.0
-    v = np.empty(n)
-    v[:-1] = inputs
-    v[-1] = inputs[-1] if len(inputs) else axis.motor.R_ohm * states[-1, 0]
-    theta = states[:, 2] + theta0_rad
-    mm_per_rad = axis.mm_per_rev / (2.0 * math.pi)
-    return AxisTrajectory(t_s=t, theta_rad=theta, omega_rad_s=omega.copy(), alpha_rad_s2=alpha,
-                          current_a=states[:, 0].copy(), voltage_v=v, position_mm=theta * mm_per_rad,
-                          speed_mm_s=omega * mm_per_rad)
-
-
 def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float):
     """OE move of ``axis`` over ``distance_rad`` (signed shaft rad) in exactly ``n_steps`` of Ts.
 
     Trajectory angles start at 0 (``planner.rapid`` offsets them by the start position)."""
-    from planner.plan import AxisSolution
     t0 = time.perf_counter()
     S, U, name = solve_oe_states(axis, distance_rad, n_steps, Ts)
     traj = make_trajectory(axis, S, U, Ts)

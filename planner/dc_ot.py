@@ -35,10 +35,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from planner.dc_common import (OEQP, SOLVED, clarabel_states, copper_loss_j, make_trajectory,
+                               oriented_plant, sparse_constraints)
 from planner.dc_model import DCDiscrete, DCPlant, rest_state, simulate, zoh
-from planner.dc_oe import (OEQP, SOLVED, copper_loss_j, make_trajectory, oriented_plant,
-                           sparse_constraints)
 from planner.machine import Axis
+from planner.plan import AxisSolution
 
 WINDOW = 48                 # steps left free around the switch (≈ 10 current time constants)
 MAX_GREEDY_S = 5.0          # stop the greedy pieces after this long (top speed long reached)
@@ -282,12 +283,17 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
     return lo
 
 
-def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    """Cheap estimate of ``min_steps`` (the greedy pieces joined at their speed crossing, no LP);
-    ``planner.rapid`` uses it to pick the axes worth an exact search."""
-    p, _ = oriented_plant(axis, distance_rad)
-    X = abs(distance_rad)
+def estimate_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
+    """Cheap estimate of the OT horizon of a forward move over X rad (the greedy pieces joined at
+    their speed crossing, no LP)."""
     return 0 if X <= 0.0 else _estimate_steps(greedy_pieces(p, float(Ts)), X)
+
+
+def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
+    """Cheap estimate of ``min_steps``; ``planner.rapid`` uses it to pick the axes worth an exact
+    search."""
+    p, _ = oriented_plant(axis, distance_rad)
+    return estimate_steps_plant(p, Ts, abs(distance_rad))
 
 
 def _capped(p: DCPlant, Ts: float, X: float, N: int):
@@ -337,19 +343,30 @@ def _ot_search(p: DCPlant, Ts: float, X: float):
     return N, S, U
 
 
-def _min_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
-    return _ot_search(p, float(Ts), round(float(X), 12))[0]
+def ot_search(p: DCPlant, Ts: float, X: float):
+    """(N, states (N+1,3), inputs (N,)) of the OT move forward over X rad (cached, read-only)."""
+    return _ot_search(p, float(Ts), round(float(X), 12))
+
+
+def clear_cache() -> None:
+    """Forget the cached OT moves (the greedy pieces per plant stay)."""
+    _ot_search.cache_clear()
+
+
+def min_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
+    """OT horizon of a forward move over X rad."""
+    return ot_search(p, Ts, X)[0]
 
 
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     """OT horizon: the smallest N in which the axis goes rest to rest over ``distance_rad``."""
     p, _ = oriented_plant(axis, distance_rad)
-    return _min_steps_plant(p, Ts, abs(distance_rad))
+    return min_steps_plant(p, Ts, abs(distance_rad))
 
 
 def ot_states(p: DCPlant, Ts: float, X: float, N: int):
     """States (N+1,3) and inputs (N,) of a forward move over X in N steps (N >= min_steps)."""
-    n_min, S, U = _ot_search(p, float(Ts), round(float(X), 12))
+    n_min, S, U = ot_search(p, Ts, X)
     if N == n_min:
         return S.copy(), U.copy()
     sol = _capped(p, Ts, X, N)
@@ -360,10 +377,9 @@ def ot_states(p: DCPlant, Ts: float, X: float, N: int):
 
 def solve_ot(axis: Axis, distance_rad: float, Ts: float):
     """OT move of ``axis`` over ``distance_rad`` (signed shaft rad): AxisSolution, angles from 0."""
-    from planner.plan import AxisSolution
     t0 = time.perf_counter()
     p, sgn = oriented_plant(axis, distance_rad)
-    N, S, U = _ot_search(p, float(Ts), round(abs(float(distance_rad)), 12))
+    N, S, U = ot_search(p, Ts, abs(float(distance_rad)))
     S, U = S * sgn, U * sgn
     traj = make_trajectory(axis, S, U, Ts)
     return AxisSolution(role="OT", n_steps=N, trajectory=traj,
@@ -404,8 +420,7 @@ def qp_feasible_clarabel(p: DCPlant, Ts: float, N: int, X: float) -> bool:
     """Feasibility of the QP (5.16) by Clarabel (interior point): infeasible only when Clarabel
     certifies it (status PrimalInfeasible). Near the boundary it sometimes stops with
     InsufficientProgress on a feasible N; counting only certificates keeps the test monotone in N."""
-    from planner.dc_oe import _clarabel_states
-    return _clarabel_states(p, float(Ts), X, int(N), want_status=True) != "PrimalInfeasible"
+    return clarabel_states(p, float(Ts), X, int(N), want_status=True) != "PrimalInfeasible"
 
 
 def default_feasibility():

@@ -18,3 +18,12 @@ class MachineError(ValueError):
         if self.field:
             return f"{where}: {self.field}: {self.message}"
         return f"{where}: {self.message}"
+
+
+class PlanRejected(Exception):
+    """A rapid that cannot be replanned: a safety check failed, or no solver found a move.
+    ``reason`` says why in words a user can read; ``planner.replan`` keeps the conventional G00."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import nlp_compile
+from planner.errors import PlanRejected
 from planner.machine import Axis
 from planner.plan import AxisSolution
 from planner.pmsm_estimate import ot_time_estimate_s
@@ -58,12 +59,6 @@ from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon
                                 holding_current_a, params_of, simulate_foh, voltage_hexagon,
                                 voltage_violation)
 from planner.trajectory import AxisTrajectory
-
-try:
-    from planner.rapid import PlanRejected
-except ImportError:                       # C's module has not landed yet: a compatible stand-in
-    class PlanRejected(Exception):
-        """The optimal move could not be used; the rapid keeps its conventional profile."""
 
 M_INTERVALS = 96                # coarse shooting intervals (of a move up to MAX_OMEGA_DT ...)
 MAX_OMEGA_DT = 2.0              # electrical rad per RK4 substep at the peak speed; longer moves
@@ -820,3 +815,15 @@ def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSo
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
     return AxisSolution("OE", n_steps, traj, _copper_loss_j(p, fine.X, Ts), "ipopt",
                         time.perf_counter() - t0)
+
+
+def problem_for(p: PMSMParams, free_time: bool, M: "int | None" = None) -> _Problem:
+    """The NLP of ``p``'s limit structure (built, compiled when possible, on first use; shared by
+    every axis with that structure). The benchmarks time this build."""
+    return _problem(p, free_time, M)
+
+
+def clear_solution_caches() -> None:
+    """Forget the solved OT and fixed-time moves (the built NLPs stay)."""
+    _OT_CACHE.clear()
+    _FINE_CACHE.clear()

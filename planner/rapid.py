@@ -1,8 +1,8 @@
 """One rapid as an OT/OE set (thesis 2.4, 5.4): ``plan_rapid(machine, start_mm, end_mm)``.
 
 Every moving axis's own minimum time is computed by the solver of its motor kind
-(``planner.dc_ot`` / ``planner.dc_oe`` for DC, ``planner.pmsm_ocp`` for PMSM, same three
-functions). The axis that needs the most steps moves optimal-time (OT); every other moving axis
+(``planner.solver.solver_for``: ``planner.dc_solver`` for DC, ``planner.pmsm_ocp`` for PMSM, one
+interface, ``planner.solver.MotorSolver``). The axis that needs the most steps moves optimal-time (OT); every other moving axis
 moves optimal-energy (OE) over the same number of steps; still axes stand (holding current against
 gravity) on the same grid. All trajectories start at ``t = 0`` and share one grid of
 ``machine.sample_time_s``.
@@ -30,74 +30,50 @@ is the mirror image of the forward one.
 
 from __future__ import annotations
 
-import math
+import threading
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from typing import Mapping
 
 import numpy as np
 
+from planner.errors import PlanRejected
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
+from planner.solver import solver_for
 from planner.trajectory import AxisTrajectory
+
+__all__ = ["PlanRejected", "plan_rapid", "check_plan", "clear_cache", "solutions_by_solver",
+           "copper_loss_of", "path_deviation_mm"]
 
 END_TOL_MM = 1e-6
 LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
-ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest
-                            # estimate, or a solver's own ESTIMATE_REL_ERROR when larger
-
-
-class PlanRejected(Exception):
-    """A planned rapid failed a safety check (or could not be solved); ``reason`` says why."""
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
+ESTIMATE_SLACK_STEPS = 3    # exact search for axes within the solvers' ESTIMATE_REL_ERROR and
+                            # this many steps of the slowest estimate
 
 
 # ---------------------------------------------------------------------------------------------
-# Dispatch and cache
+# Cache (shared by threads: every access under one lock; the solves run outside it)
 # ---------------------------------------------------------------------------------------------
-
-class _DCSolver:
-    """The DC solver module's three functions under one name (mirrors planner.pmsm_ocp)."""
-
-    @staticmethod
-    def min_steps(axis, distance_rad, Ts):
-        from planner import dc_ot
-        return dc_ot.min_steps(axis, distance_rad, Ts)
-
-    @staticmethod
-    def solve_ot(axis, distance_rad, Ts):
-        from planner import dc_ot
-        return dc_ot.solve_ot(axis, distance_rad, Ts)
-
-    @staticmethod
-    def solve_oe(axis, distance_rad, n_steps, Ts):
-        from planner import dc_oe
-        return dc_oe.solve_oe(axis, distance_rad, n_steps, Ts)
-
-
-def solver_for(axis: Axis):
-    kind = axis.motor.kind
-    if kind == "dc":
-        return _DCSolver
-    if kind == "pmsm":
-        from planner import pmsm_ocp
-        return pmsm_ocp
-    raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}")
-
 
 _steps_cache: "OrderedDict[tuple, int]" = OrderedDict()
 _solution_cache: "OrderedDict[tuple, AxisSolution]" = OrderedDict()
+_cache_lock = threading.Lock()
 
 
 def clear_cache() -> None:
-    _steps_cache.clear()
-    _solution_cache.clear()
+    with _cache_lock:
+        _steps_cache.clear()
+        _solution_cache.clear()
+
+
+def solutions_by_solver() -> "Counter[str]":
+    """How many cached axis solutions each solver produced (the benchmarks report it)."""
+    with _cache_lock:
+        return Counter(sol.solver for sol in _solution_cache.values())
 
 
 def _symmetric(axis: Axis) -> bool:
@@ -112,31 +88,30 @@ def _key(axis: Axis, distance_rad: float, Ts: float, *rest) -> "tuple[tuple, flo
     return (axis, float(Ts), round(abs(distance_rad), 9), canon) + rest, (sgn if canon > 0 else 1.0)
 
 
+def _lookup(cache: OrderedDict, key):
+    with _cache_lock:
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+        return hit
+
+
 def _remember(cache: OrderedDict, key, value):
-    cache[key] = value
-    cache.move_to_end(key)
-    while len(cache) > CACHE_SIZE:
-        cache.popitem(last=False)
+    with _cache_lock:
+        cache[key] = value
+        cache.move_to_end(key)
+        while len(cache) > CACHE_SIZE:
+            cache.popitem(last=False)
 
 
 def _min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     key, _ = _key(axis, distance_rad, Ts)
-    hit = _steps_cache.get(key)
+    hit = _lookup(_steps_cache, key)
     if hit is None:
         canon_d = abs(distance_rad) * key[3]
         hit = int(solver_for(axis).min_steps(axis, canon_d, Ts))
         _remember(_steps_cache, key, hit)
     return hit
-
-
-def _estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    """A solver's cheap estimate of min_steps, when it has one (else the exact value)."""
-    solver = solver_for(axis)
-    if axis.motor.kind == "dc":
-        from planner import dc_ot
-        return dc_ot.estimate_steps(axis, distance_rad, Ts)
-    est = getattr(solver, "estimate_steps", None)
-    return int(est(axis, distance_rad, Ts)) if est else _min_steps(axis, distance_rad, Ts)
 
 
 def _mirror(traj: AxisTrajectory, sgn: float) -> AxisTrajectory:
@@ -154,7 +129,7 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
               ) -> "tuple[AxisSolution, bool]":
     """(solution for this move with angles from 0, cache hit?)."""
     key, sgn = _key(axis, distance_rad, Ts, role, n_steps if role == "OE" else None)
-    sol = _solution_cache.get(key)
+    sol = _lookup(_solution_cache, key)
     hit = sol is not None
     if sol is None:
         canon_d = abs(distance_rad) * key[3]
@@ -169,8 +144,6 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
         except Exception as exc:          # a solver failure keeps the conventional G00
             raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}") from exc
         _remember(_solution_cache, key, sol)
-    else:
-        _solution_cache.move_to_end(key)
     traj = _mirror(sol.trajectory, sgn)
     return AxisSolution(role=sol.role, n_steps=sol.n_steps, trajectory=traj,
                         copper_loss_j=sol.copper_loss_j, solver=sol.solver + ("+cache" if hit else ""),
@@ -332,15 +305,14 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
         raise PlanRejected("nothing moves")
     dist = {n: (end[n] - start[n]) * machine.axes[n].rad_per_mm for n in moving}
     try:
-        # exact minimum-time searches only for the axes that may be the slowest: the estimate is
-        # within a step or two of the exact N (tests), so a margin of ESTIMATE_MARGIN is safe; an
-        # axis left out that were slower could not reach in N steps and its OE solve would fail
-        est = {n: _estimate_steps(machine.axes[n], dist[n], Ts) for n in moving}
+        # exact minimum-time searches only for the axes that may be the slowest: an axis left out
+        # that were slower could not reach in N steps, and its OE solve would fail
+        solvers = {n: solver_for(machine.axes[n]) for n in moving}
+        est = {n: int(solvers[n].estimate_steps(machine.axes[n], dist[n], Ts)) for n in moving}
         top = max(est.values())
-        margin = max([ESTIMATE_MARGIN] + [getattr(solver_for(machine.axes[n]),
-                                                  "ESTIMATE_REL_ERROR", 0.0) for n in moving])
+        margin = max(solvers[n].ESTIMATE_REL_ERROR for n in moving)
         steps = {n: _min_steps(machine.axes[n], dist[n], Ts) for n in moving
-                 if est[n] >= top * (1.0 - margin) - 3}
+                 if est[n] >= top * (1.0 - margin) - ESTIMATE_SLACK_STEPS}
     except PlanRejected:
         raise
     except Exception as exc:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from planner import dc_model, dc_oe
+from planner import dc_common, dc_model
 
 
 def clarabel_oe(p, Ts, N, X, *, want_status=False):
@@ -15,7 +15,7 @@ def clarabel_oe(p, Ts, N, X, *, want_status=False):
     Returns (status, states (N+1,3), inputs (N,))."""
     import clarabel
     d = dc_model.zoh(p, Ts)
-    A, nx = dc_oe.sparse_constraints(d, N, np.ones(3), 1.0)
+    A, nx = dc_common.sparse_constraints(d, N, np.ones(3), 1.0)
     n = nx + N
     n_eq = 3 * (N + 1) + 3
     Aeq = A[:n_eq]

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import dc_model, dc_oe, dc_ot
+from planner import dc_common, dc_model, dc_oe, dc_ot
 from planner.machine import Axis, DCMotor
 
 from dc_reference import clarabel_oe
@@ -24,7 +24,7 @@ Z_AXIS = Axis("z", M642TE, 5.0, gravity_torque_n_m=0.15)
 
 
 def _loss(S):
-    return dc_oe.copper_loss_j(0.8, S[:, 0], Ts)
+    return dc_common.copper_loss_j(0.8, S[:, 0], Ts)
 
 
 @pytest.mark.parametrize("axis, mm, N", [
@@ -38,7 +38,7 @@ def test_fast_oe_matches_clarabel(axis, mm, N):
     X = mm * axis.rad_per_mm
     S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts)
     assert name == "oe-fast"
-    p, sgn = dc_oe.oriented_plant(axis, X)
+    p, sgn = dc_common.oriented_plant(axis, X)
     status, Z, _ = clarabel_oe(p, Ts, N, abs(X))
     assert status == "Solved"
     ref = _loss(Z)
@@ -67,7 +67,7 @@ def test_oe_double_integrator_limit():
     for N in (1000, 4000):
         T = N * Ts
         S, U, _ = dc_oe.solve_oe_states(axis, X, N, Ts)
-        i2 = dc_oe.copper_loss_j(1.0, S[:, 0], Ts)   # ∫ i² dt (R = 1 in the rule)
+        i2 = dc_common.copper_loss_j(1.0, S[:, 0], Ts)   # ∫ i² dt (R = 1 in the rule)
         closed = (motor.J_kg_m2 / motor.lambda_v_s_rad) ** 2 * 12 * X ** 2 / T ** 3
         errs.append(abs(i2 / closed - 1))
     # O(Ts/T): the sampled problem's end currents start at rest instead of jumping
@@ -120,11 +120,11 @@ def test_active_set_oe_matches_clarabel_on_long_saturated_stretches(axis_name, m
     X = mm * axis.rad_per_mm
     S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts_m)
     assert name == "oe-active-set"
-    p, sgn = dc_oe.oriented_plant(axis, X)
+    p, sgn = dc_common.oriented_plant(axis, X)
     status, Z, _ = clarabel_oe(p, Ts_m, N, abs(X))
     assert status == "Solved"
     R = axis.motor.R_ohm
-    ours, ref = (dc_oe.copper_loss_j(R, s[:, 0], Ts_m) for s in (S, Z))
+    ours, ref = (dc_common.copper_loss_j(R, s[:, 0], Ts_m) for s in (S, Z))
     assert ours == pytest.approx(ref, rel=1e-6)
     assert ours <= ref * (1 + 1e-8)              # an exact optimum: never above the interior point
     # a trajectory of the ZOH model from rest to rest at the target, within every limit

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import dc_model, dc_oe, dc_ot
+from planner import dc_common, dc_model, dc_ot
 from planner.machine import Axis, DCMotor
 
 from dc_reference import clarabel_feasible
@@ -26,7 +26,7 @@ Z_AXIS = Axis("z", M642TE, 5.0, gravity_torque_n_m=0.15, static_torque_n_m=0.02)
 def test_window_reach_equals_full_lp(axis, direction, N):
     """The farthest reach of the greedy pieces + window LP equals the exact LP over the whole
     horizon (same ZOH model, same limits) to LP precision."""
-    p, _ = dc_oe.oriented_plant(axis, direction)
+    p, _ = dc_common.oriented_plant(axis, direction)
     full = dc_ot.reach_lp(p, Ts, N)
     fast = dc_ot.reach(p, Ts, N)
     assert fast == pytest.approx(full, rel=1e-9, abs=1e-9)
@@ -48,7 +48,7 @@ def test_thesis_5_4_ot_time_and_oracle():
     X = 12 * 2 * math.pi
     N = dc_ot.min_steps(X_AXIS, X, Ts)
     assert N * Ts == pytest.approx(0.347, abs=0.001)
-    p, _ = dc_oe.oriented_plant(X_AXIS, X)
+    p, _ = dc_common.oriented_plant(X_AXIS, X)
     assert clarabel_feasible(p, Ts, N, X)
     assert not clarabel_feasible(p, Ts, N - 2, X)
     assert dc_ot.reach_lp(p, Ts, N) >= X > dc_ot.reach_lp(p, Ts, N - 1)
@@ -64,7 +64,7 @@ def test_ot_trajectory_is_a_feasible_rest_to_rest_move():
         assert np.abs(tr.current_a).max() <= 8.0 + 1e-7
         assert np.abs(tr.voltage_v).max() <= 24.0 + 1e-7
         assert (np.sign(X) * np.diff(tr.theta_rad)).min() >= -1e-12
-        p, sgn = dc_oe.oriented_plant(axis, X)
+        p, sgn = dc_common.oriented_plant(axis, X)
         assert tr.current_a[0] == pytest.approx(sgn * p.i_rest_a)
         # the inputs reproduce the states through the exact ZOH model
         sim = dc_model.simulate(dc_model.zoh(p, Ts), sgn * tr.voltage_v[:-1], dc_model.rest_state(p))

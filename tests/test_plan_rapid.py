@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import planner
-from planner import dc_oe, dc_ot
+from planner import dc_common, dc_ot
 from planner.conventional import rapid_trajectories
 from planner.machine import Axis, DCMotor, Machine
 from planner.rapid import PlanRejected, check_plan, plan_rapid
@@ -53,7 +53,7 @@ def _assert_safe(machine, plan, start, end):
             assert plan.duration_s <= conv_T + Ts + 1e-12
             ot = next(n for n, r in plan.roles.items() if r == "OT")
             X = (plan.end_mm[ot] - plan.start_mm[ot]) * machine.axes[ot].rad_per_mm
-            p, _ = dc_oe.oriented_plant(machine.axes[ot], X)
+            p, _ = dc_common.oriented_plant(machine.axes[ot], X)
             n_steps = round(plan.duration_s / Ts)
             assert dc_ot.reach_lp(p, Ts, n_steps - 1) < abs(X)
 
@@ -69,9 +69,9 @@ def test_thesis_5_4_roles_time_and_energy(thesis):
     # OE copper loss against a high-accuracy interior-point solve of the same QP
     N = round(plan.duration_s / thesis.sample_time_s)
     y = thesis.axes["y"]
-    p, _ = dc_oe.oriented_plant(y, 45.0 * y.rad_per_mm)
+    p, _ = dc_common.oriented_plant(y, 45.0 * y.rad_per_mm)
     status, Z, _ = clarabel_oe(p, thesis.sample_time_s, N, 45.0 * y.rad_per_mm)
-    ref = dc_oe.copper_loss_j(y.motor.R_ohm, Z[:, 0], thesis.sample_time_s)
+    ref = dc_common.copper_loss_j(y.motor.R_ohm, Z[:, 0], thesis.sample_time_s)
     assert plan.copper_loss_j["y"] == pytest.approx(ref, rel=1e-3)
     # OE uses less copper loss than OT, as in thesis Fig. 5.13 (lower, smoother current)
     assert plan.copper_loss_j["y"] < plan.copper_loss_j["x"]
