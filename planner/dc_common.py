@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -149,6 +150,57 @@ def copper_loss_j(R_ohm: float, current_a: np.ndarray, Ts: float) -> float:
 
 
 
+@dataclass(frozen=True)
+class CurrentForm:
+    """The mechanical state as an affine function of the current sequence (input eliminated).
+
+    ``ω_{k+1} = f ω_k + g0ω i_k + g1ω i_{k+1} + hω`` and ``θ_{k+1} = θ_k + m ω_k + g0θ i_k +
+    g1θ i_{k+1} + hθ``, with ``u_k = (i_{k+1} − a11 i_k − a12 ω_k − e1) / b1``.
+    """
+    f: float
+    g0w: float
+    g1w: float
+    hw: float
+    m: float
+    g0t: float
+    g1t: float
+    ht: float
+    a11: float
+    a12: float
+    b1: float
+    e1: float
+
+
+def current_form(d: DCDiscrete) -> CurrentForm:
+    Ad, Bd, ed = d.Ad, d.Bd, d.ed
+    b1 = Bd[0]
+    r2, r3 = Bd[1] / b1, Bd[2] / b1
+    return CurrentForm(
+        f=Ad[1, 1] - r2 * Ad[0, 1], g0w=Ad[1, 0] - r2 * Ad[0, 0], g1w=r2, hw=ed[1] - r2 * ed[0],
+        m=Ad[2, 1] - r3 * Ad[0, 1], g0t=Ad[2, 0] - r3 * Ad[0, 0], g1t=r3, ht=ed[2] - r3 * ed[0],
+        a11=Ad[0, 0], a12=Ad[0, 1], b1=b1, e1=ed[0])
+
+
+def limit_rows(p: DCPlant, Ts: float, N: int, n: int, nx: int):
+    """``G z ≤ h`` of every limit over the sparse formulation's unscaled variables (``n`` of them,
+    states first): |i| ≤ I_max, |u| ≤ V_max, ω ≥ 0, and where configured ω ≤ ω_cap and
+    |ω_{k+1} − ω_k| ≤ α_cap·Ts."""
+    m_i, m_u = N + 1, N
+    Ri = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(0, nx, 3))), shape=(m_i, n))
+    Rw = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(1, nx, 3))), shape=(m_i, n))
+    Ru = sp.csr_matrix((np.ones(m_u), (np.arange(m_u), nx + np.arange(m_u))), shape=(m_u, n))
+    blocks = [Ri, -Ri, Ru, -Ru, -Rw]
+    h = [np.full(m_i, p.I_max_a)] * 2 + [np.full(m_u, p.V_max_v)] * 2 + [np.zeros(m_i)]
+    if math.isfinite(p.omega_cap_rad_s):
+        blocks.append(Rw)
+        h.append(np.full(m_i, p.omega_cap_rad_s))
+    if math.isfinite(p.alpha_cap_rad_s2):
+        D = (Rw[1:] - Rw[:-1]).tocsr()
+        blocks += [D, -D]
+        h += [np.full(N, p.alpha_cap_rad_s2 * Ts)] * 2
+    return sp.vstack(blocks).tocsr(), np.concatenate(h)
+
+
 def clarabel_states(p: DCPlant, Ts: float, X: float, N: int, *, want_status: bool = False):
     """The sparse QP (5.16) by Clarabel: (states (N+1,3), inputs (N,)), or None when Clarabel is
     not installed or reports no solution; with ``want_status`` Clarabel's status instead
@@ -165,12 +217,7 @@ def clarabel_states(p: DCPlant, Ts: float, X: float, N: int, *, want_status: boo
     diag = np.zeros(n)
     diag[0:nx:3] = 2.0
     diag[nx:] = 2.0 * V_WEIGHT
-    m_i, m_u = N + 1, N
-    Ri = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(0, nx, 3))), shape=(m_i, n))
-    Rw = sp.csr_matrix((np.ones(m_i), (np.arange(m_i), np.arange(1, nx, 3))), shape=(m_i, n))
-    Ru = sp.csr_matrix((np.ones(m_u), (np.arange(m_u), nx + np.arange(m_u))), shape=(m_u, n))
-    G = sp.vstack([Ri, -Ri, Ru, -Ru, -Rw])
-    h = np.concatenate([np.full(m_i, p.I_max_a)] * 2 + [np.full(m_u, p.V_max_v)] * 2 + [np.zeros(m_i)])
+    G, h = limit_rows(p, Ts, N, n, nx)
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     sol = clarabel.DefaultSolver(sp.diags(diag, format="csc"), np.zeros(n),

@@ -14,7 +14,9 @@ no static torque and no gravity this is the thesis's ``x_0 = 0``.
 
 ``zoh`` discretises exactly with a zero-order hold at ``Ts`` (matrix exponential of the augmented
 system, the disturbance as a constant input), which is what the QP (5.16) and every fast path use.
-Limits: ``|i| ≤ I_max`` and ``|v| ≤ V_max`` (5.6).
+Limits: ``|i| ≤ I_max`` and ``|v| ≤ V_max`` (5.6); and the machine's configured axis limits, when
+set: ``|ω| ≤ ω_cap`` (``rapid_mm_min``) and ``|ω_{k+1} − ω_k| ≤ α_cap·Ts`` (``accel_mm_s2``, the
+acceleration of each step as the trajectories record it).
 """
 
 from __future__ import annotations
@@ -40,6 +42,13 @@ class DCPlant:
     T_dist_n_m: float            # T_gravity + T_static·sign(distance)
     I_max_a: float
     V_max_v: float
+    omega_cap_rad_s: float = math.inf      # the axis's configured speed limit (rapid_mm_min)
+    alpha_cap_rad_s2: float = math.inf     # the axis's configured acceleration limit (accel_mm_s2)
+
+    @property
+    def capped(self) -> bool:
+        """Whether a configured speed or acceleration limit applies beyond the motor's own."""
+        return math.isfinite(self.omega_cap_rad_s) or math.isfinite(self.alpha_cap_rad_s2)
 
     @property
     def A(self) -> np.ndarray:
@@ -96,7 +105,8 @@ def plant(axis: Axis, direction: float) -> DCPlant:
     return DCPlant(R_ohm=m.R_ohm, L_h=m.L_h, lam=m.lambda_v_s_rad, J_kg_m2=axis.J_total_kg_m2,
                    B_n_m_s_rad=m.B_n_m_s_rad,
                    T_dist_n_m=axis.gravity_torque_n_m + axis.static_torque_n_m * sgn,
-                   I_max_a=m.I_max_a, V_max_v=m.V_max_v)
+                   I_max_a=m.I_max_a, V_max_v=m.V_max_v, omega_cap_rad_s=axis.speed_cap_rad_s,
+                   alpha_cap_rad_s2=axis.accel_cap_rad_s2)
 
 
 @lru_cache(maxsize=256)

@@ -19,16 +19,16 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.signal import lfilter
 
-from planner import dc_ot
-from planner.dc_common import (SOLVED, V_WEIGHT, clarabel_states, copper_loss_j, make_trajectory,
-                               oe_qp, oriented_plant, sparse_constraints)
+from planner import dc_ot, dc_riccati
+from planner.dc_common import (SOLVED, V_WEIGHT, CurrentForm, clarabel_states, copper_loss_j,
+                               current_form, make_trajectory, oe_qp, oriented_plant,
+                               sparse_constraints)
 from planner.dc_model import DCDiscrete, DCPlant, rest_state, simulate, zoh
 from planner.machine import Axis
 from planner.plan import AxisSolution
@@ -38,37 +38,6 @@ CLARABEL_MAX_STEPS = 8000  # beyond this the interior-point fallback takes many 
 # ---------------------------------------------------------------------------------------------
 # The fast exact path
 # ---------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class CurrentForm:
-    """The mechanical state as an affine function of the current sequence (input eliminated).
-
-    ``ω_{k+1} = f ω_k + g0ω i_k + g1ω i_{k+1} + hω`` and ``θ_{k+1} = θ_k + m ω_k + g0θ i_k +
-    g1θ i_{k+1} + hθ``, with ``u_k = (i_{k+1} − a11 i_k − a12 ω_k − e1) / b1``.
-    """
-    f: float
-    g0w: float
-    g1w: float
-    hw: float
-    m: float
-    g0t: float
-    g1t: float
-    ht: float
-    a11: float
-    a12: float
-    b1: float
-    e1: float
-
-
-def current_form(d: DCDiscrete) -> CurrentForm:
-    Ad, Bd, ed = d.Ad, d.Bd, d.ed
-    b1 = Bd[0]
-    r2, r3 = Bd[1] / b1, Bd[2] / b1
-    return CurrentForm(
-        f=Ad[1, 1] - r2 * Ad[0, 1], g0w=Ad[1, 0] - r2 * Ad[0, 0], g1w=r2, hw=ed[1] - r2 * ed[0],
-        m=Ad[2, 1] - r3 * Ad[0, 1], g0t=Ad[2, 0] - r3 * Ad[0, 0], g1t=r3, ht=ed[2] - r3 * ed[0],
-        a11=Ad[0, 0], a12=Ad[0, 1], b1=b1, e1=ed[0])
-
 
 def states_from_currents(cf: CurrentForm, i: np.ndarray, omega0: float = 0.0):
     """ω and θ (from 0) for a current sequence i[0..N]; and the inputs u[0..N-1]."""
@@ -373,39 +342,47 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
                     method: str = "auto"):
     """OE states (N+1,3) and inputs (N,) in the move's own sign, θ from 0; and the solver name.
 
-    ``method``: "auto" — the fast exact path; if it gives up: when N is this axis's own OT horizon,
-    the OT trajectory (the feasible set is then a sliver around it); else Clarabel when installed
-    (exact, ~1-2 s at N = 3500); else ``blend_with_ot`` (feasible, not minimal); last OSQP.
-    "fast" / "osqp" force one solver. Raises RuntimeError when nothing works.
+    ``method``: "auto" — when N is this axis's own OT horizon, the OT trajectory (the feasible set
+    is then a sliver around it); else the O(N) Riccati active set (``planner.dc_riccati``, exact);
+    if it gives up, the other exact paths (the current-form dual, the sparse active set, Clarabel
+    when installed), then ``blend_with_ot`` (feasible, not minimal), last OSQP; the paths that do
+    not know the configured speed/acceleration caps only for an axis without them. "riccati",
+    "fast", "active-set", "clarabel" and "osqp" force one solver (the tests' oracles). Raises
+    RuntimeError when nothing works.
     """
     p, sgn = oriented_plant(axis, distance_rad)
     X = abs(distance_rad)
+    N = int(n_steps)
+    auto = method == "auto"
+    plain = not p.capped
     out = None
     name = ""
     try:
-        at_ot_horizon = (method == "auto"
-                         and dc_ot.estimate_steps_plant(p, Ts, X) >= n_steps - 2
-                         and dc_ot.min_steps_plant(p, Ts, X) == n_steps)
+        at_ot_horizon = (auto and dc_ot.estimate_steps_plant(p, Ts, X) >= N - 2
+                         and dc_ot.min_steps_plant(p, Ts, X) == N)
     except (ValueError, RuntimeError):          # no fast OT for this plant: the QPs decide
         at_ot_horizon = False
     if at_ot_horizon:
-        out = dc_ot.ot_states(p, Ts, X, n_steps)
+        out = dc_ot.ot_states(p, Ts, X, N)
         name = "oe-at-ot-horizon"
+    if out is None and method in ("auto", "riccati"):
+        out = dc_riccati.solve(p, float(Ts), X, N)
+        name = "oe-riccati"
     relaxed = None
-    if out is None and method in ("auto", "fast"):
-        out, relaxed = solve_fast(p, Ts, X, n_steps)
+    if out is None and (method in ("fast", "active-set") or (auto and plain)):
+        out, relaxed = solve_fast(p, Ts, X, N)
         name = "oe-fast"
-    if out is None and method == "auto" and relaxed is not None:
-        out = solve_active_set(p, float(Ts), X, int(n_steps), relaxed)
+    if out is None and relaxed is not None and (method == "active-set" or auto):
+        out = solve_active_set(p, float(Ts), X, N, relaxed)
         name = "oe-active-set"
-    if out is None and method == "auto" and n_steps <= CLARABEL_MAX_STEPS:
-        out = clarabel_states(p, float(Ts), X, int(n_steps))
+    if out is None and (method == "clarabel" or (auto and N <= CLARABEL_MAX_STEPS)):
+        out = clarabel_states(p, float(Ts), X, N)
         name = "oe-clarabel"
-    if out is None and method == "auto" and relaxed is not None:
-        out = blend_with_ot(p, Ts, X, n_steps, relaxed)
+    if out is None and auto and plain and relaxed is not None:
+        out = blend_with_ot(p, Ts, X, N, relaxed)
         name = "oe-blend"
-    if out is None and method in ("auto", "osqp"):
-        qp = oe_qp(p, float(Ts), int(n_steps))
+    if out is None and (method == "osqp" or (auto and plain)):
+        qp = oe_qp(p, float(Ts), N)
         status, Z, U = qp.solve(X)
         if status in SOLVED and Z is not None:
             out = (Z, U)

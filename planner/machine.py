@@ -97,6 +97,16 @@ class Axis:
     def rotary(self) -> bool:
         return self.name in ("a", "b", "c")
 
+    @property
+    def speed_cap_rad_s(self) -> float:
+        """The configured axis speed (``rapid_mm_min``) on the motor shaft; inf when not set."""
+        return math.inf if self.rapid_mm_min is None else self.rapid_mm_min / 60.0 * self.rad_per_mm
+
+    @property
+    def accel_cap_rad_s2(self) -> float:
+        """The configured axis acceleration (``accel_mm_s2``) on the motor shaft; inf when not set."""
+        return math.inf if self.accel_mm_s2 is None else self.accel_mm_s2 * self.rad_per_mm
+
 
 @dataclass(frozen=True, slots=True)
 class Machine:

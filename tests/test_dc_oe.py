@@ -1,4 +1,5 @@
-"""OE for a DC axis: the fast exact path against Clarabel on the same QP (5.16) and against the
+"""OE for a DC axis: the exact paths (the O(N) Riccati active set, the current-form dual, the sparse
+active set) against Clarabel on the same QP (5.16), against each other, and against the
 double-integrator closed form (thesis Table 3.7 / (3.28)-(3.30)).
 
 (The literal OSQP formulation, ``dc_oe.OEQP``, is not tested against them: here OSQP 1.x stops at
@@ -27,6 +28,7 @@ def _loss(S):
     return dc_common.copper_loss_j(0.8, S[:, 0], Ts)
 
 
+@pytest.mark.parametrize("method", ["fast", "riccati"])
 @pytest.mark.parametrize("axis, mm, N", [
     (X_AXIS, 45.0, 3467),     # thesis 5.4: y = 9 rotations OE in the time of x's 12 (no bound binds)
     (X_AXIS, 3.0, 696),       # short move: the voltage bounds bind at both ends (current slew)
@@ -34,10 +36,10 @@ def _loss(S):
     (Z_AXIS, -20.0, 1800),    # with gravity
     (X_AXIS, -7.0, 1000),
 ])
-def test_fast_oe_matches_clarabel(axis, mm, N):
+def test_fast_oe_matches_clarabel(axis, mm, N, method):
     X = mm * axis.rad_per_mm
-    S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts)
-    assert name == "oe-fast"
+    S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts, method=method)
+    assert name == f"oe-{method}"
     p, sgn = dc_common.oriented_plant(axis, X)
     status, Z, _ = clarabel_oe(p, Ts, N, abs(X))
     assert status == "Solved"
@@ -94,7 +96,7 @@ def test_nearly_time_optimal_oe_falls_back_to_an_exact_solver():
     N = dc_ot.min_steps(X_AXIS, 60.0 * X_AXIS.rad_per_mm, Ts)
     X = 59.0 * X_AXIS.rad_per_mm
     S, U, name = dc_oe.solve_oe_states(X_AXIS, X, N, Ts)
-    assert name in ("oe-fast", "oe-clarabel")
+    assert name in ("oe-riccati", "oe-fast", "oe-clarabel")
     assert S[-1, 2] == pytest.approx(X, abs=1e-6)
     assert np.abs(U).max() <= 24.0 + 1e-6
     assert np.abs(S[:, 0]).max() <= 8.0 + 1e-6
@@ -105,21 +107,28 @@ def test_infeasible_horizon_raises():
         dc_oe.solve_oe_states(X_AXIS, 0.5, 150, Ts)
 
 
+@pytest.mark.parametrize("method", ["active-set", "riccati"])
 @pytest.mark.parametrize("axis_name, mm, N", [
     # hard cases from the bench's random rapids on thesis-dc (bench_plan_rapid.random_rapids,
     # seed 7): nearly time-optimal OE axes with 500-1800 steps at the voltage limit
     ("y", 26.560911963462452, 1877),
     ("y", 59.83825423930374, 3711),
     ("y", -98.19876699373725, 7278),
+    # the OE axis of (0, 0) -> (200, 150) and (500, 400): 8000 and 20000 steps at the limit;
+    # Clarabel on the full horizon takes 1-3 s here, the reason these two cases are in the suite
+    ("y", 150.0, 10431),
+    ("y", 400.0, 25353),
 ])
-def test_active_set_oe_matches_clarabel_on_long_saturated_stretches(axis_name, mm, N):
+def test_exact_oe_matches_clarabel_on_long_saturated_stretches(axis_name, mm, N, method):
     import planner
     pytest.importorskip("clarabel")
+    if method == "active-set" and N > 8000:
+        pytest.skip("the sparse LU active set takes seconds at this horizon")
     machine = planner.load_machine("thesis-dc")
     axis, Ts_m = machine.axes[axis_name], machine.sample_time_s
     X = mm * axis.rad_per_mm
-    S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts_m)
-    assert name == "oe-active-set"
+    S, U, name = dc_oe.solve_oe_states(axis, X, N, Ts_m, method=method)
+    assert name == f"oe-{method}"
     p, sgn = dc_common.oriented_plant(axis, X)
     status, Z, _ = clarabel_oe(p, Ts_m, N, abs(X))
     assert status == "Solved"

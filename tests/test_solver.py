@@ -41,10 +41,13 @@ def test_oe_solves_in_threads_equal_the_serial_ones():
     machine = planner.load_machine("thesis-dc")
     axis, Ts = machine.axes["y"], machine.sample_time_s
     cases = [(26.560911963462452, 1877), (59.83825423930374, 3711)] * 2
-    serial = [dc_oe.solve_oe_states(axis, mm * axis.rad_per_mm, N, Ts) for mm, N in cases]
+    def solve(case):
+        mm, N = case
+        return dc_oe.solve_oe_states(axis, mm * axis.rad_per_mm, N, Ts, method="active-set")
+
+    serial = [solve(c) for c in cases]
     with ThreadPoolExecutor(max_workers=4) as pool:
-        threaded = list(pool.map(lambda c: dc_oe.solve_oe_states(axis, c[0] * axis.rad_per_mm,
-                                                                  c[1], Ts), cases))
+        threaded = list(pool.map(solve, cases))
     for (S1, U1, n1), (S2, U2, n2) in zip(serial, threaded):
         assert n1 == n2 == "oe-active-set"
         np.testing.assert_allclose(S2, S1, rtol=0, atol=1e-12)

@@ -1,0 +1,284 @@
+"""The DC OE QP (5.16) in O(N): a Riccati recursion over the steps, the active set by a
+primal-dual iteration.
+
+The input is eliminated as in ``planner.dc_oe``'s current form: the decision at step ``k`` is the
+next current ``v_k = i_{k+1}``, and the state ``x_k = [i_k, ω_k, θ_k]`` moves by
+``x_{k+1} = A x_k + b v_k + e``; the cost is ``Σ v_k²`` (the end currents are fixed, so this is
+the QP's ``Σ i_k²`` up to a constant). Every limit of the QP is one row at one step, affine in
+``(x_k, v_k)`` with a non-zero coefficient on ``v_k``:
+
+* current ``i_{k+1} ∈ [−I_max, I_max]``, voltage ``u_k ∈ [−V_max, V_max]``,
+* speed ``ω_{k+1} ∈ [0, ω_cap]`` (``ω ≥ 0``: monotone motion; ``ω_cap`` a configured axis speed),
+* acceleration ``ω_{k+1} − ω_k ∈ [−α_cap Ts, α_cap Ts]`` (a configured axis acceleration),
+
+(the last step's input is the fixed end current; its voltage and acceleration rows are moved to
+the step before, through the dynamics). A step can therefore hold at most one active row, and an
+active row fixes its input as an affine function of the state, ``v_k = K_k x_k + κ_k``: for a
+given active set, the equality-constrained QP is a linear-quadratic problem whose value function
+``x^T P_k x + 2 p_k^T x`` follows backwards in ``O(N)`` (3x3 matrices), with the end conditions
+``ω_N = 0, θ_N = X`` as a terminal linear term ``ν`` (two numbers, found by one 2x2 solve since
+the end state is affine in ``ν``). The multiplier of an active row is read from the gradient of
+the cost-to-go with respect to its input. The primal-dual active set (add the violated rows, drop
+those whose multiplier has the wrong sign) stops when nothing changes: then the KKT conditions of
+the convex QP hold, i.e. it is the optimum (tests compare it with Clarabel on the full horizon).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.dc_common import current_form
+from planner.dc_model import DCPlant, rest_state, simulate, zoh
+
+MAX_ITER = 60
+VIOL_RTOL = 1e-10          # a row counts as violated beyond this fraction of its scale
+MULT_RTOL = 1e-10          # an active row is dropped when its multiplier is this far on the wrong side
+
+
+def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, kG, bP, bp0,
+               bpG):
+    """Backward Riccati pass (fills the feedback ``v_k = K_k x_k + k0_k + kG_k ν`` and the
+    cost-to-go gradients bP, bp0, bpG) and the forward pass of the end state: returns
+    (x_N at ν = 0, ∂x_N/∂ν (3x2)).
+
+    The cost-to-go does not depend on θ (nothing is charged for it and it feeds back into nothing),
+    so P is 2x2 on (i, ω), and the θ components of p are (0, ν_θ) at every step."""
+    P00 = P01 = P11 = 0.0
+    q0 = q1 = 0.0                     # p0 (ν = 0), i and ω components
+    G00 = G01 = G10 = G11 = 0.0       # ∂p/∂ν, i and ω rows; the θ row is (0, 1)
+    G10 = 1.0
+    b0, b1, b2 = b[0], b[1], b[2]
+    a10, a11, a20, a21 = A[1, 0], A[1, 1], A[2, 0], A[2, 1]
+    e1, e2 = e[1], e[2]
+    for k in range(N - 1, -1, -1):
+        Pb0 = P00 * b0 + P01 * b1
+        Pb1 = P01 * b0 + P11 * b1
+        bp = b0 * q0 + b1 * q1
+        bg0 = b0 * G00 + b1 * G10
+        bg1 = b0 * G01 + b1 * G11 + b2
+        bP[k, 0], bP[k, 1], bP[k, 2] = Pb0, Pb1, 0.0
+        bp0[k] = bp
+        bpG[k, 0], bpG[k, 1] = bg0, bg1
+        r = act_row[k]
+        if k == N - 1:                                  # the end current
+            K0 = K1 = 0.0
+            kap0, kap1, kap2 = i_end, 0.0, 0.0
+        elif r >= 0:
+            bound = hi[k, r] if act_hi[k] else lo[k, r]
+            K0, K1 = -c[r, 0] / d[r], -c[r, 1] / d[r]
+            kap0, kap1, kap2 = (bound - e0[r]) / d[r], 0.0, 0.0
+        else:
+            rr = 1.0 + b0 * Pb0 + b1 * Pb1
+            K0, K1 = -Pb1 * a10 / rr, -Pb1 * a11 / rr
+            kap0 = -(Pb1 * e1 + bp) / rr
+            kap1, kap2 = -bg0 / rr, -bg1 / rr
+        K[k, 0], K[k, 1], K[k, 2] = K0, K1, 0.0
+        k0[k] = kap0
+        kG[k, 0], kG[k, 1] = kap1, kap2
+        # closed loop Acl = A + b K (columns i, ω; the θ column stays e3)
+        c00, c01 = b0 * K0, b0 * K1
+        c10, c11 = a10 + b1 * K0, a11 + b1 * K1
+        c20, c21 = a20 + b2 * K0, a21 + b2 * K1
+        # w = P (e + b κ0) + p0;  wG = P b κG + G  (θ components: 0 and (0, 1))
+        ec0, ec1 = b0 * kap0, e1 + b1 * kap0
+        w0 = P00 * ec0 + P01 * ec1 + q0
+        w1 = P01 * ec0 + P11 * ec1 + q1
+        wg00, wg01 = Pb0 * kap1 + G00, Pb0 * kap2 + G01
+        wg10, wg11 = Pb1 * kap1 + G10, Pb1 * kap2 + G11
+        # P <- K Kᵀ + Aclᵀ P Acl (2x2)
+        t00 = P00 * c00 + P01 * c10
+        t01 = P00 * c01 + P01 * c11
+        t10 = P01 * c00 + P11 * c10
+        t11 = P01 * c01 + P11 * c11
+        n00 = K0 * K0 + c00 * t00 + c10 * t10
+        n01 = K0 * K1 + c00 * t01 + c10 * t11
+        n11 = K1 * K1 + c01 * t01 + c11 * t11
+        P00, P01, P11 = n00, n01, n11
+        q0, q1 = K0 * kap0 + c00 * w0 + c10 * w1, K1 * kap0 + c01 * w0 + c11 * w1
+        G00, G01, G10, G11 = (K0 * kap1 + c00 * wg00 + c10 * wg10 + c20 * 0.0,
+                              K0 * kap2 + c00 * wg01 + c10 * wg11 + c20 * 1.0,
+                              K1 * kap1 + c01 * wg00 + c11 * wg10 + c21 * 0.0,
+                              K1 * kap2 + c01 * wg01 + c11 * wg11 + c21 * 1.0)
+    # forward: x_N(ν) = x_N(0) + S ν
+    x = x0.copy()
+    S = np.zeros((3, 2))
+    xn = np.zeros(3)
+    Sn = np.zeros((3, 2))
+    for k in range(N):
+        v = K[k, 0] * x[0] + K[k, 1] * x[1] + k0[k]
+        s0 = K[k, 0] * S[0, 0] + K[k, 1] * S[1, 0] + kG[k, 0]
+        s1 = K[k, 0] * S[0, 1] + K[k, 1] * S[1, 1] + kG[k, 1]
+        for r in range(3):
+            xn[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2] + b[r] * v + e[r]
+            Sn[r, 0] = A[r, 0] * S[0, 0] + A[r, 1] * S[1, 0] + A[r, 2] * S[2, 0] + b[r] * s0
+            Sn[r, 1] = A[r, 0] * S[0, 1] + A[r, 1] * S[1, 1] + A[r, 2] * S[2, 1] + b[r] * s1
+        x[:] = xn
+        S[:, :] = Sn
+    return x, S
+
+
+def _rollout_py(A, b, e, x0, N, K, k0, kG, nu0, nu1, bP, bp0, bpG, X, V, H):
+    """States X (N+1,3), inputs V (N,) for the terminal term ν, and H[k] = ∂(cost-to-go)/∂v_k."""
+    X[0, :] = x0
+    for k in range(N):
+        v = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + K[k, 2] * X[k, 2] + k0[k]
+             + kG[k, 0] * nu0 + kG[k, 1] * nu1)
+        V[k] = v
+        for r in range(3):
+            X[k + 1, r] = A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2] + b[r] * v + e[r]
+        H[k] = 2.0 * v + 2.0 * (bP[k, 0] * X[k + 1, 0] + bP[k, 1] * X[k + 1, 1]
+                                + bP[k, 2] * X[k + 1, 2] + bp0[k] + bpG[k, 0] * nu0
+                                + bpG[k, 1] * nu1)
+
+
+def _update_py(X, V, H, c, d, e0, lo, hi, scale, act_row, act_hi, N, viol_rtol, mult_rtol,
+               mult_scale, U):
+    """One primal-dual active-set update in place: an active row whose multiplier has the wrong
+    sign leaves, the most violated row of a step enters. Also writes the voltages U. Returns
+    (rows changed, rows violated)."""
+    changed = 0
+    violated = 0
+    for k in range(N - 1):
+        worst = -1
+        worst_over = 0.0
+        worst_hi = False
+        for t in range(5):
+            g = c[t, 0] * X[k, 0] + c[t, 1] * X[k, 1] + c[t, 2] * X[k, 2] + d[t] * V[k] + e0[t]
+            if t == 1:
+                U[k] = g
+            elif t == 4 and k == N - 2:
+                U[N - 1] = g
+            tol = viol_rtol * scale[t]
+            if g > hi[k, t] + tol:
+                over = (g - hi[k, t]) / scale[t]
+                if over > worst_over:
+                    worst, worst_over, worst_hi = t, over, True
+            elif g < lo[k, t] - tol:
+                over = (lo[k, t] - g) / scale[t]
+                if over > worst_over:
+                    worst, worst_over, worst_hi = t, over, False
+        r = act_row[k]
+        if worst >= 0:
+            violated += 1
+            if r != worst or act_hi[k] != worst_hi:
+                act_row[k] = worst
+                act_hi[k] = worst_hi
+                changed += 1
+        elif r >= 0:
+            slope = H[k] / d[r]                  # ∂cost/∂g along the active row
+            m = mult_rtol * mult_scale / abs(d[r])
+            if (act_hi[k] and slope > m) or ((not act_hi[k]) and slope < -m):
+                act_row[k] = -1
+                changed += 1
+    return changed, violated
+
+
+try:                                     # the passes are the whole cost: compile them
+    from numba import njit
+    _sweeps = njit(cache=True)(_sweeps_py)
+    _rollout = njit(cache=True)(_rollout_py)
+    _update = njit(cache=True)(_update_py)
+except ImportError:                      # pragma: no cover - numba is a runtime dependency
+    _sweeps, _rollout, _update = _sweeps_py, _rollout_py, _update_py
+
+
+class _Rows:
+    """The limit rows of every step: ``g = c·x_k + d v_k + e0 ∈ [lo_k, hi_k]``, five kinds
+    (current, voltage, speed, acceleration, and the last step's voltage moved to step N−2)."""
+
+    CURRENT, VOLTAGE, SPEED, ACCEL, LAST_VOLTAGE = range(5)
+
+    def __init__(self, p: DCPlant, Ts: float, N: int, omega_cap: float, alpha_cap: float):
+        cf = current_form(zoh(p, Ts))
+        self.A = np.array([[0.0, 0.0, 0.0], [cf.g0w, cf.f, 0.0], [cf.g0t, cf.m, 1.0]])
+        self.b = np.array([1.0, cf.g1w, cf.g1t])
+        self.e = np.array([0.0, cf.hw, cf.ht])
+        ir = p.i_rest_a
+        wrow = np.array([cf.g0w, cf.f, 0.0])            # ω_{k+1} = wrow·x + g1w v + hw
+        c = np.zeros((5, 3))
+        d = np.zeros(5)
+        e0 = np.zeros(5)
+        d[0] = 1.0
+        c[1], d[1], e0[1] = np.array([-cf.a11, -cf.a12, 0.0]) / cf.b1, 1.0 / cf.b1, -cf.e1 / cf.b1
+        c[2], d[2], e0[2] = wrow, cf.g1w, cf.hw
+        c[3], d[3], e0[3] = wrow - np.array([0.0, 1.0, 0.0]), cf.g1w, cf.hw
+        # u_{N-1} = (i_rest − a11 i_{N-1} − a12 ω_{N-1} − e1)/b1 with i_{N-1} = v, ω_{N-1} = wrow·x + …
+        c[4] = -cf.a12 * wrow / cf.b1
+        d[4] = (-cf.a11 - cf.a12 * cf.g1w) / cf.b1
+        e0[4] = (ir - cf.e1 - cf.a12 * cf.hw) / cf.b1
+        self.c, self.d, self.e0 = c, d, e0
+        V, I = p.V_max_v, p.I_max_a
+        aT = alpha_cap * Ts
+        lo = np.full((N, 5), -np.inf)
+        hi = np.full((N, 5), np.inf)
+        m = N - 1                                       # rows of steps 0..N-2
+        lo[:m, 0], hi[:m, 0] = -I, I
+        lo[:m, 1], hi[:m, 1] = -V, V
+        lo[:m, 2], hi[:m, 2] = 0.0, omega_cap
+        hi[m - 1, 2] = min(omega_cap, aT)               # the last step brakes from ω_{N-1} to 0
+        lo[:m, 3], hi[:m, 3] = -aT, aT
+        lo[m - 1, 4], hi[m - 1, 4] = -V, V
+        self.lo, self.hi = lo, hi
+        w_scale = omega_cap if np.isfinite(omega_cap) else max(p.omega_top_rad_s, 1e-9)
+        self.scale = np.array([I, V, w_scale, aT if np.isfinite(aT) else w_scale, V])
+        self.N, self.i_rest = N, ir
+
+    def values(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """g (N, 5) of every row at every step."""
+        return X[:-1] @ self.c.T + v[:, None] * self.d[None, :] + self.e0[None, :]
+
+
+def solve(p: DCPlant, Ts: float, X_rad: float, n_steps: int, *, max_iter: int = MAX_ITER):
+    """OE optimum (states (N+1,3), inputs (N,)) of a forward move over ``X_rad`` in ``n_steps``
+    under the motor's limits and the plant's configured speed/acceleration caps, or None when the
+    active set does not settle or the end conditions cannot be met (an infeasible N)."""
+    N = int(n_steps)
+    if N < 3:
+        return None
+    omega_cap, alpha_cap = p.omega_cap_rad_s, p.alpha_cap_rad_s2
+    rows = _Rows(p, float(Ts), N, omega_cap, alpha_cap)
+    A, b, e = rows.A, rows.b, rows.e
+    x0 = rest_state(p)
+    target = np.array([0.0, X_rad])
+    act_row = np.full(N, -1, dtype=np.int64)
+    act_hi = np.zeros(N, dtype=np.bool_)
+    K, kG, bP, bpG = (np.zeros((N, 3)), np.zeros((N, 2)), np.zeros((N, 3)), np.zeros((N, 2)))
+    k0, bp0 = np.zeros(N), np.zeros(N)
+    Xs, vs, H, U = np.zeros((N + 1, 3)), np.zeros(N), np.zeros(N), np.zeros(N)
+    for _ in range(max_iter):
+        xN, S = _sweeps(A, b, e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0, rows.lo,
+                        rows.hi, rows.i_rest, K, k0, kG, bP, bp0, bpG)
+        try:
+            nu = np.linalg.solve(S[1:], target - xN[1:])
+        except np.linalg.LinAlgError:
+            return None
+        for _refine in range(3):
+            _rollout(A, b, e, x0, N, K, k0, kG, nu[0], nu[1], bP, bp0, bpG, Xs, vs, H)
+            res = target - Xs[-1, 1:]
+            if abs(res[0]) <= 1e-9 * max(p.omega_top_rad_s, 1.0) and \
+                    abs(res[1]) <= 1e-10 * max(X_rad, 1.0):
+                break
+            try:
+                nu = nu + np.linalg.solve(S[1:], res)
+            except np.linalg.LinAlgError:
+                return None
+        if not np.all(np.isfinite(Xs[-1])):
+            return None
+        changed, violated = _update(Xs, vs, H, rows.c, rows.d, rows.e0, rows.lo, rows.hi,
+                                    rows.scale, act_row, act_hi, N, VIOL_RTOL, MULT_RTOL,
+                                    2.0 * p.I_max_a, U)
+        if not changed and not violated:
+            break
+    else:
+        return None
+    V = p.V_max_v
+    U = np.clip(U, -V, V)
+    S = simulate(zoh(p, Ts), U, x0)            # one consistent trajectory of the exact ZOH model
+    w_top = max(p.omega_top_rad_s, 1e-9)
+    ok = (np.abs(S[:, 0]).max() <= p.I_max_a * (1 + 1e-9)
+          and S[:, 1].min() >= -1e-9 * w_top
+          and S[:, 1].max() <= omega_cap * (1 + 1e-9)
+          and np.abs(np.diff(S[:, 1])).max() <= alpha_cap * Ts * (1 + 1e-9)
+          and abs(S[-1, 1]) <= 1e-6 and abs(S[-1, 2] - X_rad) <= 1e-8 * max(X_rad, 1.0)
+          and abs(S[-1, 0] - p.i_rest_a) <= 1e-6 * p.I_max_a)
+    return (S, U) if ok else None
