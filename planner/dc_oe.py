@@ -346,8 +346,9 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     is then a sliver around it); else the O(N) Riccati active set (``planner.dc_riccati``, exact);
     if it gives up, the other exact paths (the current-form dual, the sparse active set, Clarabel
     when installed), then ``blend_with_ot`` (feasible, not minimal), last OSQP; the paths that do
-    not know the configured speed/acceleration caps only for an axis without them. "riccati",
-    "fast", "active-set", "clarabel" and "osqp" force one solver (the tests' oracles). Raises
+    not know the configured speed/acceleration caps only for an axis without them. "sparse" is
+    that chain without the Riccati path (the benchmark's baseline); "riccati", "fast",
+    "active-set", "clarabel" and "osqp" force one solver (the tests' oracles). Raises
     RuntimeError when nothing works.
     """
     p, sgn = oriented_plant(axis, distance_rad)
@@ -368,6 +369,8 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     if out is None and method in ("auto", "riccati"):
         out = dc_riccati.solve(p, float(Ts), X, N)
         name = "oe-riccati"
+    if method == "sparse":                      # the same chain without the Riccati path
+        auto = True
     relaxed = None
     if out is None and (method in ("fast", "active-set") or (auto and plain)):
         out, relaxed = solve_fast(p, Ts, X, N)
@@ -394,12 +397,13 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     return Xs * sgn, U * sgn, name
 
 
-def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float):
-    """OE move of ``axis`` over ``distance_rad`` (signed shaft rad) in exactly ``n_steps`` of Ts.
+def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *, method: str = "auto"):
+    """OE move of ``axis`` over ``distance_rad`` (signed shaft rad) in exactly ``n_steps`` of Ts
+    (``method`` as in :func:`solve_oe_states`).
 
     Trajectory angles start at 0 (``planner.rapid`` offsets them by the start position)."""
     t0 = time.perf_counter()
-    S, U, name = solve_oe_states(axis, distance_rad, n_steps, Ts)
+    S, U, name = solve_oe_states(axis, distance_rad, n_steps, Ts, method=method)
     traj = make_trajectory(axis, S, U, Ts)
     return AxisSolution(role="OE", n_steps=int(n_steps), trajectory=traj,
                         copper_loss_j=copper_loss_j(axis.motor.R_ohm, S[:, 0], Ts), solver=name,

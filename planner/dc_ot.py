@@ -272,7 +272,7 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
     lo, hi = 1, 64
     while d0(hi) < X:
         lo, hi = hi, hi * 2
-        if hi > 1e8:
+        if hi > 1e15:
             raise RuntimeError(f"no OT estimate for {X:.6g} rad: the greedy pieces never meet")
     while lo < hi:
         mid = (lo + hi) // 2

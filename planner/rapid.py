@@ -40,7 +40,7 @@ import numpy as np
 from planner.errors import PlanRejected
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
-from planner.solver import solver_for
+from planner.solver import MotorSolver, solver_for
 from planner.trajectory import AxisTrajectory
 
 __all__ = ["PlanRejected", "plan_rapid", "check_plan", "clear_cache", "solutions_by_solver",
@@ -51,6 +51,7 @@ LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
+MAX_PLAN_STEPS = 600_000   # 60 s at 10 kHz: ~40 MB of trajectory per axis
 ESTIMATE_SLACK_STEPS = 3    # exact search for axes within the solvers' ESTIMATE_REL_ERROR and
                             # this many steps of the slowest estimate
 
@@ -104,12 +105,12 @@ def _remember(cache: OrderedDict, key, value):
             cache.popitem(last=False)
 
 
-def _min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    key, _ = _key(axis, distance_rad, Ts)
+def _min_steps(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float) -> int:
+    key, _ = _key(axis, distance_rad, Ts, solver)
     hit = _lookup(_steps_cache, key)
     if hit is None:
         canon_d = abs(distance_rad) * key[3]
-        hit = int(solver_for(axis).min_steps(axis, canon_d, Ts))
+        hit = int(solver.min_steps(axis, canon_d, Ts))
         _remember(_steps_cache, key, hit)
     return hit
 
@@ -125,15 +126,14 @@ def _mirror(traj: AxisTrajectory, sgn: float) -> AxisTrajectory:
                           voltage_d_v=None if traj.voltage_d_v is None else traj.voltage_d_v.copy())
 
 
-def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: int
-              ) -> "tuple[AxisSolution, bool]":
+def _solution(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float, role: str,
+              n_steps: int) -> "tuple[AxisSolution, bool]":
     """(solution for this move with angles from 0, cache hit?)."""
-    key, sgn = _key(axis, distance_rad, Ts, role, n_steps if role == "OE" else None)
+    key, sgn = _key(axis, distance_rad, Ts, solver, role, n_steps if role == "OE" else None)
     sol = _lookup(_solution_cache, key)
     hit = sol is not None
     if sol is None:
         canon_d = abs(distance_rad) * key[3]
-        solver = solver_for(axis)
         try:
             if role == "OT":
                 sol = solver.solve_ot(axis, canon_d, Ts)
@@ -286,17 +286,17 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
 # plan_rapid
 # ---------------------------------------------------------------------------------------------
 
-def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float]
-               ) -> RapidPlan:
+def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float], *,
+               solvers: "Mapping[str, MotorSolver] | None" = None) -> RapidPlan:
     """Replan one rapid from ``start_mm`` to ``end_mm`` (lower-case axis name -> mm; an axis in
-    only one of them, or in neither, does not move) as an OT/OE set. Raises PlanRejected."""
+    only one of them, or in neither, does not move) as an OT/OE set. Raises PlanRejected.
+    ``solvers`` (motor kind -> solver) replaces the registry's solver of a kind."""
     from planner.conventional import rapid_trajectories
     from planner.inverse_dynamics import standing_trajectory
 
     t0 = time.perf_counter()
     Ts = machine.sample_time_s
-    conv_T, conv = rapid_trajectories(machine, start_mm, end_mm)
-    names = [n for n in machine.axes if n in start_mm or n in end_mm or n in conv]
+    names = [n for n in machine.axes if n in start_mm or n in end_mm]
     start = {n: float(start_mm.get(n, end_mm.get(n, 0.0))) for n in names}
     end = {n: float(end_mm.get(n, start[n])) for n in names}
     moving = [n for n in names if abs(end[n] - start[n]) > _EPS_MM]
@@ -307,24 +307,31 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
     try:
         # exact minimum-time searches only for the axes that may be the slowest: an axis left out
         # that were slower could not reach in N steps, and its OE solve would fail
-        solvers = {n: solver_for(machine.axes[n]) for n in moving}
-        est = {n: int(solvers[n].estimate_steps(machine.axes[n], dist[n], Ts)) for n in moving}
+        solver = {n: solver_for(machine.axes[n], solvers) for n in moving}
+        est = {n: int(solver[n].estimate_steps(machine.axes[n], dist[n], Ts)) for n in moving}
         top = max(est.values())
-        margin = max(solvers[n].ESTIMATE_REL_ERROR for n in moving)
-        steps = {n: _min_steps(machine.axes[n], dist[n], Ts) for n in moving
+        if top > MAX_PLAN_STEPS:
+            # a typo like X10000000 must not cost minutes and gigabytes: refuse before sampling
+            slow = max(est, key=est.get)
+            raise PlanRejected(f"axis {slow} needs about {top * Ts:.4g} s for this rapid, more "
+                               f"than the {MAX_PLAN_STEPS * Ts:g} s ({MAX_PLAN_STEPS} steps) a "
+                               f"replanned rapid may take; check the move's length")
+        margin = max(solver[n].ESTIMATE_REL_ERROR for n in moving)
+        steps = {n: _min_steps(solver[n], machine.axes[n], dist[n], Ts) for n in moving
                  if est[n] >= top * (1.0 - margin) - ESTIMATE_SLACK_STEPS}
     except PlanRejected:
         raise
     except Exception as exc:
         raise PlanRejected(f"minimum-time search failed: {exc}") from exc
+    conv_T, conv = rapid_trajectories(machine, start_mm, end_mm)
     ot = max(steps, key=lambda n: (steps[n], abs(dist[n])))
     N = steps[ot]
-    sols = {ot: _solution(machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
+    sols = {ot: _solution(solver[ot], machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
     if sols[ot].n_steps != N:
         raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}")
     for n in moving:
         if n != ot:
-            sols[n] = _solution(machine.axes[n], dist[n], Ts, "OE", N)[0]
+            sols[n] = _solution(solver[n], machine.axes[n], dist[n], Ts, "OE", N)[0]
     trajs: "dict[str, AxisTrajectory]" = {}
     copper: "dict[str, float]" = {}
     for n in names:

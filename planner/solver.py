@@ -14,7 +14,7 @@ and NLP solvers.
 from __future__ import annotations
 
 import importlib
-from typing import Protocol, runtime_checkable
+from typing import Mapping, Protocol, runtime_checkable
 
 from planner.errors import PlanRejected
 from planner.machine import Axis
@@ -43,9 +43,12 @@ SOLVER_MODULES = {
 }
 
 
-def solver_for(axis: Axis) -> MotorSolver:
-    """The solver of ``axis``'s motor kind; PlanRejected for a kind without one."""
+def solver_for(axis: Axis, solvers: "Mapping[str, MotorSolver] | None" = None) -> MotorSolver:
+    """The solver of ``axis``'s motor kind (from ``solvers`` when it names one: benchmarks and
+    tests put an alternative in); PlanRejected for a kind without one."""
     kind = axis.motor.kind
+    if solvers and kind in solvers:
+        return solvers[kind]
     name = SOLVER_MODULES.get(kind)
     if name is None:
         raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}")
