@@ -16,7 +16,9 @@ from planner.solver import MotorSolver, solver_for
 
 
 def _params(fn):
-    return [p for p in inspect.signature(fn).parameters if p != "self"]
+    """The positional parameters (a solver may add keyword-only options)."""
+    return [name for name, p in inspect.signature(fn).parameters.items()
+            if name != "self" and p.kind != p.KEYWORD_ONLY]
 
 
 @pytest.mark.parametrize("preset, axis", [("thesis-dc", "x"), ("thesis-pmsm-lab", "x")])
