@@ -203,11 +203,11 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     return float(Xw[-1, 2]), Xw, z[nxv:]
 
 
-def _split(g: GreedyPieces, N: int) -> "tuple[int, int, int]":
+def _split(g: GreedyPieces, N: int, window: int = WINDOW) -> "tuple[int, int, int]":
     """(a0, W, b0): greedy steps before the window, window length, greedy steps after it."""
     nb = len(g.bx) - 1
-    W = min(WINDOW, N)
-    if N <= WINDOW + 2:
+    W = min(window, N)
+    if N <= window + 2:
         return 0, N, 0
     a = np.arange(N + 1)
     b = N - a
@@ -296,22 +296,37 @@ def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     return estimate_steps_plant(p, Ts, abs(distance_rad))
 
 
-def _capped(p: DCPlant, Ts: float, X: float, N: int):
-    """The window LP for exactly X in N steps: (states, inputs) or None if N is too short."""
+def _capped(p: DCPlant, Ts: float, X: float, N: int, window: int = WINDOW):
+    """The window LP for exactly X in N steps: (states, inputs) or None if N is too short, or if
+    X lies below what the window can shed from the family's farthest reach."""
     g = greedy_pieces(p, float(Ts))
     if N <= 0:
         return None
-    a0, W, b0 = _split(g, N)
+    a0, W, b0 = _split(g, N, window)
     target = X + g.bx[b0, 2]
     out = _window_lp(p, Ts, g.fwd(a0), g.bx[b0, :2], W, theta_cap=target)
     if out is None or out[0] < target - 1e-9 * max(X, 1.0):
-        if out is not None:
+        if out is not None and window == WINDOW:
             g.memo.setdefault(N, out[0] - g.bx[b0, 2])
         return None
     _, Xw, Uw = out
     U = np.concatenate([g.fwd_u(a0), Uw, g.bu[:b0][::-1]])
     S = simulate(g.d, U, rest_state(p))       # one consistent trajectory through the ZOH model
     return S, U
+
+
+def _reaching(p: DCPlant, Ts: float, X: float, N: int):
+    """A move over exactly X in N steps when the family reaches at least X in N: the window LP,
+    widened until it can shed the difference (the farthest reach grows by about a step of top
+    speed per step of N, more than a short window can shed when the braking is weak — a
+    downward move with gravity — so the capped LP at the fewest N can need a wider window; at
+    W = N it is the LP over the whole horizon, whose reachable distances are an interval)."""
+    W = WINDOW
+    while True:
+        sol = _capped(p, Ts, X, N, W)
+        if sol is not None or W >= N:
+            return sol
+        W = min(2 * W, N)
 
 
 @lru_cache(maxsize=256)
@@ -326,17 +341,19 @@ def _ot_search(p: DCPlant, Ts: float, X: float):
     sol = _capped(p, Ts, X, N)
     n_est = N
     while sol is None:                       # estimate too short: step up
+        if reach(p, Ts, N) >= X - tol:       # ... or X is in reach, but not for this window
+            sol = _reaching(p, Ts, X, N)
+            break
         N += 1
         if N > n_est + 2 * WINDOW + 100:
             raise RuntimeError(f"OT search for {X:.6g} rad found no feasible N near {n_est}")
         sol = _capped(p, Ts, X, N)
     while N > 1 and reach(p, Ts, N - 1) >= X - tol:    # estimate too long: step down
         N -= 1
-        sol = _capped(p, Ts, X, N)
-        if sol is None:                      # reach said yes but the capped LP no: keep N+1
-            N += 1
-            sol = _capped(p, Ts, X, N)
-            break
+        sol = _reaching(p, Ts, X, N)
+    if sol is None:
+        raise RuntimeError(f"OT search for {X:.6g} rad: {N} steps reach it, yet no move of "
+                           f"exactly that length was found")
     S, U = sol
     S.setflags(write=False)
     U.setflags(write=False)

@@ -154,6 +154,19 @@ def test_property_random_moves_on_thesis_dc(thesis, a, b):
     _assert_safe(thesis, plan, a, b)
 
 
+long_moves = st.fixed_dictionaries({
+    "x": st.floats(-800, 800), "y": st.floats(-800, 800), "z": st.floats(-200, 200)})
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(a=long_moves, b=long_moves)
+def test_property_long_moves_on_thesis_dc(thesis, a, b):
+    # up to 1.6 m and 80,000 steps: the Riccati OE and the OT search stay exact and safe
+    assume(any(abs(a[k] - b[k]) > 1.0 for k in a))
+    plan = plan_rapid(thesis, a, b)
+    _assert_safe(thesis, plan, a, b)
+
+
 @st.composite
 def machines(draw):
     axes = {}
@@ -199,11 +212,18 @@ def test_property_random_machines(m, a, b):
     _assert_safe(m, plan, a, b)
 
 
-@pytest.mark.xfail(strict=True, raises=PlanRejected, reason=(
-    "known bug (found by the property test above, session 2): for a few downward Z moves, where "
-    "gravity helps, dc_ot's greedy+window search finds no feasible N within estimate + 196 "
-    "steps (1 of 240 distances on a 0.25 mm grid over +-30 mm); the rapid keeps its G00"))
+# found by the property test above: downward Z moves (gravity helps, the braking is weak) whose
+# fewest steps reach farther than the target by more than the short window around the switch can
+# shed; the OT search widens the window
 @pytest.mark.parametrize("start_z, end_z", [(9.369140625, -12.212890625), (0.0, -24.5)])
-def test_downward_z_moves_that_the_ot_search_misses(thesis, start_z, end_z):
-    plan = plan_rapid(thesis, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
-    _assert_safe(thesis, plan, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
+def test_downward_z_moves_whose_fewest_steps_overshoot_the_window(thesis, start_z, end_z):
+    start, end = {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z}
+    plan = plan_rapid(thesis, start, end)
+    _assert_safe(thesis, plan, start, end)
+    # the fewest steps: the exact LP over the whole horizon cannot reach in one step less
+    z = thesis.axes["z"]
+    X = (end_z - start_z) * z.rad_per_mm
+    p, _ = dc_common.oriented_plant(z, X)
+    N = round(plan.duration_s / thesis.sample_time_s)
+    assert dc_ot.reach_lp(p, thesis.sample_time_s, N) >= abs(X) > dc_ot.reach_lp(
+        p, thesis.sample_time_s, N - 1)
