@@ -378,7 +378,8 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     if out is None and relaxed is not None and (method == "active-set" or auto):
         out = solve_active_set(p, float(Ts), X, N, relaxed)
         name = "oe-active-set"
-    if out is None and (method == "clarabel" or (auto and N <= CLARABEL_MAX_STEPS)):
+    # with configured caps Clarabel is the only other solver that knows them: at any horizon
+    if out is None and (method == "clarabel" or (auto and (N <= CLARABEL_MAX_STEPS or not plain))):
         out = clarabel_states(p, float(Ts), X, N)
         name = "oe-clarabel"
     if out is None and auto and plain and relaxed is not None:

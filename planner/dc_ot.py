@@ -41,7 +41,8 @@ from planner.dc_model import DCDiscrete, DCPlant, rest_state, simulate, zoh
 from planner.machine import Axis
 from planner.plan import AxisSolution
 
-WINDOW = 48                 # steps left free around the switch (≈ 10 current time constants)
+WINDOW = 48                 # steps left free around the switch (≈ 10 current time constants);
+                            # with a configured acceleration, the braking ramp's steps too
 MAX_GREEDY_S = 5.0          # stop the greedy pieces after this long (top speed long reached)
 
 
@@ -61,6 +62,7 @@ class GreedyPieces:
     bx: np.ndarray
     bu: np.ndarray
     cruise: np.ndarray           # fixed-point state [i, ω] and speed
+    window: int = 48             # steps the window LP leaves free around the switch
     memo: dict = field(default_factory=dict)   # N -> (reach, a0, b0)
 
     def fwd(self, a: int) -> np.ndarray:
@@ -102,13 +104,18 @@ def _forward(d: DCDiscrete, n_max: int):
     x = rest_state(p)
     xs = [x]
     us = []
+    w_cap, dw_cap = p.omega_cap_rad_s, p.alpha_cap_rad_s2 * d.Ts
     for _ in range(n_max):
-        u_cap = (p.I_max_a - Ad[0] @ x - ed[0]) / Bd[0]
-        u = min(p.V_max_v, u_cap)
+        u = min(p.V_max_v, (p.I_max_a - Ad[0] @ x - ed[0]) / Bd[0])
+        w_free = Ad[1] @ x + ed[1]                   # ω_{k+1} = w_free + Bd[1] u, Bd[1] > 0
+        u = min(u, (w_cap - w_free) / Bd[1], (x[1] + dw_cap - w_free) / Bd[1])
+        u = max(u, -p.V_max_v)
         xn = Ad @ x + Bd * u + ed
         xs.append(xn)
         us.append(u)
-        done = u == p.V_max_v and abs(xn[1] - x[1]) <= 1e-12 * max(abs(xn[1]), 1.0)
+        # settled: top speed (or the configured one) and the current with it
+        done = (abs(xn[1] - x[1]) <= 1e-12 * max(abs(xn[1]), 1.0)
+                and abs(xn[0] - x[0]) <= 1e-12 * p.I_max_a)
         x = xn
         if done:
             break
@@ -125,11 +132,14 @@ def _backward(d: DCDiscrete, n_max: int, omega_stop: float):
     x = rest_state(p)
     xs = [x]
     us = []
+    dw_cap = p.alpha_cap_rad_s2 * d.Ts
     for _ in range(n_max):
         c = Pinv @ (x - d.ed)
         lo, hi = -p.V_max_v, p.V_max_v
-        # i_pred = c0 - q0 u in [-I, I];  ω_pred = c1 - q1 u >= 0
-        for (cc, qq, blo, bhi) in ((c[0], q[0], -p.I_max_a, p.I_max_a), (c[1], q[1], 0.0, np.inf)):
+        # i_pred = c0 - q0 u in [-I, I];  ω_pred = c1 - q1 u in [0, ω_cap] and within a step's
+        # acceleration of ω
+        w_lo, w_hi = max(0.0, x[1] - dw_cap), min(p.omega_cap_rad_s, x[1] + dw_cap)
+        for (cc, qq, blo, bhi) in ((c[0], q[0], -p.I_max_a, p.I_max_a), (c[1], q[1], w_lo, w_hi)):
             if qq > 0:
                 lo, hi = max(lo, (cc - bhi) / qq), min(hi, (cc - blo) / qq)
             elif qq < 0:
@@ -141,7 +151,7 @@ def _backward(d: DCDiscrete, n_max: int, omega_stop: float):
         xs.append(xp)
         us.append(u)
         x = xp
-        if xp[1] >= omega_stop:
+        if xp[1] >= omega_stop * (1.0 - 1e-12):
             break
     return np.array(xs), np.array(us)
 
@@ -151,8 +161,14 @@ def greedy_pieces(p: DCPlant, Ts: float) -> GreedyPieces:
     d = zoh(p, Ts)
     n_max = int(MAX_GREEDY_S / Ts)
     fx, fu = _forward(d, n_max)
-    bx, bu = _backward(d, n_max, omega_stop=1.02 * fx[-1, 1] + 1e-9)
-    return GreedyPieces(d=d, fx=fx, fu=fu, bx=bx, bu=bu, cruise=fx[-1, :2].copy())
+    bx, bu = _backward(d, n_max, omega_stop=min(1.02 * fx[-1, 1] + 1e-9, p.omega_cap_rad_s))
+    window = WINDOW
+    if math.isfinite(p.alpha_cap_rad_s2):
+        # braking at exactly the configured acceleration, built backwards from rest, rings up
+        # (the current that holds ω on the ramp oscillates, growing backwards) and stops after a
+        # few steps: the window then covers the whole braking ramp from top speed
+        window += int(math.ceil(fx[-1, 1] / (p.alpha_cap_rad_s2 * Ts)))
+    return GreedyPieces(d=d, fx=fx, fu=fu, bx=bx, bu=bu, cruise=fx[-1, :2].copy(), window=window)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -174,9 +190,27 @@ def _window_matrix(p: DCPlant, Ts: float, W: int):
     lb = np.empty(nxv + W)
     ub = np.empty(nxv + W)
     lb[:nxv].reshape(-1, 3)[:] = [-p.I_max_a, 0.0, -np.inf]
-    ub[:nxv].reshape(-1, 3)[:] = [p.I_max_a, np.inf, np.inf]
+    ub[:nxv].reshape(-1, 3)[:] = [p.I_max_a, p.omega_cap_rad_s, np.inf]
     lb[nxv:], ub[nxv:] = -p.V_max_v, p.V_max_v
-    return A, lb, ub
+    return A, lb, ub, accel_rows(p, Ts, W, 3 * W + W, -3)
+
+
+def accel_rows(p: DCPlant, Ts: float, n_steps: int, n_vars: int, first: int):
+    """``(A_ub, d)``: the configured acceleration limit as rows ``A_ub z ≤ b`` over variables whose
+    speeds are ``z[first + 1 + 3 j]`` for the states j = 0..n_steps (state 0 is ``first``'s; with
+    ``first = -3`` it is fixed outside the vector: its speed enters ``b`` through ``d``, which
+    holds each row's coefficient on it). None when no acceleration limit is configured."""
+    if not math.isfinite(p.alpha_cap_rad_s2):
+        return None
+    rows = np.arange(n_steps)
+    col_next = first + 1 + 3 * (rows + 1)
+    col_prev = first + 1 + 3 * rows
+    D = sp.csr_matrix((np.ones(n_steps), (rows, col_next)), shape=(n_steps, n_vars))
+    inside = col_prev >= 0
+    D = D - sp.csr_matrix((np.ones(inside.sum()), (rows[inside], col_prev[inside])),
+                          shape=(n_steps, n_vars))
+    d = np.where(inside, 0.0, -1.0)          # ω_0's coefficient, when ω_0 is fixed outside
+    return sp.vstack([D, -D]).tocsr(), np.concatenate([d, -d])
 
 
 def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: int,
@@ -184,7 +218,7 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     """max θ_W (≤ theta_cap) over W steps from x0 to (i, ω) = x_end_iw. Returns (θ_W, X (W+1,3),
     U (W,)) or None when infeasible."""
     d = zoh(p, Ts)
-    A, lb, ub = _window_matrix(p, Ts, W)
+    A, lb, ub, acc = _window_matrix(p, Ts, W)
     nxv = 3 * W
     b = np.empty(nxv + 2)
     b[:nxv] = np.tile(d.ed, W)
@@ -195,7 +229,14 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     ub = ub.copy()
     if np.isfinite(theta_cap):
         ub[nxv - 1] = theta_cap
-    res = linprog(c, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]), method="highs")
+    A_ub = b_ub = None
+    if acc is not None:                  # |ω_{k+1} − ω_k| ≤ α_cap Ts, ω_0 = x0's
+        A_ub, coef = acc
+        b_ub = p.alpha_cap_rad_s2 * Ts - coef * x0[1]
+    # a long window (the braking ramp of a configured acceleration) is a degenerate LP on which
+    # the interior point is 4x faster than the simplex (0.4 s against 1.7 s at 1048 steps)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]),
+                  method="highs-ipm" if W > 2 * WINDOW else "highs")
     if res.status != 0:
         return None
     z = res.x
@@ -203,9 +244,10 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     return float(Xw[-1, 2]), Xw, z[nxv:]
 
 
-def _split(g: GreedyPieces, N: int, window: int = WINDOW) -> "tuple[int, int, int]":
+def _split(g: GreedyPieces, N: int, window: "int | None" = None) -> "tuple[int, int, int]":
     """(a0, W, b0): greedy steps before the window, window length, greedy steps after it."""
     nb = len(g.bx) - 1
+    window = g.window if window is None else window
     W = min(window, N)
     if N <= window + 2:
         return 0, N, 0
@@ -242,9 +284,13 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
 
     For a given N the crossing a_c = min{a : ω_fwd(a) ≥ ω_back(N − a)} is found by bisection (the
     difference grows with a), and the joined distance grows with N: bisection again."""
-    nb = len(g.bx) - 1
-    nf = len(g.fx) - 1
     fx, bx = g.fx, g.bx
+    if g.window > WINDOW:
+        # the backward piece stopped early (a configured acceleration): brake as the forward
+        # piece accelerates, both at that acceleration
+        bx = fx * np.array([1.0, 1.0, -1.0])
+    nb = len(bx) - 1
+    nf = len(fx) - 1
     step = fx[nf, 2] - fx[nf - 1, 2] if nf >= 1 else 0.0
 
     def wf(a):
@@ -296,7 +342,7 @@ def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     return estimate_steps_plant(p, Ts, abs(distance_rad))
 
 
-def _capped(p: DCPlant, Ts: float, X: float, N: int, window: int = WINDOW):
+def _capped(p: DCPlant, Ts: float, X: float, N: int, window: "int | None" = None):
     """The window LP for exactly X in N steps: (states, inputs) or None if N is too short, or if
     X lies below what the window can shed from the family's farthest reach."""
     g = greedy_pieces(p, float(Ts))
@@ -306,7 +352,7 @@ def _capped(p: DCPlant, Ts: float, X: float, N: int, window: int = WINDOW):
     target = X + g.bx[b0, 2]
     out = _window_lp(p, Ts, g.fwd(a0), g.bx[b0, :2], W, theta_cap=target)
     if out is None or out[0] < target - 1e-9 * max(X, 1.0):
-        if out is not None and window == WINDOW:
+        if out is not None and window in (None, g.window):
             g.memo.setdefault(N, out[0] - g.bx[b0, 2])
         return None
     _, Xw, Uw = out
@@ -321,7 +367,7 @@ def _reaching(p: DCPlant, Ts: float, X: float, N: int):
     speed per step of N, more than a short window can shed when the braking is weak — a
     downward move with gravity — so the capped LP at the fewest N can need a wider window; at
     W = N it is the LP over the whole horizon, whose reachable distances are an interval)."""
-    W = WINDOW
+    W = greedy_pieces(p, float(Ts)).window
     while True:
         sol = _capped(p, Ts, X, N, W)
         if sol is not None or W >= N:
@@ -345,7 +391,7 @@ def _ot_search(p: DCPlant, Ts: float, X: float):
             sol = _reaching(p, Ts, X, N)
             break
         N += 1
-        if N > n_est + 2 * WINDOW + 100:
+        if N > n_est + 2 * g.window + 100:
             raise RuntimeError(f"OT search for {X:.6g} rad found no feasible N near {n_est}")
         sol = _capped(p, Ts, X, N)
     while N > 1 and reach(p, Ts, N - 1) >= X - tol:    # estimate too long: step down
@@ -419,11 +465,17 @@ def reach_lp(p: DCPlant, Ts: float, N: int) -> float:
     lb = np.empty(n)
     ub = np.empty(n)
     lb[:nx].reshape(-1, 3)[:] = [-p.I_max_a, 0.0, -np.inf]
-    ub[:nx].reshape(-1, 3)[:] = [p.I_max_a, np.inf, np.inf]
+    ub[:nx].reshape(-1, 3)[:] = [p.I_max_a, p.omega_cap_rad_s, np.inf]
     lb[nx:], ub[nx:] = -p.V_max_v, p.V_max_v
     c = np.zeros(n)
     c[3 * N + 2] = -1.0
-    res = linprog(c, A_eq=Aeq, b_eq=beq, bounds=np.column_stack([lb, ub]), method="highs")
+    A_ub = b_ub = None
+    acc = accel_rows(p, Ts, N, n, 0)
+    if acc is not None:
+        A_ub, coef = acc
+        b_ub = np.full(A_ub.shape[0], p.alpha_cap_rad_s2 * Ts)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=Aeq, b_eq=beq, bounds=np.column_stack([lb, ub]),
+                  method="highs")
     return -res.fun if res.status == 0 else -np.inf
 
 

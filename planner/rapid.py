@@ -14,6 +14,8 @@ readable reason, and ``planner.replan`` keeps the conventional G00:
 * current and voltage within the motor's limits at every sample (DC: ``|i| ≤ I_max``,
   ``|v| ≤ V_max``; PMSM: current vector ``≤ I_max``, voltage vector ``≤ 2/3·V_dc``, the SVPWM
   hexagon's corner — the solver enforces its own tighter polygon), within a relative 1e-6;
+* speed and acceleration (per step, as the trajectories record it) within the axis's configured
+  ``rapid_mm_min`` / ``accel_mm_s2`` at every sample, where the machine file sets them;
 * every axis moves monotonically, so the tool path stays inside the box of the end points;
 * never slower than the machine's G00 (``planner.conventional.rapid_trajectories``). Two
   exceptions, stated in the check text, both a G00 reference that no drive can execute: a
@@ -250,6 +252,27 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
             raise PlanRejected(f"axis {name} voltage {v[k]:.4f} V exceeds {V:g} V at "
                                f"t = {tr.t_s[k]:.4f} s")
     checks.append("current and voltage within limits at every sample")
+    configured = False
+    for name, tr in plan.trajectories.items():
+        axis = machine.axes[name]
+        if axis.rapid_mm_min is not None:
+            configured = True
+            v_max = axis.rapid_mm_min / 60.0
+            v = np.abs(tr.speed_mm_s)
+            if v.max() > v_max * (1 + LIMIT_RTOL) + 1e-9:
+                k = int(v.argmax())
+                raise PlanRejected(f"axis {name} speed {v[k]:.4f} mm/s exceeds its configured "
+                                   f"{v_max:g} mm/s at t = {tr.t_s[k]:.4f} s")
+        if axis.accel_mm_s2 is not None:
+            configured = True
+            a = np.abs(tr.alpha_rad_s2) / axis.rad_per_mm
+            if a.max() > axis.accel_mm_s2 * (1 + LIMIT_RTOL) + 1e-9:
+                k = int(a.argmax())
+                raise PlanRejected(f"axis {name} acceleration {a[k]:.4f} mm/s² exceeds its "
+                                   f"configured {axis.accel_mm_s2:g} mm/s² at t = "
+                                   f"{tr.t_s[k]:.4f} s")
+    if configured:
+        checks.append("speed and acceleration within the configured axis limits at every sample")
     for name, tr in plan.trajectories.items():
         d = end[name] - start[name]
         steps = np.diff(tr.position_mm)

@@ -227,3 +227,54 @@ def test_downward_z_moves_whose_fewest_steps_overshoot_the_window(thesis, start_
     N = round(plan.duration_s / thesis.sample_time_s)
     assert dc_ot.reach_lp(p, thesis.sample_time_s, N) >= abs(X) > dc_ot.reach_lp(
         p, thesis.sample_time_s, N - 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The machine's configured axis limits (rapid_mm_min, accel_mm_s2)
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def limited():
+    """thesis-dc with LinuxCNC-like axis limits, 50 mm/s and 500 mm/s², far below the motors'."""
+    m = planner.load_machine("thesis-dc")
+    return replace(m, axes={n: replace(a, rapid_mm_min=3000.0, accel_mm_s2=500.0)
+                            for n, a in m.axes.items()})
+
+
+def test_configured_axis_limits_bind_ot_and_oe(limited):
+    start, end = {"x": 0.0, "y": 0.0, "z": 5.0}, {"x": 60.0, "y": 45.0, "z": 5.0}
+    plan = plan_rapid(limited, start, end)
+    _assert_safe(limited, plan, start, end)
+    assert plan.roles == {"x": "OT", "y": "OE", "z": "still"}
+    for name, tr in plan.trajectories.items():
+        ax = limited.axes[name]
+        assert np.abs(tr.speed_mm_s).max() <= 50.0 * (1 + 1e-9)
+        assert np.abs(tr.alpha_rad_s2).max() / ax.rad_per_mm <= 500.0 * (1 + 1e-9)
+    assert any("configured axis limits" in c for c in plan.checks)
+    # OT is the closed-form trapezoid d/v + v/a within one step: the motor is far stronger
+    Ts = limited.sample_time_s
+    assert abs(plan.duration_s - (60.0 / 50.0 + 50.0 / 500.0)) <= Ts + 1e-12
+    # the OE axis's speed limit binds too (45 mm in 1.3 s: a free cubic would peak at 52 mm/s)
+    assert np.abs(plan.trajectories["y"].speed_mm_s).max() >= 50.0 * (1 - 1e-6)
+
+
+def test_configured_limits_in_the_checks(limited, thesis):
+    # a plan made without the limits breaks them: the check refuses it
+    start, end = {"x": 0.0, "y": 0.0}, {"x": 20.0, "y": 5.0}
+    plan = plan_rapid(thesis, start, end)
+    _, conv = rapid_trajectories(limited, start, end)
+    with pytest.raises(PlanRejected, match="configured 50 mm/s"):
+        check_plan(limited, plan, conv)
+    only_accel = replace(limited, axes={n: replace(a, rapid_mm_min=None)
+                                        for n, a in limited.axes.items()})
+    with pytest.raises(PlanRejected, match="configured 500 mm/s²"):
+        check_plan(only_accel, plan, conv)
+
+
+def test_configured_limits_ot_is_the_fewest_steps(limited):
+    x = limited.axes["x"]
+    Ts = limited.sample_time_s
+    X = 12.0 * x.rad_per_mm
+    N = dc_ot.min_steps(x, X, Ts)
+    p, _ = dc_common.oriented_plant(x, X)
+    assert dc_ot.reach_lp(p, Ts, N) >= X > dc_ot.reach_lp(p, Ts, N - 1)
