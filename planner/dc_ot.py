@@ -27,6 +27,7 @@ in ``N`` steps of ``Ts`` under the ZOH model and the limits of ``planner.dc_oe``
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -213,6 +214,68 @@ def accel_rows(p: DCPlant, Ts: float, n_steps: int, n_vars: int, first: int):
     return sp.vstack([D, -D]).tocsr(), np.concatenate([d, -d])
 
 
+class _WindowModel:
+    """The window LP of one (plant, Ts, W) kept in HiGHS between calls: only the right-hand side
+    (the start and end states) and θ_W's bound change, and the dual simplex restarts from the
+    last basis (0.3 ms a solve against 5 ms through ``scipy.optimize.linprog``)."""
+
+    def __init__(self, p: DCPlant, Ts: float, W: int):
+        import highspy
+        A, lb, ub, acc = _window_matrix(p, Ts, W)
+        self.n_eq = A.shape[0]
+        rows = A if acc is None else sp.vstack([A, acc[0]]).tocsc()
+        inf = highspy.kHighsInf
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = rows.shape[1], rows.shape[0]
+        c = np.zeros(rows.shape[1])
+        c[3 * W - 1] = -1.0
+        lp.col_cost_ = c
+        lp.col_lower_ = np.where(np.isfinite(lb), lb, -inf)
+        lp.col_upper_ = np.where(np.isfinite(ub), ub, inf)
+        lp.row_lower_ = np.zeros(rows.shape[0])
+        lp.row_upper_ = np.zeros(rows.shape[0])
+        if acc is not None:
+            lp.row_lower_[self.n_eq:] = -inf
+        rows = rows.tocsc()
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = rows.indptr
+        lp.a_matrix_.index_ = rows.indices
+        lp.a_matrix_.value_ = rows.data
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        self.h.passModel(lp)
+        self.optimal = highspy.HighsModelStatus.kOptimal
+        self.theta_col = 3 * W - 1
+        self.theta_ub = float(lp.col_upper_[self.theta_col])
+        self.acc = acc
+        self.rows_eq = np.arange(self.n_eq, dtype=np.int32)
+        self.rows_ub = np.arange(self.n_eq, rows.shape[0], dtype=np.int32)
+        self.lock = threading.Lock()
+
+    def solve(self, b_eq: np.ndarray, b_ub: "np.ndarray | None", theta_cap: float):
+        """The LP's solution vector, or None when it is not optimal (infeasible)."""
+        with self.lock:
+            h = self.h
+            h.changeRowsBounds(self.n_eq, self.rows_eq, b_eq, b_eq)
+            if b_ub is not None:
+                h.changeRowsBounds(len(b_ub), self.rows_ub, np.full(len(b_ub), -np.inf), b_ub)
+            h.changeColBounds(self.theta_col, -np.inf,
+                              min(theta_cap, self.theta_ub) if np.isfinite(theta_cap)
+                              else self.theta_ub)
+            h.run()
+            if h.getModelStatus() != self.optimal:
+                return None
+            return np.array(h.getSolution().col_value)
+
+
+@lru_cache(maxsize=64)
+def _window_model(p: DCPlant, Ts: float, W: int) -> "_WindowModel | None":
+    try:
+        return _WindowModel(p, Ts, W)
+    except ImportError:                    # pragma: no cover - highspy is a dependency
+        return None
+
+
 def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: int,
                theta_cap: float = np.inf):
     """max θ_W (≤ theta_cap) over W steps from x0 to (i, ω) = x_end_iw. Returns (θ_W, X (W+1,3),
@@ -224,22 +287,28 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     b[:nxv] = np.tile(d.ed, W)
     b[:3] += d.Ad @ x0
     b[nxv:] = x_end_iw
-    c = np.zeros(nxv + W)
-    c[nxv - 1] = -1.0
-    ub = ub.copy()
-    if np.isfinite(theta_cap):
-        ub[nxv - 1] = theta_cap
     A_ub = b_ub = None
     if acc is not None:                  # |ω_{k+1} − ω_k| ≤ α_cap Ts, ω_0 = x0's
         A_ub, coef = acc
         b_ub = p.alpha_cap_rad_s2 * Ts - coef * x0[1]
-    # a long window (the braking ramp of a configured acceleration) is a degenerate LP on which
-    # the interior point is 4x faster than the simplex (0.4 s against 1.7 s at 1048 steps)
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]),
-                  method="highs-ipm" if W > 2 * WINDOW else "highs")
-    if res.status != 0:
-        return None
-    z = res.x
+    model = _window_model(p, float(Ts), W) if W <= 2 * WINDOW else None
+    if model is not None:
+        z = model.solve(b, b_ub, theta_cap)
+        if z is None:
+            return None
+    else:
+        c = np.zeros(nxv + W)
+        c[nxv - 1] = -1.0
+        ub = ub.copy()
+        if np.isfinite(theta_cap):
+            ub[nxv - 1] = theta_cap
+        # a long window (the braking ramp of a configured acceleration) is a degenerate LP on
+        # which the interior point is 4x faster than the simplex (0.4 s against 1.7 s, 1048 steps)
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]),
+                      method="highs-ipm" if W > 2 * WINDOW else "highs")
+        if res.status != 0:
+            return None
+        z = res.x
     Xw = np.vstack([x0, z[:nxv].reshape(-1, 3)])
     return float(Xw[-1, 2]), Xw, z[nxv:]
 
