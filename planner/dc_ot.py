@@ -215,9 +215,9 @@ def accel_rows(p: DCPlant, Ts: float, n_steps: int, n_vars: int, first: int):
 
 
 class _WindowModel:
-    """The window LP of one (plant, Ts, W) kept in HiGHS between calls: only the right-hand side
-    (the start and end states) and θ_W's bound change, and the dual simplex restarts from the
-    last basis (0.3 ms a solve against 5 ms through ``scipy.optimize.linprog``)."""
+    """The window LP of one (plant, Ts, W) built once in HiGHS: between calls only the right-hand
+    side (the start and end states) and θ_W's bound change (1-2 ms a solve against 5 ms through
+    ``scipy.optimize.linprog``, which rebuilds and checks the model every time)."""
 
     def __init__(self, p: DCPlant, Ts: float, W: int):
         import highspy
@@ -243,6 +243,7 @@ class _WindowModel:
         lp.a_matrix_.value_ = rows.data
         self.h = highspy.Highs()
         self.h.setOptionValue("output_flag", False)
+        self.h.setOptionValue("presolve", "off")   # a small LP: presolve costs more than it saves
         self.h.passModel(lp)
         self.optimal = highspy.HighsModelStatus.kOptimal
         self.theta_col = 3 * W - 1
@@ -262,6 +263,9 @@ class _WindowModel:
             h.changeColBounds(self.theta_col, -np.inf,
                               min(theta_cap, self.theta_ub) if np.isfinite(theta_cap)
                               else self.theta_ub)
+            # from the same start every time: the optimal inputs of this LP are not unique, and a
+            # start from the last call's basis would make the move depend on the calls before
+            h.clearSolver()
             h.run()
             if h.getModelStatus() != self.optimal:
                 return None
