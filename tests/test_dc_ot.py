@@ -99,3 +99,15 @@ def test_ot_double_integrator_limit_with_speed_limit():
     X = 50.0
     N = dc_ot.min_steps(axis, X, Ts)
     assert N * Ts == pytest.approx(X / V + V / A, rel=0.01)
+
+
+def test_ot_move_does_not_depend_on_the_solves_before():
+    # the window LP's optimal inputs are not unique: the solver must not pick among them by what
+    # it solved last (the plans of a program would then depend on their order)
+    dc_ot.clear_cache()
+    first = dc_ot.solve_ot(X_AXIS, 7.3, Ts).trajectory.current_a
+    for X in (2.1, 13.0, 7.31, 40.0):
+        dc_ot.solve_ot(X_AXIS, X, Ts)
+    dc_ot.clear_cache()
+    again = dc_ot.solve_ot(X_AXIS, 7.3, Ts).trajectory.current_a
+    np.testing.assert_array_equal(first, again)
