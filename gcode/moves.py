@@ -1,0 +1,319 @@
+"""Motion: the apply functions of G0/G1, arcs, splines, rigid tapping and canned cycles.
+
+Every path of the interpreter (the hot loop of ``gcode.line_shapes`` and the general block
+execution of ``gcode.block``) makes its moves here.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcode import arcs, cycles
+from gcode.modal import (CYCLES, G0, G1, G2, G3, G5, G5_1, G33_1, G73, G82, G83, G84, G86, G89,
+                         G93, g_name)
+from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Event, Feed, Rapid, Spindle
+from gcode.segment_build import new_arc, new_feed, new_rapid
+from gcode.state import ARC_OFFSET_LETTERS, AXIS_LETTERS
+
+
+#: Target words of a line that names no axis.
+NO_WORDS = (None,) * 6
+#: Offsets that change nothing, for G53 machine coordinates: ``v + -0.0 == v`` for every v
+#: (``-0.0`` included, which ``+ 0.0`` would turn into ``0.0``).
+MACHINE_FRAME = (-0.0,) * 6
+
+
+def linear_move(motion, start: tuple, words, feed_mm_min: float, line: int, u: float, off,
+                absolute: bool) -> "Rapid | Feed | list":
+    """The G0/G1 move of a line from ``start`` (its ``.end`` is the new position): the apply
+    function the hot loop, the hot block path and the general path share. With ``motion`` None,
+    only where the words take the machine (a list, mm / deg): the one definition of units,
+    G90/G91 and offsets, for every motion (``Motion._target``).
+
+    ``words`` are the X Y Z A B C words in program units (a number or its text, None for an axis
+    the line does not name); ``u`` mm per program unit (linear axes only, rotary axes are in
+    degrees); ``off`` the work + G92 + tool offsets (machine mm / deg); ``feed_mm_min`` the
+    modal feed (unused for G0). (One function, not a target function and a move function: a
+    call costs 1 % of a CAM program's run.)"""
+    t = list(start)
+    x, y, z, a, b, c = words
+    if x is not None:
+        v = float(x) * u
+        t[0] = v + off[0] if absolute else t[0] + v
+    if y is not None:
+        v = float(y) * u
+        t[1] = v + off[1] if absolute else t[1] + v
+    if z is not None:
+        v = float(z) * u
+        t[2] = v + off[2] if absolute else t[2] + v
+    if a is not None:
+        v = float(a)
+        t[3] = v + off[3] if absolute else t[3] + v
+    if b is not None:
+        v = float(b)
+        t[4] = v + off[4] if absolute else t[4] + v
+    if c is not None:
+        v = float(c)
+        t[5] = v + off[5] if absolute else t[5] + v
+    if motion is None:
+        return t
+    end = tuple(t)
+    if motion == G0:
+        return new_rapid(start, end, line)
+    return new_feed(start, end, feed_mm_min, line)
+
+
+class Motion:
+    """The motion methods of the interpreter (a mixin over ``MachineState``)."""
+
+    # ------------------------------------------------------------------------------ motion
+    def _target(self, vals: dict, g53: bool = False) -> list:
+        """Where a block's words take the machine (:func:`linear_move`), with what only the
+        general path has: G53 machine coordinates, lathe diameter X (G7), Fanuc U/V/W
+        incremental words and the LinuxCNC polar words ``@`` ``^``."""
+        u = self.u
+        off = self.off
+        absolute = self.absolute
+        get = vals.get
+        words = get("X"), get("Y"), get("Z"), get("A"), get("B"), get("C")
+        if g53:
+            if not absolute:
+                raise self._err("G53 cannot be used in incremental distance mode (G91)")
+            return linear_move(None, self.pos, words, 0.0, 0, u, MACHINE_FRAME, True)
+        if self.diameter_mode and words[0] is not None:
+            words = (words[0] / 2.0,) + words[1:]
+        t = linear_move(None, self.pos, words, 0.0, 0, u, off, absolute)
+        if self.fanuc:
+            for letter, i in (("U", 0), ("V", 1), ("W", 2)):
+                if letter in vals:
+                    t[i] += vals[letter] * u
+        if "@" in vals or "^" in vals:
+            if absolute:
+                px, py = self.pos[0] - off[0], self.pos[1] - off[1]
+                rad = vals["@"] * u if "@" in vals else math.hypot(px, py)
+                ang = vals["^"] if "^" in vals else math.degrees(math.atan2(py, px))
+                t[0] = rad * math.cos(math.radians(ang)) + off[0]
+                t[1] = rad * math.sin(math.radians(ang)) + off[1]
+            else:
+                rad = vals.get("@", 0.0) * u
+                ang = math.radians(vals.get("^", 0.0))
+                t[0] = self.pos[0] + rad * math.cos(ang)
+                t[1] = self.pos[1] + rad * math.sin(ang)
+        return t
+
+    def _move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
+        line = self.line
+        if motion == G0:
+            end = self._target(vals, g53)
+            self.out.append(new_rapid(tuple(self.pos), tuple(end), line, "g53" if g53 else "g0"))
+            self.pos = end
+            return
+        if motion in CYCLES:
+            self._cycle(motion, vals, wobj, prev)
+            return
+        if g53 and motion != G1:
+            raise self._err("G53 can only be used with G0 or G1")
+        feed, inverse = self._move_feed(vals) if motion != G33_1 else (0.0, False)
+        if motion == G1:
+            end = self._target(vals, g53)
+            if inverse:
+                feed = math.dist(self.pos[:3], end[:3]) * feed or \
+                    math.dist(self.pos[3:], end[3:]) * feed
+            self.out.append(new_feed(tuple(self.pos), tuple(end), feed, line, "g1", inverse))
+            self.pos = end
+        elif motion == G2 or motion == G3:
+            self._arc(motion == G2, vals, feed, inverse)
+        elif motion == G5 or motion == G5_1:
+            self._spline(motion, vals, feed, inverse)
+        elif motion == G33_1:
+            self._rigid_tap(vals)
+        else:
+            raise self._err(f"{g_name(motion)} motion is not supported")
+
+    def _move_feed(self, vals: dict) -> tuple[float, bool]:
+        if self.feed_mode == G93:
+            if "F" not in vals:
+                raise self._err("inverse time feed (G93) needs an F word on every feed move")
+            return vals["F"], True
+        feed = self._feed_out()
+        if feed <= 0.0:
+            if not self.lenient:
+                raise self._err("cannot do a feed move with zero feed rate (no F word yet)",
+                                hint="LinuxCNC refuses this; other controllers may use a "
+                                     "default (try --dialect grbl or fanuc)")
+            if not self.warned_missing_feed:
+                self.warned_missing_feed = True
+                self.out.append(Event("F", "feed move with no feed rate programmed; using "
+                                      f"{self.settings.missing_feed_mm_min:g} mm/min", self.line))
+            feed = self.settings.missing_feed_mm_min
+        return feed, False
+
+    def _arc(self, clockwise: bool, vals: dict, feed: float, inverse: bool) -> None:
+        plane = self.plane
+        a, b = PLANE_AXES[plane]
+        c = PLANE_NORMAL[plane]
+        start = self.pos
+        end = self._target(vals)
+        la, lb, lc = ARC_OFFSET_LETTERS[plane]
+        turns = 1
+        if "P" in vals:
+            p = vals["P"]
+            turns = round(p)
+            if abs(p - turns) > 1e-6 or turns < 1:
+                raise self._err(f"arc P (number of turns) must be a whole number >= 1 (P{p:g})")
+        if lc in vals and vals[lc] != 0.0:
+            if not self.lenient:
+                raise self._err(f"{lc} word given for an arc in the {plane.upper()} plane")
+            self.out.append(Event(lc, f"{lc} word ignored on an arc in the {plane.upper()} plane",
+                                  self.line))
+        try:
+            if "R" in vals:
+                if la in vals or lb in vals:
+                    raise self._err("arc with both R and I/J/K words")
+                center = arcs.center_r((start[a], start[b]), (end[a], end[b]), vals["R"] * self.u,
+                                       clockwise, inch=self.inch)
+            else:
+                if la not in vals and lb not in vals:
+                    raise self._err(f"arc needs {la}/{lb} centre offsets or R in the "
+                                    f"{plane.upper()} plane")
+                ia = vals.get(la, 0.0) * self.u
+                ib = vals.get(lb, 0.0) * self.u
+                if self.arc_absolute:
+                    ca = (ia + self.off[a]) if la in vals else start[a]
+                    cb = (ib + self.off[b]) if lb in vals else start[b]
+                else:
+                    ca, cb = start[a] + ia, start[b] + ib
+                center = arcs.center_ijk((start[a], start[b]), (end[a], end[b]), (ca, cb),
+                                         inch=self.inch)
+        except arcs.ArcError as exc:
+            raise self._err(str(exc)) from None
+        cpose = list(start)
+        cpose[a], cpose[b] = center
+        arc = new_arc(tuple(start), tuple(end), tuple(cpose), plane, clockwise, turns, feed,
+                      self.line, inverse)
+        if inverse:
+            length = arcs.arc_length_mm((start[a], start[b]), center, arc.sweep_rad,
+                                        end[c] - start[c])
+            arc = Arc(arc.start, arc.end, arc.center, plane, clockwise, turns, length * feed,
+                      self.line, True)
+        self.out.append(arc)
+        self.pos = end
+
+    def _rigid_tap(self, vals: dict) -> None:
+        """G33.1 rigid tapping (LinuxCNC RIGID_TAP): feed along Z to the bottom at pitch K x
+        spindle speed, reverse, and feed back out to the start (origin ``"g33.1"``)."""
+        if "K" not in vals:
+            raise self._err("G33.1 needs K (thread pitch)")
+        start = self.pos[:]
+        bottom = self._target(vals)
+        feed = vals["K"] * self.u * self.speed
+        if feed <= 0.0:
+            raise self._err("G33.1 needs the spindle speed S and a positive pitch K")
+        self.out.append(Feed(tuple(start), tuple(bottom), feed, self.line, "g33.1"))
+        if self.spindle_dir != "off":
+            self.out.append(Spindle("ccw" if self.spindle_dir == "cw" else "cw", self.speed,
+                                    self.line))
+        self.out.append(Feed(tuple(bottom), tuple(start), feed, self.line, "g33.1"))
+        if self.spindle_dir != "off":
+            self.out.append(Spindle(self.spindle_dir, self.speed, self.line))
+
+    def _spline(self, motion: int, vals: dict, feed: float, inverse: bool) -> None:
+        """G5 (cubic) / G5.1 (quadratic) splines in XY, as chords (origin ``"g5"``/``"g5.1"``):
+        the motion contract has no spline segment, and LinuxCNC itself prints only NURBS_FEED."""
+        if self.plane != "xy":
+            raise self._err(f"{g_name(motion)} splines need the XY plane (G17)")
+        start = self.pos[:]
+        end = self._target(vals)
+        u = self.u
+        if motion == G5_1:
+            if "I" not in vals and "J" not in vals:
+                raise self._err("G5.1 needs I and/or J (control point offset)")
+            c1 = (start[0] + vals.get("I", 0.0) * u, start[1] + vals.get("J", 0.0) * u)
+
+            def point(t):
+                s = 1 - t
+                return (s * s * start[0] + 2 * s * t * c1[0] + t * t * end[0],
+                        s * s * start[1] + 2 * s * t * c1[1] + t * t * end[1])
+        else:
+            if not ("P" in vals and "Q" in vals):
+                raise self._err("G5 needs P and Q (second control point offset)")
+            c1 = (start[0] + vals.get("I", 0.0) * u, start[1] + vals.get("J", 0.0) * u)
+            c2 = (end[0] + vals["P"] * u, end[1] + vals["Q"] * u)
+
+            def point(t):
+                s = 1 - t
+                return (s ** 3 * start[0] + 3 * s * s * t * c1[0] + 3 * s * t * t * c2[0]
+                        + t ** 3 * end[0],
+                        s ** 3 * start[1] + 3 * s * s * t * c1[1] + 3 * s * t * t * c2[1]
+                        + t ** 3 * end[1])
+        pieces = 8
+        origin = g_name(motion).lower()
+        prev = start
+        for k in range(1, pieces + 1):
+            t = k / pieces
+            if k == pieces:
+                nxt = end[:]
+            else:
+                x, y = point(t)
+                nxt = start[:]
+                nxt[0], nxt[1] = x, y
+                for i in range(2, 6):
+                    nxt[i] = start[i] + (end[i] - start[i]) * t
+            self.out.append(Feed(tuple(prev), tuple(nxt), feed, self.line, origin, inverse))
+            prev = nxt
+        self.pos = end
+
+    def _cycle(self, code: int, vals: dict, wobj: dict, prev) -> None:
+        """One canned-cycle block: the cycle's sticky words are checked and expanded first and
+        kept only when the moves have been made (a cycle that raises changes nothing but the
+        events it queued, which the caller drops)."""
+        a, b = PLANE_AXES[self.plane]
+        c = PLANE_NORMAL[self.plane]
+        letters = AXIS_LETTERS
+        la, lb, lc = letters[a], letters[b], letters[c]
+        u = self.u
+        first = prev != code
+        z, r, p, q = self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q
+        if lc in vals:
+            z = vals[lc] * u
+        elif first:
+            raise self._err(f"{lc} value unspecified in {g_name(code)} canned cycle "
+                            f"({self.plane.upper()} plane)")
+        if "R" in vals:
+            r = vals["R"] * u
+        elif r is None or first and not self.lenient:
+            if r is None:
+                raise self._err(f"R clearance plane unspecified in {g_name(code)} canned cycle")
+        if code in (G82, G86, G89, G84):
+            if "P" in vals:
+                p = self._seconds(vals["P"], wobj.get("P"))
+            elif first and code != G84:
+                raise self._err(f"dwell time P missing with {g_name(code)}")
+            elif first:
+                p = 0.0
+        if code in (G73, G83):
+            if "Q" in vals:
+                q = vals["Q"] * u
+            elif first:
+                raise self._err(f"Q (peck depth) missing with {g_name(code)}")
+        repeats = vals.get("L", vals.get("K", 1.0) if self.fanuc else 1.0)
+        if repeats != int(repeats):
+            raise self._err("canned cycle repeat count L must be a whole number")
+        feed, inverse = self._move_feed(vals)
+        if self.diameter_mode and "X" in vals:
+            raise self._err("canned cycles in lathe diameter mode (G7) are not supported")
+        call = cycles.CycleCall(
+            code, vals[la] * u if la in vals else None, vals[lb] * u if lb in vals else None,
+            z, r, int(repeats), q, p, vals["@"] * u if "@" in vals else None, vals.get("^"))
+        il = self.cycle_il
+        if il is None:
+            il = self.pos[c]
+        pos = self.pos[:]               # (expand moves it)
+        try:
+            cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
+                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il)
+        except cycles.CycleError as exc:
+            raise self._err(str(exc)) from None
+        self.pos = pos
+        self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q, self.cycle_il = z, r, p, q, il
+
