@@ -1,0 +1,277 @@
+"""Material removal over a program's canonical motion: which moves cut, how much, and which cut air.
+
+``stock_pass(segments, stock, tools)`` walks the motion once, in program order, cutting every move
+(rapids too: a rapid that removes material is a crash, reported) out of a :class:`HeightField`. It
+keeps, per move, the removed volume and whether a feed move cut air — compact arrays indexed like
+``planner.replan``'s segments (the position in the motion stream) — plus warnings a machinist can
+act on. Memory is the height field plus 17 bytes per move.
+
+A feed move (G1, G2/G3) is **air** when it removes nothing and its tool passes at least
+``air_margin_mm + corner radius`` above the material under it everywhere along its path (the
+margin covers what the height field cannot resolve and the CAM's stock-to-leave); a surface that
+lies exactly on the tool's envelope (a repeated pass over its own cut) counts as passed. A move that
+grazes the material by less than the margin is not air.
+
+Removal is modelled for 3-axis milling only: a program that moves a rotary axis, or that looks like
+a lathe program (XZ motion only, arcs in G18), gets ``modelled = False`` and the reason; no
+volume is reported for it.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from energy.stock.tools import CuttingTool, ToolResolver
+from energy.stock.zmap import HeightField
+from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Feed, Rapid, ToolChange
+
+DEFAULT_RESOLUTION_MM = 0.25
+DEFAULT_AIR_MARGIN_MM = 1.0
+AUTO_MARGIN_MM = 1.0
+MAX_WARNINGS_PER_KIND = 10
+_ROTARY = (3, 4, 5)
+
+
+@dataclass(frozen=True, slots=True)
+class StockBox:
+    """The raw stock: ``x0 < x1``, ``y0 < y1``, ``z0 < z1`` in mm; ``auto`` when guessed."""
+    x0: float
+    y0: float
+    z0: float
+    x1: float
+    y1: float
+    z1: float
+    auto: bool = False
+
+    def as_tuple(self) -> "tuple[float, float, float, float, float, float]":
+        return (self.x0, self.y0, self.z0, self.x1, self.y1, self.z1)
+
+    @property
+    def volume_mm3(self) -> float:
+        return (self.x1 - self.x0) * (self.y1 - self.y0) * (self.z1 - self.z0)
+
+
+def parse_stock(text: str) -> "StockBox | str":
+    """``"X0,Y0,Z0,X1,Y1,Z1"`` -> :class:`StockBox`; ``"auto"`` -> ``"auto"``. Raises
+    ``ValueError`` saying what is accepted."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    parts = [p for p in text.replace(" ", "").split(",")]
+    try:
+        v = [float(p) for p in parts]
+    except ValueError:
+        v = []
+    if len(v) != 6 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"--stock {text!r}: expected six numbers X0,Y0,Z0,X1,Y1,Z1 (mm) or 'auto'")
+    x0, y0, z0, x1, y1, z1 = v
+    if not (x1 > x0 and y1 > y0 and z1 > z0):
+        raise ValueError(f"--stock {text!r}: the second corner must be above the first on every axis "
+                         f"(x1 > x0, y1 > y0, z1 > z0)")
+    return StockBox(x0, y0, z0, x1, y1, z1)
+
+
+@dataclass(slots=True)
+class StockResult:
+    """What the stock pass found. Per-move arrays are indexed by ``index`` (the motion position).
+
+    ``air`` is 1 for feed moves that cut air, 0 otherwise (rapids 0). ``modelled`` is ``False``
+    (with ``why_not``) when removal is not modelled for this program; then the arrays are empty."""
+    box: StockBox
+    resolution_mm: float
+    air_margin_mm: float
+    modelled: bool = True
+    why_not: str = ""
+    index: array = field(default_factory=lambda: array("q"))
+    removed_mm3: array = field(default_factory=lambda: array("d"))
+    air: array = field(default_factory=lambda: array("b"))
+    volume_removed_mm3: float = 0.0
+    warnings: "list[str]" = field(default_factory=list)
+    tools: "dict[str, str]" = field(default_factory=dict)       # tool -> description used
+    field_mm: "np.ndarray | None" = None                         # final heights (ny × nx)
+    swept_pieces: int = 0
+    air_segments: "set[int]" = field(default_factory=set)        # indices of air feeds
+
+    def removed_by_index(self) -> "dict[int, float]":
+        return dict(zip(self.index, self.removed_mm3))
+
+
+def _is_lathe(segments) -> bool:
+    """XZ motion only with arcs in G18 (and at least one of them): a turning program."""
+    moved_y = False
+    g18 = 0
+    other = 0
+    for s in segments:
+        if isinstance(s, (Rapid, Feed, Arc)):
+            if abs(s.end[1] - s.start[1]) > 1e-9:
+                moved_y = True
+            if isinstance(s, Arc):
+                if s.plane == "zx":
+                    g18 += 1
+                else:
+                    other += 1
+    return g18 > 0 and other == 0 and not moved_y
+
+
+def auto_box(segments, clearance_mm: "float | None", tools: ToolResolver) -> "StockBox | None":
+    """The box around the feed moves below the clearance height (tool reach plus
+    ``AUTO_MARGIN_MM`` around the tool centres in XY; top at Z0 when the cuts go below zero — the
+    CAM convention — else the highest cutting feed; bottom ``AUTO_MARGIN_MM`` under the deepest).
+    ``None`` when the program has no such feed."""
+    xs, ys, zs = [], [], []
+    reach = 0.0
+    tool = None
+    for s in segments:
+        if isinstance(s, ToolChange):
+            tool = s.tool
+            continue
+        if not isinstance(s, (Feed, Arc)):
+            continue
+        for p in (s.start, s.end):
+            if clearance_mm is None or p[2] < clearance_mm - 1e-9:
+                xs.append(p[0])
+                ys.append(p[1])
+                zs.append(p[2])
+        if isinstance(s, Arc):
+            r = s.radius_mm
+            i, j = PLANE_AXES[s.plane]
+            if (i, j) == (0, 1) and (clearance_mm is None or s.start[2] < clearance_mm):
+                xs += [s.center[0] - r, s.center[0] + r]
+                ys += [s.center[1] - r, s.center[1] + r]
+        reach = max(reach, tools.tool(tool, s.line).radius_mm)
+    if not zs:
+        return None
+    m = reach + AUTO_MARGIN_MM
+    zmin = min(zs)
+    top = 0.0 if zmin < 0.0 else max(zs)
+    if top <= zmin:
+        top = zmin + AUTO_MARGIN_MM
+    return StockBox(min(xs) - m, min(ys) - m, zmin - AUTO_MARGIN_MM, max(xs) + m, max(ys) + m, top,
+                    auto=True)
+
+
+def arc_points(seg: Arc, tol_mm: float) -> np.ndarray:
+    """Tool-tip points along an arc (n × 3, mm), chords within ``tol_mm`` of the circle."""
+    i, j = PLANE_AXES[seg.plane]
+    k = PLANE_NORMAL[seg.plane]
+    r = seg.radius_mm
+    sweep = seg.sweep_rad
+    if r <= tol_mm:
+        n = 1
+    else:
+        step = 2.0 * math.acos(max(-1.0, 1.0 - tol_mm / r))
+        n = max(1, int(math.ceil(abs(sweep) / step)))
+    a0 = math.atan2(seg.start[j] - seg.center[j], seg.start[i] - seg.center[i])
+    t = np.linspace(0.0, 1.0, n + 1)
+    pts = np.empty((n + 1, 3))
+    pts[:, i] = seg.center[i] + r * np.cos(a0 + sweep * t)
+    pts[:, j] = seg.center[j] + r * np.sin(a0 + sweep * t)
+    pts[:, k] = seg.start[k] + (seg.end[k] - seg.start[k]) * t
+    pts[0] = seg.start[:3]
+    pts[-1] = seg.end[:3]
+    return pts
+
+
+class _Warnings:
+    def __init__(self):
+        self.lines: dict[str, list[int]] = {}
+        self.text: dict[str, str] = {}
+
+    def add(self, kind: str, line: int, text: str) -> None:
+        got = self.lines.setdefault(kind, [])
+        if not got:
+            self.text[kind] = text
+        got.append(line)
+
+    def render(self) -> "list[str]":
+        out = []
+        for kind, lines in self.lines.items():
+            if lines == [0]:
+                out.append(self.text[kind])
+                continue
+            shown = ", ".join(str(n) for n in lines[:MAX_WARNINGS_PER_KIND])
+            more = f" and {len(lines) - MAX_WARNINGS_PER_KIND} more" if len(lines) > MAX_WARNINGS_PER_KIND else ""
+            out.append(f"{self.text[kind]} (line{'s' if len(lines) > 1 else ''} {shown}{more})")
+        return out
+
+
+def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
+               resolution_mm: float = DEFAULT_RESOLUTION_MM,
+               air_margin_mm: float = DEFAULT_AIR_MARGIN_MM,
+               keep_field: bool = True) -> StockResult:
+    """Cut the program's moves out of ``box``; see the module docstring.
+
+    ``segments`` must be a sequence when removal may not apply (the lathe check looks at all of
+    it first); any iterable otherwise."""
+    result = StockResult(box=box, resolution_mm=resolution_mm, air_margin_mm=air_margin_mm)
+    seq = segments if isinstance(segments, (list, tuple)) else list(segments)
+    if _is_lathe(seq):
+        result.modelled = False
+        result.why_not = ("looks like a lathe program (XZ motion, arcs in G18): material removal "
+                          "is modelled for 3-axis milling only")
+        return result
+    hf = HeightField(box.as_tuple(), resolution_mm)
+    warn = _Warnings()
+    out = np.empty(3)
+    tool_no = None
+    tool: "CuttingTool | None" = None
+    seen_tools: dict[str, str] = {}
+    tol = 0.25 * resolution_mm
+    dx, dy = box.x1 - box.x0, box.y1 - box.y0
+    for index, seg in enumerate(seq):
+        if isinstance(seg, ToolChange):
+            tools.at_tool_change(seg.tool, seg.line)
+            tool_no = seg.tool
+            tool = None
+            continue
+        if not isinstance(seg, (Rapid, Feed, Arc)):
+            continue
+        if any(abs(seg.end[a] - seg.start[a]) > 1e-9 for a in _ROTARY):
+            result.modelled = False
+            result.why_not = (f"line {seg.line} moves a rotary axis: material removal is modelled "
+                              f"for 3-axis milling only")
+            result.index, result.removed_mm3, result.air = array("q"), array("d"), array("b")
+            result.air_segments = set()
+            return result
+        if tool is None:
+            tool = tools.tool(tool_no, seg.line)
+            name = f"T{tool_no}" if tool_no is not None else "T-"
+            if name not in seen_tools:
+                seen_tools[name] = (f"{tool.diameter_mm:g} mm {tool.shape}"
+                                    + (f" r{tool.corner_radius_mm:g}" if tool.shape == "bull" else "")
+                                    + f" ({tool.source})")
+                if tool.diameter_mm > min(dx, dy):
+                    warn.add(f"big{name}", seg.line,
+                             f"{name} ({tool.diameter_mm:g} mm) is wider than the stock "
+                             f"({dx:g} x {dy:g} mm)")
+        margin = air_margin_mm + tool.corner_radius_mm
+        out[0], out[1], out[2] = 0.0, math.inf, math.inf
+        if isinstance(seg, Arc):
+            pts = arc_points(seg, tol)
+        else:
+            pts = np.array((seg.start[:3], seg.end[:3]), dtype=np.float64)
+        result.swept_pieces += hf.sweep_points(pts, out, tool.radius_mm, tool.corner_radius_mm)
+        removed = float(out[0])
+        is_air = (not isinstance(seg, Rapid)) and removed == 0.0 and out[1] >= margin
+        if isinstance(seg, Rapid) and removed > 0.0:
+            warn.add("rapid", seg.line, "a rapid (G0) cuts the stock: a crash on a real machine")
+        if out[2] < box.z0 - 1e-6:
+            warn.add("floor", seg.line, f"the tool goes below the stock's bottom (Z{box.z0:g} mm)")
+        result.index.append(index)
+        result.removed_mm3.append(removed)
+        result.air.append(1 if is_air else 0)
+        if is_air:
+            result.air_segments.add(index)
+        result.volume_removed_mm3 += removed
+    if result.volume_removed_mm3 == 0.0:
+        warn.add("untouched", 0, "the program never touches the stock: check --stock "
+                 "(the box is in the coordinates `offcut motion` prints)")
+    result.warnings = tools.warnings + warn.render()
+    result.tools = seen_tools
+    if keep_field:
+        result.field_mm = hf.h
+    return result

@@ -1,0 +1,227 @@
+"""The stock as a height field (z-map) and the swept-tool kernel that cuts it.
+
+The stock is an axis-aligned box ``[x0, x1] × [y0, y1] × [z0, z1]`` (mm, the motion's coordinates).
+Its top surface is a grid of ``res_mm`` square cells, each holding the height of the material at
+the cell's centre (``float64``; ``z0`` = cut through). A tool move is a straight 3-D line of the tool
+tip; the tool is a solid of revolution about a vertical axis: flat bottom of radius ``R - rc`` and a
+corner torus of radius ``rc`` (``rc = 0`` flat end mill, ``rc = R`` ball end mill), vertical above.
+
+For every cell whose centre lies within ``R`` of the move's XY projection, the tool's lowest point
+over that cell (its *envelope*) is the tip height at the closest point of the path plus the tool's
+profile at that distance; the kernel lowers the cell to it, adds the difference to the removed
+volume, and records how far above the material the envelope passed. A horizontal move's envelope
+is exact in this way; a move that changes Z is cut in pieces of at most ``res_mm / 2`` of Z each (a
+pure plunge is one disk at its lowest point), so the envelope is exact to that height.
+
+Cells count as material while above ``z0`` (a through cut leaves nothing to touch). The kernel also
+returns the smallest height of the tool's envelope above the material under it (its clearance; a
+surface lying exactly on the envelope — left there by the same tool passing the same way — does not
+count): a move with no removal and a clearance of at least a margin has cut air.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Heights closer than this (mm) count as equal (no removal, no contact).
+EPS_MM = 1e-9
+
+
+@njit(cache=True, inline="always")
+def _profile(d, R, rc):
+    """Height of the tool's surface above its tip at radial distance ``d`` (mm), ``d <= R``."""
+    if rc <= 0.0:
+        return 0.0
+    flat = R - rc
+    if d <= flat:
+        return 0.0
+    u = d - flat
+    s = rc * rc - u * u
+    return rc - math.sqrt(s if s > 0.0 else 0.0)
+
+
+@njit(cache=True)
+def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
+    ny, nx = h.shape
+    reach = R
+    dx = bx - ax
+    dy = by - ay
+    L2 = dx * dx + dy * dy
+    zlow = az if az < bz else bz
+    ylo = (ay if ay < by else by) - reach
+    yhi = (ay if ay > by else by) + reach
+    i0 = int(math.floor((ylo - y0) / res - 0.5)) + 1
+    i1 = int(math.floor((yhi - y0) / res - 0.5))
+    if i0 < 0:
+        i0 = 0
+    if i1 > ny - 1:
+        i1 = ny - 1
+    cell_area = res * res
+    for i in range(i0, i1 + 1):
+        yc = y0 + (i + 0.5) * res
+        # The XY span of the swept disk on this row (conservative: the path's span where it is
+        # within reach of the row, widened by the reach).
+        if abs(dy) > 1e-12:
+            ta = (yc - reach - ay) / dy
+            tb = (yc + reach - ay) / dy
+            if ta > tb:
+                ta, tb = tb, ta
+            if ta < 0.0:
+                ta = 0.0
+            if tb > 1.0:
+                tb = 1.0
+            if ta > tb:
+                continue
+            xa = ax + ta * dx
+            xb = ax + tb * dx
+        else:
+            xa = ax
+            xb = bx
+        xlo = (xa if xa < xb else xb) - reach
+        xhi = (xa if xa > xb else xb) + reach
+        j0 = int(math.floor((xlo - x0) / res - 0.5)) + 1
+        j1 = int(math.floor((xhi - x0) / res - 0.5))
+        if j0 < 0:
+            j0 = 0
+        if j1 > nx - 1:
+            j1 = nx - 1
+        for j in range(j0, j1 + 1):
+            xc = x0 + (j + 0.5) * res
+            if L2 > 0.0:
+                t = ((xc - ax) * dx + (yc - ay) * dy) / L2
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+            else:
+                t = 0.0
+            px = ax + t * dx - xc
+            py = ay + t * dy - yc
+            d = math.sqrt(px * px + py * py)
+            if d > R:
+                continue
+            z = zlow if plunge else az + t * (bz - az)
+            old = h[i, j]
+            env = z + _profile(d, R, rc)
+            if env < out[2]:
+                out[2] = env
+            if old <= z_floor + EPS_MM:
+                continue
+            c = env - old
+            # A surface that lies exactly on this envelope was left by this tool passing here
+            # before (a repeated pass): it is touched, not grazed.
+            if c < out[1] and not (-EPS_MM <= c <= EPS_MM):
+                out[1] = c
+            if env < old - EPS_MM:
+                new = env if env > z_floor else z_floor
+                out[0] += (old - new) * cell_area
+                h[i, j] = new
+
+
+@njit(cache=True)
+def sweep(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, out):
+    """Cut the straight tool-tip move A -> B into height field ``h`` (in place).
+
+    ``out`` (float64[3]) accumulates: ``[0]`` removed volume (mm³, added), ``[1]`` the smallest
+    clearance of the tool over material (mm, min-ed; negative where it cut), ``[2]`` the lowest
+    envelope height over the stock's XY (mm, min-ed). Returns the number of pieces swept."""
+    dz = bz - az
+    lxy = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+    if lxy <= 1e-9:
+        _piece(h, x0, y0, res, z_floor, ax, ay, az, ax, ay, bz, R, rc, True, out)
+        return 1
+    n = int(math.ceil(abs(dz) / (0.5 * res)))
+    if n < 1:
+        n = 1
+    for k in range(n):
+        t0 = k / n
+        t1 = (k + 1) / n
+        _piece(h, x0, y0, res, z_floor, ax + t0 * (bx - ax), ay + t0 * (by - ay), az + t0 * dz,
+               ax + t1 * (bx - ax), ay + t1 * (by - ay), az + t1 * dz, R, rc, False, out)
+    return n
+
+
+@njit(cache=True)
+def box_clearance(h, x0, y0, res, z_floor, xmin, xmax, ymin, ymax, z_bottom, reach):
+    """Smallest ``z_bottom - h`` over the material cells within ``reach`` of the XY box (mm):
+    how far a tool whose lowest point stays at or above ``z_bottom`` anywhere in the box clears the
+    stock (``+inf`` when no material is there)."""
+    ny, nx = h.shape
+    best = np.inf
+    i0 = max(0, int(math.floor((ymin - reach - y0) / res - 0.5)) + 1)
+    i1 = min(ny - 1, int(math.floor((ymax + reach - y0) / res - 0.5)))
+    j0 = max(0, int(math.floor((xmin - reach - x0) / res - 0.5)) + 1)
+    j1 = min(nx - 1, int(math.floor((xmax + reach - x0) / res - 0.5)))
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            v = h[i, j]
+            if v > z_floor + EPS_MM:
+                c = z_bottom - v
+                if c < best:
+                    best = c
+    return best
+
+
+class HeightField:
+    """The stock's top surface on a grid. ``box = (x0, y0, z0, x1, y1, z1)`` in mm; memory is
+    ``8 · nx · ny`` bytes (a 300 × 300 mm stock at 0.25 mm: 1.44 M cells, 11.5 MB)."""
+
+    MAX_CELLS = 64_000_000
+
+    def __init__(self, box: "tuple[float, float, float, float, float, float]", res_mm: float):
+        x0, y0, z0, x1, y1, z1 = (float(v) for v in box)
+        if not (x1 > x0 and y1 > y0 and z1 > z0):
+            raise ValueError(f"stock box must have x1 > x0, y1 > y0, z1 > z0, got {box}")
+        if not res_mm > 0.0:
+            raise ValueError(f"resolution must be > 0 mm, got {res_mm}")
+        nx = max(1, int(math.ceil((x1 - x0) / res_mm - 1e-9)))
+        ny = max(1, int(math.ceil((y1 - y0) / res_mm - 1e-9)))
+        if nx * ny > self.MAX_CELLS:
+            raise ValueError(f"a {x1 - x0:g} x {y1 - y0:g} mm stock at {res_mm:g} mm is "
+                             f"{nx * ny:,} cells (limit {self.MAX_CELLS:,}): use a coarser --resolution")
+        self.box = (x0, y0, z0, x1, y1, z1)
+        self.res_mm = float(res_mm)
+        # The grid covers whole cells from (x0, y0); cells are material only inside the box.
+        self.h = np.full((ny, nx), z1, dtype=np.float64)
+        self.initial_volume_mm3 = float(self.h.size) * res_mm * res_mm * (z1 - z0)
+
+    @property
+    def z_floor(self) -> float:
+        return self.box[2]
+
+    def sweep(self, a, b, radius_mm: float, corner_mm: float) -> "tuple[float, float, float, int]":
+        """Cut the tool-tip move ``a -> b`` (x, y, z mm): ``(removed_mm3, clearance_mm, lowest_mm,
+        pieces)``; clearance is ``+inf`` when the tool came nowhere near material."""
+        out = np.array([0.0, np.inf, np.inf])
+        n = sweep(self.h, self.box[0], self.box[1], self.res_mm, self.box[2],
+                  float(a[0]), float(a[1]), float(a[2]), float(b[0]), float(b[1]), float(b[2]),
+                  float(radius_mm), float(corner_mm), out)
+        return float(out[0]), float(out[1]), float(out[2]), int(n)
+
+    def sweep_points(self, pts: np.ndarray, out: np.ndarray, radius_mm: float, corner_mm: float) -> int:
+        """Cut along the rows of ``pts`` (n × 3 tool-tip points, mm), accumulating into ``out``
+        (``[removed_mm3, clearance_mm, lowest_mm]``, see :func:`sweep`); returns pieces swept."""
+        return int(sweep_polyline(self.h, self.box[0], self.box[1], self.res_mm, self.box[2], pts,
+                                  float(radius_mm), float(corner_mm), out))
+
+    def box_clearance(self, xmin, xmax, ymin, ymax, z_bottom, reach) -> float:
+        return float(box_clearance(self.h, self.box[0], self.box[1], self.res_mm, self.box[2],
+                                   float(xmin), float(xmax), float(ymin), float(ymax),
+                                   float(z_bottom), float(reach)))
+
+    def volume_mm3(self) -> float:
+        """Material left (mm³)."""
+        return float(np.sum(self.h - self.box[2])) * self.res_mm * self.res_mm
+
+
+@njit(cache=True)
+def sweep_polyline(h, x0, y0, res, z_floor, pts, R, rc, out):
+    """:func:`sweep` along consecutive points ``pts`` (n × 3, mm). Returns pieces swept."""
+    n = 0
+    for k in range(pts.shape[0] - 1):
+        n += sweep(h, x0, y0, res, z_floor, pts[k, 0], pts[k, 1], pts[k, 2],
+                   pts[k + 1, 0], pts[k + 1, 1], pts[k + 1, 2], R, rc, out)
+    return n
