@@ -87,6 +87,7 @@ class AuditResult:
     summary: dict
     top_rapids: "list[tuple[PlannedSegment, dict[str, dict[str, SimulatedAxis]]]]" = \
         field(default_factory=list)
+    stock: "object | None" = None       # energy.stock.StockResult when a stock was given
 
 
 def scaled_plant(machine: Machine, *, inertia_factor: float = 1.0) -> Machine:
@@ -158,11 +159,21 @@ class _DialectTap:
 def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None,
           on_segment: "OnSegment | None" = None, keep_top: int = 10,
           progress: "Progress | None" = None,
-          simulation: "SimulationOptions | None" = None) -> AuditResult:
+          simulation: "SimulationOptions | None" = None, stock=None) -> AuditResult:
     """Audit a program: ``path_or_source`` is a path, a ``gcode.Source`` or an iterable of canonical
-    segments; ``machine`` a :class:`Machine`, a preset name or a TOML path. Raises ``GCodeError`` /
-    ``MachineError`` for the user's mistakes."""
+    segments; ``machine`` a :class:`Machine`, a preset name or a TOML path. ``stock``: an
+    ``energy.stock.StockOptions`` to model the material removed (needs a path or a Source). Raises
+    ``GCodeError`` / ``MachineError`` for the user's mistakes."""
     machine = _resolve_machine(machine)
+    stock_result = None
+    if stock is not None:
+        from energy.stock.audit import run_stock_pass
+        stock_result = run_stock_pass(path_or_source, stock, dialect=dialect,
+                                      clearance_mm=getattr(replan_options, "clearance_mm", None))
+        if stock.replan_air_cuts and stock_result.replannable_air:
+            from planner.replan import ReplanOptions
+            replan_options = replace(replan_options or ReplanOptions(),
+                                     air_feeds=frozenset(stock_result.replannable_air))
     sim_opts = simulation or SimulationOptions()
     plant = sim_opts.plant or machine
     dt = machine.sample_time_s
@@ -187,9 +198,16 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     if progress is not None:
         done = max(total_lines, run.last_line)
         progress(done, done)
+    if stock_result is not None:
+        from energy.accounts import segment_table
+        from energy.stock.audit import add_cutting_energy, stock_summary
+        block = stock_summary(stock_result, segment_table(accounts), machine, stock.material)
+        add_cutting_energy(summary, block)
+        summary["stock"] = block
     top_rapids = [item[2] for item in sorted(run.top, key=lambda it: (-it[0], it[1]))]
     return AuditResult(path=label, machine=machine, dialect=tap.dialect, segments=run.records,
-                       accounts=accounts, summary=summary, top_rapids=top_rapids)
+                       accounts=accounts, summary=summary, top_rapids=top_rapids,
+                       stock=stock_result)
 
 
 #: A batch of segments is simulated in one kernel call per axis and version once it holds this

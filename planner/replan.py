@@ -33,7 +33,9 @@ class ReplanOptions:
     or above this feed as rapids (``"fast-feed"``; ``None`` = off). ``clearance_mm``: the safe Z for
     traverses (``None`` = the machine's, else from the program). ``plan``: solve OT/OE for eligible
     rapids (``False`` = classify only, e.g. for a quick audit). ``prepass``: find the program-wide
-    clearance first when the motion is a list.
+    clearance first when the motion is a list. ``air_feeds``: motion indices of feed moves (G1/G2/G3)
+    that a stock model found to cut air with their whole box of end points clear of the stock
+    (``energy.stock``): they are planned like rapids (``"air-feed"``), whatever their height.
     """
     allow_retract: bool = False
     allow_approach: bool = False
@@ -41,6 +43,7 @@ class ReplanOptions:
     clearance_mm: "float | None" = None
     plan: bool = True
     prepass: bool = True
+    air_feeds: frozenset = frozenset()
 
 
 def _pose_mm(machine: Machine, pose) -> "dict[str, float]":
@@ -81,7 +84,16 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                              tool=tool)
         is_fast_feed = (isinstance(seg, Feed) and opts.fast_feed_mm_min is not None
                         and seg.feed_mm_min >= opts.fast_feed_mm_min)
-        if isinstance(seg, Rapid) or is_fast_feed:
+        is_air_feed = isinstance(seg, (Feed, Arc)) and index in opts.air_feeds
+        if is_air_feed:
+            out.rapid_class = "air-feed"
+            out.reason = "feed that cuts air, its box clear of the stock (--replan-air-cuts)"
+            out.eligible = True
+            if opts.plan:
+                plan, why = _plan(machine, seg)
+                out.plan = plan
+                out.reason = f"{out.reason}; replanned" if plan is not None else f"{out.reason}; {why}"
+        elif isinstance(seg, Rapid) or is_fast_feed:
             clearance = tracker.clearance_mm if tracker is not None else fixed
             c = classify_move(seg.start, seg.end, clearance, allow_retract=opts.allow_retract,
                               allow_approach=opts.allow_approach, home_z_mm=home_z)

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from energy.cli import UsageError, add_dialect_option, input_program
+from energy.cli.stock_options import add_stock_options, stock_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -41,6 +42,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="sample rate of the MCAP log's drive channels in Hz (default: %(default)g)")
     add_replan_options(p, "replanning opt-ins (moves whose path may matter are left alone "
                           "unless asked)")
+    add_stock_options(p)
     p.add_argument("--top", metavar="N", type=int, default=10,
                    help="rapids with the largest saving shown with plots in the report "
                         "(default: %(default)s)")
@@ -114,6 +116,11 @@ def write_csv(result, path: Path) -> None:
     from energy.accounts import segment_table
     from gcode.atomic_file import atomic_output
     table = segment_table(result.accounts)
+    if getattr(result, "stock", None) is not None and result.stock.modelled:
+        from energy.stock.audit import per_segment
+        table = table.merge(per_segment(result.stock), on="segment", how="left")
+        table["removed_mm3"] = table["removed_mm3"].fillna(0.0)
+        table["air"] = table["air"].fillna(False).astype(bool)
     with atomic_output(path, "w", newline="") as fh:
         table.to_csv(fh, index=False, float_format="%.9g")
 
@@ -139,12 +146,13 @@ def run(args) -> int:
 
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
+    stock = stock_options(args)
     logger = open_logger(args.log, args.log_rate)
     bar = ProgressBar(sys.stderr, label=f"audit {source.name}")
     try:
         result = audit(str(source), machine, dialect=args.dialect, replan_options=options,
                        on_segment=logger.on_segment if logger is not None else None,
-                       keep_top=max(args.top, 0), progress=bar)
+                       keep_top=max(args.top, 0), progress=bar, stock=stock)
     except BaseException:
         bar.close()
         if logger is not None:
@@ -162,6 +170,9 @@ def run(args) -> int:
         sys.stdout.write(summary_json(result.summary) + "\n")
     else:
         sys.stdout.write(format_summary(result.summary))
+        if "stock" in result.summary:
+            from energy.stock.text import format_stock
+            sys.stdout.write("\n".join(format_stock(result.summary["stock"])) + "\n")
         for path, what in ((args.csv, "per-segment table"), (args.report, "report"),
                            (args.log, "MCAP log")):
             if path is not None:

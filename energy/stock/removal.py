@@ -95,6 +95,8 @@ class StockResult:
     field_mm: "np.ndarray | None" = None                         # final heights (ny × nx)
     swept_pieces: int = 0
     air_segments: "set[int]" = field(default_factory=set)        # indices of air feeds
+    replannable_air: "set[int]" = field(default_factory=set)     # ... whose box clears the stock
+    operations: "dict[int, str]" = field(default_factory=dict)   # operation name by index
 
     def removed_by_index(self) -> "dict[int, float]":
         return dict(zip(self.index, self.removed_mm3))
@@ -202,8 +204,12 @@ class _Warnings:
 def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                resolution_mm: float = DEFAULT_RESOLUTION_MM,
                air_margin_mm: float = DEFAULT_AIR_MARGIN_MM,
-               keep_field: bool = True) -> StockResult:
+               keep_field: bool = True, replannable_air: bool = False) -> StockResult:
     """Cut the program's moves out of ``box``; see the module docstring.
+
+    ``replannable_air``: also find the air feeds with no material above the tool tip's lowest point
+    anywhere in their box of end points widened by the tool radius plus the margin — a replanned
+    path stays in that box (and at or above that height), so it cannot cut (``result.replannable_air``).
 
     ``segments`` must be a sequence when removal may not apply (the lathe check looks at all of
     it first); any iterable otherwise."""
@@ -266,6 +272,13 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
         result.air.append(1 if is_air else 0)
         if is_air:
             result.air_segments.add(index)
+            if replannable_air:
+                xs = pts[:, 0]
+                ys = pts[:, 1]
+                clear = hf.box_clearance(xs.min(), xs.max(), ys.min(), ys.max(),
+                                         float(pts[:, 2].min()), tool.radius_mm + margin)
+                if clear >= -1e-9:
+                    result.replannable_air.add(index)
         result.volume_removed_mm3 += removed
     if result.volume_removed_mm3 == 0.0:
         warn.add("untouched", 0, "the program never touches the stock: check --stock "

@@ -1,0 +1,198 @@
+"""The stock model inside an audit: options, the stock pass over the program, and the figures the
+summary, the CSV and the report show.
+
+The stock pass interprets the program once more (the interpreter is fast; the pass is a pure
+function of the program, the stock and the tools) before the audit's replanning, so that
+``--replan-air-cuts`` can hand the air feeds whose whole box is clear of the stock to the replanner.
+Its per-move figures are joined to the accounts by motion index afterwards.
+
+Cutting energy: spindle power while cutting = the machine's air-cut spindle power + ``k · MRR``;
+over a move that is ``k`` × its removed volume, the same in both versions (replanning changes no
+cut). It is added to the total energy when a material is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from energy.stock.materials import Material
+from energy.stock.removal import (DEFAULT_AIR_MARGIN_MM, DEFAULT_RESOLUTION_MM, StockBox,
+                                  StockResult, auto_box, stock_pass)
+from energy.stock.tools import CuttingTool, ToolResolver, tool_comments
+
+VERSIONS = ("original", "replanned")
+
+
+@dataclass(frozen=True, slots=True)
+class StockOptions:
+    """``stock``: a box or ``"auto"``; ``tool_table``: a LinuxCNC tool table (diameters);
+    ``material``: for cutting energy (``None``: volumes and air only); ``replan_air_cuts``: plan air
+    feeds with OT/OE like rapids (opt-in)."""
+    stock: "StockBox | str"
+    tool_table: "Path | None" = None
+    material: "Material | None" = None
+    resolution_mm: float = DEFAULT_RESOLUTION_MM
+    air_margin_mm: float = DEFAULT_AIR_MARGIN_MM
+    replan_air_cuts: bool = False
+    default_tool: "CuttingTool | None" = None
+
+
+def _source_lines(path_or_source) -> "list[str]":
+    from gcode import Source
+    src = path_or_source if isinstance(path_or_source, Source) else Source.from_path(path_or_source)
+    return [text for _, text in src.numbered_texts()]
+
+
+def run_stock_pass(path_or_source, options: StockOptions, *, dialect: str = "auto",
+                   clearance_mm: "float | None" = None) -> StockResult:
+    """Interpret the program and cut it out of the stock (see :func:`energy.stock.stock_pass`).
+    Raises ``GCodeError`` for the program's mistakes and ``ValueError`` for a bad option."""
+    from gcode import interpret, load_tool_table
+    from planner.classify import program_clearance_mm
+    segments = list(interpret(path_or_source, dialect=dialect))
+    lines = _source_lines(path_or_source)
+    table = None
+    if options.tool_table is not None:
+        table = {n: t.diameter_mm for n, t in load_tool_table(options.tool_table).items()
+                 if t.diameter_mm > 0}
+    tools = ToolResolver(table, tool_comments(lines), options.default_tool)
+    box = options.stock
+    note = ""
+    if box == "auto":
+        clearance = clearance_mm if clearance_mm is not None else program_clearance_mm(segments)
+        box = auto_box(segments, clearance, ToolResolver(table, tool_comments(lines),
+                                                         options.default_tool))
+        if box is None:
+            raise ValueError("--stock auto: the program has no feed move below its clearance "
+                             "height to put a stock around; give --stock X0,Y0,Z0,X1,Y1,Z1")
+        note = (f"stock guessed from the program (--stock auto): the box around its cutting feeds "
+                f"plus the tool radius and {1.0:g} mm, top at Z{box.z1:g}")
+    result = stock_pass(segments, box, tools, resolution_mm=options.resolution_mm,
+                        air_margin_mm=options.air_margin_mm,
+                        replannable_air=options.replan_air_cuts)
+    if note:
+        result.warnings.insert(0, note)
+    result.operations = _operation_of_index(segments, lines)
+    return result
+
+
+def _operation_of_index(segments, lines) -> "dict[int, str]":
+    """Operation name (``energy.diff``'s split by tool changes and operation comments) of every
+    move, by motion index."""
+    from energy.diff import comment_lines, operations
+    numbered = [(n, text, b"") for n, text in enumerate(lines, 1)]
+    ops = operations(segments, comment_lines(numbered))
+    by_line: dict[int, str] = {}
+    for op in ops:
+        for m in op.moves:
+            by_line.setdefault(m.line, op.name)
+    return {i: by_line.get(s.line, "") for i, s in enumerate(segments)
+            if s.kind in ("rapid", "feed", "arc")}
+
+
+def per_segment(result: StockResult) -> pd.DataFrame:
+    """``segment``, ``removed_mm3``, ``air`` (bool) per move, for the CSV."""
+    import numpy as np
+    return pd.DataFrame({"segment": np.frombuffer(result.index, dtype=np.int64),
+                         "removed_mm3": np.frombuffer(result.removed_mm3, dtype=np.float64),
+                         "air": np.frombuffer(result.air, dtype=np.int8).astype(bool)})
+
+
+def stock_summary(result: StockResult, seg_table: pd.DataFrame, machine,
+                  material: "Material | None") -> dict:
+    """The ``"stock"`` block of the audit summary (see the README); ``seg_table`` is
+    ``energy.accounts.segment_table`` of the audit's accounts."""
+    box = result.box
+    out: dict = {
+        "modelled": result.modelled,
+        "box_mm": list(box.as_tuple()),
+        "auto": box.auto,
+        "resolution_mm": result.resolution_mm,
+        "air_margin_mm": result.air_margin_mm,
+        "warnings": list(result.warnings),
+        "tools": dict(result.tools),
+    }
+    if not result.modelled:
+        out["why_not"] = result.why_not
+        return out
+    k = material.specific_energy_j_mm3 if material is not None else None
+    out["material"] = material.name if material is not None else None
+    out["specific_cutting_energy_j_mm3"] = k
+    out["material_source"] = material.source if material is not None else None
+    out["volume_removed_mm3"] = result.volume_removed_mm3
+    out["stock_volume_mm3"] = box.volume_mm3
+    moves = per_segment(result)
+    removed = dict(zip(moves["segment"], moves["removed_mm3"]))
+    ops = getattr(result, "operations", {}) or {}
+    figures: dict = {}
+    for v in VERSIONS:
+        g = seg_table[seg_table["version"] == v]
+        feeds = g[g["kind"].isin(("feed", "arc")) & g["rapid_class"].isna()]
+        air_mask = feeds["segment"].isin(result.air_segments)
+        spin = feeds["spindle_on"].astype(bool)
+        def energy(frame, on):
+            return float(frame["input_energy_j"].sum() + machine.standby_power_w * frame["duration_s"].sum()
+                         + machine.spindle_power_w * frame.loc[on.loc[frame.index], "duration_s"].sum())
+        air = feeds[air_mask]
+        figures[v] = {
+            "feed_time_s": float(feeds["duration_s"].sum()),
+            "air_feed_time_s": float(air["duration_s"].sum()),
+            "feed_energy_j": energy(feeds, spin),
+            "air_feed_energy_j": energy(air, spin),
+            "air_feeds": int(air_mask.sum()),
+        }
+        # Air feeds replanned as rapids leave the feed table: count them as air all the same.
+        replanned_air = g[g["segment"].isin(result.air_segments) & g["rapid_class"].notna()]
+        figures[v]["air_feed_time_s"] += float(replanned_air["duration_s"].sum())
+        figures[v]["feed_time_s"] += float(replanned_air["duration_s"].sum())
+        e_air = energy(replanned_air, replanned_air["spindle_on"].astype(bool))
+        figures[v]["air_feed_energy_j"] += e_air
+        figures[v]["feed_energy_j"] += e_air
+        figures[v]["air_feeds"] += int(len(replanned_air))
+    for key in ("feed_time_s", "air_feed_time_s", "feed_energy_j", "air_feed_energy_j", "air_feeds"):
+        out[key] = {v: figures[v][key] for v in VERSIONS}
+    orig = figures["original"]
+    out["air_feed_time_share_pct"] = (100.0 * orig["air_feed_time_s"] / orig["feed_time_s"]
+                                      if orig["feed_time_s"] > 0 else 0.0)
+    out["air_feed_energy_share_pct"] = (100.0 * orig["air_feed_energy_j"] / orig["feed_energy_j"]
+                                        if orig["feed_energy_j"] > 0 else 0.0)
+    out["replannable_air_feeds"] = len(result.replannable_air)
+    if k is not None:
+        cutting = k * result.volume_removed_mm3
+        out["cutting_energy_j"] = cutting
+        out["specific_energy_j_mm3"] = None
+        # Per tool and operation: k × the volume each removed.
+        g = seg_table[seg_table["version"] == "original"][["segment", "tool"]]
+        tool_of = dict(zip(g["segment"], g["tool"]))
+        by_tool: dict = {}
+        by_op: dict = {}
+        for idx, vol in removed.items():
+            if vol <= 0.0:
+                continue
+            t = int(tool_of.get(idx, 0))
+            by_tool[t] = by_tool.get(t, 0.0) + k * vol
+            name = ops.get(idx, "")
+            by_op[name] = by_op.get(name, 0.0) + k * vol
+        out["cutting_energy_by_tool_j"] = dict(sorted(by_tool.items()))
+        out["cutting_energy_by_operation_j"] = by_op
+    return out
+
+
+def add_cutting_energy(summary: dict, stock: dict) -> None:
+    """Fold the cutting energy into the summary's totals (both versions; the same cut) and set the
+    program's specific energy (total energy / volume removed, J/mm³)."""
+    cutting = stock.get("cutting_energy_j")
+    if cutting is None:
+        return
+    summary.setdefault("energy_by_category_j", {})["cutting"] = {v: cutting for v in VERSIONS}
+    for v in VERSIONS:
+        summary["total_energy_j"][v] += cutting
+        summary["total_kwh"][v] = summary["total_energy_j"][v] / 3.6e6
+    summary["cutting_energy_j"] = {v: cutting for v in VERSIONS}
+    o, r = summary["total_energy_j"]["original"], summary["total_energy_j"]["replanned"]
+    summary["savings_pct"] = (o - r) / o * 100.0 if o else 0.0
+    vol = stock.get("volume_removed_mm3") or 0.0
+    stock["specific_energy_j_mm3"] = (summary["total_energy_j"]["original"] / vol) if vol > 0 else None
