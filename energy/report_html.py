@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from energy.accounts import segment_table as segment_table_of
+from energy.stock.view import stock_section
 from gcode.atomic_file import write_text_atomic
 from energy.svg_plot import AXIS_COLOURS, Series, line_chart, paired_bar_chart
 from energy.terminal import (FORMATTERS, SUMMARY_ROWS, difference, format_change_pct, format_duration,
@@ -36,7 +37,7 @@ VERSIONS = ("original", "replanned")
 MAX_TABLE_ROWS = 3000
 CATEGORY_LABELS = {"rapids": "Rapids (G00)", "feeds": "Feeds (G01)", "arcs": "Arcs (G02/G03)",
                    "dwell": "Dwell", "tool_change": "Tool change", "standby": "Stand-by",
-                   "spindle": "Spindle"}
+                   "spindle": "Spindle", "cutting": "Cutting (k · volume)"}
 #: The quantities plotted for each top rapid: (SimulatedAxis attribute, title, unit).
 PLOT_QUANTITIES = (("position_mm", "Position", "mm"), ("speed_mm_s", "Speed", "mm/s"),
                    ("current_a", "Current", "A"), ("voltage_v", "Voltage", "V"))
@@ -623,6 +624,7 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         _machine_note(machine, machine_name, machine_desc), "</section>",
         _category_section(summary),
         _tool_section(summary),
+        stock_section(getattr(result, "stock", None), summary.get("stock")),
         _reasons_section(summary),
         _top_rapids_section(result, seg_energy, source_lines),
         _segments_section(result, wide, indices, note, source_lines),

@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from energy.stock.materials import Material
-from energy.stock.removal import (DEFAULT_AIR_MARGIN_MM, DEFAULT_RESOLUTION_MM, StockBox,
+from energy.stock.removal import (AUTO_MARGIN_MM, DEFAULT_AIR_MARGIN_MM, DEFAULT_RESOLUTION_MM, StockBox,
                                   StockResult, auto_box, stock_pass)
 from energy.stock.tools import CuttingTool, ToolResolver, tool_comments
 
@@ -48,49 +48,53 @@ def _source_lines(path_or_source) -> "list[str]":
 
 def run_stock_pass(path_or_source, options: StockOptions, *, dialect: str = "auto",
                    clearance_mm: "float | None" = None) -> StockResult:
-    """Interpret the program and cut it out of the stock (see :func:`energy.stock.stock_pass`).
-    Raises ``GCodeError`` for the program's mistakes and ``ValueError`` for a bad option."""
+    """Interpret the program and cut it out of the stock (see :func:`energy.stock.stock_pass`),
+    streaming (``--stock auto`` reads the program twice more first: its clearance height, then the
+    box). Raises ``GCodeError`` for the program's mistakes and ``ValueError`` for a bad option."""
     from gcode import interpret, load_tool_table
     from planner.classify import program_clearance_mm
-    segments = list(interpret(path_or_source, dialect=dialect))
     lines = _source_lines(path_or_source)
     table = None
     if options.tool_table is not None:
         table = {n: t.diameter_mm for n, t in load_tool_table(options.tool_table).items()
                  if t.diameter_mm > 0}
-    tools = ToolResolver(table, tool_comments(lines), options.default_tool)
+    comments = tool_comments(lines)
     box = options.stock
     note = ""
     if box == "auto":
-        clearance = clearance_mm if clearance_mm is not None else program_clearance_mm(segments)
-        box = auto_box(segments, clearance, ToolResolver(table, tool_comments(lines),
-                                                         options.default_tool))
+        clearance = clearance_mm
+        if clearance is None:
+            clearance = program_clearance_mm(interpret(path_or_source, dialect=dialect))
+        box = auto_box(interpret(path_or_source, dialect=dialect), clearance,
+                       ToolResolver(table, comments, options.default_tool))
         if box is None:
             raise ValueError("--stock auto: the program has no feed move below its clearance "
                              "height to put a stock around; give --stock X0,Y0,Z0,X1,Y1,Z1")
         note = (f"stock guessed from the program (--stock auto): the box around its cutting feeds "
-                f"plus the tool radius and {1.0:g} mm, top at Z{box.z1:g}")
-    result = stock_pass(segments, box, tools, resolution_mm=options.resolution_mm,
-                        air_margin_mm=options.air_margin_mm,
+                f"plus the tool radius and {AUTO_MARGIN_MM:g} mm, top at Z{box.z1:g}")
+    result = stock_pass(interpret(path_or_source, dialect=dialect),
+                        box, ToolResolver(table, comments, options.default_tool),
+                        resolution_mm=options.resolution_mm, air_margin_mm=options.air_margin_mm,
                         replannable_air=options.replan_air_cuts)
     if note:
         result.warnings.insert(0, note)
-    result.operations = _operation_of_index(segments, lines)
+    result.operation_names = _operation_names(lines)
     return result
 
 
-def _operation_of_index(segments, lines) -> "dict[int, str]":
-    """Operation name (``energy.diff``'s split by tool changes and operation comments) of every
-    move, by motion index."""
-    from energy.diff import comment_lines, operations
-    numbered = [(n, text, b"") for n, text in enumerate(lines, 1)]
-    ops = operations(segments, comment_lines(numbered))
-    by_line: dict[int, str] = {}
-    for op in ops:
-        for m in op.moves:
-            by_line.setdefault(m.line, op.name)
-    return {i: by_line.get(s.line, "") for i, s in enumerate(segments)
-            if s.kind in ("rapid", "feed", "arc")}
+def _operation_names(lines: "list[str]") -> "tuple[list[int], list[str]]":
+    """The comment-only lines of the program (line numbers, texts): operation names, as
+    ``energy.diff`` splits operations."""
+    from energy.diff import comment_lines
+    return comment_lines((n, text, b"") for n, text in enumerate(lines, 1))
+
+
+def _operation_of(line: int, names: "tuple[list[int], list[str]]") -> str:
+    """The operation a move at ``line`` belongs to: the nearest operation comment before it."""
+    import bisect
+    numbers, texts = names
+    k = bisect.bisect_right(numbers, line) - 1
+    return texts[k] if k >= 0 else "(start)"
 
 
 def per_segment(result: StockResult) -> pd.DataFrame:
@@ -124,9 +128,7 @@ def stock_summary(result: StockResult, seg_table: pd.DataFrame, machine,
     out["material_source"] = material.source if material is not None else None
     out["volume_removed_mm3"] = result.volume_removed_mm3
     out["stock_volume_mm3"] = box.volume_mm3
-    moves = per_segment(result)
-    removed = dict(zip(moves["segment"], moves["removed_mm3"]))
-    ops = getattr(result, "operations", {}) or {}
+    names = getattr(result, "operation_names", None) or ([], [])
     figures: dict = {}
     for v in VERSIONS:
         g = seg_table[seg_table["version"] == v]
@@ -169,12 +171,12 @@ def stock_summary(result: StockResult, seg_table: pd.DataFrame, machine,
         tool_of = dict(zip(g["segment"], g["tool"]))
         by_tool: dict = {}
         by_op: dict = {}
-        for idx, vol in removed.items():
+        for idx, line, vol in zip(result.index, result.line, result.removed_mm3):
             if vol <= 0.0:
                 continue
             t = int(tool_of.get(idx, 0))
             by_tool[t] = by_tool.get(t, 0.0) + k * vol
-            name = ops.get(idx, "")
+            name = _operation_of(line, names)
             by_op[name] = by_op.get(name, 0.0) + k * vol
         out["cutting_energy_by_tool_j"] = dict(sorted(by_tool.items()))
         out["cutting_energy_by_operation_j"] = by_op

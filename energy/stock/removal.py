@@ -34,6 +34,7 @@ DEFAULT_RESOLUTION_MM = 0.25
 DEFAULT_AIR_MARGIN_MM = 1.0
 AUTO_MARGIN_MM = 1.0
 MAX_WARNINGS_PER_KIND = 10
+MAX_AIR_KEPT = 4000          # air moves kept for the report's picture
 _ROTARY = (3, 4, 5)
 
 
@@ -87,6 +88,7 @@ class StockResult:
     modelled: bool = True
     why_not: str = ""
     index: array = field(default_factory=lambda: array("q"))
+    line: array = field(default_factory=lambda: array("q"))
     removed_mm3: array = field(default_factory=lambda: array("d"))
     air: array = field(default_factory=lambda: array("b"))
     volume_removed_mm3: float = 0.0
@@ -96,27 +98,32 @@ class StockResult:
     swept_pieces: int = 0
     air_segments: "set[int]" = field(default_factory=set)        # indices of air feeds
     replannable_air: "set[int]" = field(default_factory=set)     # ... whose box clears the stock
-    operations: "dict[int, str]" = field(default_factory=dict)   # operation name by index
+    air_moves: "list[tuple[float, float, float, float]]" = field(default_factory=list)  # XY, drawn
+    operation_names: "tuple[list[int], list[str]]" = ([], [])   # comment-only lines (numbers, texts)
 
     def removed_by_index(self) -> "dict[int, float]":
         return dict(zip(self.index, self.removed_mm3))
 
 
-def _is_lathe(segments) -> bool:
-    """XZ motion only with arcs in G18 (and at least one of them): a turning program."""
-    moved_y = False
-    g18 = 0
-    other = 0
-    for s in segments:
-        if isinstance(s, (Rapid, Feed, Arc)):
-            if abs(s.end[1] - s.start[1]) > 1e-9:
-                moved_y = True
-            if isinstance(s, Arc):
-                if s.plane == "zx":
-                    g18 += 1
-                else:
-                    other += 1
-    return g18 > 0 and other == 0 and not moved_y
+class _LatheSigns:
+    """XZ motion only with arcs in G18 (at least one): a turning program."""
+
+    def __init__(self):
+        self.moved_y = False
+        self.g18 = 0
+        self.other = 0
+
+    def observe(self, seg, kind: int) -> None:
+        if not self.moved_y and abs(seg.end[1] - seg.start[1]) > 1e-9:
+            self.moved_y = True
+        if kind == 2:
+            if seg.plane == "zx":
+                self.g18 += 1
+            else:
+                self.other += 1
+
+    def is_lathe(self) -> bool:
+        return self.g18 > 0 and self.other == 0 and not self.moved_y
 
 
 def auto_box(segments, clearance_mm: "float | None", tools: ToolResolver) -> "StockBox | None":
@@ -178,6 +185,79 @@ def arc_points(seg: Arc, tol_mm: float) -> np.ndarray:
     return pts
 
 
+_KIND = {Rapid: 0, Feed: 1, Arc: 2}
+CHUNK_MOVES = 16_384
+
+
+class _Chunk:
+    """Moves buffered for one :func:`energy.stock.zmap.sweep_moves` call (program order; memory
+    bounded by ``CHUNK_MOVES``), and the bookkeeping of their results."""
+
+    def __init__(self, hf: HeightField, result: "StockResult", box_check: bool):
+        self.hf, self.result, self.box_check = hf, result, box_check
+        self.warn = _Warnings()
+        self._reset()
+
+    def _reset(self):
+        self.pts = array("d")
+        self.first = array("q", [0])
+        self.index, self.kind, self.radius, self.corner, self.margin = (
+            array("q"), array("b"), array("d"), array("d"), array("d"))
+        self.segs: list = []
+
+    def add_line(self, start, end):
+        self.pts.extend((start[0], start[1], start[2], end[0], end[1], end[2]))
+        self.first.append(len(self.pts) // 3)
+
+    def add_points(self, pts: np.ndarray):
+        self.pts.extend(pts.ravel().tolist())
+        self.first.append(len(self.pts) // 3)
+
+    def add_move(self, index, seg, kind, tool, margin):
+        self.index.append(index)
+        self.kind.append(kind)
+        self.radius.append(tool.radius_mm)
+        self.corner.append(tool.corner_radius_mm)
+        self.margin.append(margin)
+        self.segs.append(seg)
+
+    def full(self) -> bool:
+        return len(self.index) >= CHUNK_MOVES
+
+    def flush(self):
+        if not self.index:
+            return
+        kind = np.frombuffer(self.kind, dtype=np.int8)
+        check = (kind != 0) if self.box_check else np.zeros(len(kind), dtype=np.bool_)
+        out, pieces = self.hf.sweep_moves(
+            np.frombuffer(self.pts, dtype=np.float64).reshape(-1, 3),
+            np.frombuffer(self.first, dtype=np.int64), np.frombuffer(self.radius),
+            np.frombuffer(self.corner), np.frombuffer(self.margin), check)
+        r = self.result
+        r.swept_pieces += pieces
+        removed = out[:, 0]
+        air = (kind != 0) & (removed == 0.0) & (out[:, 1] >= np.frombuffer(self.margin))
+        r.index.extend(self.index)
+        r.line.extend(s.line for s in self.segs)
+        r.removed_mm3.extend(removed.tolist())
+        r.air.extend(air.astype(np.int8).tolist())
+        r.volume_removed_mm3 += float(removed.sum())
+        idx = np.frombuffer(self.index, dtype=np.int64)
+        r.air_segments.update(idx[air].tolist())
+        if self.box_check:
+            r.replannable_air.update(idx[air & (out[:, 3] >= -1e-9)].tolist())
+        for k in np.flatnonzero(air)[: max(0, MAX_AIR_KEPT - len(r.air_moves))]:
+            s = self.segs[k]
+            r.air_moves.append((s.start[0], s.start[1], s.end[0], s.end[1]))
+        for k in np.flatnonzero((kind == 0) & (removed > 0.0)):
+            self.warn.add("rapid", self.segs[k].line,
+                          "a rapid (G0) cuts the stock: a crash on a real machine")
+        for k in np.flatnonzero(out[:, 2] < self.hf.box[2] - 1e-6):
+            self.warn.add("floor", self.segs[k].line,
+                          f"the tool goes below the stock's bottom (Z{self.hf.box[2]:g} mm)")
+        self._reset()
+
+
 class _Warnings:
     def __init__(self):
         self.lines: dict[str, list[int]] = {}
@@ -205,44 +285,41 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                resolution_mm: float = DEFAULT_RESOLUTION_MM,
                air_margin_mm: float = DEFAULT_AIR_MARGIN_MM,
                keep_field: bool = True, replannable_air: bool = False) -> StockResult:
-    """Cut the program's moves out of ``box``; see the module docstring.
+    """Cut the program's moves out of ``box``, streaming (any iterable, in program order); see
+    the module docstring.
 
     ``replannable_air``: also find the air feeds with no material above the tool tip's lowest point
     anywhere in their box of end points widened by the tool radius plus the margin — a replanned
     path stays in that box (and at or above that height), so it cannot cut (``result.replannable_air``).
-
-    ``segments`` must be a sequence when removal may not apply (the lathe check looks at all of
-    it first); any iterable otherwise."""
+    """
     result = StockResult(box=box, resolution_mm=resolution_mm, air_margin_mm=air_margin_mm)
-    seq = segments if isinstance(segments, (list, tuple)) else list(segments)
-    if _is_lathe(seq):
-        result.modelled = False
-        result.why_not = ("looks like a lathe program (XZ motion, arcs in G18): material removal "
-                          "is modelled for 3-axis milling only")
-        return result
+    lathe = _LatheSigns()
     hf = HeightField(box.as_tuple(), resolution_mm)
-    warn = _Warnings()
-    out = np.empty(3)
+    chunk = _Chunk(hf, result, replannable_air)
     tool_no = None
     tool: "CuttingTool | None" = None
     seen_tools: dict[str, str] = {}
     tol = 0.25 * resolution_mm
     dx, dy = box.x1 - box.x0, box.y1 - box.y0
-    for index, seg in enumerate(seq):
+    for index, seg in enumerate(segments):
         if isinstance(seg, ToolChange):
             tools.at_tool_change(seg.tool, seg.line)
             tool_no = seg.tool
             tool = None
             continue
-        if not isinstance(seg, (Rapid, Feed, Arc)):
+        kind = _KIND.get(type(seg))
+        if kind is None:
             continue
-        if any(abs(seg.end[a] - seg.start[a]) > 1e-9 for a in _ROTARY):
-            result.modelled = False
-            result.why_not = (f"line {seg.line} moves a rotary axis: material removal is modelled "
-                              f"for 3-axis milling only")
-            result.index, result.removed_mm3, result.air = array("q"), array("d"), array("b")
-            result.air_segments = set()
-            return result
+        lathe.observe(seg, kind)
+        start, end = seg.start, seg.end
+        if start[3] != end[3] or start[4] != end[4] or start[5] != end[5]:
+            if any(abs(end[a] - start[a]) > 1e-9 for a in _ROTARY):
+                result.modelled = False
+                result.why_not = (f"line {seg.line} moves a rotary axis: material removal is "
+                                  f"modelled for 3-axis milling only")
+                result.index, result.removed_mm3, result.air = array("q"), array("d"), array("b")
+                result.air_segments, result.replannable_air, result.air_moves = set(), set(), []
+                return result
         if tool is None:
             tool = tools.tool(tool_no, seg.line)
             name = f"T{tool_no}" if tool_no is not None else "T-"
@@ -251,35 +328,23 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                                     + (f" r{tool.corner_radius_mm:g}" if tool.shape == "bull" else "")
                                     + f" ({tool.source})")
                 if tool.diameter_mm > min(dx, dy):
-                    warn.add(f"big{name}", seg.line,
-                             f"{name} ({tool.diameter_mm:g} mm) is wider than the stock "
-                             f"({dx:g} x {dy:g} mm)")
-        margin = air_margin_mm + tool.corner_radius_mm
-        out[0], out[1], out[2] = 0.0, math.inf, math.inf
-        if isinstance(seg, Arc):
-            pts = arc_points(seg, tol)
+                    chunk.warn.add(f"big{name}", seg.line,
+                                   f"{name} ({tool.diameter_mm:g} mm) is wider than the stock "
+                                   f"({dx:g} x {dy:g} mm)")
+        if kind == 2:
+            chunk.add_points(arc_points(seg, tol))
         else:
-            pts = np.array((seg.start[:3], seg.end[:3]), dtype=np.float64)
-        result.swept_pieces += hf.sweep_points(pts, out, tool.radius_mm, tool.corner_radius_mm)
-        removed = float(out[0])
-        is_air = (not isinstance(seg, Rapid)) and removed == 0.0 and out[1] >= margin
-        if isinstance(seg, Rapid) and removed > 0.0:
-            warn.add("rapid", seg.line, "a rapid (G0) cuts the stock: a crash on a real machine")
-        if out[2] < box.z0 - 1e-6:
-            warn.add("floor", seg.line, f"the tool goes below the stock's bottom (Z{box.z0:g} mm)")
-        result.index.append(index)
-        result.removed_mm3.append(removed)
-        result.air.append(1 if is_air else 0)
-        if is_air:
-            result.air_segments.add(index)
-            if replannable_air:
-                xs = pts[:, 0]
-                ys = pts[:, 1]
-                clear = hf.box_clearance(xs.min(), xs.max(), ys.min(), ys.max(),
-                                         float(pts[:, 2].min()), tool.radius_mm + margin)
-                if clear >= -1e-9:
-                    result.replannable_air.add(index)
-        result.volume_removed_mm3 += removed
+            chunk.add_line(start, end)
+        chunk.add_move(index, seg, kind, tool, air_margin_mm + tool.corner_radius_mm)
+        if chunk.full():
+            chunk.flush()
+    chunk.flush()
+    if lathe.is_lathe():
+        return StockResult(box=box, resolution_mm=resolution_mm, air_margin_mm=air_margin_mm,
+                           modelled=False,
+                           why_not="looks like a lathe program (XZ motion, arcs in G18): material "
+                                   "removal is modelled for 3-axis milling only")
+    warn = chunk.warn
     if result.volume_removed_mm3 == 0.0:
         warn.add("untouched", 0, "the program never touches the stock: check --stock "
                  "(the box is in the coordinates `offcut motion` prints)")

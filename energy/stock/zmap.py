@@ -47,6 +47,7 @@ def _profile(d, R, rc):
 def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
     ny, nx = h.shape
     reach = R
+    R2 = R * R
     dx = bx - ax
     dy = by - ay
     L2 = dx * dx + dy * dy
@@ -100,12 +101,12 @@ def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
                 t = 0.0
             px = ax + t * dx - xc
             py = ay + t * dy - yc
-            d = math.sqrt(px * px + py * py)
-            if d > R:
+            d2 = px * px + py * py
+            if d2 > R2:
                 continue
             z = zlow if plunge else az + t * (bz - az)
             old = h[i, j]
-            env = z + _profile(d, R, rc)
+            env = z if rc <= 0.0 else z + _profile(math.sqrt(d2), R, rc)
             if env < out[2]:
                 out[2] = env
             if old <= z_floor + EPS_MM:
@@ -207,6 +208,13 @@ class HeightField:
         return int(sweep_polyline(self.h, self.box[0], self.box[1], self.res_mm, self.box[2], pts,
                                   float(radius_mm), float(corner_mm), out))
 
+    def sweep_moves(self, pts, first, radius, corner, margin, box_check) -> "tuple[np.ndarray, int]":
+        """:func:`sweep_moves` on this field: ``(out, pieces)``, ``out`` of shape (moves, 4)."""
+        out = np.empty((len(first) - 1, 4))
+        n = sweep_moves(self.h, self.box[0], self.box[1], self.res_mm, self.box[2], pts, first,
+                        radius, corner, margin, box_check, out)
+        return out, int(n)
+
     def box_clearance(self, xmin, xmax, ymin, ymax, z_bottom, reach) -> float:
         return float(box_clearance(self.h, self.box[0], self.box[1], self.res_mm, self.box[2],
                                    float(xmin), float(xmax), float(ymin), float(ymax),
@@ -224,4 +232,41 @@ def sweep_polyline(h, x0, y0, res, z_floor, pts, R, rc, out):
     for k in range(pts.shape[0] - 1):
         n += sweep(h, x0, y0, res, z_floor, pts[k, 0], pts[k, 1], pts[k, 2],
                    pts[k + 1, 0], pts[k + 1, 1], pts[k + 1, 2], R, rc, out)
+    return n
+
+
+@njit(cache=True)
+def sweep_moves(h, x0, y0, res, z_floor, pts, first, radius, corner, margin, box_check, out):
+    """Cut many moves in program order: move ``k`` runs along ``pts[first[k]:first[k + 1]]`` with
+    a tool of ``radius[k]``, ``corner[k]``. ``out[k]`` receives ``[removed_mm3, clearance_mm,
+    lowest_mm, box_clearance_mm]``; the box clearance (see :func:`box_clearance`, reach
+    ``radius + margin``) is computed only where ``box_check[k]`` is set and the move removed
+    nothing and cleared the material by ``margin[k]`` (an air move). Returns pieces swept."""
+    n = 0
+    acc = np.empty(3)
+    for k in range(first.shape[0] - 1):
+        acc[0] = 0.0
+        acc[1] = np.inf
+        acc[2] = np.inf
+        for p in range(first[k], first[k + 1] - 1):
+            n += sweep(h, x0, y0, res, z_floor, pts[p, 0], pts[p, 1], pts[p, 2],
+                       pts[p + 1, 0], pts[p + 1, 1], pts[p + 1, 2], radius[k], corner[k], acc)
+        out[k, 0] = acc[0]
+        out[k, 1] = acc[1]
+        out[k, 2] = acc[2]
+        out[k, 3] = np.inf
+        if box_check[k] and acc[0] == 0.0 and acc[1] >= margin[k]:
+            xmin = np.inf
+            xmax = -np.inf
+            ymin = np.inf
+            ymax = -np.inf
+            zmin = np.inf
+            for p in range(first[k], first[k + 1]):
+                xmin = min(xmin, pts[p, 0])
+                xmax = max(xmax, pts[p, 0])
+                ymin = min(ymin, pts[p, 1])
+                ymax = max(ymax, pts[p, 1])
+                zmin = min(zmin, pts[p, 2])
+            out[k, 3] = box_clearance(h, x0, y0, res, z_floor, xmin, xmax, ymin, ymax, zmin,
+                                      radius[k] + margin[k])
     return n

@@ -1,0 +1,124 @@
+"""The stock model in the audit: the JSON block, the CSV columns, the energy balance, air-cut
+replanning, and the options' errors."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pandas as pd
+import pytest
+
+from energy.pipeline import audit
+from energy.stock import StockBox, material
+from energy.stock.audit import StockOptions
+from gcode import Source
+
+BOX = StockBox(0.0, 0.0, -10.0, 40.0, 30.0, 0.0)
+SLOT_TWICE = """G21 G90
+(T1 D=6. CR=0. - ZMIN=-2. - flat end mill)
+T1 M6
+M3 S10000
+G0 Z5
+G0 X10 Y10
+G1 Z-2 F300
+G1 X30
+G0 Z5
+G0 X10 Y10
+G1 Z-2 F300
+G1 X30
+G0 Z5
+M5
+M2
+"""
+FACE_THEN_AIR = """G21 G90
+T1 M6
+G0 Z5
+G0 X-6 Y0
+G1 Z-1 F300
+""" + "".join(f"G1 X{46 if k % 2 == 0 else -6}\nG1 Y{6 * (k + 1)}\n" for k in range(5)) + """G1 X-6
+G1 Z0.5
+G1 X35 Y25 F300
+G0 Z5
+M2
+"""
+
+
+def src(text):
+    return Source.from_text(text, name="t.ngc")
+
+
+def test_cutting_energy_is_k_times_the_volume_and_joins_the_total():
+    k = material("aluminium-6061")
+    plain = audit(src(SLOT_TWICE), "thesis-dc")
+    res = audit(src(SLOT_TWICE), "thesis-dc", stock=StockOptions(BOX, material=k))
+    st = res.summary["stock"]
+    slot = (20 * 6 + math.pi * 9) * 2
+    assert st["volume_removed_mm3"] == pytest.approx(slot, rel=0.01)
+    assert st["cutting_energy_j"] == pytest.approx(k.specific_energy_j_mm3 * st["volume_removed_mm3"],
+                                                   rel=1e-12)
+    for v in ("original", "replanned"):
+        assert res.summary["total_energy_j"][v] == pytest.approx(
+            plain.summary["total_energy_j"][v] + st["cutting_energy_j"], rel=1e-12)
+    assert sum(st["cutting_energy_by_tool_j"].values()) == pytest.approx(st["cutting_energy_j"])
+    assert list(st["cutting_energy_by_tool_j"]) == [1]
+    assert st["tools"]["T1"].startswith("6 mm flat")
+    assert st["specific_energy_j_mm3"] == pytest.approx(
+        res.summary["total_energy_j"]["original"] / st["volume_removed_mm3"])
+
+
+def test_second_pass_is_air_time_and_energy():
+    res = audit(src(SLOT_TWICE), "thesis-dc", stock=StockOptions(BOX))
+    st = res.summary["stock"]
+    table = res.accounts[res.accounts["version"] == "original"].groupby("segment").agg(
+        kind=("kind", "first"), line=("line", "first"), duration_s=("duration_s", "max"))
+    # the second plunge and the second slot pass (lines 11, 12) cut air; they are feed moves
+    air_lines = sorted(table.loc[sorted(res.stock.air_segments), "line"])
+    assert air_lines == [11, 12]
+    assert st["air_feed_time_s"]["original"] == pytest.approx(
+        table.loc[sorted(res.stock.air_segments), "duration_s"].sum())
+    assert st["air_feed_time_share_pct"] == pytest.approx(50.0, abs=0.5)
+    assert st["cutting_energy_j"] if "cutting_energy_j" in st else True
+
+
+def test_replan_air_cuts_plans_the_clear_air_feed_only():
+    opts = StockOptions(BOX, replan_air_cuts=True)
+    res = audit(src(FACE_THEN_AIR), "thesis-dc", stock=opts)
+    recs = {r.line: r for r in res.segments}
+    diagonal = recs[17]                 # G1 X35 Y25 at Z0.5 above the faced floor (Z-1)
+    assert diagonal.rapid_class == "air-feed" and diagonal.replanned
+    assert diagonal.duration_replanned_s < diagonal.duration_original_s / 5
+    lift = recs[16]                     # G1 Z0.5 rises from the floor: its start touches it
+    assert not lift.replanned
+    cutting = [r for r in res.segments if r.kind == "feed" and r.index not in res.stock.air_segments]
+    assert cutting and not any(r.replanned for r in cutting)
+    st = res.summary["stock"]
+    assert st["air_feed_time_s"]["replanned"] < st["air_feed_time_s"]["original"]
+    without = audit(src(FACE_THEN_AIR), "thesis-dc", stock=StockOptions(BOX))
+    assert not any(r.rapid_class == "air-feed" for r in without.segments)
+    assert without.summary["stock"]["replannable_air_feeds"] == 0     # not asked, not looked for
+
+
+def test_cli_json_csv_and_errors(tmp_path, capsys):
+    from energy.cli import main
+    prog = tmp_path / "slot.ngc"
+    prog.write_text(SLOT_TWICE)
+    out = tmp_path / "seg.csv"
+    assert main(["audit", str(prog), "--stock", "0,0,-10,40,30,0", "--material", "steel-1045",
+                 "--json", "--csv", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    st = summary["stock"]
+    for key in ("volume_removed_mm3", "feed_time_s", "air_feed_time_s", "cutting_energy_j",
+                "specific_energy_j_mm3", "resolution_mm"):
+        assert key in st
+    table = pd.read_csv(out)
+    assert {"removed_mm3", "air"} <= set(table.columns)
+    orig = table[table["version"] == "original"]
+    assert orig["removed_mm3"].sum() == pytest.approx(st["volume_removed_mm3"])
+    assert set(orig.loc[orig["air"], "line"]) == {11, 12}
+    for bad, msg in ((["--stock", "1,2,3"], "six numbers"), (["--material", "x"], "need --stock"),
+                     (["--stock", "auto", "--material", "unobtainium"], "unknown material"),
+                     (["--stock", "auto", "--resolution", "0"], "--resolution")):
+        assert main(["audit", str(prog), *bad]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and "Traceback" not in err, err
