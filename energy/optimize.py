@@ -463,10 +463,11 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
              mode: str = "annotate", tolerance_mm: float = DEFAULT_TOLERANCE_MM,
              dialect: str = "auto", replan_options: Any = None, in_place: bool = False,
              on_segment: "Callable | None" = None, progress: "Callable | None" = None,
-             audit: "Callable | None" = None) -> OptimizeResult:
+             audit: "Callable | None" = None, stock: Any = None) -> OptimizeResult:
     """Audit ``source`` (a path or ``gcode.source.Source``) on ``machine`` and write the annotated
     or rewritten program to ``output`` (atomically; ``None`` = do not write). ``on_segment`` is
     passed on to the audit (the MCAP logger). ``audit`` replaces ``energy.pipeline.audit`` (tests).
+    ``stock``: ``energy.stock.audit.StockOptions``; the feed lines that cut air are then marked.
     Raises ``ValueError`` for a bad mode/tolerance or when ``output`` is the input without
     ``in_place``."""
     from gcode.source import Source
@@ -484,9 +485,10 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
         from energy.pipeline import audit
     collector = _Collector(mode, tolerance_mm, on_segment)
     # a path goes to the audit as a path: it names the file in the summary and sizes the progress
+    extra = {"stock": stock} if stock is not None else {}
     result = audit(src if isinstance(source, Source) else str(source), machine, dialect=dialect,
                    replan_options=replan_options,
-                   on_segment=collector, progress=progress)
+                   on_segment=collector, progress=progress, **extra)
     _energies_from_accounts(collector.rapids, getattr(result, "accounts", None))
     for seg in getattr(result, "segments", None) or []:
         # rapids that were never simulated (zero length, zero time) still get their note
@@ -517,6 +519,11 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
         if line in refused:
             note += f"; kept as G0: {refused[line]}"
         notes[line] = note
+    stock_result = getattr(result, "stock", None)
+    if stock_result is not None and stock_result.modelled:
+        from energy.stock.audit import air_notes
+        for line, note in air_notes(stock_result).items():
+            notes[line] = f"{notes[line]}; {note}" if line in notes else note
     for line, new in replacements.items():
         # the note of a replaced line goes on its own line, before the G01 moves
         new.insert(0, _comment_line(notes.pop(line) + f"; G0 replaced by "

@@ -122,3 +122,17 @@ def test_cli_json_csv_and_errors(tmp_path, capsys):
         assert main(["audit", str(prog), *bad]) == 2
         err = capsys.readouterr().err
         assert msg in err and "Traceback" not in err, err
+
+
+def test_optimize_annotate_marks_the_air_lines(tmp_path):
+    from energy.optimize import optimize
+    from gcode import interpret
+    prog = tmp_path / "slot.ngc"
+    prog.write_text(SLOT_TWICE)
+    out = tmp_path / "out.ngc"
+    optimize(str(prog), out, "thesis-dc", stock=StockOptions(BOX))
+    text = out.read_text().splitlines()
+    marked = [line for line in text if "air cut" in line]
+    assert [m.split("(")[0].strip() for m in marked] == ["G1 Z-2 F300", "G1 X30"]
+    moves = lambda p: [(s.kind, s.line) for s in interpret(str(p)) if s.kind in ("rapid", "feed")]
+    assert len(moves(out)) == len(moves(prog))

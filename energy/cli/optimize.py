@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from energy.cli import UsageError, add_dialect_option, input_program
+from energy.cli.stock_options import add_stock_options, stock_options
 from energy.cli.audit import add_replan_options, check_output_path, open_logger, replan_options
 
 
@@ -51,6 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="sample rate of the MCAP log's drive channels in Hz (default: %(default)g)")
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
     add_replan_options(p, "replanning opt-ins (as for `offcut audit`)")
+    add_stock_options(p)
     p.set_defaults(func=run)
     return p
 
@@ -80,6 +82,7 @@ def run(args) -> int:
 
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
+    stock = stock_options(args)
     logger = open_logger(args.log, args.log_rate)
     if logger is not None:
         from gcode.source import Source
@@ -90,7 +93,7 @@ def run(args) -> int:
         result = optimize(source, output, machine, mode=args.mode, tolerance_mm=args.tolerance,
                           dialect=args.dialect, replan_options=options, in_place=args.in_place,
                           on_segment=logger.on_segment if logger is not None else None,
-                          progress=bar)
+                          progress=bar, stock=stock)
     except BaseException:
         bar.close()
         if logger is not None:

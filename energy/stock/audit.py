@@ -198,3 +198,14 @@ def add_cutting_energy(summary: dict, stock: dict) -> None:
     summary["savings_pct"] = (o - r) / o * 100.0 if o else 0.0
     vol = stock.get("volume_removed_mm3") or 0.0
     stock["specific_energy_j_mm3"] = (summary["total_energy_j"]["original"] / vol) if vol > 0 else None
+
+
+def air_notes(result: StockResult) -> "dict[int, str]":
+    """``{line: note}`` for the annotated program: the feed lines that cut air (several moves of
+    one line are counted together)."""
+    count: dict[int, int] = {}
+    for idx, line, air in zip(result.index, result.line, result.air):
+        if air:
+            count[line] = count.get(line, 0) + 1
+    return {line: ("air cut (stock model): removes nothing" + (f" ({n} moves)" if n > 1 else ""))
+            for line, n in count.items()}
