@@ -15,6 +15,7 @@ from pathlib import Path
 
 from gcode.errors import GCodeError
 from planner.errors import MachineError
+from energy.stock.errors import StockError
 
 #: The command modules, in the order ``offcut --help`` lists them.
 COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
@@ -71,10 +72,11 @@ def main(argv: "list[str] | None" = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (GCodeError, MachineError, UsageError) as exc:
+    except (GCodeError, MachineError, UsageError, StockError) as exc:
         if args.debug:
             raise
-        print(f"offcut: {exc}" if isinstance(exc, UsageError) else str(exc), file=sys.stderr)
+        print(f"offcut: {exc}" if isinstance(exc, (UsageError, StockError)) else str(exc),
+              file=sys.stderr)
         return 2
     except OSError as exc:
         if args.debug:

@@ -121,6 +121,8 @@ def write_csv(result, path: Path) -> None:
         table = table.merge(per_segment(result.stock), on="segment", how="left")
         table["removed_mm3"] = table["removed_mm3"].fillna(0.0)
         table["air"] = table["air"].fillna(False).astype(bool)
+        dur = table["duration_s"].where(table["duration_s"] > 0)
+        table["mrr_mm3_s"] = (table["removed_mm3"] / dur).fillna(0.0)
     with atomic_output(path, "w", newline="") as fh:
         table.to_csv(fh, index=False, float_format="%.9g")
 

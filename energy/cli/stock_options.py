@@ -23,7 +23,8 @@ def add_stock_options(parser: argparse.ArgumentParser) -> None:
                         "brass, cast-iron, steel-1018, steel-1045, stainless-304, titanium-6al4v, or "
                         "a specific cutting energy in J/mm3")
     g.add_argument("--resolution", metavar="MM", type=float, default=None,
-                   help="cell size of the stock's height field (default 0.25 mm)")
+                   help="cell size of the stock's height field (default 0.25 mm, finer for tools under 2 mm: "
+                        "an eighth of the smallest tool's diameter)")
     g.add_argument("--air-margin", metavar="MM", type=float, default=None,
                    help="how far above the stock (plus the corner radius) a feed move must stay to "
                         "count as an air cut (default 1 mm)")
@@ -42,15 +43,12 @@ def stock_options(args):
         if given:
             raise UsageError(f"{', '.join(given)} need --stock X0,Y0,Z0,X1,Y1,Z1 or --stock auto")
         return None
-    from energy.stock import DEFAULT_AIR_MARGIN_MM, DEFAULT_RESOLUTION_MM, material, parse_stock
+    from energy.stock import DEFAULT_AIR_MARGIN_MM, material, parse_stock
     from energy.stock.audit import StockOptions
-    try:
-        box = parse_stock(args.stock)
-        mat = material(args.material) if args.material is not None else None
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    res = DEFAULT_RESOLUTION_MM if args.resolution is None else args.resolution
-    if not 0.001 <= res <= 50.0:
+    box = parse_stock(args.stock)
+    mat = material(args.material) if args.material is not None else None
+    res = args.resolution
+    if res is not None and not 0.001 <= res <= 50.0:
         raise UsageError(f"--resolution {res:g}: must be between 0.001 and 50 mm")
     margin = DEFAULT_AIR_MARGIN_MM if args.air_margin is None else args.air_margin
     if not 0.0 <= margin <= 100.0:

@@ -13,6 +13,8 @@ cut). It is added to the total energy when a material is given.
 
 from __future__ import annotations
 
+from energy.stock.errors import StockError
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,17 +26,19 @@ from energy.stock.removal import (AUTO_MARGIN_MM, DEFAULT_AIR_MARGIN_MM, DEFAULT
 from energy.stock.tools import CuttingTool, ToolResolver, tool_comments
 
 VERSIONS = ("original", "replanned")
+MIN_AUTO_RESOLUTION_MM = 0.02
 
 
 @dataclass(frozen=True, slots=True)
 class StockOptions:
     """``stock``: a box or ``"auto"``; ``tool_table``: a LinuxCNC tool table (diameters);
     ``material``: for cutting energy (``None``: volumes and air only); ``replan_air_cuts``: plan air
-    feeds with OT/OE like rapids (opt-in)."""
+    feeds with OT/OE like rapids (opt-in); ``resolution_mm`` ``None``: 0.25 mm, finer where the
+    program's smallest known tool is small (an eighth of its diameter, at least 0.02 mm)."""
     stock: "StockBox | str"
     tool_table: "Path | None" = None
     material: "Material | None" = None
-    resolution_mm: float = DEFAULT_RESOLUTION_MM
+    resolution_mm: "float | None" = None
     air_margin_mm: float = DEFAULT_AIR_MARGIN_MM
     replan_air_cuts: bool = False
     default_tool: "CuttingTool | None" = None
@@ -68,13 +72,17 @@ def run_stock_pass(path_or_source, options: StockOptions, *, dialect: str = "aut
         box = auto_box(interpret(path_or_source, dialect=dialect), clearance,
                        ToolResolver(table, comments, options.default_tool))
         if box is None:
-            raise ValueError("--stock auto: the program has no feed move below its clearance "
+            raise StockError("--stock auto: the program has no feed move below its clearance "
                              "height to put a stock around; give --stock X0,Y0,Z0,X1,Y1,Z1")
         note = (f"stock guessed from the program (--stock auto): the box around its cutting feeds "
                 f"plus the tool radius and {AUTO_MARGIN_MM:g} mm, top at Z{box.z1:g}")
+    res = options.resolution_mm
+    if res is None:
+        sizes = [c.tool.diameter_mm for c in comments] + list((table or {}).values())
+        res = min([DEFAULT_RESOLUTION_MM] + [max(MIN_AUTO_RESOLUTION_MM, d / 8) for d in sizes])
     result = stock_pass(interpret(path_or_source, dialect=dialect),
                         box, ToolResolver(table, comments, options.default_tool),
-                        resolution_mm=options.resolution_mm, air_margin_mm=options.air_margin_mm,
+                        resolution_mm=res, air_margin_mm=options.air_margin_mm,
                         replannable_air=options.replan_air_cuts)
     if note:
         result.warnings.insert(0, note)

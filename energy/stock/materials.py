@@ -11,6 +11,8 @@ names its range: a shop that knows its own figure passes ``--material J_PER_MM3`
 
 from __future__ import annotations
 
+from energy.stock.errors import StockError
+
 from dataclasses import dataclass
 
 
@@ -44,8 +46,8 @@ def material(spec: str) -> Material:
     try:
         k = float(key)
     except ValueError:
-        raise ValueError(f"unknown material {spec!r}: use one of {', '.join(MATERIALS)} or a "
+        raise StockError(f"unknown material {spec!r}: use one of {', '.join(MATERIALS)} or a "
                          f"specific cutting energy in J/mm3 (e.g. 2.4)") from None
     if not 0.0 < k < 100.0:
-        raise ValueError(f"specific cutting energy {k} J/mm3 is out of range (0 < k < 100)")
+        raise StockError(f"specific cutting energy {k} J/mm3 is out of range (0 < k < 100)")
     return Material(f"{k:g} J/mm3", k, "given by the user")

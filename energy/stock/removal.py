@@ -19,6 +19,8 @@ volume is reported for it.
 
 from __future__ import annotations
 
+from energy.stock.errors import StockError
+
 import math
 from array import array
 from dataclasses import dataclass, field
@@ -68,10 +70,10 @@ def parse_stock(text: str) -> "StockBox | str":
     except ValueError:
         v = []
     if len(v) != 6 or not all(math.isfinite(x) for x in v):
-        raise ValueError(f"--stock {text!r}: expected six numbers X0,Y0,Z0,X1,Y1,Z1 (mm) or 'auto'")
+        raise StockError(f"--stock {text!r}: expected six numbers X0,Y0,Z0,X1,Y1,Z1 (mm) or 'auto'")
     x0, y0, z0, x1, y1, z1 = v
     if not (x1 > x0 and y1 > y0 and z1 > z0):
-        raise ValueError(f"--stock {text!r}: the second corner must be above the first on every axis "
+        raise StockError(f"--stock {text!r}: the second corner must be above the first on every axis "
                          f"(x1 > x0, y1 > y0, z1 > z0)")
     return StockBox(x0, y0, z0, x1, y1, z1)
 

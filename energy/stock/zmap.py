@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
+from energy.stock.errors import StockError
+
 #: Heights closer than this (mm) count as equal (no removal, no contact).
 EPS_MM = 1e-9
 
@@ -170,18 +172,18 @@ class HeightField:
     """The stock's top surface on a grid. ``box = (x0, y0, z0, x1, y1, z1)`` in mm; memory is
     ``8 · nx · ny`` bytes (a 300 × 300 mm stock at 0.25 mm: 1.44 M cells, 11.5 MB)."""
 
-    MAX_CELLS = 64_000_000
+    MAX_CELLS = 16_000_000            # 128 MB
 
     def __init__(self, box: "tuple[float, float, float, float, float, float]", res_mm: float):
         x0, y0, z0, x1, y1, z1 = (float(v) for v in box)
         if not (x1 > x0 and y1 > y0 and z1 > z0):
-            raise ValueError(f"stock box must have x1 > x0, y1 > y0, z1 > z0, got {box}")
+            raise StockError(f"stock box must have x1 > x0, y1 > y0, z1 > z0, got {box}")
         if not res_mm > 0.0:
-            raise ValueError(f"resolution must be > 0 mm, got {res_mm}")
+            raise StockError(f"resolution must be > 0 mm, got {res_mm}")
         nx = max(1, int(math.ceil((x1 - x0) / res_mm - 1e-9)))
         ny = max(1, int(math.ceil((y1 - y0) / res_mm - 1e-9)))
         if nx * ny > self.MAX_CELLS:
-            raise ValueError(f"a {x1 - x0:g} x {y1 - y0:g} mm stock at {res_mm:g} mm is "
+            raise StockError(f"a {x1 - x0:g} x {y1 - y0:g} mm stock at {res_mm:g} mm is "
                              f"{nx * ny:,} cells (limit {self.MAX_CELLS:,}): use a coarser --resolution")
         self.box = (x0, y0, z0, x1, y1, z1)
         self.res_mm = float(res_mm)
