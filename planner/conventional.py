@@ -51,54 +51,76 @@ class AxisLimits:
     accel_mm_s2: float
 
 
-def _cruise_speed_rad_s(axis: Axis) -> float:
-    """Highest steady speed with the voltage limit: (5.8)'s V_max/λ less the resistive drop of the
-    current that holds the static + gravity + viscous torque (the same in both directions: one
-    rapid rate per axis, as a CNC's machine parameters have)."""
+def _cruise_speed_rad_s(axis: Axis, current_a: "float | None" = None) -> float:
+    """Highest steady speed with the voltage limit while the motor carries ``current_a``, or, when
+    it is ``None``, the current that holds the static + gravity + viscous torque: (5.8)'s V_max/λ
+    less the resistive drop (the same in both directions: one rapid rate per axis, as a CNC's
+    machine parameters have)."""
     m = axis.motor
     T0 = axis.static_torque_n_m + abs(axis.gravity_torque_n_m)
     kt = torque_constant_n_m_a(axis)
     if m.kind == "dc":
+        if current_a is not None:           # v = R i + λ ω
+            return (m.V_max_v - m.R_ohm * current_a) / m.lambda_v_s_rad
         # v = R i + λ ω with i = (T0 + B ω)/λ
         return (m.V_max_v - m.R_ohm * T0 / kt) / (m.lambda_v_s_rad + m.R_ohm * m.B_n_m_s_rad / kt)
-    # PMSM with i_d = 0: (ω_e L i)² + (R i + ω_e λ)² = V_max², i = (T0 + B ω)/kt; fixed point in ω.
+    # PMSM with i_d = 0: (ω_e L i)² + (R i + ω_e λ)² = V_max², i = (T0 + B ω)/kt or the given
+    # current; fixed point in ω.
     pp, lam, L, R, V = m.pole_pairs, m.lambda_v_s_rad, m.L_h, m.R_ohm, m.V_max_v
     w = V / (pp * lam)
     for _ in range(20):
-        i = (T0 + m.B_n_m_s_rad * w) / kt
+        i = (T0 + m.B_n_m_s_rad * w) / kt if current_a is None else current_a
         a = (L * i) ** 2 + lam ** 2
         b = 2.0 * R * i * lam
         c = (R * i) ** 2 - V ** 2
-        w_new = (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a) / pp
-        if abs(w_new - w) < 1e-12 * w:
+        w_new = (-b + math.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a) / pp
+        if abs(w_new - w) <= 1e-12 * abs(w):
             break
         w = w_new
     return w_new
 
 
 @functools.lru_cache(maxsize=256)
-def axis_limits(axis: Axis) -> AxisLimits:
-    """The trapezoid limits of thesis (5.8) for this axis, or its overrides.
+def axis_limits(axis: Axis, reference: str = "thesis") -> AxisLimits:
+    """The G00 trapezoid limits of this axis.
 
-    ``A = (k_t·I_max − T_static − |T_gravity| − B·V)/J``: the acceleration the peak current gives at
-    top speed against the worst-case load (so it holds in every direction and phase).
+    ``reference = "thesis"``: the limits of thesis (5.8), or the axis's overrides where it sets them;
+    ``A = (k_t·I_max − T_static − |T_gravity| − B·V)/J``, the acceleration the peak current gives at
+    top speed against the worst-case load (so it holds in every direction and phase), and ``V`` the
+    steady speed the voltage allows. Its accelerations end beyond the voltage limit (the current
+    I_max at speed V needs ``R·I_max`` more than the supply has).
+
+    ``reference = "executable"``: the fastest such trapezoid the drive can follow, thesis (5.9):
+    ``V`` is the speed at which the voltage still drives I_max (DC: ``(V_max − R·I_max)/λ``; PMSM
+    with i_d = 0: on the voltage circle at I_max), ``A`` as above at that ``V``; the axis's
+    ``rapid_mm_min`` / ``accel_mm_s2`` lower them further (configured limits, never raise them).
     """
     rad_per_mm = axis.rad_per_mm
-    if axis.rapid_mm_min is not None:
+    m = axis.motor
+    executable = reference == "executable"
+    if axis.rapid_mm_min is not None and not executable:
         V = axis.rapid_mm_min / 60.0 * rad_per_mm
     else:
-        V = _cruise_speed_rad_s(axis)
-    if axis.accel_mm_s2 is not None:
+        V = _cruise_speed_rad_s(axis, m.I_max_a if executable else None)
+        if axis.rapid_mm_min is not None:
+            V = min(V, axis.rapid_mm_min / 60.0 * rad_per_mm)
+    if axis.accel_mm_s2 is not None and not executable:
         A = axis.accel_mm_s2 * rad_per_mm
     else:
-        m = axis.motor
         torque = (torque_constant_n_m_a(axis) * m.I_max_a - axis.static_torque_n_m
                   - abs(axis.gravity_torque_n_m) - m.B_n_m_s_rad * V)
         A = torque / axis.J_total_kg_m2
+        if axis.accel_mm_s2 is not None:
+            A = min(A, axis.accel_mm_s2 * rad_per_mm)
     if not (V > 0 and A > 0):
         raise MachineError(f"no usable G00 limits (V = {V:g} rad/s, A = {A:g} rad/s²): the load "
                            f"torques leave the motor nothing to move with", field=f"axes.{axis.name}")
     return AxisLimits(V, A, V / rad_per_mm, A / rad_per_mm)
+
+
+def machine_axis_limits(machine: Machine, axis: Axis) -> AxisLimits:
+    """:func:`axis_limits` with the machine's G00 reference (``[controller] g00_reference``)."""
+    return axis_limits(axis, machine.controller.g00_reference)
 
 
 def trapezoid_time_s(distance: float, speed: float, accel: float) -> float:
@@ -212,7 +234,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
     if machine.g00_mode == "linear":
         delta = np.array([e - s for _, s, e in moving])
         return _linear_path(machine, axes, delta, moving, feed_mm_s=math.inf)
-    limits = {a.name: axis_limits(a) for a, _, _ in moving}
+    limits = {a.name: machine_axis_limits(machine, a) for a, _, _ in moving}
     times = [trapezoid_time_s(abs(e - s), limits[a.name].speed_mm_s, limits[a.name].accel_mm_s2)
              for a, s, e in moving]
     n = _steps(max(times), Ts)
@@ -227,6 +249,15 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
     return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, vel, acc), Ts, n)
 
 
+def path_limits(machine: Machine, feed_mm_s: float) -> "tuple[float, float]":
+    """Path speed and acceleration caps before the axes' own: the feed (``inf`` for G00) and the
+    controller's trajectory limits (``[controller] max_linear_*``)."""
+    c = machine.controller
+    v = feed_mm_s if c.max_linear_velocity_mm_s is None else min(feed_mm_s, c.max_linear_velocity_mm_s)
+    a = math.inf if c.max_linear_accel_mm_s2 is None else c.max_linear_accel_mm_s2
+    return v, a
+
+
 def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s: float
                  ) -> "tuple[float, dict[str, AxisTrajectory]]":
     """Straight-line interpolation: one trapezoid along the path (length in the mm/deg space of the
@@ -234,9 +265,9 @@ def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s
     Ts = machine.sample_time_s
     length = float(np.linalg.norm(delta))
     u = delta / length
-    v_path, a_path = feed_mm_s, math.inf
+    v_path, a_path = path_limits(machine, feed_mm_s)
     for (axis, _, _), ui in zip(moving, u):
-        lim = axis_limits(axis)
+        lim = machine_axis_limits(machine, axis)
         if abs(ui) > 0:
             v_path = min(v_path, lim.speed_mm_s / abs(ui))
             a_path = min(a_path, lim.accel_mm_s2 / abs(ui))
@@ -274,11 +305,10 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     # Path limits: the programmed feed; each in-plane axis can reach the full path speed; linear
     # components scale with their share; half the slowest in-plane acceleration goes tangential and
     # the centripetal acceleration v²/r is held to the other half.
-    v_path = seg.feed_mm_min / 60.0
-    a_plane = math.inf
+    v_path, a_plane = path_limits(machine, seg.feed_mm_min / 60.0)
     for name in (AXES[i], AXES[j]):
         if name in names:
-            lim = axis_limits(machine.axes[name])
+            lim = machine_axis_limits(machine, machine.axes[name])
             v_path = min(v_path, lim.speed_mm_s)
             a_plane = min(a_plane, lim.accel_mm_s2)
     a_path = 0.5 * a_plane
@@ -287,7 +317,7 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     for k, d in zip(linear_idx, lin_delta):
         name = AXES[k]
         if name in names and abs(d) > _EPS_MM:
-            lim = axis_limits(machine.axes[name])
+            lim = machine_axis_limits(machine, machine.axes[name])
             share = abs(d) / length
             v_path = min(v_path, lim.speed_mm_s / share)
             a_path = min(a_path, lim.accel_mm_s2 / share)

@@ -98,6 +98,39 @@ class Axis:
         return self.name in ("a", "b", "c")
 
 
+CONTROLLER_KINDS = ("linuxcnc", "exact-stop")
+G00_REFERENCES = ("executable", "thesis")
+
+
+@dataclass(frozen=True, slots=True)
+class Controller:
+    """How the machine's controller runs the original program (the ``[controller]`` table).
+
+    ``kind``: ``"linuxcnc"`` (LinuxCNC 2.9's planner: lookahead, arc blends at corners in G64,
+    exact stops in G61/G61.1, at G0<->G1 transitions and at reversals; :mod:`planner.controller`),
+    ``"exact-stop"`` (every block ends at rest; grbl's junction-deviation planner is not modelled
+    yet). ``max_linear_velocity_mm_s`` / ``max_linear_accel_mm_s2``:
+    the path limits (LinuxCNC ``[TRAJ]`` MAX_LINEAR_VELOCITY / MAX_LINEAR_ACCELERATION; ``None`` =
+    only the axes limit). ``jerk_mm_s3``: a path jerk limit for S-curve controllers (validated and
+    kept; the profiles are trapezoidal, as LinuxCNC 2.9's). ``blend_tolerance_mm``: the G64 P the
+    controller starts with when the program sets none (0 = blend without tolerance, what LinuxCNC
+    runs after an explicit ``G64``). ``lookahead_segments``: how many moves ahead the planner may
+    use to slow down. ``g00_reference``: ``"executable"`` (the fastest trapezoid the drive can follow
+    within its current and voltage, thesis 5.9, and the configured limits) or ``"thesis"`` (the
+    nominal limits of thesis 5.8, which end every acceleration beyond the voltage limit)."""
+    kind: str = "linuxcnc"
+    max_linear_velocity_mm_s: "float | None" = None
+    max_linear_accel_mm_s2: "float | None" = None
+    jerk_mm_s3: "float | None" = None
+    blend_tolerance_mm: float = 0.0
+    lookahead_segments: int = 30
+    g00_reference: str = "executable"
+
+    @property
+    def blends(self) -> bool:
+        return self.kind != "exact-stop"
+
+
 @dataclass(frozen=True, slots=True)
 class Machine:
     """A whole machine. ``g00_mode``: ``"independent"`` (each axis at its own limits, Fanuc's
@@ -113,3 +146,4 @@ class Machine:
     tool_change_time_s: float = 0.0
     clearance_mm: "float | None" = None     # Z at/above which traverses are safe; None = from program
     source: str = ""                         # the preset name or file it was loaded from
+    controller: Controller = Controller()

@@ -7,6 +7,9 @@ The TOML layout mirrors :mod:`planner.machine`::
     sample_time_s = 1e-4
     g00_mode = "independent"          # or "linear"
     standby_power_w = 150.0
+    [controller]                      # optional: Controller fields (planner.machine.Controller)
+    kind = "linuxcnc"                 # the default, or "exact-stop"
+    max_linear_velocity_mm_s = 50.0
     [axes.x]                          # Axis fields (name comes from the table key)
     mm_per_rev = 5.0
     [axes.x.motor]
@@ -26,7 +29,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from planner.errors import MachineError
-from planner.machine import Axis, DCMotor, Machine, PMSMMotor
+from planner.machine import (CONTROLLER_KINDS, G00_REFERENCES, Axis, Controller, DCMotor, Machine,
+                             PMSMMotor)
 
 PRESETS_DIR = Path(__file__).resolve().parent / "presets"
 DEFAULT_MACHINE = "thesis-dc"
@@ -86,6 +90,21 @@ _AXIS_FIELDS: dict[str, tuple[str, Callable, str, bool]] = {
     "rapid_mm_min": ("real", _positive, _POS + " (omit it to use the motor's limit)", False),
     "accel_mm_s2": ("real", _positive, _POS + " (omit it to use the motor's limit)", False),
     "travel_mm": ("range", _any, "[low, high] with low < high", False),
+}
+def _choices(options: tuple) -> str:
+    return " or ".join(f'"{o}"' for o in options)
+
+
+_CONTROLLER_FIELDS: dict[str, tuple[str, Callable, str, bool]] = {
+    "kind": ("str", lambda v: v in CONTROLLER_KINDS,
+             _choices(CONTROLLER_KINDS) + " (grbl's junction-deviation planner is not modelled yet)",
+             False),
+    "max_linear_velocity_mm_s": ("real", _positive, _POS + " (omit it: only the axes limit)", False),
+    "max_linear_accel_mm_s2": ("real", _positive, _POS + " (omit it: only the axes limit)", False),
+    "jerk_mm_s3": ("real", _positive, _POS + " (omit it: trapezoidal profiles)", False),
+    "blend_tolerance_mm": ("real", _non_negative, _NONNEG + " (0: G64 without tolerance)", False),
+    "lookahead_segments": ("int", lambda v: 1 <= v <= 10_000, "an integer in [1, 10000]", False),
+    "g00_reference": ("str", lambda v: v in G00_REFERENCES, _choices(G00_REFERENCES), False),
 }
 _MACHINE_FIELDS: dict[str, tuple[str, Callable, str, bool]] = {
     "name": ("str", lambda v: bool(v.strip()), "a non-empty string", False),
@@ -203,7 +222,10 @@ def _build_axis(name: str, table: Any, source: str) -> Axis:
 
 def machine_from_dict(data: dict, *, name: str, source: str) -> Machine:
     """Build and validate a :class:`Machine` from parsed TOML (``name`` is the fallback name)."""
-    values = _read_table(data, _MACHINE_FIELDS, "", source, skip=("axes",))
+    values = _read_table(data, _MACHINE_FIELDS, "", source, skip=("axes", "controller"))
+    if "controller" in data:
+        values["controller"] = Controller(**_read_table(data["controller"], _CONTROLLER_FIELDS,
+                                                        "controller.", source))
     axes_table = data.get("axes")
     if not isinstance(axes_table, dict) or not axes_table:
         raise MachineError("missing: at least one [axes.NAME] table (x, y, z, a, b, c)", field="axes",
@@ -292,7 +314,11 @@ def machine_to_toml(machine: Machine) -> str:
     """TOML text that :func:`loads_machine` reads back to an equal machine (``source`` aside).
     Comments of the original file are not kept (``offcut machines show`` prints the file itself)."""
     lines = []
-    for key, value in _fields(machine, skip=("axes", "source")):
+    for key, value in _fields(machine, skip=("axes", "source", "controller")):
+        lines.append(f"{key} = {_toml_value(value)}")
+    lines.append("")
+    lines.append("[controller]")
+    for key, value in _fields(machine.controller):
         lines.append(f"{key} = {_toml_value(value)}")
     for name, axis in machine.axes.items():
         lines.append("")
