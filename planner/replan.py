@@ -8,6 +8,13 @@ when neither the options nor the machine set it, comes from the program's own re
 iterator a running value (see :class:`planner.classify.ClearanceTracker`). Pass
 ``ReplanOptions(prepass=False)`` to stream a list too.
 
+The original program's trajectories come from :func:`planner.controller.conventional_stream` (the
+machine's ``[controller]``: exact stops, or LinuxCNC's lookahead blending). Only rapids that start
+and end at rest there are replanned: an OT/OE set is a rest-to-rest move, and a G00 blended into a
+neighbouring G00 keeps its blended profile (reason ``"blended with its neighbours"``). LinuxCNC stops
+at every G0<->G1 transition, so that leaves the rapids between cuts replannable, and only chains of
+consecutive G00s run blended.
+
 A rapid whose plan fails (``planner.rapid.PlanRejected`` from the safety checks, or any solver
 error) keeps its conventional G00; ``reason`` says why.
 """
@@ -19,7 +26,7 @@ from dataclasses import dataclass
 
 from gcode.motion import AXES, Arc, Feed, Rapid, ToolChange
 from planner.classify import HOME_ORIGINS, ClearanceTracker, classify_move, program_clearance_mm
-from planner.conventional import segment_trajectories
+from planner.controller import conventional_stream
 from planner.machine import Machine
 from planner.plan import PlannedSegment
 
@@ -71,12 +78,11 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             tracker = None
     tool = None
     home_z = None          # Z left by a G53/G28/G30 rapid, while no other move has changed Z
-    for index, seg in enumerate(motion):
-        if tracker is not None:
-            tracker.observe(seg)
+    observed = _observing(motion, tracker)
+    for index, (seg, duration, conventional, at_rest_start, at_rest_end) in enumerate(
+            conventional_stream(machine, observed)):
         if isinstance(seg, ToolChange):
             tool = seg.tool
-        duration, conventional = segment_trajectories(machine, seg)
         out = PlannedSegment(index=index, segment=seg, conventional=conventional, duration_s=duration,
                              tool=tool)
         is_fast_feed = (isinstance(seg, Feed) and opts.fast_feed_mm_min is not None
@@ -89,7 +95,11 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             out.reason = (f"fast feed F{seg.feed_mm_min:g} >= {opts.fast_feed_mm_min:g} mm/min as a "
                           f"rapid: {c.reason}") if is_fast_feed else c.reason
             out.eligible = c.eligible
-            if c.eligible and opts.plan:
+            if c.eligible and not (at_rest_start and at_rest_end):
+                out.eligible = False
+                out.reason = (f"{out.reason}; blended with its neighbours (the controller does not "
+                              f"stop at its ends), kept as the controller runs it")
+            if out.eligible and opts.plan:
                 plan, why = _plan(machine, seg)
                 if plan is not None:
                     out.plan = plan
@@ -98,6 +108,15 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                     out.reason = f"{out.reason}; {why}"
         home_z = _home_z_after(seg, home_z)
         yield out
+
+
+def _observing(motion: Iterable, tracker: "ClearanceTracker | None") -> Iterator:
+    """``motion`` with every segment shown to the running clearance tracker as it is read (the
+    controller looks ahead, so the tracker sees a few segments before they are classified)."""
+    for seg in motion:
+        if tracker is not None:
+            tracker.observe(seg)
+        yield seg
 
 
 def _home_z_after(seg, home_z: "float | None") -> "float | None":

@@ -1,0 +1,813 @@
+"""How the controller runs the original program: a stream of per-segment reference trajectories.
+
+:func:`conventional_stream` turns the canonical motion into ``(segment, duration_s, {axis:
+AxisTrajectory}, starts_at_rest, ends_at_rest)`` in program order, one item per segment, the shapes
+of :func:`planner.conventional.segment_trajectories` (all axes of a segment on one grid of
+``machine.sample_time_s``; a segment's first sample is the previous one's last). What happens
+between blocks is the machine's ``[controller]``:
+
+* ``kind = "exact-stop"``: every block ends at rest (:mod:`planner.conventional`).
+* ``kind = "linuxcnc"``: LinuxCNC 2.9's trajectory planner as its sources (``src/emc/tp/tp.c``,
+  ``blendmath.c``) and the measurements of ``../shared/tools/linuxcnc-tp`` describe it:
+
+  - G64 (the start-up mode; ``P`` path tolerance, ``[controller] blend_tolerance_mm`` when the
+    program sets none; ``P0`` or no P: the tolerance is a quarter of the shorter move): two lines
+    meeting at a corner are joined by a tangent circular arc (``blendComputeParameters``): it may
+    use up to half of each line, stays within the tolerance of the corner, and is as large as the
+    speed it allows needs (``v = √(a_n·R)``, the normal acceleration ``a_n = √(1 − 0.5²)·a`` and
+    half of ``a`` left tangential); moves already tangent (within the kink angle one servo period
+    makes) pass at speed; other corners (with arcs, or too short to hold an arc) blend
+    parabolically: both moves at half acceleration, the corner at the speed ``tpComputeBlendVelocity``
+    gives.
+  - exact stops (speed 0): G61/G61.1, every G0<->G1/G2/G3 transition, reversals (180°), and where
+    the motion queue ends (dwell, tool change, M-codes, spindle, coolant, program end); a G64 move
+    that ends so has nothing to blend into and keeps half acceleration for its whole profile. In
+    G61 the two moves at a non-collinear corner use 0.9 of their acceleration.
+  - G64 Q (naive CAM detector): consecutive G1 lines whose intermediate points stay within Q of
+    the line from the first start to the last end run as one line.
+  - speed along each move ``≤ min(F or rapid, [controller] max_linear_velocity_mm_s, the axes'
+    limits projected onto the direction)``, acceleration ``≤ min(axis_i / |u_i|)`` (LinuxCNC 2.9
+    does not apply ``[TRAJ]`` MAX_LINEAR_ACCELERATION; offcut does when the machine file sets it);
+    arcs: ``v ≤ √(a_n·r)``, tangential ``0.5·a``. G0 is a coordinated straight line when
+    ``g00_mode = "linear"`` and blends with neighbouring G0s like feeds; with ``"independent"`` it
+    is the per-axis rest-to-rest trapezoid of :func:`planner.conventional.rapid_trajectories`.
+  - lookahead: the speed at the end of a move is what lets the machine stop within the next
+    ``lookahead_segments`` moves (LinuxCNC plans backwards over its queue); the profile of each
+    move is a trapezoid from its entry to its exit speed (trapezoidal, no jerk limit, as LinuxCNC
+    2.9; the continuous-time profile, not its 1 ms cycle).
+
+  Memory is flat in the program's length: moves are planned in windows of
+  ``2 · lookahead_segments`` and segments are emitted once their exit speed is final.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcode.motion import AXES, PLANE_AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
+from planner.conventional import (_axes_of, _moving_axes, _with_standing, machine_axis_limits,
+                                  path_limits, segment_trajectories)
+from planner.errors import MachineError
+from planner.machine import Machine
+from planner.trajectory import AxisTrajectory
+
+_EPS = 1e-9
+#: LinuxCNC's blend constants (blendmath.h, tp.h): tangential share of the acceleration on arcs
+#: and blend arcs, the normal share, the G61 kink ratio, the smallest blend angle.
+TANGENTIAL_RATIO = 0.5
+NORMAL_RATIO = math.sqrt(1.0 - TANGENTIAL_RATIO ** 2)
+KINK_RATIO = 0.1
+KINK_FACTOR = 0.25
+MIN_ARC_ANGLE_RAD = 1e-3
+SERVO_PERIOD_S = 1e-3
+GREEDINESS = 0.5
+TOLERANCE_RATIO = 0.25
+
+Item = "tuple[object, float, dict[str, AxisTrajectory], bool, bool]"
+
+
+# --- geometry of one primitive ---------------------------------------------------------------------
+
+@dataclass(slots=True)
+class _Prim:
+    """One piece of the planned path: a line, a programmed arc or a blend arc; ``s`` from 0 to
+    ``length``. ``owners``: ``[(segment number, s_end)]`` in order, the part of the piece each
+    program segment owns. ``vmax``/``accel``: path speed cap and tangential acceleration."""
+    kind: str                      # "line", "arc", "blend"
+    length: float
+    vmax: float
+    accel: float
+    owners: list
+    p0: np.ndarray = None          # line: start (6); blend: centre (3 used)
+    u: np.ndarray = None           # line: unit direction (6)
+    arc: object = None             # programmed arc: _ArcGeom
+    e1: np.ndarray = None          # blend arc: unit from centre to start (6)
+    e2: np.ndarray = None          # blend arc: unit tangent at start (6)
+    radius: float = 0.0
+    v_end: float = 0.0             # exit speed (fixed once planned)
+    v_start: float = 0.0
+    stop_after: bool = False       # a stop junction at the end
+    kinked: bool = False           # acceleration reduced for a G61 corner
+    junction_vmax: float = 0.0     # cap on the exit speed from the junction
+    t0: float = 0.0                # planned: start time, phase durations, peak speed
+    ta: float = 0.0
+    tc: float = 0.0
+    td: float = 0.0
+    vpk: float = 0.0
+
+    def start_tangent(self) -> np.ndarray:
+        if self.kind == "line":
+            return self.u
+        if self.kind == "blend":
+            return self.e2
+        return self.arc.tangent(0.0)
+
+    def end_tangent(self) -> np.ndarray:
+        if self.kind == "line":
+            return self.u
+        if self.kind == "blend":
+            phi = self.length / self.radius
+            return -math.sin(phi) * self.e1 + math.cos(phi) * self.e2
+        return self.arc.tangent(self.length)
+
+    def end_point(self) -> np.ndarray:
+        return self.eval(np.array([self.length]))[0][:, 0]
+
+    def eval(self, s: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+        """Position (6, n), first and second derivatives with respect to s at path lengths ``s``."""
+        if self.kind == "line":
+            pos = self.p0[:, None] + self.u[:, None] * s
+            d1 = np.broadcast_to(self.u[:, None], pos.shape)
+            return pos, d1, np.zeros_like(pos)
+        if self.kind == "blend":
+            phi = s / self.radius
+            c, sn = np.cos(phi), np.sin(phi)
+            pos = self.p0[:, None] + self.radius * (self.e1[:, None] * c + self.e2[:, None] * sn)
+            d1 = -self.e1[:, None] * sn + self.e2[:, None] * c
+            d2 = -(self.e1[:, None] * c + self.e2[:, None] * sn) / self.radius
+            return pos, d1, d2
+        return self.arc.eval(s)
+
+
+@dataclass(slots=True)
+class _ArcGeom:
+    """A programmed arc/helix as a function of its length (radius blended linearly from start to
+    end radius; the axes off the plane move linearly)."""
+    i: int
+    j: int
+    center: np.ndarray
+    r0: float
+    q: float                       # dr/ds
+    a0: float
+    k_phi: float                   # dφ/ds
+    lin: np.ndarray                # d(pose)/ds of the off-plane axes (zeros in the plane)
+    start: np.ndarray
+
+    def eval(self, s):
+        s = np.asarray(s, dtype=float)
+        phi = self.a0 + self.k_phi * s
+        r = self.r0 + self.q * s
+        c, sn = np.cos(phi), np.sin(phi)
+        pos = self.start[:, None] + self.lin[:, None] * s
+        d1 = np.broadcast_to(self.lin[:, None], pos.shape).copy()
+        d2 = np.zeros_like(pos)
+        i, j, k, q = self.i, self.j, self.k_phi, self.q
+        pos[i] = self.center[i] + r * c
+        pos[j] = self.center[j] + r * sn
+        d1[i] = q * c - r * k * sn
+        d1[j] = q * sn + r * k * c
+        d2[i] = -2 * q * k * sn - r * k * k * c
+        d2[j] = 2 * q * k * c - r * k * k * sn
+        return pos, d1, d2
+
+    def tangent(self, s: float) -> np.ndarray:
+        d1 = self.eval(np.array([s]))[1][:, 0]
+        return d1 / max(np.linalg.norm(d1), 1e-300)
+
+
+# --- limits ---------------------------------------------------------------------------------------
+
+def _line_limits(machine: Machine, u: np.ndarray, feed_mm_s: float, what: str
+                 ) -> "tuple[float, float]":
+    v, a = path_limits(machine, feed_mm_s)
+    for k, name in enumerate(AXES):
+        if abs(u[k]) <= 1e-12:
+            continue
+        axis = machine.axes.get(name)
+        if axis is None:
+            raise MachineError(f"{what} moves axis {name}, which this machine does not have "
+                               f"(axes: {', '.join(machine.axes)})", source=machine.source or machine.name)
+        lim = machine_axis_limits(machine, axis)
+        v = min(v, lim.speed_mm_s / abs(u[k]))
+        a = min(a, lim.accel_mm_s2 / abs(u[k]))
+    return v, a
+
+
+def _plane_accel(machine: Machine, names) -> float:
+    a = math.inf
+    for name in names:
+        axis = machine.axes.get(name)
+        if axis is not None:
+            a = min(a, machine_axis_limits(machine, axis).accel_mm_s2)
+    return a
+
+
+def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
+    i, j = PLANE_AXES[seg.plane]
+    sweep = seg.sweep_rad
+    start = np.asarray(seg.start, dtype=float)
+    end = np.asarray(seg.end, dtype=float)
+    center = np.asarray(seg.center, dtype=float)
+    r0 = math.hypot(start[i] - center[i], start[j] - center[j])
+    r1 = math.hypot(end[i] - center[i], end[j] - center[j])
+    planar = 0.5 * (r0 + r1) * abs(sweep)
+    lin = end - start
+    lin[i] = lin[j] = 0.0
+    length = math.sqrt(planar ** 2 + float(lin @ lin))
+    if length <= _EPS:
+        return None
+    _axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
+             f"the arc at line {seg.line}")
+    geom = _ArcGeom(i, j, center, r0, (r1 - r0) / length, math.atan2(start[j] - center[j],
+                    start[i] - center[i]), sweep / length, lin / length, start)
+    v, a_path = path_limits(machine, seg.feed_mm_min / 60.0)
+    a_plane = min(a_path, _plane_accel(machine, (AXES[i], AXES[j])))
+    for name in (AXES[i], AXES[j]):
+        axis = machine.axes.get(name)
+        if axis is not None:
+            v = min(v, machine_axis_limits(machine, axis).speed_mm_s)
+    if not math.isfinite(a_plane):
+        a_plane = 1e9
+    a_t = TANGENTIAL_RATIO * a_plane
+    if planar > _EPS:
+        v = min(v, math.sqrt(NORMAL_RATIO * a_plane * max(0.5 * (r0 + r1), 1e-12)))
+    for k in range(len(AXES)):
+        if k in (i, j) or abs(lin[k]) <= 1e-12:
+            continue
+        lim = machine_axis_limits(machine, machine.axes[AXES[k]])
+        share = abs(lin[k]) / length
+        v = min(v, lim.speed_mm_s / share)
+        a_t = min(a_t, lim.accel_mm_s2 / share)
+    return _Prim("arc", length, v, a_t, [(index, length)], arc=geom)
+
+
+def _line_prim(machine: Machine, start, end, feed_mm_s: float, index: int, what: str
+               ) -> "_Prim | None":
+    p0 = np.asarray(start, dtype=float)
+    delta = np.asarray(end, dtype=float) - p0
+    length = float(np.linalg.norm(delta))
+    if length <= _EPS:
+        return None
+    u = delta / length
+    v, a = _line_limits(machine, u, feed_mm_s, what)
+    if not math.isfinite(a):
+        a = 1e9
+    return _Prim("line", length, v, a, [(index, length)], p0=p0, u=u)
+
+
+# --- corners ----------------------------------------------------------------------------------------
+
+def _max_tangent_angle(v: float, a: float) -> float:
+    """``findMaxTangentAngle``: the kink one servo period at speed ``v`` turns within the normal
+    acceleration margin."""
+    if v <= 0:
+        return MIN_ARC_ANGLE_RAD
+    return NORMAL_RATIO * KINK_FACTOR * a * SERVO_PERIOD_S / v
+
+
+def _line_line_blend(prev: _Prim, cur: _Prim, tol_prev: float, tol_cur: float,
+                     prev_nominal: float, cur_nominal: float, a_plane: float,
+                     v_goal: float) -> "_Prim | None":
+    """The blend arc between two lines (``blendInit3FromLineLine`` + ``blendComputeParameters``):
+    trims ``prev``'s end and ``cur``'s start and returns the arc, or ``None`` if none fits."""
+    u1, u2 = prev.u, cur.u
+    dot = float(np.clip(u1 @ u2, -1.0, 1.0))
+    theta = math.acos(-dot) / 2.0
+    phi = math.pi - 2.0 * theta
+    if theta < MIN_ARC_ANGLE_RAD or phi < MIN_ARC_ANGLE_RAD:
+        return None
+    t1 = tol_prev if tol_prev > 0 else prev_nominal * TOLERANCE_RATIO
+    t2 = tol_cur if tol_cur > 0 else cur_nominal * TOLERANCE_RATIO
+    tolerance = min(t1, t2, prev_nominal * TOLERANCE_RATIO, cur_nominal * TOLERANCE_RATIO)
+    a_n = NORMAL_RATIO * a_plane
+    h_tol = tolerance / (1.0 - math.sin(theta))
+    d_tol = math.cos(theta) * h_tol
+    L1 = min(prev.length, prev_nominal * GREEDINESS)
+    L2 = cur.length * GREEDINESS
+    d_geom = min(L1, L2, d_tol)
+    R_geom = math.tan(theta) * d_geom
+    v_plan = min(math.sqrt(a_n * R_geom), v_goal)
+    a_par = 0.5 * a_plane
+    v_tri = math.sqrt(2.0 * a_par * d_geom)
+    t_blend = min(v_tri, v_plan) / a_par
+    R_blend = min(t_blend * v_plan / phi, R_geom)
+    R = max(v_plan * v_plan / a_n, R_blend)
+    d = R / math.tan(theta)
+    if R < 1e-9 or R * phi < 1e-6 or d > prev.length + 1e-12 or d > cur.length + 1e-12:
+        return None
+    corner = prev.p0 + prev.u * prev.length
+    normal = u2 - u1
+    normal /= np.linalg.norm(normal)
+    center = corner + normal * (R / math.sin(theta))
+    arc_start = corner - u1 * d
+    e1 = arc_start - center
+    e1 /= np.linalg.norm(e1)
+    # trim: prev ends d before the corner, cur starts d after it
+    prev.length -= d
+    prev.owners = [(n, min(s, prev.length)) for n, s in prev.owners]
+    cur.p0 = corner + u2 * d
+    cur.length -= d
+    cur.owners = [(n, max(s - d, 0.0)) for n, s in cur.owners]
+    s_arc = R * phi
+    blend = _Prim("blend", s_arc, min(v_plan, prev.vmax, cur.vmax) if v_plan > 0 else 0.0,
+                  TANGENTIAL_RATIO * a_plane, [], p0=center, e1=e1, e2=u1.copy(), radius=R)
+    return blend
+
+
+def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
+    """``tpComputeBlendVelocity``: the corner speed of a parabolic blend (both moves at half their
+    acceleration, already halved in ``accel``)."""
+    a1, a2 = prev.accel, cur.accel
+    v1 = min(math.sqrt(a1 * prev.length), prev.vmax)
+    v2 = min(math.sqrt(a2 * cur.length), cur.vmax)
+    t_reach = min(prev.length / v1, cur.length / v2)
+    t_blend = min(t_reach, max(v1 / a1, v2 / a2))
+    v = min(v1, t_blend * a1, v2, t_blend * a2)
+    if tol > 0:
+        dot = float(np.clip(prev.end_tangent() @ cur.start_tangent(), -1.0, 1.0))
+        theta = math.acos(-dot) / 2.0
+        if math.cos(theta) > math.cos(math.pi / 2.0 - MIN_ARC_ANGLE_RAD):
+            v = min(v, 2.0 * math.sqrt(a1 * tol / math.cos(theta)))
+    return v
+
+
+# --- the planner ------------------------------------------------------------------------------------
+
+@dataclass(slots=True)
+class _Mode:
+    exact: bool = False            # G61 / G61.1
+    p_mm: float = 0.0
+    q_mm: float = 0.0
+
+
+def _parse_blend_event(ev: Event, mode: _Mode, startup_p: float) -> _Mode:
+    if ev.code in ("G61", "G61.1"):
+        return _Mode(True, mode.p_mm, mode.q_mm)
+    if ev.code == "G64":
+        p, q = 0.0, 0.0
+        for word in ev.detail.split():
+            if word[:1] in "PQ":
+                try:
+                    val = float(word[1:])
+                except ValueError:
+                    continue
+                if word[0] == "P":
+                    p = val
+                else:
+                    q = val
+        return _Mode(False, p, q)
+    return mode
+
+
+#: segments that end the motion queue (LinuxCNC's task waits for the motion to finish first)
+def _ends_queue(seg) -> bool:
+    if isinstance(seg, (Dwell, ToolChange)):
+        return True
+    kind = seg.kind
+    if kind in ("spindle", "coolant", "program_end"):
+        return True
+    if kind == "event":
+        return seg.code.startswith("M") or seg.code == "MSG"
+    return False
+
+
+@dataclass(slots=True)
+class _Pending:
+    """A program segment waiting for its trajectory."""
+    seg: object
+    moving: bool                   # planned through primitives (else its own profile)
+    closed: bool = False           # its successor (or a stop) is known: its end is decided
+
+
+class _LinuxCNC:
+    def __init__(self, machine: Machine):
+        self.m = machine
+        self.Ts = machine.sample_time_s
+        c = machine.controller
+        self.depth = c.lookahead_segments
+        self.mode = _Mode(False, c.blend_tolerance_mm, 0.0)
+        self.startup_p = c.blend_tolerance_mm
+        self.prims: "list[_Prim]" = []          # not yet planned
+        self.planned: "list[_Prim]" = []        # planned, still needed for sampling
+        self.segs: "dict[int, _Pending]" = {}
+        self.order: "list[int]" = []            # segment numbers not yet emitted
+        self.count = 0
+        self.t = 0.0                            # end time of the last planned primitive (s)
+        self.k = 0                              # the last emitted sample (global grid index)
+        self.v = 0.0                            # speed there
+        self.last: "tuple | None" = None        # (prim, kind "rapid"/"feed", mode, nominal length)
+        self.q_run: "list | None" = None        # naive-CAM run: [prim, start, feed, [(n, end)]]
+
+    # -- input ------------------------------------------------------------------------------------
+
+    def feed(self, seg) -> Iterator:
+        n = self.count
+        self.count += 1
+        if isinstance(seg, Event):
+            self.mode = _parse_blend_event(seg, self.mode, self.startup_p)
+        linear_rapid = isinstance(seg, Rapid) and self.m.g00_mode == "linear"
+        if isinstance(seg, Feed) or isinstance(seg, Arc) or linear_rapid:
+            if isinstance(seg, Feed) and not seg.feed_mm_min > 0:
+                raise MachineError(f"line {seg.line}: feed move with feed {seg.feed_mm_min:g} mm/min",
+                                   source=self.m.source or self.m.name)
+            if isinstance(seg, Arc) and not seg.feed_mm_min > 0:
+                raise MachineError(f"line {seg.line}: arc with feed {seg.feed_mm_min:g} mm/min",
+                                   source=self.m.source or self.m.name)
+            self._close_previous()
+            self.segs[n] = _Pending(seg, True)
+            self.order.append(n)
+            self._add_move(seg, n)
+        else:
+            # its own profile: a stop before it when it moves or ends the queue
+            if isinstance(seg, Rapid) or _ends_queue(seg):
+                self._stop()
+            self.segs[n] = _Pending(seg, False)
+            self.order.append(n)
+        yield from self._emit()
+
+    def finish(self) -> Iterator:
+        self._stop()
+        yield from self._emit()
+
+    def _add_move(self, seg, n: int) -> None:
+        kind = "rapid" if isinstance(seg, Rapid) else "feed"
+        what = f"the {'rapid' if kind == 'rapid' else 'move'} at line {seg.line}"
+        mode = self.mode
+        if isinstance(seg, Arc):
+            self._flush_q()
+            prim = _arc_prim(self.m, seg, n)
+        else:
+            feed = math.inf if kind == "rapid" else seg.feed_mm_min / 60.0
+            if kind == "feed" and mode.q_mm > 0 and not mode.exact and self._q_extend(seg, n, feed):
+                return
+            self._flush_q()
+            prim = _line_prim(self.m, seg.start, seg.end, feed, n, what)
+            if prim is not None and kind == "feed" and mode.q_mm > 0 and not mode.exact:
+                self.q_run = [prim, np.asarray(seg.start, float), feed, [(n, seg.end)], mode, kind]
+                return
+        if prim is None:                  # nothing moves: owned by no primitive
+            return
+        self._join(prim, kind, mode)
+
+    def _q_extend(self, seg, n: int, feed: float) -> bool:
+        run = self.q_run
+        if run is None or run[2] != feed:
+            return False
+        start = run[1]
+        end = np.asarray(seg.end, float)
+        delta = end - start
+        length = float(np.linalg.norm(delta))
+        if length <= _EPS:
+            return False
+        u = delta / length
+        if abs(float(u @ run[0].u)) < 0.0 or float(u @ (np.asarray(seg.end) - np.asarray(seg.start))) <= 0:
+            return False
+        q = run[4].q_mm
+        for _, p in run[3]:
+            w = np.asarray(p, float) - start
+            off = w - u * float(w @ u)
+            if float(np.linalg.norm(off)) > q:
+                return False
+        run[3].append((n, seg.end))
+        prim = _line_prim(self.m, start, end, feed, run[3][0][0], f"the move at line {seg.line}")
+        prim.owners = [(k, float((np.asarray(p, float) - start) @ u)) for k, p in run[3]]
+        prim.owners[-1] = (prim.owners[-1][0], prim.length)
+        run[0] = prim
+        return True
+
+    def _flush_q(self) -> None:
+        run, self.q_run = self.q_run, None
+        if run is not None:
+            self._join(run[0], run[5], run[4])
+
+    def _join(self, prim: _Prim, kind: str, mode: _Mode) -> None:
+        """Append ``prim`` after the previous move, deciding the corner between them."""
+        prev_info = self.last
+        self.last = (prim, kind, mode, prim.length)
+        if prev_info is None or not self.prims:
+            self.prims.append(prim)
+            self._plan(final=False)
+            return
+        prev, prev_kind, prev_mode, prev_nominal = prev_info
+        if prev is not self.prims[-1]:
+            self.prims.append(prim)
+            return
+        if prev_kind != kind or prev_mode.exact:
+            if prev_mode.exact and float(prev.end_tangent() @ prim.start_tangent()) < 1 - 1e-9:
+                for p in (prev, prim):
+                    if not p.kinked:
+                        p.accel *= 1.0 - KINK_RATIO
+                        p.kinked = True
+            prev.stop_after = True
+            self.prims.append(prim)
+            self._plan(final=False)
+            return
+        t1, t2 = prev.end_tangent(), prim.start_tangent()
+        dot = float(np.clip(t1 @ t2, -1.0, 1.0))
+        angle = math.acos(dot)
+        if angle > math.pi - MIN_ARC_ANGLE_RAD:          # reversal
+            prev.stop_after = True
+            self.prims.append(prim)
+            self._plan(final=False)
+            return
+        v_goal = min(prev.vmax, prim.vmax)
+        if angle <= _max_tangent_angle(v_goal, min(prev.accel, prim.accel)):
+            prev.junction_vmax = v_goal
+            self.prims.append(prim)
+            self._plan(final=False)
+            return
+        blend = None
+        if prev.kind == "line" and prim.kind == "line" and not _rotary(prev) and not _rotary(prim):
+            a_plane = _inscribed(self.m, prev.u, prim.u)
+            blend = _line_line_blend(prev, prim, prev_mode.p_mm, mode.p_mm, prev_nominal,
+                                     prim.length, a_plane, v_goal)
+        if blend is not None:
+            # the corner's two halves belong to the segments on either side
+            n_prev = prev.owners[-1][0] if prev.owners else None
+            n_cur = prim.owners[0][0]
+            blend.owners = [(n_prev, 0.5 * blend.length), (n_cur, blend.length)]
+            prev.junction_vmax = math.inf
+            blend.junction_vmax = math.inf
+            self.prims.append(blend)
+            if prim.length <= _EPS:
+                prim.length = 0.0
+            self.prims.append(prim)
+        else:
+            prev.accel *= 0.5              # a parabolic blend: the move ending in it, half
+            prev.junction_vmax = _parabolic_speed(prev, prim, min(prev_mode.p_mm, mode.p_mm)
+                                                  if prev_mode.p_mm > 0 and mode.p_mm > 0 else 0.0)
+            self.prims.append(prim)
+        self._plan(final=False)
+
+    def _stop(self) -> None:
+        self._close_previous()
+        self._flush_q()
+        if self.prims:
+            last = self.prims[-1]
+            if self.last is not None and self.last[0] is last and not last.stop_after \
+                    and not self.last[2].exact:
+                last.accel *= 0.5          # a G64 move with nothing to blend into
+            last.stop_after = True
+        self.last = None
+        self._plan(final=True)
+
+    # -- velocity planning -------------------------------------------------------------------------
+
+    def _plan(self, final: bool) -> None:
+        prims = self.prims
+        if not prims:
+            return
+        if not final and len(prims) < 2 * self.depth + 1:
+            return
+        n = len(prims)
+        keep = 0 if final else self.depth + 1      # the last ones wait for their successors
+        # backward: the exit speed lets the machine stop by the end of the window
+        v_next = 0.0
+        limit = [0.0] * n
+        for k in range(n - 1, -1, -1):
+            p = prims[k]
+            if p.stop_after or k == n - 1:
+                cap = 0.0
+            else:
+                cap = min(p.junction_vmax, p.vmax, prims[k + 1].vmax)
+            v_end = min(cap, v_next)
+            limit[k] = v_end
+            v_next = math.sqrt(v_end * v_end + 2.0 * p.accel * p.length)
+        # forward: what each move can reach from its entry speed
+        v = self.v
+        for k in range(n - keep):
+            p = prims[k]
+            p.v_start = v
+            v_end = min(limit[k], math.sqrt(v * v + 2.0 * p.accel * p.length))
+            p.v_end = v_end
+            self._profile(p)
+            if p.stop_after:
+                # LinuxCNC starts the move after a stop on the next servo cycle
+                self.t = math.ceil(self.t / SERVO_PERIOD_S - 1e-9) * SERVO_PERIOD_S
+            v = v_end
+            self.planned.append(p)
+        self.v = v
+        del prims[:n - keep]
+
+    def _profile(self, p: _Prim) -> None:
+        a, L, v0, v1 = p.accel, p.length, p.v_start, p.v_end
+        p.t0 = self.t
+        if L <= 0.0:
+            p.ta = p.tc = p.td = 0.0
+            p.vpk = v0
+            return
+        vpk = min(max(p.vmax, v0, v1), math.sqrt(max((2 * a * L + v0 * v0 + v1 * v1) / 2, 0.0)))
+        vpk = max(vpk, v0, v1)
+        ta = (vpk - v0) / a
+        td = (vpk - v1) / a
+        s_acc = (vpk * vpk - v0 * v0) / (2 * a)
+        s_dec = (vpk * vpk - v1 * v1) / (2 * a)
+        cruise = L - s_acc - s_dec
+        tc = cruise / vpk if vpk > 0 and cruise > 0 else 0.0
+        p.ta, p.tc, p.td, p.vpk = ta, tc, td, vpk
+        self.t += ta + tc + td
+
+    # -- sampling and emission ---------------------------------------------------------------------
+
+    def _emit(self) -> Iterator:
+        """Yield the segments at the head of the program whose trajectory is final."""
+        Ts = self.Ts
+        while self.order:
+            n = self.order[0]
+            pend = self.segs[n]
+            if pend.moving:
+                if not pend.closed:
+                    return
+                t_end = self._end_time(n)
+                if t_end is None:
+                    return
+                seg = pend.seg
+                k0 = self.k
+                rest0 = self._speed_at(k0 * Ts) <= 1e-9
+                rest1 = self._speed_at(t_end) <= 1e-9
+                # at a stop the last sample is on or after it (at rest, on the end point)
+                k1 = int(math.ceil(t_end / Ts - 1e-9)) if rest1 else int(round(t_end / Ts))
+                k1 = max(k1, k0)
+                if k1 == k0:
+                    item = (seg, 0.0, {}, rest0, rest1)
+                else:
+                    item = (seg, (k1 - k0) * Ts, self._sample(seg, k0, k1), rest0, rest1)
+                self.k = k1
+            else:
+                duration, trajs = segment_trajectories(self.m, pend.seg)
+                steps = int(round(duration / Ts))
+                self.k += steps
+                self.t = max(self.t, self.k * Ts)     # the plan resumes on the grid after it
+                item = (pend.seg, duration, trajs, True, True)
+            self.order.pop(0)
+            del self.segs[n]
+            self._drop_planned()
+            yield item
+
+    def _close_previous(self) -> None:
+        """The last move segment has its successor (or a stop): its end is decided."""
+        for n in reversed(self.order):
+            pend = self.segs[n]
+            if pend.moving:
+                pend.closed = True
+
+    def _end_time(self, n: int) -> "float | None":
+        """When segment ``n``'s last owned path piece ends, once that piece is planned."""
+        for p in self.prims:
+            if any(owner == n for owner, _ in p.owners):
+                return None
+        if self.q_run is not None and any(k == n for k, _ in self.q_run[3]):
+            return None
+        t_end = None
+        for p in self.planned:
+            for owner, s_end in p.owners:
+                if owner == n:
+                    t_end = _time_at(p, s_end)
+        return t_end if t_end is not None else self.k * self.Ts
+
+    def _speed_at(self, t: float) -> float:
+        for p in self.planned:
+            if p.t0 - 1e-12 <= t <= p.t0 + _dur(p) + 1e-12:
+                return _speed(p, t - p.t0)
+        return 0.0
+
+    def _drop_planned(self) -> None:
+        t_now = self.k * self.Ts - 2 * self.Ts
+        keep = 0
+        while keep < len(self.planned) - 1 and self.planned[keep].t0 + _dur(self.planned[keep]) < t_now:
+            keep += 1
+        del self.planned[:keep]
+
+    def _sample(self, seg, k0: int, k1: int) -> "dict[str, AxisTrajectory]":
+        Ts = self.Ts
+        t = np.arange(k0, k1 + 1, dtype=float) * Ts
+        pos = np.empty((len(AXES), t.size))
+        vel = np.zeros_like(pos)
+        acc = np.zeros_like(pos)
+        filled = np.zeros(t.size, dtype=bool)
+        for p in self.planned:
+            lo = int(np.searchsorted(t, p.t0, side="left"))
+            hi = int(np.searchsorted(t, p.t0 + _dur(p), side="right"))
+            if hi <= lo or p.length <= 0.0:
+                continue
+            s, v, a = _svsa(p, t[lo:hi] - p.t0)
+            P, d1, d2 = p.eval(s)
+            pos[:, lo:hi] = P
+            vel[:, lo:hi] = d1 * v
+            acc[:, lo:hi] = d2 * (v * v) + d1 * a
+            filled[lo:hi] = True
+        if not filled.all():
+            # samples outside every planned piece (grid rounding at a stop): at rest where the
+            # plan is then
+            if not filled.any():
+                pos[:] = np.asarray(seg.end, dtype=float)[:, None]
+            else:
+                idx = np.where(filled, np.arange(t.size), -1)
+                np.maximum.accumulate(idx, out=idx)
+                first = int(np.argmax(filled))
+                idx[idx < 0] = first
+                gap = ~filled
+                pos[:, gap] = pos[:, idx[gap]]
+                vel[:, gap] = 0.0
+                acc[:, gap] = 0.0
+        start = dict(zip(AXES, pos[:, 0]))
+        end = dict(zip(AXES, pos[:, -1]))
+        axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")
+        moving = [(a, s0, e) for a, s0, e in axes
+                  if np.ptp(pos[AXES.index(a.name)]) > _EPS or np.abs(vel[AXES.index(a.name)]).max() > _EPS]
+        n = t.size - 1
+        if not moving:
+            return _with_standing(axes, {}, Ts, n)
+        idx = [AXES.index(a.name) for a, _, _ in moving]
+        moved = _moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
+        return _with_standing(axes, moved, Ts, n)
+
+
+def _rotary(p: _Prim) -> bool:
+    return bool(np.any(np.abs(p.u[3:]) > 1e-12))
+
+
+def _inscribed(machine: Machine, u1: np.ndarray, u2: np.ndarray) -> float:
+    """``calculateInscribedDiameter``: the acceleration available in every direction of the plane
+    of the two lines (the box of the axes' limits cut by that plane)."""
+    b = np.cross(u1[:3], u2[:3])
+    nb = np.linalg.norm(b)
+    bounds = np.array([machine_axis_limits(machine, machine.axes[name]).accel_mm_s2
+                       if name in machine.axes else math.inf for name in AXES[:3]])
+    if nb <= 1e-12:
+        return float(bounds.min())
+    b /= nb
+    scales = np.empty(3)
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1.0
+        planar = np.abs(e - b * b[k])
+        scales[k] = np.linalg.norm(planar)
+    with np.errstate(divide="ignore"):
+        ext = np.where(scales > 1e-12, bounds / np.maximum(scales, 1e-300), math.inf)
+    a = float(ext.min())
+    c = machine.controller.max_linear_accel_mm_s2
+    return min(a, c) if c is not None else a
+
+
+def _dur(p: _Prim) -> float:
+    return p.ta + p.tc + p.td
+
+
+def _speed(p: _Prim, tau: float) -> float:
+    if tau < p.ta:
+        return p.v_start + p.accel * tau
+    if tau < p.ta + p.tc:
+        return p.vpk
+    return max(p.vpk - p.accel * (tau - p.ta - p.tc), p.v_end)
+
+
+def _svsa(p: _Prim, tau: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+    """Path length, speed and tangential acceleration of ``p`` at local times ``tau``."""
+    a, v0, vpk = p.accel, p.v_start, p.vpk
+    ta, tc = p.ta, p.tc
+    s_a = v0 * ta + 0.5 * a * ta * ta
+    k1, k2 = np.searchsorted(tau, (ta, ta + tc), side="left")
+    s = np.empty_like(tau)
+    v = np.empty_like(tau)
+    acc = np.zeros_like(tau)
+    x = tau[:k1]
+    s[:k1] = v0 * x + 0.5 * a * x * x
+    v[:k1] = v0 + a * x
+    acc[:k1] = a
+    x = tau[k1:k2] - ta
+    s[k1:k2] = s_a + vpk * x
+    v[k1:k2] = vpk
+    x = np.minimum(tau[k2:] - ta - tc, p.td)
+    s[k2:] = s_a + vpk * tc + vpk * x - 0.5 * a * x * x
+    v[k2:] = vpk - a * x
+    acc[k2:] = -a
+    np.clip(s, 0.0, p.length, out=s)
+    return s, v, acc
+
+
+def _time_at(p: _Prim, s: float) -> float:
+    """When ``p`` reaches path length ``s`` (closed form in its phase)."""
+    a, v0, vpk = p.accel, p.v_start, p.vpk
+    if s <= 0.0:
+        return p.t0
+    s_a = v0 * p.ta + 0.5 * a * p.ta * p.ta
+    if s <= s_a:
+        return p.t0 + (math.sqrt(max(v0 * v0 + 2 * a * s, 0.0)) - v0) / a
+    s_c = s_a + vpk * p.tc
+    if s <= s_c:
+        return p.t0 + p.ta + (s - s_a) / vpk
+    rest = s - s_c
+    disc = max(vpk * vpk - 2 * a * rest, 0.0)
+    return p.t0 + p.ta + p.tc + min((vpk - math.sqrt(disc)) / a, p.td)
+
+
+# --- the stream ---------------------------------------------------------------------------------------
+
+def conventional_stream(machine: Machine, motion: Iterable) -> Iterator:
+    """``(segment, duration_s, {axis: AxisTrajectory}, starts_at_rest, ends_at_rest)`` for every
+    segment of ``motion`` in order, as the machine's controller runs the program (module docstring).
+    """
+    if not machine.controller.blends:
+        for seg in motion:
+            duration, trajs = segment_trajectories(machine, seg)
+            yield seg, duration, trajs, True, True
+        return
+    planner = _LinuxCNC(machine)
+    for seg in motion:
+        yield from planner.feed(seg)
+    yield from planner.finish()
