@@ -92,12 +92,16 @@ class _Prim:
     v_start: float = 0.0
     stop_after: bool = False       # a stop junction at the end
     kinked: bool = False           # acceleration reduced for a G61 corner
+    arc_vmax: float = math.inf     # a programmed arc's speed limit √(a_n·r)
     junction_vmax: float = 0.0     # cap on the exit speed from the junction
     t0: float = 0.0                # planned: start time, phase durations, peak speed
     ta: float = 0.0
     tc: float = 0.0
     td: float = 0.0
     vpk: float = 0.0
+
+    def arc_radius(self) -> float:
+        return self.arc.r0 if self.kind == "arc" else self.radius
 
     def start_tangent(self) -> np.ndarray:
         if self.kind == "line":
@@ -223,8 +227,10 @@ def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
     if not math.isfinite(a_plane):
         a_plane = 1e9
     a_t = TANGENTIAL_RATIO * a_plane
+    v_normal = math.inf
     if planar > _EPS:
-        v = min(v, math.sqrt(NORMAL_RATIO * a_plane * max(0.5 * (r0 + r1), 1e-12)))
+        v_normal = math.sqrt(NORMAL_RATIO * a_plane * max(0.5 * (r0 + r1), 1e-12))
+        v = min(v, v_normal)
     for k in range(len(AXES)):
         if k in (i, j) or abs(lin[k]) <= 1e-12:
             continue
@@ -232,7 +238,7 @@ def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
         share = abs(lin[k]) / length
         v = min(v, lim.speed_mm_s / share)
         a_t = min(a_t, lim.accel_mm_s2 / share)
-    return _Prim("arc", length, v, a_t, [(index, length)], arc=geom)
+    return _Prim("arc", length, v, a_t, [(index, length)], arc=geom, arc_vmax=v_normal)
 
 
 def _line_prim(machine: Machine, start, end, feed_mm_s: float, index: int, what: str
@@ -306,6 +312,49 @@ def _line_line_blend(prev: _Prim, cur: _Prim, tol_prev: float, tol_cur: float,
     blend = _Prim("blend", s_arc, min(v_plan, prev.vmax, cur.vmax) if v_plan > 0 else 0.0,
                   TANGENTIAL_RATIO * a_plane, [], p0=center, e1=e1, e2=u1.copy(), radius=R)
     return blend
+
+
+def _arc_corner_speed(machine: Machine, prev: _Prim, cur: _Prim, tol_prev: float, tol_cur: float,
+                      prev_nominal: float, v_goal: float) -> float:
+    """The corner speed of a blend at a corner with an arc (``blendInit3FromArcLine`` & co.): the
+    arc blend's speed with the arcs replaced by their tangents and the lengths an arc may give
+    (a third of its sweep at the start, two thirds at the end, as LinuxCNC's ``phi_max``). The
+    corner itself is passed at that speed (the small blend arc is not drawn)."""
+    t1, t2 = prev.end_tangent(), cur.start_tangent()
+    dot = float(np.clip(t1 @ t2, -1.0, 1.0))
+    theta = math.acos(-dot) / 2.0
+    phi = math.pi - 2.0 * theta
+    if theta < MIN_ARC_ANGLE_RAD or phi < MIN_ARC_ANGLE_RAD:
+        return 0.0
+    L1 = min(prev.length, prev_nominal * GREEDINESS) if prev.kind == "line" else \
+        min(prev.length * 2.0 / 3.0, theta * prev.arc_radius())
+    L2 = cur.length * GREEDINESS if cur.kind == "line" else \
+        min(cur.length / 3.0, theta * cur.arc_radius())
+    tols = [t for t in (tol_prev, tol_cur) if t > 0]
+    tolerance = min(tols + [prev_nominal * TOLERANCE_RATIO, cur.length * TOLERANCE_RATIO])
+    a_plane = _inscribed(machine, t1, t2)
+    a_n = NORMAL_RATIO * a_plane
+    d_tol = math.cos(theta) * tolerance / (1.0 - math.sin(theta))
+    d_geom = min(L1, L2, d_tol)
+    R_geom = math.tan(theta) * d_geom
+    return min(math.sqrt(a_n * R_geom), v_goal)
+
+
+def _coplanar(a: _Prim, b: _Prim) -> bool:
+    """Both in one of the arcs' planes (LinuxCNC blends arcs only so; a helix never)."""
+    planes = set()
+    for p in (a, b):
+        if p.kind == "arc":
+            if np.any(np.abs(p.arc.lin) > 1e-12):
+                return False
+            planes.add((p.arc.i, p.arc.j))
+    if len(planes) != 1:
+        return False
+    (i, j), = planes
+    for p in (a, b):
+        if p.kind == "line" and np.any(np.abs(np.delete(p.u, [i, j])) > 1e-12):
+            return False
+    return True
 
 
 def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
@@ -526,8 +575,17 @@ class _LinuxCNC:
             if prim.length <= _EPS:
                 prim.length = 0.0
             self.prims.append(prim)
+        elif prev.kind in ("line", "arc") and prim.kind in ("line", "arc") and _coplanar(prev, prim):
+            # an arc blend at a corner with an arc: its speed (the arc itself is not drawn)
+            prev.junction_vmax = _arc_corner_speed(self.m, prev, prim, prev_mode.p_mm, mode.p_mm,
+                                                   prev_nominal, v_goal)
+            self.prims.append(prim)
         else:
-            prev.accel *= 0.5              # a parabolic blend: the move ending in it, half
+            # a parabolic blend: the move ending in it at half acceleration (an arc's speed limit
+            # √(a_n·r) with it)
+            prev.accel *= 0.5
+            if prev.kind == "arc":
+                prev.vmax = min(prev.vmax, math.sqrt(0.5) * prev.arc_vmax)
             prev.junction_vmax = _parabolic_speed(prev, prim, min(prev_mode.p_mm, mode.p_mm)
                                                   if prev_mode.p_mm > 0 and mode.p_mm > 0 else 0.0)
             self.prims.append(prim)
@@ -679,7 +737,12 @@ class _LinuxCNC:
         vel = np.zeros_like(pos)
         acc = np.zeros_like(pos)
         filled = np.zeros(t.size, dtype=bool)
+        t_lo, t_hi = float(t[0]), float(t[-1])
         for p in self.planned:
+            if p.t0 > t_hi:
+                break
+            if p.t0 + _dur(p) < t_lo or p.length <= 0.0:
+                continue
             lo = int(np.searchsorted(t, p.t0, side="left"))
             hi = int(np.searchsorted(t, p.t0 + _dur(p), side="right"))
             if hi <= lo or p.length <= 0.0:
@@ -724,22 +787,22 @@ def _rotary(p: _Prim) -> bool:
 def _inscribed(machine: Machine, u1: np.ndarray, u2: np.ndarray) -> float:
     """``calculateInscribedDiameter``: the acceleration available in every direction of the plane
     of the two lines (the box of the axes' limits cut by that plane)."""
-    b = np.cross(u1[:3], u2[:3])
-    nb = np.linalg.norm(b)
-    bounds = np.array([machine_axis_limits(machine, machine.axes[name]).accel_mm_s2
-                       if name in machine.axes else math.inf for name in AXES[:3]])
+    x1, y1, z1 = float(u1[0]), float(u1[1]), float(u1[2])
+    x2, y2, z2 = float(u2[0]), float(u2[1]), float(u2[2])
+    b = (y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2)
+    nb = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    bounds = [machine_axis_limits(machine, machine.axes[name]).accel_mm_s2
+              if name in machine.axes else math.inf for name in AXES[:3]]
+    a = math.inf
     if nb <= 1e-12:
-        return float(bounds.min())
-    b /= nb
-    scales = np.empty(3)
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = 1.0
-        planar = np.abs(e - b * b[k])
-        scales[k] = np.linalg.norm(planar)
-    with np.errstate(divide="ignore"):
-        ext = np.where(scales > 1e-12, bounds / np.maximum(scales, 1e-300), math.inf)
-    a = float(ext.min())
+        a = min(bounds)
+    else:
+        b = (b[0] / nb, b[1] / nb, b[2] / nb)
+        for k in range(3):
+            # |e_k − b·b_k|: the length of axis k's unit vector projected into the plane
+            scale = math.sqrt(max(1.0 - b[k] * b[k], 0.0))
+            if scale > 1e-12:
+                a = min(a, bounds[k] / scale)
     c = machine.controller.max_linear_accel_mm_s2
     return min(a, c) if c is not None else a
 

@@ -1,0 +1,194 @@
+"""The linuxcnc controller model against LinuxCNC 2.9's own trajectory planner, run live.
+
+Each program of ``tests/linuxcnc_programs`` runs through ``../shared/tools/linuxcnc-tp/
+run_program.sh`` (LinuxCNC's interpreter, motion controller and planner in simulation, headless, in
+real time; ``LCNC_MDI=G64`` so that a program without a G64 word blends without tolerance, as the
+offcut machine file says) and through :func:`planner.controller.conventional_stream` on
+``lcnc-50.toml`` (the same limits: 50 mm/s and 500 mm/s² on every axis and [TRAJ]). Compared:
+
+* cycle time within 2 %;
+* the path: every LinuxCNC sample within the G64 P tolerance of offcut's path (programs without P:
+  within ``PATH_TOL_NO_P_MM``, where both cut corners by up to a quarter of a segment);
+* peak axis speed and acceleration: offcut's within the limits, and at LinuxCNC's;
+* G0: offcut's rest-to-rest rapids on the straight line, as LinuxCNC's.
+
+Nothing LinuxCNC writes is kept: every run of this file asks LinuxCNC again (about 70 s of wall
+time in all: each run is its cycle time plus ~9 s of start-up). Skipped without LinuxCNC or without
+``../shared``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gcode
+import planner
+from gcode.motion import AXES, Rapid
+from planner.controller import conventional_stream
+
+HERE = Path(__file__).resolve().parent
+PROGRAMS = HERE / "linuxcnc_programs"
+HARNESS = HERE.parent / ".." / "shared" / "tools" / "linuxcnc-tp" / "run_program.sh"
+LIMIT_V_MM_S = 50.0
+LIMIT_A_MM_S2 = 500.0
+PATH_TOL_NO_P_MM = 0.05
+CASES = {            # program: G64 P tolerance it runs with (None: no P)
+    "corners": None,
+    "arcs": None,
+    "chords": None,
+    "mixed": 0.01,
+    "g61_p001": 0.01,
+    "helix": None,
+}
+#: LinuxCNC 2.9 accelerates along this helix at ~110 mm/s² (a quarter of what the same arc gets
+#: without Z); offcut gives it the planar arc's 250 mm/s² and is 7 % short
+HELIX = pytest.mark.xfail(strict=True, reason="helix tangential acceleration not modelled")
+
+
+def _cases(xfail_helix: bool):
+    return [pytest.param(n, marks=HELIX) if n == "helix" and xfail_helix else n for n in CASES]
+
+
+def _linuxcnc_available() -> bool:
+    return HARNESS.exists() and (shutil.which("milltask") is not None
+                                 or Path("/usr/bin/linuxcnc").exists())
+
+
+pytestmark = pytest.mark.skipif(not _linuxcnc_available(),
+                                reason="needs LinuxCNC (milltask) and ../shared/tools/linuxcnc-tp")
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return planner.load_machine(str(PROGRAMS / "lcnc-50.toml"))
+
+
+@pytest.fixture(scope="module")
+def linuxcnc_runs(tmp_path_factory):
+    """Run every program through LinuxCNC once (sequentially: one simulator per machine)."""
+    out = tmp_path_factory.mktemp("linuxcnc")
+    runs = {}
+    env = dict(os.environ, LCNC_MDI="G64", LCNC_TIMEOUT="120")
+    for name in CASES:
+        tsv = out / f"{name}.tsv"
+        proc = subprocess.run([str(HARNESS), str(PROGRAMS / f"{name}.ngc"), str(tsv)], env=env,
+                              capture_output=True, text=True, timeout=300)
+        if proc.returncode == 75:
+            pytest.skip("another LinuxCNC simulator is running on this machine")
+        assert proc.returncode == 0, f"{name}: run_program.sh exit {proc.returncode}: {proc.stderr[-2000:]}"
+        summary = json.loads(Path(str(tsv) + ".summary.json").read_text())
+        data = np.loadtxt(tsv, comments="#", skiprows=2)
+        runs[name] = (summary, data)
+    return runs
+
+
+def _offcut(machine, name):
+    """offcut's sampled path (6 × n positions, speeds, accelerations per sample) and its
+    rest-to-rest rapids, for one program."""
+    pos, vel, acc, rapids, total = [], [], [], [], 0.0
+    for seg, duration, trajs, rest0, rest1 in conventional_stream(
+            machine, gcode.interpret(PROGRAMS / f"{name}.ngc")):
+        total += duration
+        if not trajs:
+            continue
+        n = max(tr.samples for tr in trajs.values())
+        p = np.zeros((3, n))
+        v = np.zeros((3, n))
+        a = np.zeros((3, n))
+        for k, axis in enumerate("xyz"):
+            tr = trajs[axis]
+            p[k] = tr.position_mm
+            v[k] = tr.speed_mm_s
+            a[k] = tr.alpha_rad_s2 / machine.axes[axis].rad_per_mm
+        pos.append(p[:, 1:] if pos else p)
+        vel.append(v[:, 1:] if vel else v)
+        acc.append(a[:, 1:] if acc else a)
+        if isinstance(seg, Rapid) and rest0 and rest1:
+            rapids.append((seg, p))
+    return np.hstack(pos), np.hstack(vel), np.hstack(acc), rapids, total
+
+
+def _densify(path: np.ndarray, step_mm: float = 0.002) -> np.ndarray:
+    """The polyline through ``path``'s samples, resampled every ``step_mm`` (the sample spacing at
+    50 mm/s and 1 ms is 0.05 mm: too coarse to measure a 0.01 mm deviation against)."""
+    d = np.linalg.norm(np.diff(path, axis=1), axis=0)
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    fine = np.arange(0.0, s[-1], step_mm)
+    return np.vstack([np.interp(fine, s, row) for row in path])
+
+
+@pytest.mark.parametrize("name", _cases(xfail_helix=True))
+def test_cycle_time_within_2_percent(machine, linuxcnc_runs, name):
+    summary, _ = linuxcnc_runs[name]
+    _, _, _, _, total = _offcut(machine, name)
+    lcnc = summary["cycle_time_s"]
+    assert total == pytest.approx(lcnc, rel=0.02), f"{name}: offcut {total:.3f} s, LinuxCNC {lcnc:.3f} s"
+
+
+@pytest.mark.parametrize("name", _cases(xfail_helix=False))
+def test_path_within_tolerance_of_linuxcnc(machine, linuxcnc_runs, name):
+    from scipy.spatial import cKDTree
+    _, data = linuxcnc_runs[name]
+    pos, _, _, _, _ = _offcut(machine, name)
+    theirs = data[:, 1:4]
+    tree = cKDTree(_densify(pos).T)
+    dist, _ = tree.query(theirs)
+    tol = CASES[name] if CASES[name] is not None else PATH_TOL_NO_P_MM
+    # + half the densified step, + halsampler's 1e-6 mm print resolution
+    assert dist.max() <= tol + 0.001 + 1e-5, (
+        f"{name}: LinuxCNC's path is {dist.max():.4f} mm from offcut's (tolerance {tol} mm)")
+    # and the other way round: offcut's samples lie on LinuxCNC's path
+    back, _ = cKDTree(_densify(theirs.T).T).query(pos.T)
+    assert back.max() <= tol + 0.001 + 1e-5
+
+
+@pytest.mark.parametrize("name", _cases(xfail_helix=False))
+def test_peak_axis_speed_and_acceleration(machine, linuxcnc_runs, name):
+    _, data = linuxcnc_runs[name]
+    _, vel, acc, _, _ = _offcut(machine, name)
+    dt = 1e-3
+    theirs_v = np.abs(np.diff(data[:, 1:4], axis=0)).max(axis=0) / dt
+    ours_v = np.abs(vel).max(axis=1)
+    ours_a = np.abs(acc).max(axis=1)
+    assert np.all(ours_v <= LIMIT_V_MM_S * (1 + 1e-9))
+    assert np.all(ours_a <= LIMIT_A_MM_S2 * (1 + 1e-9))
+    # LinuxCNC keeps its axes within the same limits, and reaches the same peak speeds
+    assert np.all(theirs_v <= LIMIT_V_MM_S * 1.01)
+    for k in range(3):
+        if theirs_v[k] > 1.0:
+            assert ours_v[k] == pytest.approx(theirs_v[k], rel=0.03, abs=0.5), "xyz"[k]
+
+
+@pytest.mark.parametrize("name", ["mixed"])
+def test_g0_on_the_straight_line(machine, linuxcnc_runs, name):
+    _, data = linuxcnc_runs[name]
+    _, _, _, rapids, _ = _offcut(machine, name)
+    assert rapids
+    for seg, p in rapids:
+        a = np.asarray(seg.start[:3])
+        b = np.asarray(seg.end[:3])
+        u = (b - a) / np.linalg.norm(b - a)
+        w = p - a[:, None]
+        off = w - np.outer(u, u @ w)
+        assert np.linalg.norm(off, axis=0).max() <= 1e-9
+    # LinuxCNC's G0 samples (motion type 1) stay on some programmed rapid's line, as offcut's do
+    g0 = data[data[:, 5] == 1][:, 1:4]
+    lines = [(np.asarray(s.start[:3]), np.asarray(s.end[:3])) for s, _ in rapids]
+
+    def off_line(x):
+        best = math.inf
+        for a, b in lines:
+            u = (b - a) / np.linalg.norm(b - a)
+            t = np.clip((x - a) @ u, 0.0, np.linalg.norm(b - a))
+            best = min(best, float(np.linalg.norm(x - a - t * u)))
+        return best
+    dev = np.array([off_line(x) for x in g0[::5]])
+    assert np.quantile(dev, 0.9) <= 0.002
