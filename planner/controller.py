@@ -42,6 +42,8 @@ between blocks is the machine's ``[controller]``:
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -56,6 +58,7 @@ from planner.machine import Machine
 from planner.trajectory import AxisTrajectory
 
 _EPS = 1e-9
+_REST_MM_S = 1e-4              # slower than this at a segment's end counts as a stop
 #: LinuxCNC's blend constants (blendmath.h, tp.h): tangential share of the acceleration on arcs
 #: and blend arcs, the normal share, the G61 kink ratio, the smallest blend angle.
 TANGENTIAL_RATIO = 0.5
@@ -93,6 +96,7 @@ class _Prim:
     stop_after: bool = False       # a stop junction at the end
     kinked: bool = False           # acceleration reduced for a G61 corner
     arc_vmax: float = math.inf     # a programmed arc's speed limit √(a_n·r)
+    planned: bool = False          # its profile is final
     junction_vmax: float = 0.0     # cap on the exit speed from the junction
     t0: float = 0.0                # planned: start time, phase durations, peak speed
     ta: float = 0.0
@@ -440,6 +444,8 @@ class _LinuxCNC:
         self.v = 0.0                            # speed there
         self.last: "tuple | None" = None        # (prim, kind "rapid"/"feed", mode, nominal length)
         self.q_run: "list | None" = None        # naive-CAM run: [prim, start, feed, [(n, end)]]
+        self.last_owner: "dict[int, _Prim]" = {}  # the piece holding each segment's last part
+        self.planned_end: "list[float]" = []    # end time of each planned piece
 
     # -- input ------------------------------------------------------------------------------------
 
@@ -474,13 +480,15 @@ class _LinuxCNC:
 
     def _add_move(self, seg, n: int) -> None:
         kind = "rapid" if isinstance(seg, Rapid) else "feed"
-        what = f"the {'rapid' if kind == 'rapid' else 'move'} at line {seg.line}"
+        if getattr(seg, "origin", "") == "cycle":
+            kind = "cycle"         # canned cycles run with exact stops (as measured in LinuxCNC)
+        what = f"the {'rapid' if isinstance(seg, Rapid) else 'move'} at line {seg.line}"
         mode = self.mode
         if isinstance(seg, Arc):
             self._flush_q()
             prim = _arc_prim(self.m, seg, n)
         else:
-            feed = math.inf if kind == "rapid" else seg.feed_mm_min / 60.0
+            feed = math.inf if isinstance(seg, Rapid) else seg.feed_mm_min / 60.0
             if kind == "feed" and mode.q_mm > 0 and not mode.exact and self._q_extend(seg, n, feed):
                 return
             self._flush_q()
@@ -527,6 +535,8 @@ class _LinuxCNC:
         """Append ``prim`` after the previous move, deciding the corner between them."""
         prev_info = self.last
         self.last = (prim, kind, mode, prim.length)
+        for n, _ in prim.owners:
+            self.last_owner[n] = prim
         if prev_info is None or not self.prims:
             self.prims.append(prim)
             self._plan(final=False)
@@ -535,7 +545,7 @@ class _LinuxCNC:
         if prev is not self.prims[-1]:
             self.prims.append(prim)
             return
-        if prev_kind != kind or prev_mode.exact:
+        if prev_kind != kind or prev_mode.exact or kind == "cycle":
             if prev_mode.exact and float(prev.end_tangent() @ prim.start_tangent()) < 1 - 1e-9:
                 for p in (prev, prim):
                     if not p.kinked:
@@ -569,6 +579,7 @@ class _LinuxCNC:
             n_prev = prev.owners[-1][0] if prev.owners else None
             n_cur = prim.owners[0][0]
             blend.owners = [(n_prev, 0.5 * blend.length), (n_cur, blend.length)]
+            self.last_owner[n_prev] = blend
             prev.junction_vmax = math.inf
             blend.junction_vmax = math.inf
             self.prims.append(blend)
@@ -633,6 +644,8 @@ class _LinuxCNC:
             v_end = min(limit[k], math.sqrt(v * v + 2.0 * p.accel * p.length))
             p.v_end = v_end
             self._profile(p)
+            p.planned = True
+            self.planned_end.append(p.t0 + _dur(p))
             if p.stop_after:
                 # LinuxCNC starts the move after a stop on the next servo cycle
                 self.t = math.ceil(self.t / SERVO_PERIOD_S - 1e-9) * SERVO_PERIOD_S
@@ -675,8 +688,8 @@ class _LinuxCNC:
                     return
                 seg = pend.seg
                 k0 = self.k
-                rest0 = self._speed_at(k0 * Ts) <= 1e-9
-                rest1 = self._speed_at(t_end) <= 1e-9
+                rest0 = self._speed_at(k0 * Ts) <= _REST_MM_S
+                rest1 = self._speed_at(t_end) <= _REST_MM_S
                 # at a stop the last sample is on or after it (at rest, on the end point)
                 k1 = int(math.ceil(t_end / Ts - 1e-9)) if rest1 else int(round(t_end / Ts))
                 k1 = max(k1, k0)
@@ -705,30 +718,37 @@ class _LinuxCNC:
 
     def _end_time(self, n: int) -> "float | None":
         """When segment ``n``'s last owned path piece ends, once that piece is planned."""
-        for p in self.prims:
-            if any(owner == n for owner, _ in p.owners):
-                return None
         if self.q_run is not None and any(k == n for k, _ in self.q_run[3]):
             return None
-        t_end = None
-        for p in self.planned:
-            for owner, s_end in p.owners:
-                if owner == n:
-                    t_end = _time_at(p, s_end)
-        return t_end if t_end is not None else self.k * self.Ts
+        p = self.last_owner.pop(n, None)
+        if p is None:
+            return self.k * self.Ts            # nothing of it moves
+        if not p.planned:
+            self.last_owner[n] = p
+            return None
+        s_end = max(s for owner, s in p.owners if owner == n)
+        return _time_at(p, s_end)
+
+    def _overlapping(self, t_lo: float, t_hi: float) -> "list[_Prim]":
+        """The planned pieces that run at some time in [t_lo, t_hi]."""
+        k = bisect.bisect_left(self.planned_end, t_lo - 1e-12)
+        out = []
+        for p in itertools.islice(self.planned, k, None):
+            if p.t0 > t_hi + 1e-12:
+                break
+            out.append(p)
+        return out
 
     def _speed_at(self, t: float) -> float:
-        for p in self.planned:
-            if p.t0 - 1e-12 <= t <= p.t0 + _dur(p) + 1e-12:
-                return _speed(p, t - p.t0)
+        for p in self._overlapping(t, t):
+            return _speed(p, t - p.t0)
         return 0.0
 
     def _drop_planned(self) -> None:
-        t_now = self.k * self.Ts - 2 * self.Ts
-        keep = 0
-        while keep < len(self.planned) - 1 and self.planned[keep].t0 + _dur(self.planned[keep]) < t_now:
-            keep += 1
+        keep = bisect.bisect_left(self.planned_end, self.k * self.Ts - 2 * self.Ts)
+        keep = min(keep, max(len(self.planned) - 1, 0))
         del self.planned[:keep]
+        del self.planned_end[:keep]
 
     def _sample(self, seg, k0: int, k1: int) -> "dict[str, AxisTrajectory]":
         Ts = self.Ts
@@ -737,11 +757,8 @@ class _LinuxCNC:
         vel = np.zeros_like(pos)
         acc = np.zeros_like(pos)
         filled = np.zeros(t.size, dtype=bool)
-        t_lo, t_hi = float(t[0]), float(t[-1])
-        for p in self.planned:
-            if p.t0 > t_hi:
-                break
-            if p.t0 + _dur(p) < t_lo or p.length <= 0.0:
+        for p in self._overlapping(float(t[0]), float(t[-1])):
+            if p.length <= 0.0:
                 continue
             lo = int(np.searchsorted(t, p.t0, side="left"))
             hi = int(np.searchsorted(t, p.t0 + _dur(p), side="right"))
@@ -770,8 +787,8 @@ class _LinuxCNC:
         start = dict(zip(AXES, pos[:, 0]))
         end = dict(zip(AXES, pos[:, -1]))
         axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")
-        moving = [(a, s0, e) for a, s0, e in axes
-                  if np.ptp(pos[AXES.index(a.name)]) > _EPS or np.abs(vel[AXES.index(a.name)]).max() > _EPS]
+        still = (np.ptp(pos, axis=1) <= _EPS) & (np.abs(vel).max(axis=1) <= _EPS)
+        moving = [(a, s0, e) for a, s0, e in axes if not still[AXES.index(a.name)]]
         n = t.size - 1
         if not moving:
             return _with_standing(axes, {}, Ts, n)
