@@ -441,6 +441,7 @@ class _LinuxCNC:
         self.count = 0
         self.t = 0.0                            # end time of the last planned primitive (s)
         self.k = 0                              # the last emitted sample (global grid index)
+        self.edge: "tuple | None" = None        # (k, pos, vel, acc) of the last emitted sample
         self.v = 0.0                            # speed there
         self.last: "tuple | None" = None        # (prim, kind "rapid"/"feed", mode, nominal length)
         self.q_run: "list | None" = None        # naive-CAM run: [prim, start, feed, [(n, end)]]
@@ -757,7 +758,9 @@ class _LinuxCNC:
         vel = np.zeros_like(pos)
         acc = np.zeros_like(pos)
         filled = np.zeros(t.size, dtype=bool)
+        last_p = None
         for p in self._overlapping(float(t[0]), float(t[-1])):
+            last_p = p
             if p.length <= 0.0:
                 continue
             lo = int(np.searchsorted(t, p.t0, side="left"))
@@ -770,6 +773,10 @@ class _LinuxCNC:
             vel[:, lo:hi] = d1 * v
             acc[:, lo:hi] = d2 * (v * v) + d1 * a
             filled[lo:hi] = True
+        if self.edge is not None and self.edge[0] == k0:
+            # the first sample is the previous segment's last: the same instant, the same values
+            _, pos[:, 0], vel[:, 0], acc[:, 0] = self.edge
+            filled[0] = True
         if not filled.all():
             # samples outside every planned piece (grid rounding at a stop): at rest where the
             # plan is then
@@ -784,6 +791,11 @@ class _LinuxCNC:
                 pos[:, gap] = pos[:, idx[gap]]
                 vel[:, gap] = 0.0
                 acc[:, gap] = 0.0
+                if last_p is not None and not filled[-1] and last_p.length > 0.0:
+                    # after a stop between two samples: at rest on the piece's end point
+                    tail = np.arange(t.size) > np.flatnonzero(filled)[-1]
+                    pos[:, tail] = last_p.end_point()[:, None]
+        self.edge = (k1, pos[:, -1].copy(), vel[:, -1].copy(), acc[:, -1].copy())
         start = dict(zip(AXES, pos[:, 0]))
         end = dict(zip(AXES, pos[:, -1]))
         axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")

@@ -1,0 +1,166 @@
+"""The controller model without LinuxCNC: closed-form cases, limits, continuity, streaming.
+
+References: closed-form trapezoids (thesis 5.2), the blend geometry of LinuxCNC's
+``blendComputeParameters`` written out for a 90° corner, and exact-stop profiles of
+:mod:`planner.conventional`. The comparison with LinuxCNC's own planner is
+``tests/test_controller_linuxcnc.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gcode
+import planner
+from gcode.motion import Feed, Rapid
+from gcode.source import Source
+from planner.controller import _LinuxCNC, conventional_stream
+from planner.conventional import segment_trajectories
+
+HERE = Path(__file__).resolve().parent
+M = planner.load_machine(str(HERE / "linuxcnc_programs" / "lcnc-50.toml"))
+V, A = 50.0, 500.0
+
+
+def program(text: str):
+    return gcode.interpret(Source.from_text(text, name="t.ngc"), dialect="linuxcnc")
+
+
+def stream(text: str, machine=M):
+    return list(conventional_stream(machine, program(text)))
+
+
+def total(items) -> float:
+    return sum(d for _, d, _, _, _ in items)
+
+
+def path(items, axes="xyz"):
+    pos = [np.vstack([tr[a].position_mm for a in axes]) for _, _, tr, _, _ in items if tr]
+    return np.hstack([p[:, 1:] if k else p for k, p in enumerate(pos)])
+
+
+def trapezoid(L, v, a):
+    return L / v + v / a if L >= v * v / a else 2 * math.sqrt(L / a)
+
+
+def test_last_move_blends_into_nothing_at_half_acceleration():
+    # LinuxCNC: a G64 move with nothing after it keeps half acceleration (harness README)
+    items = stream("G21 G90 G64\nG1 X40 F1800\nM2\n")
+    assert total(items) == pytest.approx(trapezoid(40.0, 30.0, A / 2), abs=2e-3)
+
+
+def test_collinear_moves_run_as_one():
+    # tangent moves pass at speed at full acceleration; only the last (10 mm, nothing to blend
+    # into) has half: 0 -> 30 mm/s at 500 mm/s² (0.9 mm), 30 -> 0 at 250 mm/s² (1.8 mm)
+    four = total(stream("G21 G90 G64\nG1 X10 F1800\nG1 X20\nG1 X30\nG1 X40\nM2\n"))
+    assert four == pytest.approx(30 / A + (40 - 0.9 - 1.8) / 30 + 30 / (A / 2), abs=2e-3)
+
+
+def test_exact_stop_modes_and_transitions_stop():
+    items = stream("G21 G90 G61\nG1 X20 F1800\nG1 Y20\nG64\nG1 X0\nG0 Y0\nM2\n")
+    moves = [(s, r0, r1) for s, d, _, r0, r1 in items if isinstance(s, (Feed, Rapid))]
+    assert moves[0][2] and moves[1][2]            # G61: rest at both corners
+    assert moves[2][2] and moves[3][1]            # G1 -> G0: rest
+    # G61 corners at 0.9 a (LinuxCNC's tangent-kink ratio), full a at the G1 -> G0 stop
+    g61 = total(stream("G21 G90 G61\nG1 X20 F1800\nG1 Y20\nG0 X0\nM2\n"))
+    assert g61 > 2 * trapezoid(20.0, 30.0, 0.9 * A)
+
+
+def test_corner_blend_within_tolerance_and_normal_acceleration():
+    fine = dataclasses.replace(M, sample_time_s=1e-4)
+    for p_mm in (0.01, 0.1):
+        items = stream(f"G21 G90 G64 P{p_mm}\nG1 X30 F2400\nG1 Y30\nM2\n", fine)
+        xy = path(items, "xy")
+        corner = np.array([[30.0], [0.0]])
+        d = np.linalg.norm(xy - corner, axis=0).min()
+        # the blend arc passes the corner at h = R (1/sin θ − 1) <= P (θ = 45°)
+        # the nearest sample is up to half a sample step (40 mm/s · Ts / 2) from the arc's apex
+        assert 0.5 * p_mm < d <= p_mm + (40.0 * fine.sample_time_s / 2) ** 2 / (2 * p_mm)
+    # blend radius: v²/R <= a_n = √(1 − 0.25)·a, and the arc's speed is √(a_n·R)
+    items = stream("G21 G90 G64\nG1 X30 F2400\nG1 Y30\nM2\n")
+    speeds = np.hypot(*[np.concatenate([tr[a].speed_mm_s for _, _, tr, _, _ in items if tr])
+                        for a in "xy"])
+    assert speeds.max() <= 40.0 + 1e-9
+
+
+def test_axis_limits_hold_on_random_zigzags():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pts = rng.uniform(-30, 30, size=(12, 3))
+        text = "G21 G90 G64\nG1 F3000\n" + "".join(
+            f"G1 X{x:.3f} Y{y:.3f} Z{z:.3f}\n" for x, y, z in pts) + "M2\n"
+        items = stream(text)
+        for _, _, trajs, _, _ in items:
+            for name, tr in trajs.items():
+                assert np.abs(tr.speed_mm_s).max() <= V * (1 + 1e-9)
+                acc = tr.alpha_rad_s2 / M.axes[name].rad_per_mm
+                assert np.abs(acc).max() <= A * (1 + 1e-9)
+
+
+def test_segments_join_sample_to_sample():
+    text = "G21 G90 G64 P0.05\nG0 Z5\nG0 X20 Y10\nG1 Z-1 F600\nG1 X30 F1500\n" \
+           "G2 X40 Y20 I0 J10\nG1 X40 Y30\nG3 X30 Y40 I-10 J0\nG4 P0.5\nG1 X0\nM2\n"
+    items = stream(text)
+    last = None
+    for seg, d, trajs, _, _ in items:
+        if not trajs:
+            continue
+        n = {tr.samples for tr in trajs.values()}
+        assert len(n) == 1 and (n.pop() - 1) * M.sample_time_s == pytest.approx(d)
+        if last is not None:
+            for name, tr in trajs.items():
+                assert tr.position_mm[0] == pytest.approx(last[name], abs=1e-9)
+        last = {name: tr.position_mm[-1] for name, tr in trajs.items()}
+    assert last["x"] == pytest.approx(0.0) and last["y"] == pytest.approx(40.0)
+
+
+def test_naive_cam_merge_with_q():
+    # points within Q of the line run as one line; without Q they blend (and slow) at each kink
+    wiggle = "".join(f"G1 X{k} Y{0.002 * (k % 2):.3f}\n" for k in range(1, 41))
+    merged = total(stream("G21 G90 G64 P0.01 Q0.005\nG1 F2400\n" + wiggle + "M2\n"))
+    single = total(stream("G21 G90 G64\nG1 X40 Y0 F2400\nM2\n"))
+    assert merged == pytest.approx(single, abs=5e-3)
+
+
+def test_exact_stop_kind_is_the_per_segment_profile():
+    ex = dataclasses.replace(M, controller=dataclasses.replace(M.controller, kind="exact-stop"))
+    text = "G21 G90\nG0 X10 Y5\nG1 X20 F900\nG2 X30 Y15 I0 J10\nM2\n"
+    for (seg, d, trajs, r0, r1) in conventional_stream(ex, program(text)):
+        d2, t2 = segment_trajectories(ex, seg)
+        assert d == d2 and r0 and r1
+        for name in trajs:
+            np.testing.assert_array_equal(trajs[name].position_mm, t2[name].position_mm)
+
+
+def test_stream_memory_is_flat():
+    planner_ = _LinuxCNC(M)
+
+    def long_program():
+        yield from program("G21 G90 G64\nG1 F3000\n" + "".join(
+            f"G1 X{10 * (k % 2)} Y{0.5 * k}\n" for k in range(4000)) + "M2\n")
+    peak = 0
+    for seg in long_program():
+        for _ in planner_.feed(seg):
+            pass
+        peak = max(peak, len(planner_.prims) + len(planner_.planned) + len(planner_.order))
+    list(planner_.finish())
+    assert peak <= 8 * M.controller.lookahead_segments
+
+
+def test_replan_keeps_blended_rapids_and_replans_rest_to_rest_ones():
+    from planner.replan import ReplanOptions, replan
+    text = "G21 G90 G64\nG0 Z10\nG1 Z5 F600\nG0 Z10\nG0 X40 Y30\nG0 X60 Y45\nG0 Z5\nG1 Z2 F600\n" \
+           "G0 Z10\nG1 X61 F600\nG0 X0 Y0\nG1 Z0 F600\nM2\n"
+    out = list(replan(M, list(program(text)), options=ReplanOptions(plan=False,
+                                                                                   clearance_mm=10)))
+    traverses = [p for p in out if p.rapid_class == "traverse"]
+    assert traverses
+    blended = [p for p in traverses if "blended" in p.reason]
+    alone = [p for p in traverses if "blended" not in p.reason]
+    assert blended and not any(p.eligible for p in blended)
+    assert alone and all(p.eligible for p in alone)
