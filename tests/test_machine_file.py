@@ -181,3 +181,59 @@ def test_cli_lists_and_shows(capsys, tmp_path):
     bad.write_text(MINIMAL.replace("R_ohm = 0.8", "R_ohm = 0"))
     with pytest.raises(MachineError, match="axes.x.motor.R_ohm"):   # offcut's main prints it, exit 2
         _machines_cli(["machines", "show", str(bad)])
+
+
+def test_controller_table_defaults_and_presets():
+    # no [controller] table: LinuxCNC's planner with the executable G00
+    text = machine_to_toml(planner.load_machine("thesis-dc"))
+    bare = re.sub(r"\[controller\]\n(?:[^\[\n][^\n]*\n)*", "", text)
+    assert "[controller]" not in bare
+    c = loads_machine(bare).controller
+    assert (c.kind, c.g00_reference, c.blend_tolerance_mm) == ("linuxcnc", "executable", 0.0)
+    # thesis-dc reproduces the thesis: exact stop and the (5.8) G00; every other preset blends
+    for name, _ in planner.list_presets():
+        c = planner.load_machine(name).controller
+        if name == "thesis-dc":
+            assert (c.kind, c.g00_reference) == ("exact-stop", "thesis")
+        else:
+            assert (c.kind, c.g00_reference) == ("linuxcnc", "executable")
+
+
+@pytest.mark.parametrize("line, field, words", [
+    ('kind = "grbl"', "controller.kind", "not modelled yet"),
+    ('kind = "fanuc"', "controller.kind", '"linuxcnc" or "exact-stop"'),
+    ("max_linear_velocity_mm_s = 0", "controller.max_linear_velocity_mm_s", "> 0"),
+    ("max_linear_accel_mm_s2 = -5", "controller.max_linear_accel_mm_s2", "> 0"),
+    ("jerk_mm_s3 = 0", "controller.jerk_mm_s3", "> 0"),
+    ("blend_tolerance_mm = -0.01", "controller.blend_tolerance_mm", ">= 0"),
+    ("lookahead_segments = 0", "controller.lookahead_segments", "[1, 10000]"),
+    ("lookahead_segments = 2.5", "controller.lookahead_segments", "integer"),
+    ('g00_reference = "nominal"', "controller.g00_reference", '"executable" or "thesis"'),
+    ("blend = true", "controller.blend", "accepted here"),
+])
+def test_controller_fields_validated(line, field, words):
+    text = machine_to_toml(planner.load_machine("thesis-dc"))
+    text = text.replace("[controller]\n", f"[controller]\n{line}\n", 1)
+    # a key given twice is a TOML error, not ours: drop the default line of the same key
+    key = line.split(" =")[0]
+    text = re.sub(rf"(\[controller\]\n{re.escape(line)}\n(?:.*\n)*?){key} = [^\n]*\n", r"\1", text)
+    with pytest.raises(MachineError) as exc:
+        loads_machine(text)
+    assert field in str(exc.value) and words in str(exc.value)
+
+
+def test_executable_g00_follows_the_voltage_at_full_current():
+    from planner.conventional import axis_limits
+    m = planner.load_machine("thesis-dc")
+    ax = m.axes["x"]
+    mo = ax.motor
+    ex = axis_limits(ax, "executable")
+    th = axis_limits(ax, "thesis")
+    # DC: v = R·I_max + λ·ω at the end of the acceleration must not exceed V_max (thesis 5.9)
+    assert mo.R_ohm * mo.I_max_a + mo.lambda_v_s_rad * ex.speed_rad_s == pytest.approx(mo.V_max_v)
+    assert mo.R_ohm * mo.I_max_a + mo.lambda_v_s_rad * th.speed_rad_s > mo.V_max_v
+    assert ex.accel_rad_s2 == pytest.approx(th.accel_rad_s2)
+    # configured limits only lower it
+    slow = dataclasses.replace(ax, rapid_mm_min=600.0, accel_mm_s2=1e6)
+    lim = axis_limits(slow, "executable")
+    assert lim.speed_mm_s == pytest.approx(10.0) and lim.accel_mm_s2 == pytest.approx(ex.accel_mm_s2)
