@@ -962,7 +962,7 @@ class Interpreter:
         pc = groups.get(13)
         if pc is not None:
             detail = "exact path" if pc == 610 else "exact stop" if pc == 611 else " ".join(
-                f"{k}{vals[k]:g}" for k in ("P", "Q") if k in vals) or "blending"
+                f"{k}{vals[k] * self.u:g}" for k in ("P", "Q") if k in vals) or "blending"
             out.append(Event(g_name(pc), detail, line))
         dm = groups.get(3)
         if dm is not None:

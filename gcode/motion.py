@@ -151,7 +151,7 @@ class FeedRate:
 class Event:
     """Anything without motion that a later stage may want to see: optional/program stops (``M0``,
     ``M1``), machine-specific M codes (Haas ``M29 M31 M33``...), path-control mode changes
-    (``G61``, ``G64 P.. Q..``), messages. ``code`` is the normalised word (``"M31"``, ``"G64"``),
+    (``G61``, ``G64 P.. Q..`` with P and Q in mm), messages. ``code`` is the normalised word (``"M31"``, ``"G64"``),
     ``detail`` free text (the message, the P/Q values)."""
     code: str
     detail: str

@@ -46,13 +46,13 @@ import bisect
 import itertools
 import math
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from gcode.motion import AXES, PLANE_AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
-from planner.conventional import (_axes_of, _moving_axes, _with_standing, machine_axis_limits,
-                                  path_limits, segment_trajectories)
+from gcode.motion import AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
+from planner.conventional import (_axes_of, _moving_axes, _with_standing, arc_geometry,
+                                  machine_axis_limits, path_limits, segment_trajectories)
 from planner.errors import MachineError
 from planner.machine import Machine
 from planner.trajectory import AxisTrajectory
@@ -70,9 +70,6 @@ SERVO_PERIOD_S = 1e-3
 GREEDINESS = 0.5
 TOLERANCE_RATIO = 0.25
 
-Item = "tuple[object, float, dict[str, AxisTrajectory], bool, bool]"
-
-
 # --- geometry of one primitive ---------------------------------------------------------------------
 
 @dataclass(slots=True)
@@ -87,7 +84,7 @@ class _Prim:
     owners: list
     p0: np.ndarray = None          # line: start (6); blend: centre (3 used)
     u: np.ndarray = None           # line: unit direction (6)
-    arc: object = None             # programmed arc: _ArcGeom
+    arc: object = None             # programmed arc: planner.conventional.ArcGeometry
     e1: np.ndarray = None          # blend arc: unit from centre to start (6)
     e2: np.ndarray = None          # blend arc: unit tangent at start (6)
     radius: float = 0.0
@@ -105,7 +102,7 @@ class _Prim:
     vpk: float = 0.0
 
     def arc_radius(self) -> float:
-        return self.arc.r0 if self.kind == "arc" else self.radius
+        return self.arc.radius_mm if self.kind == "arc" else self.radius
 
     def start_tangent(self) -> np.ndarray:
         if self.kind == "line":
@@ -141,42 +138,6 @@ class _Prim:
         return self.arc.eval(s)
 
 
-@dataclass(slots=True)
-class _ArcGeom:
-    """A programmed arc/helix as a function of its length (radius blended linearly from start to
-    end radius; the axes off the plane move linearly)."""
-    i: int
-    j: int
-    center: np.ndarray
-    r0: float
-    q: float                       # dr/ds
-    a0: float
-    k_phi: float                   # dφ/ds
-    lin: np.ndarray                # d(pose)/ds of the off-plane axes (zeros in the plane)
-    start: np.ndarray
-
-    def eval(self, s):
-        s = np.asarray(s, dtype=float)
-        phi = self.a0 + self.k_phi * s
-        r = self.r0 + self.q * s
-        c, sn = np.cos(phi), np.sin(phi)
-        pos = self.start[:, None] + self.lin[:, None] * s
-        d1 = np.broadcast_to(self.lin[:, None], pos.shape).copy()
-        d2 = np.zeros_like(pos)
-        i, j, k, q = self.i, self.j, self.k_phi, self.q
-        pos[i] = self.center[i] + r * c
-        pos[j] = self.center[j] + r * sn
-        d1[i] = q * c - r * k * sn
-        d1[j] = q * sn + r * k * c
-        d2[i] = -2 * q * k * sn - r * k * k * c
-        d2[j] = 2 * q * k * c - r * k * k * sn
-        return pos, d1, d2
-
-    def tangent(self, s: float) -> np.ndarray:
-        d1 = self.eval(np.array([s]))[1][:, 0]
-        return d1 / max(np.linalg.norm(d1), 1e-300)
-
-
 # --- limits ---------------------------------------------------------------------------------------
 
 def _line_limits(machine: Machine, u: np.ndarray, feed_mm_s: float, what: str
@@ -205,23 +166,12 @@ def _plane_accel(machine: Machine, names) -> float:
 
 
 def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
-    i, j = PLANE_AXES[seg.plane]
-    sweep = seg.sweep_rad
-    start = np.asarray(seg.start, dtype=float)
-    end = np.asarray(seg.end, dtype=float)
-    center = np.asarray(seg.center, dtype=float)
-    r0 = math.hypot(start[i] - center[i], start[j] - center[j])
-    r1 = math.hypot(end[i] - center[i], end[j] - center[j])
-    planar = 0.5 * (r0 + r1) * abs(sweep)
-    lin = end - start
-    lin[i] = lin[j] = 0.0
-    length = math.sqrt(planar ** 2 + float(lin @ lin))
-    if length <= _EPS:
+    geom = arc_geometry(seg)
+    if geom is None:
         return None
     _axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
              f"the arc at line {seg.line}")
-    geom = _ArcGeom(i, j, center, r0, (r1 - r0) / length, math.atan2(start[j] - center[j],
-                    start[i] - center[i]), sweep / length, lin / length, start)
+    i, j, length = geom.i, geom.j, geom.length_mm
     v, a_path = path_limits(machine, seg.feed_mm_min / 60.0)
     a_plane = min(a_path, _plane_accel(machine, (AXES[i], AXES[j])))
     for name in (AXES[i], AXES[j]):
@@ -232,14 +182,14 @@ def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
         a_plane = 1e9
     a_t = TANGENTIAL_RATIO * a_plane
     v_normal = math.inf
-    if planar > _EPS:
-        v_normal = math.sqrt(NORMAL_RATIO * a_plane * max(0.5 * (r0 + r1), 1e-12))
+    if geom.planar_mm > _EPS:
+        v_normal = math.sqrt(NORMAL_RATIO * a_plane * geom.radius_mm)
         v = min(v, v_normal)
     for k in range(len(AXES)):
-        if k in (i, j) or abs(lin[k]) <= 1e-12:
+        if k in (i, j) or abs(geom.lin[k]) <= 1e-12:
             continue
         lim = machine_axis_limits(machine, machine.axes[AXES[k]])
-        share = abs(lin[k]) / length
+        share = abs(geom.lin[k])
         v = min(v, lim.speed_mm_s / share)
         a_t = min(a_t, lim.accel_mm_s2 / share)
     return _Prim("arc", length, v, a_t, [(index, length)], arc=geom, arc_vmax=v_normal)
@@ -387,7 +337,7 @@ class _Mode:
     q_mm: float = 0.0
 
 
-def _parse_blend_event(ev: Event, mode: _Mode, startup_p: float) -> _Mode:
+def _parse_blend_event(ev: Event, mode: _Mode) -> _Mode:
     if ev.code in ("G61", "G61.1"):
         return _Mode(True, mode.p_mm, mode.q_mm)
     if ev.code == "G64":
@@ -433,7 +383,6 @@ class _LinuxCNC:
         c = machine.controller
         self.depth = c.lookahead_segments
         self.mode = _Mode(False, c.blend_tolerance_mm, 0.0)
-        self.startup_p = c.blend_tolerance_mm
         self.prims: "list[_Prim]" = []          # not yet planned
         self.planned: "list[_Prim]" = []        # planned, still needed for sampling
         self.segs: "dict[int, _Pending]" = {}
@@ -454,7 +403,7 @@ class _LinuxCNC:
         n = self.count
         self.count += 1
         if isinstance(seg, Event):
-            self.mode = _parse_blend_event(seg, self.mode, self.startup_p)
+            self.mode = _parse_blend_event(seg, self.mode)
         linear_rapid = isinstance(seg, Rapid) and self.m.g00_mode == "linear"
         if isinstance(seg, Feed) or isinstance(seg, Arc) or linear_rapid:
             if isinstance(seg, Feed) and not seg.feed_mm_min > 0:
@@ -512,8 +461,8 @@ class _LinuxCNC:
         if length <= _EPS:
             return False
         u = delta / length
-        if abs(float(u @ run[0].u)) < 0.0 or float(u @ (np.asarray(seg.end) - np.asarray(seg.start))) <= 0:
-            return False
+        if float(u @ (np.asarray(seg.end, float) - np.asarray(seg.start, float))) <= 0:
+            return False           # a move back along the run: not a continuation
         q = run[4].q_mm
         for _, p in run[3]:
             w = np.asarray(p, float) - start

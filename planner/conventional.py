@@ -279,29 +279,80 @@ def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s
     return n * Ts, _with_standing(axes, moved, Ts, n)
 
 
-def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTrajectory]]":
-    """An arc/helix at its feed: positions as functions of the arc length ``s``; the in-plane axes
-    follow the circle (radius blended linearly from start to end radius, as LinuxCNC tolerates a
-    small mismatch), the others move linearly in ``s``."""
-    Ts = machine.sample_time_s
+@dataclass(frozen=True, slots=True)
+class ArcGeometry:
+    """A programmed arc/helix as a function of its path length ``s`` (mm, 0..``length_mm``): the
+    in-plane axes ``i``, ``j`` follow the circle, the radius blended linearly from start to end
+    radius (as LinuxCNC tolerates a small mismatch), the other axes move linearly in ``s``."""
+    i: int
+    j: int
+    center: np.ndarray             # pose (6)
+    start: np.ndarray              # pose (6)
+    r0_mm: float
+    dr_ds: float
+    a0_rad: float
+    dphi_ds: float                 # rad/mm
+    lin: np.ndarray                # d(pose)/ds of the off-plane axes (zeros at i, j)
+    length_mm: float
+    planar_mm: float               # the in-plane part of the length
+    radius_mm: float               # mean radius
+
+    def eval(self, s) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+        """Pose (6 × n), its first and second derivatives with respect to ``s`` at lengths ``s``."""
+        s = np.asarray(s, dtype=float)
+        phi = self.a0_rad + self.dphi_ds * s
+        r = self.r0_mm + self.dr_ds * s
+        c, sn = np.cos(phi), np.sin(phi)
+        pos = self.start[:, None] + self.lin[:, None] * s
+        d1 = np.repeat(self.lin[:, None], s.size, axis=1)
+        d2 = np.zeros_like(pos)
+        i, j, k, q = self.i, self.j, self.dphi_ds, self.dr_ds
+        pos[i] = self.center[i] + r * c
+        pos[j] = self.center[j] + r * sn
+        d1[i] = q * c - r * k * sn
+        d1[j] = q * sn + r * k * c
+        d2[i] = -2 * q * k * sn - r * k * k * c
+        d2[j] = 2 * q * k * c - r * k * k * sn
+        return pos, d1, d2
+
+    def tangent(self, s: float) -> np.ndarray:
+        """The unit tangent at length ``s``."""
+        d1 = self.eval(np.array([s]))[1][:, 0]
+        return d1 / max(float(np.linalg.norm(d1)), 1e-300)
+
+
+def arc_geometry(seg: Arc) -> "ArcGeometry | None":
+    """The geometry of an arc segment, ``None`` if it has no length."""
     i, j = PLANE_AXES[seg.plane]
+    start = np.asarray(seg.start, dtype=float)
+    end = np.asarray(seg.end, dtype=float)
+    center = np.asarray(seg.center, dtype=float)
+    r0 = math.hypot(start[i] - center[i], start[j] - center[j])
+    r1 = math.hypot(end[i] - center[i], end[j] - center[j])
     sweep = seg.sweep_rad
-    r0 = math.hypot(seg.start[i] - seg.center[i], seg.start[j] - seg.center[j])
-    r1 = math.hypot(seg.end[i] - seg.center[i], seg.end[j] - seg.center[j])
-    a0 = math.atan2(seg.start[j] - seg.center[j], seg.start[i] - seg.center[i])
-    linear_idx = [k for k in range(len(AXES)) if k not in (i, j)]
-    planar_len = 0.5 * (r0 + r1) * abs(sweep)
-    lin_delta = np.array([seg.end[k] - seg.start[k] for k in linear_idx])
-    length = math.sqrt(planar_len ** 2 + float(lin_delta @ lin_delta))
+    planar = 0.5 * (r0 + r1) * abs(sweep)
+    lin = end - start
+    lin[i] = lin[j] = 0.0
+    length = math.sqrt(planar ** 2 + float(lin @ lin))
     if length <= _EPS_MM:
+        return None
+    return ArcGeometry(i, j, center, start, r0, (r1 - r0) / length,
+                       math.atan2(start[j] - center[j], start[i] - center[i]), sweep / length,
+                       lin / length, length, planar, max(0.5 * (r0 + r1), 1e-12))
+
+
+def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTrajectory]]":
+    """An arc/helix at its feed (:class:`ArcGeometry`), exact stop at both ends."""
+    Ts = machine.sample_time_s
+    geom = arc_geometry(seg)
+    if geom is None:
         return 0.0, {}
+    i, j = geom.i, geom.j
+    length = geom.length_mm
     start = dict(zip(AXES, seg.start))
     end = dict(zip(AXES, seg.end))
     axes = _axes_of(machine, start, end, f"the arc at line {seg.line}")
     names = {a.name for a, _, _ in axes}
-    k_phi = sweep / length                  # dφ/ds
-    q = (r1 - r0) / length                  # dr/ds
-    r_mid = max(0.5 * (r0 + r1), 1e-12)
     # Path limits: the programmed feed; each in-plane axis can reach the full path speed; linear
     # components scale with their share; half the slowest in-plane acceleration goes tangential and
     # the centripetal acceleration v²/r is held to the other half.
@@ -312,13 +363,13 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
             v_path = min(v_path, lim.speed_mm_s)
             a_plane = min(a_plane, lim.accel_mm_s2)
     a_path = 0.5 * a_plane
-    if math.isfinite(a_plane) and planar_len > _EPS_MM:   # (a zero-radius "arc" is a straight line)
-        v_path = min(v_path, math.sqrt(0.5 * a_plane * r_mid))
-    for k, d in zip(linear_idx, lin_delta):
+    if math.isfinite(a_plane) and geom.planar_mm > _EPS_MM:   # (a zero-radius "arc" is a line)
+        v_path = min(v_path, math.sqrt(0.5 * a_plane * geom.radius_mm))
+    for k in range(len(AXES)):
         name = AXES[k]
-        if name in names and abs(d) > _EPS_MM:
+        if k not in (i, j) and name in names and abs(geom.lin[k]) * length > _EPS_MM:
             lim = machine_axis_limits(machine, machine.axes[name])
-            share = abs(d) / length
+            share = abs(geom.lin[k])
             v_path = min(v_path, lim.speed_mm_s / share)
             a_path = min(a_path, lim.accel_mm_s2 / share)
     if not math.isfinite(a_path):
@@ -326,28 +377,15 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     n = _steps(trapezoid_time_s(length, v_path, a_path), Ts)
     t = _grid(n, Ts)
     s, v, a = trapezoid_samples(t, length, v_path, a_path)
-    phi = a0 + k_phi * s
-    r = r0 + q * s
-    cos, sin = np.cos(phi), np.sin(phi)
-    # first and second derivatives with respect to s
-    d1 = {i: q * cos - r * k_phi * sin, j: q * sin + r * k_phi * cos}
-    d2 = {i: -2 * q * k_phi * sin - r * k_phi ** 2 * cos, j: 2 * q * k_phi * cos - r * k_phi ** 2 * sin}
-    pos = {i: seg.center[i] + r * cos, j: seg.center[j] + r * sin}
-    moving, rows = [], []
-    for axis, st, en in axes:
-        k = AXES.index(axis.name)
-        if k in (i, j):
-            rows.append((pos[k] - st, d1[k] * v, d2[k] * v * v + d1[k] * a))
-        elif abs(en - st) > _EPS_MM:
-            share = (en - st) / length
-            rows.append((share * s, share * v, share * a))
-        else:
-            continue
-        moving.append((axis, st, en))
+    pos, d1, d2 = geom.eval(s)
+    moving = [(axis, st, en) for axis, st, en in axes
+              if AXES.index(axis.name) in (i, j) or abs(en - st) > _EPS_MM]
     if not moving:
         return n * Ts, _with_standing(axes, {}, Ts, n)
-    delta, vel, acc = (np.stack(col) for col in zip(*rows))
-    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, vel, acc), Ts, n)
+    rows = [AXES.index(axis.name) for axis, _, _ in moving]
+    delta = pos[rows] - np.asarray([st for _, st, _ in moving])[:, None]
+    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, d1[rows] * v,
+                                                      d2[rows] * (v * v) + d1[rows] * a), Ts, n)
 
 
 def _standing(machine: Machine, position, duration_s: float) -> "tuple[float, dict[str, AxisTrajectory]]":
