@@ -92,22 +92,26 @@ def axis_limits(axis: Axis, reference: str = "thesis") -> AxisLimits:
 
     ``reference = "executable"``: the fastest such trapezoid the drive can follow, thesis (5.9):
     ``V`` is the speed at which the voltage still drives I_max (DC: ``(V_max − R·I_max)/λ``; PMSM
-    with i_d = 0: on the voltage circle at I_max), ``A`` as above at that ``V``; the axis's
+    with i_d = 0: on the voltage circle at I_max), ``A`` as above at that ``V`` (a supply too weak
+    to drive I_max through R with half its voltage accelerates with ``V_max/(2R)``); the axis's
     ``rapid_mm_min`` / ``accel_mm_s2`` lower them further (configured limits, never raise them).
     """
     rad_per_mm = axis.rad_per_mm
     m = axis.motor
     executable = reference == "executable"
+    # the acceleration current: I_max, unless the supply cannot even drive it through R with
+    # half its voltage (then half the voltage for R·i, half for the speed)
+    current = min(m.I_max_a, 0.5 * m.V_max_v / m.R_ohm) if executable else m.I_max_a
     if axis.rapid_mm_min is not None and not executable:
         V = axis.rapid_mm_min / 60.0 * rad_per_mm
     else:
-        V = _cruise_speed_rad_s(axis, m.I_max_a if executable else None)
+        V = _cruise_speed_rad_s(axis, current if executable else None)
         if axis.rapid_mm_min is not None:
             V = min(V, axis.rapid_mm_min / 60.0 * rad_per_mm)
     if axis.accel_mm_s2 is not None and not executable:
         A = axis.accel_mm_s2 * rad_per_mm
     else:
-        torque = (torque_constant_n_m_a(axis) * m.I_max_a - axis.static_torque_n_m
+        torque = (torque_constant_n_m_a(axis) * current - axis.static_torque_n_m
                   - abs(axis.gravity_torque_n_m) - m.B_n_m_s_rad * V)
         A = torque / axis.J_total_kg_m2
         if axis.accel_mm_s2 is not None:
