@@ -391,6 +391,7 @@ class _LinuxCNC:
         self.t = 0.0                            # end time of the last planned primitive (s)
         self.k = 0                              # the last emitted sample (global grid index)
         self.edge: "tuple | None" = None        # (k, pos, vel, acc) of the last emitted sample
+        self.buf: "tuple | None" = None         # (k0, pos, vel, acc): evaluated samples from k0
         self.v = 0.0                            # speed there
         self.last: "tuple | None" = None        # (prim, kind "rapid"/"feed", mode, nominal length)
         self.q_run: "list | None" = None        # naive-CAM run: [prim, start, feed, [(n, end)]]
@@ -643,6 +644,8 @@ class _LinuxCNC:
                 # at a stop the last sample is on or after it (at rest, on the end point)
                 k1 = int(math.ceil(t_end / Ts - 1e-9)) if rest1 else int(round(t_end / Ts))
                 k1 = max(k1, k0)
+                if self.prims and self.planned_end and k1 * Ts > self.planned_end[-1] + 1e-12:
+                    return                 # its last sample needs the pieces after it
                 if k1 == k0:
                     item = (seg, 0.0, {}, rest0, rest1)
                 else:
@@ -653,6 +656,7 @@ class _LinuxCNC:
                 steps = int(round(duration / Ts))
                 self.k += steps
                 self.t = max(self.t, self.k * Ts)     # the plan resumes on the grid after it
+                self.buf = None
                 item = (pend.seg, duration, trajs, True, True)
             self.order.pop(0)
             del self.segs[n]
@@ -701,61 +705,108 @@ class _LinuxCNC:
         del self.planned_end[:keep]
 
     def _sample(self, seg, k0: int, k1: int) -> "dict[str, AxisTrajectory]":
+        """Segment ``seg``'s trajectories on samples ``k0..k1`` of the global grid."""
         Ts = self.Ts
-        t = np.arange(k0, k1 + 1, dtype=float) * Ts
-        pos = np.empty((len(AXES), t.size))
-        vel = np.zeros_like(pos)
-        acc = np.zeros_like(pos)
-        filled = np.zeros(t.size, dtype=bool)
-        last_p = None
-        for p in self._overlapping(float(t[0]), float(t[-1])):
-            last_p = p
-            if p.length <= 0.0:
-                continue
-            lo = int(np.searchsorted(t, p.t0, side="left"))
-            hi = int(np.searchsorted(t, p.t0 + _dur(p), side="right"))
-            if hi <= lo or p.length <= 0.0:
-                continue
-            s, v, a = _svsa(p, t[lo:hi] - p.t0)
-            P, d1, d2 = p.eval(s)
-            pos[:, lo:hi] = P
-            vel[:, lo:hi] = d1 * v
-            acc[:, lo:hi] = d2 * (v * v) + d1 * a
-            filled[lo:hi] = True
+        buf = self.buf
+        if buf is None or not (buf[0] <= k0 and k1 <= buf[0] + buf[1].shape[1] - 1):
+            # evaluate every sample the planned pieces decide, in one pass
+            k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9)) if self.planned_end else k1
+            buf = self.buf = (k0, *_evaluate(self._overlapping(k0 * Ts, max(k_last, k1) * Ts),
+                                             np.arange(k0, max(k_last, k1) + 1) * Ts))
+        lo, hi = k0 - buf[0], k1 - buf[0] + 1
+        pos, vel, acc = buf[1][:, lo:hi], buf[2][:, lo:hi], buf[3][:, lo:hi]
         if self.edge is not None and self.edge[0] == k0:
             # the first sample is the previous segment's last: the same instant, the same values
+            pos, vel, acc = pos.copy(), vel.copy(), acc.copy()
             _, pos[:, 0], vel[:, 0], acc[:, 0] = self.edge
-            filled[0] = True
-        if not filled.all():
-            # samples outside every planned piece (grid rounding at a stop): at rest where the
-            # plan is then
-            if not filled.any():
-                pos[:] = np.asarray(seg.end, dtype=float)[:, None]
-            else:
-                idx = np.where(filled, np.arange(t.size), -1)
-                np.maximum.accumulate(idx, out=idx)
-                first = int(np.argmax(filled))
-                idx[idx < 0] = first
-                gap = ~filled
-                pos[:, gap] = pos[:, idx[gap]]
-                vel[:, gap] = 0.0
-                acc[:, gap] = 0.0
-                if last_p is not None and not filled[-1] and last_p.length > 0.0:
-                    # after a stop between two samples: at rest on the piece's end point
-                    tail = np.arange(t.size) > np.flatnonzero(filled)[-1]
-                    pos[:, tail] = last_p.end_point()[:, None]
         self.edge = (k1, pos[:, -1].copy(), vel[:, -1].copy(), acc[:, -1].copy())
         start = dict(zip(AXES, pos[:, 0]))
         end = dict(zip(AXES, pos[:, -1]))
         axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")
         still = (np.ptp(pos, axis=1) <= _EPS) & (np.abs(vel).max(axis=1) <= _EPS)
         moving = [(a, s0, e) for a, s0, e in axes if not still[AXES.index(a.name)]]
-        n = t.size - 1
+        n = k1 - k0
         if not moving:
             return _with_standing(axes, {}, Ts, n)
         idx = [AXES.index(a.name) for a, _, _ in moving]
         moved = _moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
         return _with_standing(axes, moved, Ts, n)
+
+
+_LINE, _BLEND, _ARC = 0, 1, 2
+
+
+def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+    """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
+    times ``t``. A time between two pieces (a stop rounded to the servo cycle) or past the last one
+    is at rest on the end of the piece before it."""
+    n = t.size
+    pos = np.zeros((len(AXES), n))
+    vel = np.zeros_like(pos)
+    acc = np.zeros_like(pos)
+    if not prims:
+        return pos, vel, acc
+    t0 = np.array([p.t0 for p in prims])
+    ta = np.array([p.ta for p in prims])
+    tc = np.array([p.tc for p in prims])
+    td = np.array([p.td for p in prims])
+    v0 = np.array([p.v_start for p in prims])
+    a = np.array([p.accel for p in prims])
+    vpk = np.array([p.vpk for p in prims])
+    length = np.array([p.length for p in prims])
+    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(prims) - 1)
+    tau_raw = t - t0[k]
+    dur = ta[k] + tc[k] + td[k]
+    tau = np.clip(tau_raw, 0.0, dur)
+    after = tau_raw > dur
+    ak, v0k, vpkk, tak, tck = a[k], v0[k], vpk[k], ta[k], tc[k]
+    s_a = v0k * tak + 0.5 * ak * tak * tak
+    x_dec = tau - tak - tck
+    in_acc = tau < tak
+    in_dec = ~in_acc & (x_dec > 0.0)
+    s = np.where(in_acc, v0k * tau + 0.5 * ak * tau * tau,
+                 np.where(in_dec, s_a + vpkk * (tck + x_dec) - 0.5 * ak * x_dec * x_dec,
+                          s_a + vpkk * (tau - tak)))
+    v = np.where(in_acc, v0k + ak * tau, np.where(in_dec, vpkk - ak * x_dec, vpkk))
+    at = np.where(in_acc, ak, np.where(in_dec, -ak, 0.0))
+    np.clip(s, 0.0, length[k], out=s)
+    v[after] = np.array([p.v_end for p in prims])[k[after]]
+    at[after] = 0.0
+    kind = np.array([_LINE if p.kind == "line" else _BLEND if p.kind == "blend" else _ARC
+                     for p in prims])[k]
+    zero6 = np.zeros(len(AXES))
+    p0 = np.array([p.p0 if p.p0 is not None else zero6 for p in prims])
+    line = kind == _LINE
+    if line.any():
+        u = np.array([p.u if p.u is not None else zero6 for p in prims])
+        kl = k[line]
+        pos[:, line] = (p0[kl] + u[kl] * s[line, None]).T
+        d1 = u[kl].T
+        vel[:, line] = d1 * v[line]
+        acc[:, line] = d1 * at[line]
+    blend = kind == _BLEND
+    if blend.any():
+        e1 = np.array([p.e1 if p.e1 is not None else zero6 for p in prims])
+        e2 = np.array([p.e2 if p.e2 is not None else zero6 for p in prims])
+        radius = np.array([max(p.radius, 1e-300) for p in prims])
+        kb = k[blend]
+        phi = s[blend] / radius[kb]
+        c, sn = np.cos(phi), np.sin(phi)
+        radial = e1[kb] * c[:, None] + e2[kb] * sn[:, None]
+        pos[:, blend] = (p0[kb] + radius[kb, None] * radial).T
+        d1 = (-e1[kb] * sn[:, None] + e2[kb] * c[:, None]).T
+        d2 = (-radial / radius[kb, None]).T
+        vb = v[blend]
+        vel[:, blend] = d1 * vb
+        acc[:, blend] = d2 * (vb * vb) + d1 * at[blend]
+    for j in np.unique(k[kind == _ARC]):
+        sel = k == j
+        P, d1, d2 = prims[j].arc.eval(s[sel])
+        vj = v[sel]
+        pos[:, sel] = P
+        vel[:, sel] = d1 * vj
+        acc[:, sel] = d2 * (vj * vj) + d1 * at[sel]
+    return pos, vel, acc
 
 
 def _rotary(p: _Prim) -> bool:
