@@ -810,7 +810,8 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
 
 
 def _rotary(p: _Prim) -> bool:
-    return bool(np.any(np.abs(p.u[3:]) > 1e-12))
+    u = p.u
+    return abs(u[3]) > 1e-12 or abs(u[4]) > 1e-12 or abs(u[5]) > 1e-12
 
 
 def _inscribed(machine: Machine, u1: np.ndarray, u2: np.ndarray) -> float:
