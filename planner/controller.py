@@ -165,7 +165,9 @@ def _plane_accel(machine: Machine, names) -> float:
     return a
 
 
-def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
+def _arc_prim(machine: Machine, seg: Arc, index: int, grbl: bool = False) -> "_Prim | None":
+    """The arc's piece: LinuxCNC's limits (tangential half of ``a``, ``v ≤ √(a_n·r)``), or grbl's
+    (:func:`_grbl_arc`)."""
     geom = arc_geometry(seg)
     if geom is None:
         return None
@@ -180,9 +182,9 @@ def _arc_prim(machine: Machine, seg: Arc, index: int) -> "_Prim | None":
             v = min(v, machine_axis_limits(machine, axis).speed_mm_s)
     if not math.isfinite(a_plane):
         a_plane = 1e9
-    a_t = TANGENTIAL_RATIO * a_plane
+    a_t = a_plane if grbl else TANGENTIAL_RATIO * a_plane
     v_normal = math.inf
-    if geom.planar_mm > _EPS:
+    if geom.planar_mm > _EPS and not grbl:
         v_normal = math.sqrt(NORMAL_RATIO * a_plane * geom.radius_mm)
         v = min(v, v_normal)
     for k in range(len(AXES)):
@@ -311,6 +313,44 @@ def _coplanar(a: _Prim, b: _Prim) -> bool:
     return True
 
 
+#: grbl's arc chord length (``mm_per_arc_segment``, config.h)
+GRBL_ARC_SEGMENT_MM = 0.1
+
+
+def _grbl_junction_speed(machine: Machine, prev: _Prim, cur: _Prim, deviation_mm: float) -> float:
+    """grbl 1.1's junction speed (``plan_buffer_line``): the speed at which a circle of radius
+    ``δ·sin(θ/2)/(1 − sin(θ/2))`` through the corner is taken at the acceleration the axes allow
+    along the junction's direction; 0 at a reversal, the moves' own limit when straight."""
+    u1, u2 = prev.end_tangent(), cur.start_tangent()
+    cos_theta = -float(np.clip(u1 @ u2, -1.0, 1.0))
+    v_cap = min(prev.vmax, cur.vmax)
+    if cos_theta > 0.999999:
+        return 0.0
+    if cos_theta < -0.999999:
+        return v_cap
+    j = u2 - u1
+    j /= np.linalg.norm(j)
+    a = math.inf
+    for k, name in enumerate(AXES):
+        if abs(j[k]) > 1e-12 and name in machine.axes:
+            a = min(a, machine_axis_limits(machine, machine.axes[name]).accel_mm_s2 / abs(j[k]))
+    sin_half = math.sqrt(0.5 * (1.0 - cos_theta))
+    return min(v_cap, math.sqrt(a * deviation_mm * sin_half / (1.0 - sin_half)))
+
+
+def _grbl_arc(machine: Machine, prim: _Prim, deviation_mm: float) -> None:
+    """An arc as grbl runs it: chords of ``GRBL_ARC_SEGMENT_MM`` (at the plane's full acceleration,
+    :func:`_arc_prim`), the speed capped by the junctions between the chords."""
+    geom = prim.arc
+    if geom.planar_mm <= _EPS:
+        return
+    a_plane = _plane_accel(machine, (AXES[geom.i], AXES[geom.j]))
+    turn = min(GRBL_ARC_SEGMENT_MM, geom.planar_mm) / geom.radius_mm
+    sin_half = math.cos(0.5 * turn)          # sin(θ/2) of the junction angle θ = π − turn
+    if sin_half < 1.0:
+        prim.vmax = min(prim.vmax, math.sqrt(a_plane * deviation_mm * sin_half / (1.0 - sin_half)))
+
+
 def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
     """``tpComputeBlendVelocity``: the corner speed of a parabolic blend (both moves at half their
     acceleration, already halved in ``accel``)."""
@@ -382,6 +422,8 @@ class _LinuxCNC:
         self.Ts = machine.sample_time_s
         c = machine.controller
         self.depth = c.lookahead_segments
+        self.grbl = c.kind == "grbl"
+        self.deviation_mm = c.junction_deviation_mm
         self.mode = _Mode(False, c.blend_tolerance_mm, 0.0)
         self.prims: "list[_Prim]" = []          # not yet planned
         self.planned: "list[_Prim]" = []        # planned, still needed for sampling
@@ -430,14 +472,16 @@ class _LinuxCNC:
         yield from self._emit()
 
     def _add_move(self, seg, n: int) -> None:
-        kind = "rapid" if isinstance(seg, Rapid) else "feed"
+        kind = "rapid" if isinstance(seg, Rapid) and not self.grbl else "feed"
         if getattr(seg, "origin", "") == "cycle":
             kind = "cycle"         # canned cycles run with exact stops (as measured in LinuxCNC)
         what = f"the {'rapid' if isinstance(seg, Rapid) else 'move'} at line {seg.line}"
         mode = self.mode
         if isinstance(seg, Arc):
             self._flush_q()
-            prim = _arc_prim(self.m, seg, n)
+            prim = _arc_prim(self.m, seg, n, self.grbl)
+            if prim is not None and self.grbl:
+                _grbl_arc(self.m, prim, self.deviation_mm)
         else:
             feed = math.inf if isinstance(seg, Rapid) else seg.feed_mm_min / 60.0
             if kind == "feed" and mode.q_mm > 0 and not mode.exact and self._q_extend(seg, n, feed):
@@ -495,6 +539,12 @@ class _LinuxCNC:
         prev, prev_kind, prev_mode, prev_nominal = prev_info
         if prev is not self.prims[-1]:
             self.prims.append(prim)
+            return
+        if self.grbl:
+            prev.junction_vmax = _grbl_junction_speed(self.m, prev, prim, self.deviation_mm)
+            prev.stop_after = prev.junction_vmax <= 0.0
+            self.prims.append(prim)
+            self._plan(final=False)
             return
         if prev_kind != kind or prev_mode.exact or kind == "cycle":
             if prev_mode.exact and float(prev.end_tangent() @ prim.start_tangent()) < 1 - 1e-9:
@@ -559,7 +609,7 @@ class _LinuxCNC:
         if self.prims:
             last = self.prims[-1]
             if self.last is not None and self.last[0] is last and not last.stop_after \
-                    and not self.last[2].exact:
+                    and not self.last[2].exact and not self.grbl:
                 last.accel *= 0.5          # a G64 move with nothing to blend into
             last.stop_after = True
         self.last = None

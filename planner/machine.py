@@ -98,7 +98,7 @@ class Axis:
         return self.name in ("a", "b", "c")
 
 
-CONTROLLER_KINDS = ("linuxcnc", "exact-stop")
+CONTROLLER_KINDS = ("linuxcnc", "exact-stop", "grbl")
 G00_REFERENCES = ("executable", "thesis")
 
 
@@ -108,14 +108,15 @@ class Controller:
 
     ``kind``: ``"linuxcnc"`` (LinuxCNC 2.9's planner: lookahead, arc blends at corners in G64,
     exact stops in G61/G61.1, at G0<->G1 transitions and at reversals; :mod:`planner.controller`),
-    ``"exact-stop"`` (every block ends at rest; grbl's junction-deviation planner is not modelled
-    yet). ``max_linear_velocity_mm_s`` / ``max_linear_accel_mm_s2``:
+    ``"exact-stop"`` (every block ends at rest), ``"grbl"`` (grbl 1.1's planner: no corner rounding,
+    each junction passed at the speed its junction deviation allows). ``max_linear_velocity_mm_s`` / ``max_linear_accel_mm_s2``:
     the path limits (LinuxCNC ``[TRAJ]`` MAX_LINEAR_VELOCITY / MAX_LINEAR_ACCELERATION; ``None`` =
     only the axes limit). ``jerk_mm_s3``: a path jerk limit for S-curve controllers (validated and
     kept; the profiles are trapezoidal, as LinuxCNC 2.9's). ``blend_tolerance_mm``: the G64 P the
     controller starts with when the program sets none (0 = blend without tolerance, what LinuxCNC
     runs after an explicit ``G64``). ``lookahead_segments``: how many moves ahead the planner may
-    use to slow down. ``g00_reference``: ``"executable"`` (the fastest trapezoid the drive can follow
+    use to slow down (LinuxCNC plans over its queue; grbl's buffer holds 15 moves).
+    ``junction_deviation_mm``: grbl's ``$11``. ``g00_reference``: ``"executable"`` (the fastest trapezoid the drive can follow
     within its current and voltage, thesis 5.9, and the configured limits) or ``"thesis"`` (the
     nominal limits of thesis 5.8, which end every acceleration beyond the voltage limit)."""
     kind: str = "linuxcnc"
@@ -124,6 +125,7 @@ class Controller:
     jerk_mm_s3: "float | None" = None
     blend_tolerance_mm: float = 0.0
     lookahead_segments: int = 30
+    junction_deviation_mm: float = 0.01
     g00_reference: str = "executable"
 
     @property

@@ -8,7 +8,7 @@ The TOML layout mirrors :mod:`planner.machine`::
     g00_mode = "independent"          # or "linear"
     standby_power_w = 150.0
     [controller]                      # optional: Controller fields (planner.machine.Controller)
-    kind = "linuxcnc"                 # the default, or "exact-stop"
+    kind = "linuxcnc"                 # the default, or "exact-stop", "grbl"
     max_linear_velocity_mm_s = 50.0
     [axes.x]                          # Axis fields (name comes from the table key)
     mm_per_rev = 5.0
@@ -96,14 +96,13 @@ def _choices(options: tuple) -> str:
 
 
 _CONTROLLER_FIELDS: dict[str, tuple[str, Callable, str, bool]] = {
-    "kind": ("str", lambda v: v in CONTROLLER_KINDS,
-             _choices(CONTROLLER_KINDS) + " (grbl's junction-deviation planner is not modelled yet)",
-             False),
+    "kind": ("str", lambda v: v in CONTROLLER_KINDS, _choices(CONTROLLER_KINDS), False),
     "max_linear_velocity_mm_s": ("real", _positive, _POS + " (omit it: only the axes limit)", False),
     "max_linear_accel_mm_s2": ("real", _positive, _POS + " (omit it: only the axes limit)", False),
     "jerk_mm_s3": ("real", _positive, _POS + " (omit it: trapezoidal profiles)", False),
     "blend_tolerance_mm": ("real", _non_negative, _NONNEG + " (0: G64 without tolerance)", False),
     "lookahead_segments": ("int", lambda v: 1 <= v <= 10_000, "an integer in [1, 10000]", False),
+    "junction_deviation_mm": ("real", _positive, _POS + " (grbl's $11)", False),
     "g00_reference": ("str", lambda v: v in G00_REFERENCES, _choices(G00_REFERENCES), False),
 }
 _MACHINE_FIELDS: dict[str, tuple[str, Callable, str, bool]] = {

@@ -164,3 +164,24 @@ def test_replan_keeps_blended_rapids_and_replans_rest_to_rest_ones():
     alone = [p for p in traverses if "blended" not in p.reason]
     assert blended and not any(p.eligible for p in blended)
     assert alone and all(p.eligible for p in alone)
+
+
+def test_grbl_junction_deviation_corner():
+    # grbl 1.1: a 90° corner is passed at v = √(a·δ·sin(θ/2)/(1 − sin(θ/2))), θ = 90° between
+    # the reversed first direction and the second; no corner rounding, no half acceleration
+    grbl = dataclasses.replace(M, controller=dataclasses.replace(
+        M.controller, kind="grbl", junction_deviation_mm=0.02))
+    items = stream("G21 G90\nG1 X30 F2400\nG1 Y30\nM2\n", grbl)
+    # the junction vector (−1, 1)/√2 allows 500·√2 mm/s²
+    s = math.sqrt(0.5)
+    vj = math.sqrt(A * math.sqrt(2) * 0.02 * s / (1 - s))
+    v = 40.0
+    leg = (v / A) + (30 - v * v / (2 * A) - (v * v - vj * vj) / (2 * A)) / v + (v - vj) / A
+    assert total(items) == pytest.approx(2 * leg, abs=2e-3)
+    xy = path(items, "xy")
+    # through the vertex itself (the nearest sample within half a step at the junction speed)
+    assert np.linalg.norm(xy - np.array([[30.0], [0.0]]), axis=0).min() <= vj * M.sample_time_s / 2 + 1e-9
+    # G0 blends with G1 in grbl (no stop at the transition)
+    items = stream("G21 G90\nG0 X30\nG1 Y30 F2400\nM2\n", grbl)
+    rapid = [it for it in items if isinstance(it[0], Rapid)][0]
+    assert not rapid[4]

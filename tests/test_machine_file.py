@@ -200,8 +200,8 @@ def test_controller_table_defaults_and_presets():
 
 
 @pytest.mark.parametrize("line, field, words", [
-    ('kind = "grbl"', "controller.kind", "not modelled yet"),
-    ('kind = "fanuc"', "controller.kind", '"linuxcnc" or "exact-stop"'),
+    ('kind = "fanuc"', "controller.kind", '"linuxcnc" or "exact-stop" or "grbl"'),
+    ("junction_deviation_mm = 0", "controller.junction_deviation_mm", "> 0"),
     ("max_linear_velocity_mm_s = 0", "controller.max_linear_velocity_mm_s", "> 0"),
     ("max_linear_accel_mm_s2 = -5", "controller.max_linear_accel_mm_s2", "> 0"),
     ("jerk_mm_s3 = 0", "controller.jerk_mm_s3", "> 0"),
