@@ -36,6 +36,11 @@ between blocks is the machine's ``[controller]``:
     move is a trapezoid from its entry to its exit speed (trapezoidal, no jerk limit, as LinuxCNC
     2.9; the continuous-time profile, not its 1 ms cycle).
 
+* ``kind = "grbl"``: grbl 1.1's planner (``planner.c``): the path goes through every vertex, each
+  junction at ``v = √(a_j·δ·sin(θ/2)/(1 − sin(θ/2)))`` (``a_j`` the axes' acceleration along the
+  junction direction, ``δ`` = ``junction_deviation_mm``), 0 at reversals; G0 blends with G1; arcs
+  are 0.1 mm chords at the plane's full acceleration; stops only where the queue ends.
+
   Memory is flat in the program's length: moves are planned in windows of
   ``2 · lookahead_segments`` and segments are emitted once their exit speed is final.
 """
@@ -416,7 +421,11 @@ class _Pending:
     closed: bool = False           # its successor (or a stop) is known: its end is decided
 
 
-class _LinuxCNC:
+class _Lookahead:
+    """The lookahead planner of ``kind = "linuxcnc"`` and ``"grbl"``: segments in (:meth:`feed`,
+    :meth:`finish`), ``(segment, duration_s, trajectories, starts_at_rest, ends_at_rest)`` out, in
+    program order, each as soon as its profile is final."""
+
     def __init__(self, machine: Machine):
         self.m = machine
         self.Ts = machine.sample_time_s
@@ -435,7 +444,7 @@ class _LinuxCNC:
         self.edge: "tuple | None" = None        # (k, pos, vel, acc) of the last emitted sample
         self.buf: "tuple | None" = None         # (k0, pos, vel, acc): evaluated samples from k0
         self.v = 0.0                            # speed there
-        self.last: "tuple | None" = None        # (prim, kind "rapid"/"feed", mode, nominal length)
+        self.last: "tuple | None" = None        # (prim, "rapid"/"feed"/"cycle", mode, nominal length)
         self.q_run: "list | None" = None        # naive-CAM run: [prim, start, feed, [(n, end)]]
         self.last_owner: "dict[int, _Prim]" = {}  # the piece holding each segment's last part
         self.planned_end: "list[float]" = []    # end time of each planned piece
@@ -950,7 +959,7 @@ def conventional_stream(machine: Machine, motion: Iterable) -> Iterator:
             duration, trajs = segment_trajectories(machine, seg)
             yield seg, duration, trajs, True, True
         return
-    planner = _LinuxCNC(machine)
+    planner = _Lookahead(machine)
     for seg in motion:
         yield from planner.feed(seg)
     yield from planner.finish()

@@ -2,15 +2,16 @@
 
 - G00 (:func:`rapid_trajectories`): trapezoidal velocity (thesis 5.2, Fig. 5.7) with the limits of
   (5.8), ``V = V_max/λ`` and ``A = λ·I_max/J``, less what the static, gravity and viscous torques
-  need (see :func:`axis_limits`), unless the axis sets ``rapid_mm_min`` / ``accel_mm_s2``.
+  need, or the executable ones of (5.9) (``[controller] g00_reference``, :func:`axis_limits`),
+  and the axis's ``rapid_mm_min`` / ``accel_mm_s2``.
   ``machine.g00_mode == "independent"``: every axis runs its own trapezoid and stops when done
   (Fanuc's "dogleg", the thesis's G00); ``"linear"``: straight-line interpolation with the path
   speed/acceleration limited by the slowest axis (LinuxCNC, grbl).
 - G01 and arcs (:func:`segment_trajectories`): a trapezoid along the path at the programmed feed,
   the path acceleration limited by the slowest axis (arcs: half of it tangential and a centripetal
   speed limit ``v ≤ √(A/2 · r)``, as LinuxCNC's planner does).
-- Every block ends with an exact stop (G61 behaviour). Lookahead/blending between blocks (G64) is a
-  later step; until then conventional durations of short-segment programs are pessimistic.
+- Every block ends with an exact stop (``[controller] kind = "exact-stop"``, G61 behaviour);
+  :mod:`planner.controller` plans lookahead and blending between blocks for the other kinds.
 - Dwell: the axes stand for its duration; tool change: they stand for ``machine.tool_change_time_s``.
 - Repeated relative moves reuse one computed profile (:func:`segment_trajectories`'s cache): the
   time, speed, current and voltage arrays of a move may be shared with other segments and are

@@ -19,7 +19,7 @@ import gcode
 import planner
 from gcode.motion import Feed, Rapid
 from gcode.source import Source
-from planner.controller import _LinuxCNC, conventional_stream
+from planner.controller import _Lookahead, conventional_stream
 from planner.conventional import segment_trajectories
 
 HERE = Path(__file__).resolve().parent
@@ -138,7 +138,7 @@ def test_exact_stop_kind_is_the_per_segment_profile():
 
 
 def test_stream_memory_is_flat():
-    planner_ = _LinuxCNC(M)
+    planner_ = _Lookahead(M)
 
     def long_program():
         yield from program("G21 G90 G64\nG1 F3000\n" + "".join(
