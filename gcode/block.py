@@ -276,7 +276,7 @@ class BlockExecution:
         pc = groups.get(PATH_CONTROL)
         if pc is not None:
             detail = "exact path" if pc == G61 else "exact stop" if pc == G61_1 else " ".join(
-                f"{k}{vals[k]:g}" for k in ("P", "Q") if k in vals) or "blending"
+                f"{k}{vals[k] * self.u:g}" for k in ("P", "Q") if k in vals) or "blending"
             out.append(Event(g_name(pc), detail, line))
         dm = groups.get(DISTANCE)
         if dm is not None:
