@@ -26,10 +26,11 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
+from energy.comments import comment_lines
+
 KEY_DECIMALS = 4          # mm / deg: far below any machine's resolution, above float noise
 MOTION_KINDS = ("rapid", "feed", "arc", "dwell", "tool_change", "spindle")
 _OWN_NOTE = re.compile(r"offcut(:| \d)")      # offcut's annotations and header
-_COMMENT_ONLY = re.compile(r"^\s*(?:\([^)]*\)\s*|;.*)+$")
 
 
 @dataclass(slots=True)
@@ -91,16 +92,6 @@ def move_key(seg: Any) -> "tuple | None":
     if kind == "spindle":
         return ("spindle", seg.direction, _r(seg.speed_rpm))
     return None
-
-
-def comment_lines(lines: Iterable[tuple[int, str, bytes]]) -> "tuple[list[int], list[str]]":
-    """Line numbers and texts of the comment-only lines of a source (operation names)."""
-    numbers, texts = [], []
-    for line_no, text, _ in lines:
-        if text.strip() and _COMMENT_ONLY.match(text):
-            numbers.append(line_no)
-            texts.append(re.sub(r"^[\s(;]+|[\s)]+$", "", text.strip()))
-    return numbers, texts
 
 
 def operations(segments: Iterable[Any], comments: "tuple[list[int], list[str]]" = ([], [])) \

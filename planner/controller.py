@@ -56,8 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcode.motion import AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
-from planner.conventional import (_axes_of, _moving_axes, _with_standing, arc_geometry,
-                                  machine_axis_limits, path_limits, segment_trajectories)
+from planner.conventional import (arc_geometry, axes_of, machine_axis_limits, moving_axes,
+                                  path_limits, segment_trajectories, with_standing)
 from planner.errors import MachineError
 from planner.machine import Machine
 from planner.trajectory import AxisTrajectory
@@ -176,7 +176,7 @@ def _arc_prim(machine: Machine, seg: Arc, index: int, grbl: bool = False) -> "_P
     geom = arc_geometry(seg)
     if geom is None:
         return None
-    _axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
+    axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
              f"the arc at line {seg.line}")
     i, j, length = geom.i, geom.j, geom.length_mm
     v, a_path = path_limits(machine, seg.feed_mm_min / 60.0)
@@ -781,15 +781,15 @@ class _Lookahead:
         self.edge = (k1, pos[:, -1].copy(), vel[:, -1].copy(), acc[:, -1].copy())
         start = dict(zip(AXES, pos[:, 0]))
         end = dict(zip(AXES, pos[:, -1]))
-        axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")
+        axes = axes_of(self.m, start, end, f"the move at line {seg.line}")
         still = (np.ptp(pos, axis=1) <= _EPS) & (np.abs(vel).max(axis=1) <= _EPS)
         moving = [(a, s0, e) for a, s0, e in axes if not still[AXES.index(a.name)]]
         n = k1 - k0
         if not moving:
-            return _with_standing(axes, {}, Ts, n)
+            return with_standing(axes, {}, Ts, n)
         idx = [AXES.index(a.name) for a, _, _ in moving]
-        moved = _moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
-        return _with_standing(axes, moved, Ts, n)
+        moved = moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
+        return with_standing(axes, moved, Ts, n)
 
 
 _LINE, _BLEND, _ARC = 0, 1, 2

@@ -184,7 +184,7 @@ def _grid(n: int, Ts: float) -> np.ndarray:
     return np.arange(n + 1, dtype=float) * Ts
 
 
-def _axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float],
+def axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float],
              what: str) -> "list[tuple[Axis, float, float]]":
     """(axis, start, end) for the machine axes named in either pose; a moving axis the machine does
     not have is an error, a still one is ignored (poses always carry A/B/C)."""
@@ -204,7 +204,7 @@ def _axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[st
     return out
 
 
-def _moving_axes(moving: "list[tuple[Axis, float, float]]", Ts: float, delta_mm: np.ndarray,
+def moving_axes(moving: "list[tuple[Axis, float, float]]", Ts: float, delta_mm: np.ndarray,
                  speed_mm_s: np.ndarray, accel_mm_s2: np.ndarray) -> "dict[str, AxisTrajectory]":
     """Trajectories of the moving axes from their axis-side position offsets / speeds /
     accelerations (2-D: one row per axis in ``moving``, mm, mm/s, mm/s²); each last sample is
@@ -217,7 +217,7 @@ def _moving_axes(moving: "list[tuple[Axis, float, float]]", Ts: float, delta_mm:
     return {a.name: tr for a, tr in zip(axes, trajs)}
 
 
-def _with_standing(axes, moved: "dict[str, AxisTrajectory]", Ts: float, n: int
+def with_standing(axes, moved: "dict[str, AxisTrajectory]", Ts: float, n: int
                    ) -> "dict[str, AxisTrajectory]":
     """All axes of the segment in machine order: the moved ones, the others standing."""
     return {axis.name: moved[axis.name] if axis.name in moved else standing_trajectory(axis, Ts, s, n)
@@ -232,7 +232,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
     ``duration_s`` is the longest axis's time rounded up to the grid; ``(0.0, {})`` if nothing moves.
     """
     Ts = machine.sample_time_s
-    axes = _axes_of(machine, start_mm, end_mm, what)
+    axes = axes_of(machine, start_mm, end_mm, what)
     moving = [(a, s, e) for a, s, e in axes if abs(e - s) > _EPS_MM]
     if not moving:
         return 0.0, {}
@@ -251,7 +251,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
         pos, vel, acc = trapezoid_samples(t, abs(e - s), lim.speed_mm_s, lim.accel_mm_s2)
         rows.append((sign * pos, sign * vel, sign * acc))
     delta, vel, acc = (np.stack(col) for col in zip(*rows))
-    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, vel, acc), Ts, n)
+    return n * Ts, with_standing(axes, moving_axes(moving, Ts, delta, vel, acc), Ts, n)
 
 
 def path_limits(machine: Machine, feed_mm_s: float) -> "tuple[float, float]":
@@ -280,8 +280,8 @@ def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s
     t = _grid(n, Ts)
     s, v, a = trapezoid_samples(t, length, v_path, a_path)
     uc = u[:, None]
-    moved = _moving_axes(moving, Ts, uc * s, uc * v, uc * a)
-    return n * Ts, _with_standing(axes, moved, Ts, n)
+    moved = moving_axes(moving, Ts, uc * s, uc * v, uc * a)
+    return n * Ts, with_standing(axes, moved, Ts, n)
 
 
 @dataclass(frozen=True, slots=True)
@@ -356,7 +356,7 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     length = geom.length_mm
     start = dict(zip(AXES, seg.start))
     end = dict(zip(AXES, seg.end))
-    axes = _axes_of(machine, start, end, f"the arc at line {seg.line}")
+    axes = axes_of(machine, start, end, f"the arc at line {seg.line}")
     names = {a.name for a, _, _ in axes}
     # Path limits: the programmed feed; each in-plane axis can reach the full path speed; linear
     # components scale with their share; half the slowest in-plane acceleration goes tangential and
@@ -386,10 +386,10 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     moving = [(axis, st, en) for axis, st, en in axes
               if AXES.index(axis.name) in (i, j) or abs(en - st) > _EPS_MM]
     if not moving:
-        return n * Ts, _with_standing(axes, {}, Ts, n)
+        return n * Ts, with_standing(axes, {}, Ts, n)
     rows = [AXES.index(axis.name) for axis, _, _ in moving]
     delta = pos[rows] - np.asarray([st for _, st, _ in moving])[:, None]
-    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, d1[rows] * v,
+    return n * Ts, with_standing(axes, moving_axes(moving, Ts, delta, d1[rows] * v,
                                                       d2[rows] * (v * v) + d1[rows] * a), Ts, n)
 
 
@@ -505,7 +505,7 @@ def _segment_trajectories(machine: Machine, segment) -> "tuple[float, dict[str, 
     if isinstance(segment, Feed):
         start = dict(zip(AXES, segment.start))
         end = dict(zip(AXES, segment.end))
-        axes = _axes_of(machine, start, end, f"the feed move at line {segment.line}")
+        axes = axes_of(machine, start, end, f"the feed move at line {segment.line}")
         moving = [(a, s, e) for a, s, e in axes if abs(e - s) > _EPS_MM]
         if not moving:
             return 0.0, {}

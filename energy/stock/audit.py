@@ -93,7 +93,7 @@ def run_stock_pass(path_or_source, options: StockOptions, *, dialect: str = "aut
 def _operation_names(lines: "list[str]") -> "tuple[list[int], list[str]]":
     """The comment-only lines of the program (line numbers, texts): operation names, as
     ``energy.diff`` splits operations."""
-    from energy.diff import comment_lines
+    from energy.comments import comment_lines
     return comment_lines((n, text, b"") for n, text in enumerate(lines, 1))
 
 
