@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from gcode.errors import GCodeError
+from energy.stock.errors import StockError
 
 #: The command modules, in the order ``offcut --help`` lists them.
 COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
@@ -49,7 +50,8 @@ def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "") -> 
                              "for more (LinuxCNC's SUBROUTINE_PATH)")
     parser.add_argument("--tool-table", metavar="FILE", type=Path,
                         help="LinuxCNC .tbl tool table (lengths and diameters in mm) for G43 tool "
-                             "length offsets (default: every tool has zero length)")
+                             "length offsets and the stock model's cutter diameters (default: "
+                             "every tool has zero length)")
 
 
 def interpreter_settings(args) -> "Settings":
@@ -107,10 +109,11 @@ def main(argv: "list[str] | None" = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (GCodeError, UsageError) as exc:
+    except (GCodeError, UsageError, StockError) as exc:
         if args.debug:
             raise
-        print(f"offcut: {exc}" if isinstance(exc, UsageError) else str(exc), file=sys.stderr)
+        print(f"offcut: {exc}" if isinstance(exc, (UsageError, StockError)) else str(exc),
+              file=sys.stderr)
         return 2
     except OSError as exc:
         if args.debug:
