@@ -7,7 +7,8 @@ views of. Columns (units in the names):
 * keys: ``version``, ``segment`` (index in the program), ``axis``, ``line``, ``kind`` (segment kind:
   rapid, feed, arc, dwell, tool_change), ``tool`` (tool in the spindle; 0 = none), ``rapid_class``
   (None for non-rapids), ``replanned`` (bool: this segment's replanned version is an OT/OE plan),
-  ``reason`` (why a rapid was not replanned, else ""), ``spindle_on`` (bool), ``t0_s`` (start time
+  ``reason_code`` (the ``planner.errors.Reason`` a rapid kept its G00 for, else ""), ``reason``
+  (the same in words, with the move's numbers), ``spindle_on`` (bool), ``t0_s`` (start time
   of the segment in that version's program);
 * :func:`axis_account`'s values: ``duration_s``, ``input_energy_j`` (∫v·i dt, net: regenerated
   energy counts negative), ``input_energy_noregen_j`` (only the control periods drawing energy
@@ -24,12 +25,12 @@ mech work; mech work = friction + static + kinetic change.
 
 from __future__ import annotations
 
-import re
-
 from array import array
 
 import numpy as np
 import pandas as pd
+
+from planner.errors import describe_group, is_opt_in, reason_code, reason_hint
 
 VERSIONS = ("original", "replanned")
 
@@ -47,9 +48,9 @@ AXIS_VALUES = ("duration_s", "input_energy_j", "input_energy_noregen_j", "regene
 _FLOAT_KEYS = ("t0_s",) + AXIS_VALUES
 _INT_KEYS = ("segment", "line", "tool")
 _BOOL_KEYS = ("replanned", "spindle_on")
-_STR_KEYS = ("version", "axis", "kind", "rapid_class", "reason")
+_STR_KEYS = ("version", "axis", "kind", "rapid_class", "reason_code", "reason")
 COLUMNS = ("version", "segment", "axis", "line", "kind", "tool", "rapid_class", "replanned",
-           "reason", "spindle_on", "t0_s") + AXIS_VALUES
+           "reason_code", "reason", "spindle_on", "t0_s") + AXIS_VALUES
 
 
 def axis_account(axis, sim) -> dict:
@@ -86,12 +87,13 @@ class AccountsBuilder:
 
     def add(self, *, version: str, segment: int, axis: str, line: int, kind: str,
             tool: "int | None", rapid_class: "str | None", replanned: bool, reason: str,
-            spindle_on: bool, t0_s: float, values: dict) -> None:
+            spindle_on: bool, t0_s: float, values: dict, reason_code: str = "") -> None:
         self._s["version"].append(version)
         self._s["axis"].append(axis)
         self._s["kind"].append(kind)
         self._s["rapid_class"].append(rapid_class)
         self._s["reason"].append(reason)
+        self._s["reason_code"].append(reason_code)
         self._i["segment"].append(segment)
         self._i["line"].append(line)
         self._i["tool"].append(0 if tool is None else int(tool))
@@ -123,8 +125,8 @@ class AccountsBuilder:
         return out
 
 
-_SEGMENT_FIRST = ("line", "kind", "tool", "rapid_class", "replanned", "reason", "spindle_on",
-                  "t0_s")
+_SEGMENT_FIRST = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason",
+                  "spindle_on", "t0_s")
 _SEGMENT_MAX = ("duration_s", "peak_current_a", "peak_voltage_v", "saturated_s")
 
 
@@ -143,6 +145,15 @@ def segment_table(accounts: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
+def segment_total_energy_j(machine, duration_s: float, axis_energy_j: float,
+                           spindle_on: bool) -> float:
+    """A segment's total energy: the axes' input energy plus stand-by (``machine.standby_power_w``)
+    and, while the spindle turns, spindle power over its duration — the terms :func:`summarize` sums
+    for the program."""
+    return (axis_energy_j + machine.standby_power_w * duration_s
+            + (machine.spindle_power_w * duration_s if spindle_on else 0.0))
+
+
 def _pair(values: dict) -> dict:
     return {v: float(values.get(v, 0.0)) for v in VERSIONS}
 
@@ -151,19 +162,52 @@ def _pct(o: float, r: float) -> float:
     return (o - r) / o * 100.0 if o else 0.0
 
 
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+def reason_group(code: str) -> str:
+    """The group a kept rapid counts in: its reason code (``planner.errors.Reason``; an empty or
+    unknown code is ``"rejected"``)."""
+    return reason_code(code).value
 
 
-def reason_group(reason: str) -> str:
-    """The reason a rapid was not replanned, with its numbers (heights, times, limits) replaced by
-    ``…``, so that a summary counts "traverse below clearance Z=… < … mm" once, not once per
-    height. The per-segment table keeps the full text."""
-    return _NUMBER.sub("…", reason)
+class ReasonGroups:
+    """The rapids kept as G00, counted by reason code, with the range of the numbers each was
+    judged by (heights, limits, times: ``PlannedSegment.reason_values``)."""
+
+    def __init__(self) -> None:
+        self._groups: "dict[str, list]" = {}     # code -> [count, value lo, hi, limit lo, hi]
+
+    def add(self, code: str, value: "float | None" = None, limit: "float | None" = None) -> None:
+        g = self._groups.setdefault(reason_group(code), [0, None, None, None, None])
+        g[0] += 1
+        for k, x in ((1, value), (3, limit)):
+            if x is not None:
+                g[k] = x if g[k] is None else min(g[k], x)
+                g[k + 1] = x if g[k + 1] is None else max(g[k + 1], x)
+
+    def counts(self) -> "dict[str, int]":
+        return {code: g[0] for code, g in self.groups_sorted()}
+
+    def groups_sorted(self) -> "list[tuple[str, list]]":
+        """(code, stats) with the groups the user can opt in first, then by count."""
+        return sorted(self._groups.items(), key=lambda kv: (not is_opt_in(kv[0]), -kv[1][0], kv[0]))
+
+    def table(self) -> "list[dict]":
+        """The groups as the summary carries them: ``code``, ``count``, ``text`` (one readable line
+        with the value range and the hint), ``hint``, ``opt_in``, ``value_range`` / ``limit_range``
+        ([min, max] or None)."""
+        out = []
+        for code, (n, vlo, vhi, llo, lhi) in self.groups_sorted():
+            value = None if vlo is None else (vlo, vhi)
+            limit = None if llo is None else (llo, lhi)
+            out.append({"code": code, "count": n, "text": describe_group(code, n, value, limit),
+                        "hint": reason_hint(code), "opt_in": is_opt_in(code),
+                        "value_range": list(value) if value else None,
+                        "limit_range": list(limit) if limit else None})
+        return out
 
 
 def summarize(accounts: pd.DataFrame, machine, *, file: str = "", rapids: "int | None" = None,
               replanned_rapids: "int | None" = None,
-              not_replanned: "dict[str, int] | None" = None) -> dict:
+              not_replanned: "ReasonGroups | None" = None) -> dict:
     """The program totals, ``{"original": .., "replanned": ..}`` each (see the module docstring
     of ``energy.pipeline`` for the keys). Stand-by energy = ``machine.standby_power_w`` × cycle
     time; spindle energy = ``machine.spindle_power_w`` × the time the spindle turns. Rapid counts
@@ -197,9 +241,11 @@ def summarize(accounts: pd.DataFrame, machine, *, file: str = "", rapids: "int |
     out["replanned_rapids"] = (int((is_rapid & orig["replanned"].astype(bool)).sum())
                                if replanned_rapids is None else int(replanned_rapids))
     if not_replanned is None:
-        reasons = orig.loc[is_rapid & ~orig["replanned"].astype(bool), "reason"]
-        not_replanned = {str(k): int(n) for k, n in reasons.map(reason_group).value_counts().items()}
-    out["not_replanned"] = dict(not_replanned)
+        not_replanned = ReasonGroups()
+        for code in orig.loc[is_rapid & ~orig["replanned"].astype(bool), "reason_code"]:
+            not_replanned.add(code)
+    out["not_replanned"] = not_replanned.counts()
+    out["not_replanned_groups"] = not_replanned.table()
     cats: dict = {c: {v: 0.0 for v in VERSIONS} for c in CATEGORIES}
     for v, g in by_version.items():
         cat = g["kind"].map(CATEGORY_OF_KIND).where(g["rapid_class"].isna(), "rapids")

@@ -256,8 +256,7 @@ def header_lines(summary: dict, machine: Any, mode: str, *, rewritten: int = 0,
     reasons = summary.get("not_replanned") or {}
     text = f"rapids {summary.get('rapids', 0)}, replanned {summary.get('replanned_rapids', 0)}"
     if reasons:
-        top = sorted(reasons.items(), key=lambda kv: -kv[1])[:3]
-        text += "; kept: " + ", ".join(f"{why} x{n}" for why, n in top)
+        text += "; kept: " + ", ".join(f"{code} x{n}" for code, n in reasons.items())
     lines.append(text)
     if mode == "rewrite":
         lines.append(f"rewrite: {rewritten} replanned rapids written as G01 moves within "

@@ -6,6 +6,10 @@ and plant) from one segment to the next: ``"original"`` follows the conventional
 the machine moves the program today), ``"replanned"`` the OT/OE plans where a rapid was replanned
 and the conventional trajectories elsewhere. The same controller with the same gains moves both.
 
+A plan is kept only when its simulated total energy (axis + stand-by + spindle over its duration)
+is lower than the G00's (:func:`plan_loss_j`); otherwise the rapid keeps its G00 with the reason
+code ``no_saving``, in every output (the audit's figures, the annotations, ``optimize``).
+
 Streaming: segments are simulated in small batches (one kernel call per axis and version for up to
 ``BATCH_SAMPLES`` samples) and their arrays dropped once accounted, except for the ``keep_top``
 replanned rapids with the largest axis-energy saving, which are kept (copied) with both simulated
@@ -18,7 +22,8 @@ progress bar.
 ``axis_energy_noregen_j``, ``standby_energy_j``, ``spindle_energy_j``, ``spindle_time_s``,
 ``total_energy_j``, ``total_kwh`` — each ``{"original": .., "replanned": ..}`` —, ``savings_pct``
 (of the total energy), ``axis_savings_pct``, ``time_savings_pct``, ``rapids``, ``replanned_rapids``,
-``not_replanned`` ({reason: count}), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
+``not_replanned`` ({reason code: count}), ``not_replanned_groups`` (per code: count, readable text
+with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
 ``machine``, ``file``, ``dialect``, ``segments``, ``samples_simulated``.
@@ -35,7 +40,8 @@ from typing import Callable, Iterable
 
 import pandas as pd
 
-from energy.accounts import VERSIONS, AccountsBuilder, axis_account, reason_group, summarize
+from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_account,
+                             segment_total_energy_j, summarize)
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
 from planner.machine import Axis, Machine
@@ -218,7 +224,7 @@ class _Run:
         self.t_now = {v: 0.0 for v in VERSIONS}
         self.spindle_on = False
         self.rapids = self.replanned_rapids = 0
-        self.not_replanned: dict[str, int] = {}
+        self.not_replanned = ReasonGroups()
         self.samples = 0
         self.last_line = 0
         self._batch: list[PlannedSegment] = []
@@ -276,9 +282,35 @@ class _Run:
         batch, self._batch, self._batch_samples = self._batch, [], 0
         if not batch:
             return
+        before = {name: st for name, st in self.states["replanned"].items()}
+        last_before = dict(self.last_mm["replanned"])
         sims = {v: self._simulate(batch, v) for v in VERSIONS}
+        # a plan that does not save total energy is refused and the batch's replanned version
+        # simulated again from the same state (each round only refuses: it ends)
+        while self._refuse_losers(batch, sims):
+            self.states["replanned"] = dict(before)
+            self.last_mm["replanned"] = dict(last_before)
+            sims["replanned"] = self._simulate(batch, "replanned")
         for k, ps in enumerate(batch):
             self._account(ps, {v: sims[v][k] for v in VERSIONS})
+
+    def _refuse_losers(self, batch: "list[PlannedSegment]", sims: dict) -> bool:
+        """Refuse (``no_saving``) every plan of the batch whose simulated total energy is not lower
+        than its G00's (:func:`plan_loss_j`); True if any was refused."""
+        spindle_on, refused = self.spindle_on, False
+        for k, ps in enumerate(batch):
+            if ps.segment.kind == "spindle":
+                spindle_on = ps.segment.direction != "off"
+            if ps.plan is None or sims["original"][k] is None or sims["replanned"][k] is None:
+                continue
+            loss_j = plan_loss_j(self.machine, spindle_on,
+                                 {v: self._version(ps, v)[1] for v in VERSIONS},
+                                 {v: sum(a.input_energy_j for a in sims[v][k].values())
+                                  for v in VERSIONS})
+            if loss_j is not None:
+                refuse_no_saving(ps, loss_j)
+                refused = True
+        return refused
 
     def _account(self, ps: PlannedSegment, sims: "dict[str, dict[str, SimulatedAxis] | None]"
                  ) -> None:
@@ -291,11 +323,11 @@ class _Run:
             if ps.plan is not None:
                 self.replanned_rapids += 1
             else:
-                reason = reason_group(ps.reason or "not replanned")
-                self.not_replanned[reason] = self.not_replanned.get(reason, 0) + 1
+                self.not_replanned.add(ps.reason_code, *ps.reason_values)
         durations = {v: self._version(ps, v)[1] for v in VERSIONS}
         energies = {v: 0.0 for v in VERSIONS}
-        reason = ps.reason if is_rapid and ps.plan is None else ""
+        kept = is_rapid and ps.plan is None
+        reason, code = (ps.reason, ps.reason_code) if kept else ("", "")
         for version in VERSIONS:
             axis_sims = sims[version]
             if axis_sims is None:
@@ -308,7 +340,7 @@ class _Run:
                                  kind=seg.kind, tool=ps.tool, rapid_class=ps.rapid_class,
                                  replanned=ps.plan is not None, reason=reason,
                                  spindle_on=self.spindle_on, t0_s=self.t_now[version],
-                                 values=values)
+                                 values=values, reason_code=code)
             if self.on_segment is not None:
                 self.on_segment(version, ps, self.t_now[version], axis_sims)
             self.t_now[version] += durations[version]
@@ -332,6 +364,29 @@ class _Run:
         if self.progress is not None and seg.line != self.last_line:
             self.last_line = seg.line
             self.progress(seg.line, max(self.total_lines, seg.line))
+
+
+def plan_loss_j(machine: Machine, spindle_on: bool, duration_s: "dict[str, float]",
+                axis_energy_j: "dict[str, float]") -> "float | None":
+    """The one decision whether a rapid's plan is kept: ``None`` when its simulated total energy
+    (axis input + stand-by + spindle over its duration, :func:`energy.accounts.segment_total_energy_j`)
+    is lower than the G00's, else the energy it would cost more (J, >= 0). A slower plan is kept
+    only when it is cheaper in total. ``duration_s`` / ``axis_energy_j``: per version."""
+    total = {v: segment_total_energy_j(machine, duration_s[v], axis_energy_j[v], spindle_on)
+             for v in VERSIONS}
+    if total["replanned"] < total["original"]:
+        return None
+    return total["replanned"] - total["original"]
+
+
+def refuse_no_saving(ps: PlannedSegment, loss_j: float) -> None:
+    """Keep ``ps``'s G00: its plan costs ``loss_j`` more total energy than the G00."""
+    from planner.errors import PlanRejected, Reason
+    from planner.replan import refuse
+    dt_ms = (ps.plan.duration_s - ps.duration_s) * 1e3
+    refuse(ps, PlanRejected(f"the plan saves no energy: {loss_j:.4g} J more than the G00 in total "
+                            f"(axis, stand-by and spindle; {dt_ms:+.1f} ms)", Reason.NO_SAVING,
+                            value=loss_j))
 
 
 def _start_mm(seg, axis_name: str) -> float:

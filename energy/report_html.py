@@ -63,7 +63,7 @@ def _segment_column(df: pd.DataFrame) -> str:
     raise KeyError("accounts table has no segment index column")
 
 
-META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason")
+META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason")
 
 
 def wide_segment_table(table: pd.DataFrame) -> pd.DataFrame:
@@ -200,16 +200,21 @@ def _tool_section(summary: dict) -> str:
 
 
 def _reasons_section(summary: dict) -> str:
-    reasons = top_reasons(summary.get("not_replanned"), n=50)
+    groups = summary.get("not_replanned_groups")
+    if groups is None:      # a summary without the grouped table: codes and counts only
+        groups = [{"code": c, "count": n, "text": c} for c, n in
+                  top_reasons(summary.get("not_replanned"), n=None)]
     rapids = summary.get("rapids", 0)
     done = summary.get("replanned_rapids", 0)
     head = (f"<p>{_e(done)} of {_e(rapids)} rapids were replanned. Every rapid that was not keeps "
-            f"its original G00; the reasons:</p>")
-    if not reasons:
+            f"its original G00; the reasons (the ones you can opt in first):</p>")
+    if not groups:
         return f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<p>none</p></section>"
-    rows = "".join(f"<tr><td class=\"num\">{_e(c)}</td><td>{_e(r)}</td></tr>" for r, c in reasons)
+    rows = "".join(f"<tr><td class=\"num\">{_e(g['count'])}</td><td><code>{_e(g['code'])}</code>"
+                   f"</td><td>{_e(g['text'])}</td></tr>" for g in groups)
     return (f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<table><thead><tr>"
-            f"<th>Count</th><th>Reason</th></tr></thead><tbody>{rows}</tbody></table></section>")
+            f"<th>Count</th><th>Code</th><th>Reason</th></tr></thead><tbody>{rows}</tbody></table>"
+            f"</section>")
 
 
 # ----------------------------------------------------------------------------------- top rapids

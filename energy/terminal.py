@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
+import textwrap
 import time
 from typing import TextIO
 
@@ -112,14 +113,34 @@ def _pair(summary: dict, key: str) -> "tuple[float, float] | None":
     return float(value.get("original", math.nan)), float(value.get("replanned", math.nan))
 
 
-def top_reasons(not_replanned: "dict[str, int] | None", n: int = 3) -> "list[tuple[str, int]]":
-    """The ``n`` most frequent reasons rapids were not replanned, most frequent first."""
+def top_reasons(not_replanned: "dict[str, int] | None", n: "int | None" = 3
+                ) -> "list[tuple[str, int]]":
+    """The ``n`` (None: all) most frequent reasons rapids were not replanned, most frequent first."""
     items = sorted((not_replanned or {}).items(), key=lambda kv: (-kv[1], kv[0]))
-    return items[:n]
+    return items if n is None else items[:n]
 
 
-def format_summary(summary: dict, *, reasons: int = 3) -> str:
-    """The summary table as plain text (no colour; fits 80 columns)."""
+def reason_lines(summary: dict, limit: int) -> "list[str]":
+    """The reason groups of the rapids kept as G00 (opt-in ones first, ``energy.accounts``' order),
+    one line each, at most ``limit`` then "+ N more"."""
+    groups = summary.get("not_replanned_groups")
+    if groups is None:
+        groups = [{"count": n, "text": c} for c, n in top_reasons(summary.get("not_replanned"), None)]
+    shown = groups if len(groups) <= limit else groups[:max(limit - 1, 0)]
+    lines = []
+    for g in shown:
+        lines.extend(textwrap.wrap(str(g["text"]), 79, initial_indent=f"    {g['count']:>6} x ",
+                                   subsequent_indent=" " * 13, break_on_hyphens=False))
+    rest = groups[len(shown):]
+    if rest:
+        lines.append(f"    + {len(rest)} more reason group{'s' if len(rest) != 1 else ''} "
+                     f"({sum(g['count'] for g in rest)} rapids; all in --json and --report)")
+    return lines
+
+
+def format_summary(summary: dict, *, reasons: int = 8) -> str:
+    """The summary table as plain text (no colour; fits 80 columns). ``reasons``: at most that many
+    reason groups."""
     lines = []
     head = summary.get("file") or ""
     machine = summary.get("machine") or ""
@@ -150,8 +171,7 @@ def format_summary(summary: dict, *, reasons: int = 3) -> str:
     if rapids is not None:
         done = summary.get("replanned_rapids", 0)
         lines.append(f"  Rapids: {rapids}, replanned: {done}, not replanned: {rapids - done}")
-        for reason, count in top_reasons(summary.get("not_replanned"), reasons):
-            lines.append(f"    {count:>6} x {reason}")
+        lines.extend(reason_lines(summary, reasons))
     return "\n".join(lines) + "\n"
 
 

@@ -11,7 +11,8 @@ Classes (``PlannedSegment.rapid_class``):
 
 Default eligibility: only moves that cannot touch the part — traverses at or above the clearance
 height. Retracts and approaches with other axes moving are eligible only with ``allow_retract`` /
-``allow_approach``.
+``allow_approach`` (``--allow-retract`` / ``--allow-approach``). A move that is not eligible carries its
+:class:`planner.errors.Reason` code beside the readable reason.
 
 The clearance height is ``options.clearance_mm``, else ``machine.clearance_mm``, else found from the
 program's own retract moves (:class:`ClearanceTracker`): the lowest Z that a Z-raising rapid climbs to
@@ -24,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from gcode.motion import AXES, Arc, Feed, Rapid
+from planner.errors import Reason
 
 _EPS_MM = 1e-6
 _Z = AXES.index("z")
@@ -34,6 +36,9 @@ class Classification:
     rapid_class: str          # single-axis / traverse / retract / approach (shape of the move)
     eligible: bool
     reason: str
+    code: "Reason | None" = None   # why it is not eligible (None when it is)
+    value: "float | None" = None   # the numbers it was judged by (planner.errors.describe_group)
+    limit: "float | None" = None
 
 
 class ClearanceTracker:
@@ -93,10 +98,11 @@ def classify_move(start, end, clearance_mm: "float | None", *, allow_retract: bo
     whatever the offsets make of it in program coordinates)."""
     moving = _moving(start, end)
     if not moving:
-        return Classification("single-axis", False, "zero-length: nothing to replan")
+        return Classification("single-axis", False, "zero-length: nothing to replan", Reason.ZERO_LENGTH)
     if len(moving) == 1:
         return Classification("single-axis", False,
-                              f"single-axis ({moving[0].upper()}): nothing to replan, already time-optimal")
+                              f"single-axis ({moving[0].upper()}): nothing to replan, already time-optimal",
+                              Reason.SINGLE_AXIS)
     others = " ".join(a.upper() for a in moving if a != "z")
     z0, z1 = start[_Z], end[_Z]
     if "z" not in moving:
@@ -106,20 +112,24 @@ def classify_move(start, end, clearance_mm: "float | None", *, allow_retract: bo
         if clearance_mm is None:
             return Classification("traverse", False,
                                   f"traverse at Z={z0:.3f}: no clearance height known (no rapid retract "
-                                  f"above the cutting moves so far); set clearance_mm to allow it")
+                                  f"above the cutting moves so far); set --clearance to allow it",
+                                  Reason.NO_CLEARANCE, z0)
         if z0 >= clearance_mm - _EPS_MM:
             return Classification("traverse", True,
                                   f"traverse at Z={z0:.3f} >= clearance {clearance_mm:.3f} mm")
         return Classification("traverse", False,
-                              f"traverse below clearance Z={z0:.3f} < {clearance_mm:.3f} mm")
+                              f"traverse below clearance Z={z0:.3f} < {clearance_mm:.3f} mm",
+                              Reason.BELOW_CLEARANCE, z0, clearance_mm)
     if z1 > z0:
         if allow_retract:
             return Classification("retract", True, f"retract Z {z0:.3f} -> {z1:.3f} with {others} "
-                                                   f"moving (allowed by allow_retract)")
+                                                   f"moving (allowed by --allow-retract)")
         return Classification("retract", False, f"retract Z {z0:.3f} -> {z1:.3f} with {others} moving: "
-                                                f"the path matters near the part (opt in with allow_retract)")
+                                                f"the path matters near the part (opt in with --allow-retract)",
+                              Reason.RETRACT_NOT_ALLOWED, z0, z1)
     if allow_approach:
         return Classification("approach", True, f"approach Z {z0:.3f} -> {z1:.3f} with {others} "
-                                                f"moving (allowed by allow_approach)")
+                                                f"moving (allowed by --allow-approach)")
     return Classification("approach", False, f"approach Z {z0:.3f} -> {z1:.3f} with {others} moving: "
-                                             f"the path matters near the part (opt in with allow_approach)")
+                                             f"the path matters near the part (opt in with --allow-approach)",
+                          Reason.APPROACH_NOT_ALLOWED, z0, z1)

@@ -58,7 +58,8 @@ class PlannedSegment:
     ``rapid_class`` is ``None`` for non-rapids, else ``"single-axis"``, ``"traverse"``,
     ``"retract"``, ``"approach"`` (or ``"fast-feed"`` for a G1 treated as a rapid by the opt-in
     threshold). ``eligible`` / ``reason`` say whether it may be replanned and why (or why not, in
-    words a user can read). ``plan`` is the accepted :class:`RapidPlan` or ``None`` (not eligible, or
+    words a user can read; ``reason_code`` is the stable :class:`planner.errors.Reason` of a rapid that
+keeps its G00, ``reason_values`` the numbers it was judged by). ``plan`` is the accepted :class:`RapidPlan` or ``None`` (not eligible, or
     the solve/checks failed: then ``reason`` says so). ``conventional`` holds the per-axis reference
     trajectories of the original program for this segment (empty dict for segments without motion
     and zero duration); ``duration_s`` the original's duration (dwell and tool-change time included).
@@ -73,6 +74,8 @@ class PlannedSegment:
     eligible: bool = False
     reason: str = ""
     plan: "RapidPlan | None" = None
+    reason_code: str = ""                      # planner.errors.Reason of a rapid kept as G00
+    reason_values: "tuple[float | None, float | None]" = (None, None)   # (value, limit) of the code
 
     @property
     def line(self) -> int:

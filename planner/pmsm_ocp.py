@@ -59,11 +59,7 @@ from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon
                                 voltage_violation)
 from planner.trajectory import AxisTrajectory
 
-try:
-    from planner.rapid import PlanRejected
-except ImportError:                       # C's module has not landed yet: a compatible stand-in
-    class PlanRejected(Exception):
-        """The optimal move could not be used; the rapid keeps its conventional profile."""
+from planner.errors import PlanRejected, Reason
 
 M_INTERVALS = 96                # coarse shooting intervals (of a move up to MAX_OMEGA_DT ...)
 MAX_OMEGA_DT = 2.0              # electrical rad per RK4 substep at the peak speed; longer moves
@@ -427,7 +423,7 @@ def intervals_for(p: PMSMParams, theta_e: float, T_s: float) -> int:
         if 2 * M > MAX_INTERVALS:
             raise PlanRejected(f"PMSM move of {theta_e:.0f} rad (electrical) in about {T_s:.2f} s "
                                f"is longer than the planner's grid resolves "
-                               f"({MAX_INTERVALS} intervals)")
+                               f"({MAX_INTERVALS} intervals)", Reason.GRID_TOO_COARSE)
         M *= 2
     return M
 
@@ -531,7 +527,8 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
         sol, stats = _ipopt(prob, kind, z0, lam, par, lbx, ubx, lbg, ubg)
     if not stats.get("success", False):
         raise _Infeasible(f"PMSM {'OT' if free_time else 'fixed-time'} NLP did not converge "
-                           f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)")
+                           f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)",
+                           Reason.SOLVE_FAILED)
     z = np.asarray(sol["x"]).ravel()
     m = M // PHASES
     if free_time:
@@ -676,15 +673,18 @@ def _check(p: PMSMParams, theta_e: float, X: np.ndarray, vd, vq, i_hold: float) 
     ci = float(np.max(np.hypot(X[:, 0], X[:, 1]) - p.I_max_a, initial=0.0))
     if ci > CURRENT_TOL_REL * p.I_max_a:
         raise PlanRejected(f"PMSM re-simulation exceeds the current limit by {ci:.3g} A "
-                           f"(I_max {p.I_max_a:g} A)")
+                           f"(I_max {p.I_max_a:g} A)", Reason.CURRENT_LIMIT,
+                           value=p.I_max_a + ci, limit=p.I_max_a)
     cv = float(np.max(np.hypot(vd, vq) - p.V_max_v, initial=0.0))
     if cv > VOLTAGE_TOL_REL * p.V_max_v:
-        raise PlanRejected(f"PMSM input exceeds the voltage limit by {cv:.3g} V")
+        raise PlanRejected(f"PMSM input exceeds the voltage limit by {cv:.3g} V", Reason.VOLTAGE_LIMIT,
+                           value=p.V_max_v + cv, limit=p.V_max_v)
     err = abs(X[-1, 3] - theta_e)
     if err > max(END_TOL_REL * theta_e, END_TOL_ABS_E_RAD):
-        raise PlanRejected(f"PMSM re-simulation ends {err:.3g} rad (electrical) off target")
+        raise PlanRejected(f"PMSM re-simulation ends {err:.3g} rad (electrical) off target",
+                           Reason.OFF_TARGET)
     if abs(X[-1, 2]) > max(1e-2 * p.base_speed_e, 1.0) or abs(X[-1, 1] - i_hold) > 0.05 * p.I_max_a:
-        raise PlanRejected("PMSM re-simulation does not end at rest")
+        raise PlanRejected("PMSM re-simulation does not end at rest", Reason.OFF_TARGET)
 
 
 def _trajectory(axis: Axis, p: PMSMParams, fine: _Fine, direction: float, Ts: float,
@@ -815,7 +815,7 @@ def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSo
     # below it the NLP is infeasible, and IPOPT takes long to prove that
     if n_steps * Ts < 2.0 * math.sqrt(theta_e / (p.accel_per_a_e * p.I_max_a)):
         raise PlanRejected(f"PMSM OE: {n_steps} steps of {Ts:g} s are shorter than the fastest "
-                           f"possible move over {abs(distance_rad):.4g} rad")
+                           f"possible move over {abs(distance_rad):.4g} rad", Reason.SOLVE_FAILED)
     fine = _fixed(p, theta_e, direction, n_steps, Ts)
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
     return AxisSolution("OE", n_steps, traj, _copper_loss_j(p, fine.X, Ts), "ipopt",

@@ -37,6 +37,7 @@ from typing import Mapping
 
 import numpy as np
 
+from planner.errors import PlanRejected, Reason
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
 from planner.trajectory import AxisTrajectory
@@ -48,14 +49,6 @@ _EPS_MM = 1e-9
 CACHE_SIZE = 512
 ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest
                             # estimate, or a solver's own ESTIMATE_REL_ERROR when larger
-
-
-class PlanRejected(Exception):
-    """A planned rapid failed a safety check (or could not be solved); ``reason`` says why."""
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,7 +81,7 @@ def solver_for(axis: Axis):
     if kind == "pmsm":
         from planner import pmsm_ocp
         return pmsm_ocp
-    raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}")
+    raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}", Reason.SOLVE_FAILED)
 
 
 _steps_cache: "OrderedDict[tuple, int]" = OrderedDict()
@@ -167,7 +160,8 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
         except PlanRejected:
             raise
         except Exception as exc:          # a solver failure keeps the conventional G00
-            raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}") from exc
+            raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}",
+                               Reason.SOLVE_FAILED) from exc
         _remember(_solution_cache, key, sol)
     else:
         _solution_cache.move_to_end(key)
@@ -250,7 +244,8 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
     start, end = plan.start_mm, plan.end_mm
     n = {len(tr.t_s) for tr in plan.trajectories.values()}
     if len(n) != 1:
-        raise PlanRejected(f"axes are on different time grids ({sorted(n)} samples)")
+        raise PlanRejected(f"axes are on different time grids ({sorted(n)} samples)",
+                           Reason.SOLVE_FAILED)
     checks.append("one time grid")
     worst_end = 0.0
     for name, tr in plan.trajectories.items():
@@ -258,9 +253,10 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         worst_end = max(worst_end, err)
         if not err <= END_TOL_MM:
             raise PlanRejected(f"axis {name} ends at {tr.position_mm[-1]:.6f} mm, not on its "
-                               f"target {end[name]:.6f} mm")
+                               f"target {end[name]:.6f} mm", Reason.OFF_TARGET)
         if abs(tr.speed_mm_s[-1]) > 1e-6:
-            raise PlanRejected(f"axis {name} does not end at rest ({tr.speed_mm_s[-1]:.3g} mm/s)")
+            raise PlanRejected(f"axis {name} does not end at rest ({tr.speed_mm_s[-1]:.3g} mm/s)",
+                               Reason.OFF_TARGET)
         tr.position_mm[-1] = end[name]
         tr.theta_rad[-1] = end[name] * machine.axes[name].rad_per_mm
     checks.append(f"ends on target (worst {worst_end:.1e} mm before snapping)")
@@ -271,23 +267,24 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         if i.max() > I * (1 + LIMIT_RTOL) + 1e-9:
             k = int(i.argmax())
             raise PlanRejected(f"axis {name} current {i[k]:.4f} A exceeds {I:g} A at "
-                               f"t = {tr.t_s[k]:.4f} s")
+                               f"t = {tr.t_s[k]:.4f} s", Reason.CURRENT_LIMIT, value=float(i[k]), limit=I)
         if v.max() > V * (1 + LIMIT_RTOL) + 1e-9:
             k = int(v.argmax())
             raise PlanRejected(f"axis {name} voltage {v[k]:.4f} V exceeds {V:g} V at "
-                               f"t = {tr.t_s[k]:.4f} s")
+                               f"t = {tr.t_s[k]:.4f} s", Reason.VOLTAGE_LIMIT, value=float(v[k]),
+                               limit=V)
     checks.append("current and voltage within limits at every sample")
     for name, tr in plan.trajectories.items():
         d = end[name] - start[name]
         steps = np.diff(tr.position_mm)
         if abs(d) <= _EPS_MM:
             if np.max(np.abs(tr.position_mm - start[name])) > MONOTONE_TOL_MM:
-                raise PlanRejected(f"still axis {name} moves")
+                raise PlanRejected(f"still axis {name} moves", Reason.NOT_MONOTONE)
             continue
         back = -(np.sign(d) * steps).min() if len(steps) else 0.0
         if back > MONOTONE_TOL_MM:
             raise PlanRejected(f"axis {name} reverses by {back:.2e} mm: the path would leave the "
-                               f"box of the end points")
+                               f"box of the end points", Reason.NOT_MONOTONE, value=float(back))
     checks.append("monotone motion: path inside the end-point box")
     if plan.duration_s <= plan.conventional_duration_s + 1e-12:
         checks.append(f"duration {plan.duration_s:.4f} s <= G00 {plan.conventional_duration_s:.4f} s")
@@ -301,7 +298,8 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
                    f"than any zero-order-hold drive can move")
         if not why:
             raise PlanRejected(f"slower than G00: {plan.duration_s:.4f} s > "
-                               f"{plan.conventional_duration_s:.4f} s")
+                               f"{plan.conventional_duration_s:.4f} s", Reason.SLOWER_THAN_G00,
+                               value=(plan.duration_s - plan.conventional_duration_s) * 1e3)
         checks.append(f"duration {plan.duration_s:.4f} s > G00 reference "
                       f"{plan.conventional_duration_s:.4f} s, but that reference cannot be followed "
                       f"({why}); OT is the minimum time within the limits, so no executable G00 is "
@@ -329,7 +327,7 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
     moving = [n for n in names if abs(end[n] - start[n]) > _EPS_MM]
     roles = {n: "still" for n in machine.axes}
     if not moving:
-        raise PlanRejected("nothing moves")
+        raise PlanRejected("nothing moves", Reason.ZERO_LENGTH)
     dist = {n: (end[n] - start[n]) * machine.axes[n].rad_per_mm for n in moving}
     try:
         # exact minimum-time searches only for the axes that may be the slowest: the estimate is
@@ -344,12 +342,13 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
     except PlanRejected:
         raise
     except Exception as exc:
-        raise PlanRejected(f"minimum-time search failed: {exc}") from exc
+        raise PlanRejected(f"minimum-time search failed: {exc}", Reason.SOLVE_FAILED) from exc
     ot = max(steps, key=lambda n: (steps[n], abs(dist[n])))
     N = steps[ot]
     sols = {ot: _solution(machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
     if sols[ot].n_steps != N:
-        raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}")
+        raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}",
+                           Reason.SOLVE_FAILED)
     for n in moving:
         if n != ot:
             sols[n] = _solution(machine.axes[n], dist[n], Ts, "OE", N)[0]
@@ -361,7 +360,8 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
             roles[n] = sols[n].role
             tr = sols[n].trajectory
             if len(tr.t_s) != N + 1:
-                raise PlanRejected(f"axis {n}: {len(tr.t_s)} samples, expected {N + 1}")
+                raise PlanRejected(f"axis {n}: {len(tr.t_s)} samples, expected {N + 1}",
+                                   Reason.SOLVE_FAILED)
             off_rad = start[n] * axis.rad_per_mm
             tr.theta_rad = tr.theta_rad + off_rad
             tr.position_mm = tr.position_mm + start[n]

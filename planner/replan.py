@@ -8,8 +8,8 @@ when neither the options nor the machine set it, comes from the program's own re
 iterator a running value (see :class:`planner.classify.ClearanceTracker`). Pass
 ``ReplanOptions(prepass=False)`` to stream a list too.
 
-A rapid whose plan fails (``planner.rapid.PlanRejected`` from the safety checks, or any solver
-error) keeps its conventional G00; ``reason`` says why.
+A rapid whose plan fails (:class:`planner.errors.PlanRejected` from the safety checks, or any
+solver error) keeps its conventional G00; ``reason_code`` says which refusal, ``reason`` why in words.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from gcode.motion import AXES, Arc, Feed, Rapid, ToolChange
 from planner.classify import HOME_ORIGINS, ClearanceTracker, classify_move, program_clearance_mm
 from planner.conventional import segment_trajectories
+from planner.errors import PlanRejected, Reason
 from planner.machine import Machine
 from planner.plan import PlannedSegment
 
@@ -47,15 +48,24 @@ def _pose_mm(machine: Machine, pose) -> "dict[str, float]":
     return {name: float(pose[AXES.index(name)]) for name in machine.axes}
 
 
-def _plan(machine: Machine, seg) -> "tuple[object | None, str]":
-    """(plan, failure reason) for one eligible move."""
-    from planner.rapid import PlanRejected, plan_rapid   # the solvers load only when needed
+def _plan(machine: Machine, seg) -> "tuple[object | None, PlanRejected | None]":
+    """(plan, None) for one eligible move, or (None, why it was refused)."""
+    from planner.rapid import plan_rapid   # the solvers load only when needed
     try:
-        return plan_rapid(machine, _pose_mm(machine, seg.start), _pose_mm(machine, seg.end)), ""
+        return plan_rapid(machine, _pose_mm(machine, seg.start), _pose_mm(machine, seg.end)), None
     except PlanRejected as exc:
-        return None, f"kept the original: {exc}"
+        return None, exc
     except Exception as exc:        # a solver failure must never stop the program's audit
-        return None, f"kept the original: solver failed ({type(exc).__name__}: {exc})"
+        return None, PlanRejected(f"solver failed ({type(exc).__name__}: {exc})", Reason.SOLVE_FAILED)
+
+
+def refuse(out: PlannedSegment, why: PlanRejected) -> None:
+    """Keep ``out``'s G00 for ``why``: no plan, the code, its numbers and the detail in the reason."""
+    out.plan = None
+    out.reason_code = str(why.code)
+    out.reason_values = (why.value, why.limit)
+    base = out.reason.removesuffix("; replanned")
+    out.reason = f"{base}; kept the original: {why.reason}"
 
 
 def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None" = None
@@ -89,13 +99,18 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             out.reason = (f"fast feed F{seg.feed_mm_min:g} >= {opts.fast_feed_mm_min:g} mm/min as a "
                           f"rapid: {c.reason}") if is_fast_feed else c.reason
             out.eligible = c.eligible
-            if c.eligible and opts.plan:
+            if not c.eligible:
+                out.reason_code = str(c.code)
+                out.reason_values = (c.value, c.limit)
+            elif not opts.plan:
+                out.reason_code = str(Reason.NOT_PLANNED)
+            else:
                 plan, why = _plan(machine, seg)
                 if plan is not None:
                     out.plan = plan
                     out.reason = f"{out.reason}; replanned"
                 else:
-                    out.reason = f"{out.reason}; {why}"
+                    refuse(out, why)
         home_z = _home_z_after(seg, home_z)
         yield out
 

@@ -79,10 +79,11 @@ def make_result(n_rapids: int = 12, n_feeds: int = 30, with_evil_text: bool = Tr
             dur_r = dur_o
             rclass, eligible = "traverse", k % 6 == 0 or k < 30
             reason = "" if eligible else "traverse below clearance Z=2.000 < 5.000 mm"
+            code = "" if eligible else "below_clearance"
         else:
             seg = Feed(start=start_t, end=end_t, feed_mm_min=600.0, line=line)
             dur_o = dur_r = 1.0 + 0.05 * k
-            rclass, eligible, reason = None, False, ""
+            rclass, eligible, reason, code = None, False, "", ""
         conv, planned_trajs, sims = {}, {}, {"original": {}, "replanned": {}}
         for i, ax in enumerate(AXES):
             to, po, tr, pr = _profiles(start_t[i], end_t[i], dur_o, dur_r)
@@ -98,7 +99,7 @@ def make_result(n_rapids: int = 12, n_feeds: int = 30, with_evil_text: bool = Tr
                              copper_loss_j={a: 1.0 for a in AXES}, conventional_duration_s=dur_o)
         ps = PlannedSegment(index=index, segment=seg, conventional=conv, duration_s=dur_o,
                             tool=tool, rapid_class=rclass, eligible=eligible, reason=reason,
-                            plan=plan)
+                            plan=plan, reason_code=code, reason_values=(2.0, 5.0) if code else (None, None))
         for version in ("original", "replanned"):
             for i, ax in enumerate(AXES):
                 base = 5.0 + k + i
@@ -111,7 +112,8 @@ def make_result(n_rapids: int = 12, n_feeds: int = 30, with_evil_text: bool = Tr
                               final_error_mm=1e-4, max_error_mm=2e-4)
                 builder.add(version=version, segment=index, axis=ax, line=line, kind=seg.kind,
                             tool=tool, rapid_class=rclass, replanned=bool(eligible),
-                            reason=reason, spindle_on=k > 0, t0_s=t0[version], values=values)
+                            reason=reason, spindle_on=k > 0, t0_s=t0[version], values=values,
+                            reason_code=code)
             t0[version] += dur_o if version == "original" else dur_r
         segments.append(SimpleNamespace(index=index, line=line, kind=seg.kind, tool=tool,
                                         rapid_class=rclass, eligible=eligible, reason=reason,
@@ -126,7 +128,9 @@ def make_result(n_rapids: int = 12, n_feeds: int = 30, with_evil_text: bool = Tr
     tops = tops[:10]
     summary = summarize(accounts, MACHINE, file="fake.nc")
     if with_evil_text:
-        summary["not_replanned"]["<script>alert('x')</script> & \"quoted\""] = 1
+        evil = "<script>alert('x')</script> & \"quoted\""
+        summary["not_replanned"][evil] = 1
+        summary["not_replanned_groups"].append({"code": evil, "count": 1, "text": evil})
     path = "<evil>&\"name\".nc" if with_evil_text else "fake.nc"
     summary["file"] = path
     return SimpleNamespace(path=path, machine=MACHINE,

@@ -37,13 +37,13 @@ def test_axis_account_has_the_documented_values():
 
 
 def _row(version, segment, axis, kind, e, t, *, tool=1, rapid_class=None, replanned=False,
-         reason="", spindle=True):
+         reason="", spindle=True, reason_code=""):
     values = {k: 0.0 for k in AXIS_VALUES}
     values.update(duration_s=t, input_energy_j=e, input_energy_noregen_j=e, copper_loss_j=e,
                   peak_current_a=e, final_error_mm=-e)
     return dict(version=version, segment=segment, axis=axis, line=segment + 1, kind=kind,
                 tool=tool, rapid_class=rapid_class, replanned=replanned, reason=reason,
-                spindle_on=spindle, t0_s=0.0, values=values)
+                spindle_on=spindle, t0_s=0.0, values=values, reason_code=reason_code)
 
 
 def table():
@@ -54,9 +54,10 @@ def table():
                          replanned=True, spindle=False))
             b.add(**_row(version, 1, ax, "feed", 3.0, 2.0))
             b.add(**_row(version, 2, ax, "rapid", 1.5, 0.25, rapid_class="retract",
-                         reason="retract: opt-in", tool=None))
+                         reason="retract: opt-in", tool=None,
+                         reason_code="retract_not_allowed"))
             b.add(**_row(version, 3, ax, "feed", 0.5, 1.0, rapid_class="fast-feed",
-                         reason="fast-feed: opt-in"))
+                         reason="fast-feed: below clearance", reason_code="below_clearance"))
     return b.frame()
 
 
@@ -89,7 +90,8 @@ def test_summarize_by_hand():
     assert s["axis_savings_pct"] == pytest.approx(1.2 / 13 * 100)
     assert s["total_kwh"]["original"] == pytest.approx(tot_o / 3.6e6)
     assert s["rapids"] == 3 and s["replanned_rapids"] == 1
-    assert s["not_replanned"] == {"retract: opt-in": 1, "fast-feed: opt-in": 1}
+    assert s["not_replanned"] == {"retract_not_allowed": 1, "below_clearance": 1}
+    assert [g["code"] for g in s["not_replanned_groups"]] == ["below_clearance", "retract_not_allowed"]
     cats = s["energy_by_category_j"]
     assert cats["rapids"]["original"] == pytest.approx(3 + 3 + 1)    # fast-feed counts as rapid
     assert cats["feeds"]["original"] == pytest.approx(6)
@@ -110,11 +112,25 @@ def test_empty_table():
     assert s["cycle_time_s"]["original"] == 0.0 and s["savings_pct"] == 0.0
 
 
-def test_not_replanned_reasons_group_across_heights():
-    """A summary counts one reason once, whatever height or time it names."""
-    from energy.accounts import reason_group
+def test_not_replanned_reasons_group_by_code_with_value_ranges():
+    """A summary counts one reason code once, whatever height it names, and shows the range of the
+    heights; the groups the user can opt in come first, whatever their count."""
+    from energy.accounts import ReasonGroups
 
-    a = reason_group("traverse below clearance Z=2.000 < 15.240 mm")
-    b = reason_group("traverse below clearance Z=-3.5 < 5 mm")
-    assert a == b == "traverse below clearance Z=… < … mm"
-    assert reason_group("single-axis (Z): nothing to replan") == "single-axis (Z): nothing to replan"
+    g = ReasonGroups()
+    for z in (2.0, 5.0, 3.5) * 6:
+        g.add("below_clearance", z, 10.0)
+    for _ in range(40):
+        g.add("single_axis")
+    g.add("no_saving", 0.22)
+    g.add("no_saving", 0.01)
+    g.add("some_future_code")
+    assert g.counts() == {"below_clearance": 18, "single_axis": 40, "no_saving": 2, "rejected": 1}
+    rows = g.table()
+    assert rows[0]["code"] == "below_clearance" and rows[0]["opt_in"]
+    assert rows[0]["text"] == ("traverse below clearance: Z = 2.0-5.0 mm < 10.0 mm clearance, "
+                               "18 rapids (lower the safe height with --clearance MM)")
+    assert rows[0]["value_range"] == [2.0, 5.0] and rows[0]["limit_range"] == [10.0, 10.0]
+    assert rows[1]["code"] == "single_axis"
+    saving = next(r for r in rows if r["code"] == "no_saving")
+    assert "0.01-0.2 J more than G00, 2 rapids" in saving["text"]

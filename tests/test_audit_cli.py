@@ -83,8 +83,9 @@ def test_summary_table(program, fake, capsys):
         assert label in out
     s = result.summary
     assert f"Rapids: {s['rapids']}, replanned: {s['replanned_rapids']}" in out
-    reason = next(iter(s["not_replanned"]))
-    assert reason in out
+    flat = " ".join(out.split())
+    for group in s["not_replanned_groups"]:
+        assert f"{group['count']} x {group['text']}" in flat
 
 
 def test_csv_is_the_segment_table(program, fake, tmp_path, capsys):

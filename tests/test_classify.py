@@ -60,9 +60,13 @@ def test_classes_and_reasons(tmp_path):
     assert (t.rapid_class, t.eligible) == ("traverse", False)
     assert t.reason == "traverse below clearance Z=2.000 < 5.000 mm"
     r = by_line[12]
-    assert (r.rapid_class, r.eligible) == ("retract", False) and "allow_retract" in r.reason
+    assert t.reason_code == "below_clearance" and t.reason_values == (2.0, 5.0)
+    # the hint names the command-line flag a user types
+    assert (r.rapid_class, r.eligible) == ("retract", False) and "--allow-retract" in r.reason
+    assert r.reason_code == "retract_not_allowed"
     a = by_line[13]
-    assert (a.rapid_class, a.eligible) == ("approach", False) and "allow_approach" in a.reason
+    assert (a.rapid_class, a.eligible) == ("approach", False) and "--allow-approach" in a.reason
+    assert a.reason_code == "approach_not_allowed"
     # G1 moves are not rapids unless the fast-feed threshold says so
     assert 14 not in by_line and 15 not in by_line
     assert by_line[16].rapid_class == "single-axis"

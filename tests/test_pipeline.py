@@ -85,6 +85,7 @@ def fake_replan(machine, motion, options=None):
             else:
                 ps.reason = ("single-axis: nothing to replan" if ps.rapid_class == "single-axis"
                              else "home move")
+                ps.reason_code = "single_axis" if ps.rapid_class == "single-axis" else "no_clearance"
         yield ps
 
 
@@ -158,7 +159,7 @@ def test_summary_closed_forms(result):
             pytest.approx(s["axis_energy_j"][v])
         assert sum(t["time_s"][v] for t in s["by_tool"].values()) == pytest.approx(durations[v])
     assert s["rapids"] == 4 and s["replanned_rapids"] == 2
-    assert s["not_replanned"] == {"single-axis: nothing to replan": 1, "home move": 1}
+    assert s["not_replanned"] == {"no_clearance": 1, "single_axis": 1}    # opt-in ones first
     assert s["axis_energy_j"]["replanned"] < s["axis_energy_j"]["original"]
     assert s["savings_pct"] > 0 and s["axis_savings_pct"] > s["savings_pct"]
     assert list(s["by_tool"]) == [3]

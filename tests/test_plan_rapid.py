@@ -115,22 +115,36 @@ def test_checks_reject_a_tampered_plan(thesis):
     plan = plan_rapid(thesis, start, end)
     _, conv = rapid_trajectories(thesis, start, end)
     plan.trajectories["y"].current_a[100] = 9.0
-    with pytest.raises(PlanRejected, match="current"):
+    with pytest.raises(PlanRejected, match="current") as info:
         check_plan(thesis, plan, conv)
+    assert info.value.code == "current_limit" and info.value.value == pytest.approx(9.0)
+    assert info.value.limit == thesis.axes["y"].motor.I_max_a
     plan = plan_rapid(thesis, start, end)
     plan.trajectories["x"].position_mm[-1] = 10.01
-    with pytest.raises(PlanRejected, match="target"):
+    with pytest.raises(PlanRejected, match="target") as info:
         check_plan(thesis, plan, conv)
+    assert info.value.code == "off_target"
     plan = plan_rapid(thesis, start, end)
     plan.conventional_duration_s = plan.duration_s / 2
     plan.trajectories = {k: v for k, v in plan.trajectories.items()}
-    with pytest.raises(PlanRejected, match="slower than G00"):
+    with pytest.raises(PlanRejected, match="slower than G00") as info:
         check_plan(thesis, plan, {})
+    assert info.value.code == "slower_than_g00"
+    assert info.value.value == pytest.approx(plan.duration_s / 2 * 1e3)     # ms slower
 
 
 def test_nothing_moves_is_rejected(thesis):
-    with pytest.raises(PlanRejected):
+    with pytest.raises(PlanRejected) as info:
         plan_rapid(thesis, {"x": 1.0}, {"x": 1.0})
+    assert info.value.code == "zero_length"
+
+
+def test_one_plan_rejected_class_with_a_default_code():
+    from planner import errors, pmsm_ocp, rapid
+    assert rapid.PlanRejected is errors.PlanRejected is pmsm_ocp.PlanRejected
+    exc = PlanRejected("a reason in words")
+    assert exc.reason == str(exc) == "a reason in words" and exc.code == errors.Reason.REJECTED
+    assert issubclass(pmsm_ocp._Infeasible, rapid.PlanRejected)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -333,3 +333,23 @@ def test_source_text_shown_escaped(tmp_path):
     for planned, _ in result.top_rapids:
         assert f"G0 X{planned.line} (<b>line {planned.line}</b> & more)" in text
     assert "G0 X42 (<b>line 42</b> & more)" in text         # the last segment's line
+
+
+def test_summary_lists_every_reason_group_opt_in_first_or_says_how_many_more():
+    from energy.accounts import ReasonGroups
+    g = ReasonGroups()
+    for _ in range(50):
+        g.add("single_axis")
+    g.add("retract_not_allowed", 2.0, 50.0)
+    for code in ("solve_failed", "current_limit", "no_saving"):
+        g.add(code)
+    summary = {"rapids": 60, "replanned_rapids": 6, "not_replanned": g.counts(),
+               "not_replanned_groups": g.table()}
+    text = format_summary(summary)
+    lines = [ln.strip() for ln in text.splitlines() if " x " in ln]
+    assert lines[0].startswith("1 x retract with other axes moving: Z 2.0 -> 50.0 mm")
+    assert "--allow-retract" in text and "allow_retract" not in text.replace("--allow-retract", "")
+    assert len(lines) == 5 and lines[1].startswith("50 x single-axis")
+    short = format_summary(summary, reasons=3)
+    assert "+ 3 more reason groups (3 rapids" in short
+    assert all(len(line) <= 80 for line in short.splitlines())
