@@ -446,6 +446,43 @@ class OptimizeResult:
     notes: "dict[int, str]"
     rewritten: "dict[int, int]" = field(default_factory=dict)     # line -> number of G01 moves
     not_rewritten: "dict[int, str]" = field(default_factory=dict)  # line -> reason
+    written_summary: "dict | None" = None    # the written program's own audit (rewrite), see below
+
+
+def written_program_summary(output: "str | os.PathLike", machine: Any, *, dialect: str = "auto",
+                            audit: "Callable | None" = None) -> dict:
+    """The summary of the written program's own audit, not replanned: how the chosen controller
+    model moves the G01s a rewrite wrote (its ``"original"`` figures)."""
+    from planner.replan import ReplanOptions
+    if audit is None:
+        from energy.pipeline import audit
+    return audit(str(output), machine, dialect=dialect, replan_options=ReplanOptions(plan=False),
+                 keep_top=0).summary
+
+
+def rewrite_verdict(summary: dict, written: dict) -> "list[str]":
+    """Lines that set the plan's figures beside the written program's own (both against the input
+    as the machine runs it today), and say plainly when the rewrite is worse on this controller
+    model."""
+    def pair(s, key, version):
+        return float((s.get(key) or {}).get(version, 0.0))
+
+    t_o, t_p = pair(summary, "cycle_time_s", "original"), pair(summary, "cycle_time_s", "replanned")
+    e_o, e_p = pair(summary, "total_energy_j", "original"), pair(summary, "total_energy_j", "replanned")
+    a_o = pair(summary, "axis_energy_j", "original")
+    t_w, e_w = pair(written, "cycle_time_s", "original"), pair(written, "total_energy_j", "original")
+    a_w = pair(written, "axis_energy_j", "original")
+
+    def pct(o, r):
+        return (r - o) / o * 100.0 if o else 0.0
+
+    lines = [f"plan:            {t_o:.2f} s -> {t_p:.2f} s, total energy {pct(e_o, e_p):+.2f} %",
+             f"written program: {t_o:.2f} s -> {t_w:.2f} s, total energy {pct(e_o, e_w):+.2f} %, "
+             f"axis {pct(a_o, a_w):+.1f} % (simulated as written)"]
+    if e_w > e_o or t_w > t_o:
+        lines.append("the rewrite is WORSE than the original on this controller model; "
+                     "keep --mode annotate unless the controller blends G01 corners")
+    return lines
 
 
 def same_file(a: "str | os.PathLike", b: "str | os.PathLike") -> bool:
@@ -462,10 +499,13 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
              mode: str = "annotate", tolerance_mm: float = DEFAULT_TOLERANCE_MM,
              dialect: str = "auto", replan_options: Any = None, in_place: bool = False,
              on_segment: "Callable | None" = None, progress: "Callable | None" = None,
-             audit: "Callable | None" = None) -> OptimizeResult:
+             audit: "Callable | None" = None, check_written: "bool | None" = None
+             ) -> OptimizeResult:
     """Audit ``source`` (a path or ``gcode.source.Source``) on ``machine`` and write the annotated
     or rewritten program to ``output`` (atomically; ``None`` = do not write). ``on_segment`` is
     passed on to the audit (the MCAP logger). ``audit`` replaces ``energy.pipeline.audit`` (tests).
+    ``check_written`` (default: with the real audit): a rewrite's output is audited again as
+    written (``OptimizeResult.written_summary``, :func:`rewrite_verdict`).
     Raises ``ValueError`` for a bad mode/tolerance or when ``output`` is the input without
     ``in_place``."""
     from gcode.source import Source
@@ -479,6 +519,8 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
     if output is not None and not isinstance(source, Source) and same_file(source, output) \
             and not in_place:
         raise ValueError(f"{output}: output is the input program; pass --in-place to overwrite it")
+    if check_written is None:
+        check_written = audit is None
     if audit is None:
         from energy.pipeline import audit
     collector = _Collector(mode, tolerance_mm, on_segment)
@@ -533,11 +575,15 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
         written = Path(output)
     for rec in collector.rapids.values():
         rec.path_mm = rec.path_t_s = None          # the points are in the file now
+    written_summary = None
+    if written is not None and mode == "rewrite" and moves and check_written:
+        written_summary = written_program_summary(written, getattr(result, "machine", machine),
+                                                  dialect=dialect, audit=audit)
     return OptimizeResult(audit=result, output=written, mode=mode,
                           rapids=sorted(collector.rapids.values(), key=lambda r: r.index),
                           notes=notes,
                           rewritten=moves,
-                          not_rewritten=refused)
+                          not_rewritten=refused, written_summary=written_summary)
 
 
 def _comment_line(note: str, style: TextStyle) -> str:

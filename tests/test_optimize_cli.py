@@ -101,3 +101,26 @@ def test_bad_program_exit_2_with_position_and_no_output(tmp_path, capsys):
     code, _, err = run(["optimize", str(bad), "-o", str(out), "--log", str(log)], capsys)
     assert code == 2 and "bad.ngc:3" in err and "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.ngc"]   # nothing half-written
+
+
+def test_rewrite_reports_the_written_programs_own_figures(tmp_path, capsys):
+    """Beside the plan's figures, the rewrite prints what its own audit of the written file gives
+    (here checked against a separate ``offcut audit`` of that file), and says so when it is worse."""
+    _ready()
+    src = tmp_path / "p.ngc"
+    src.write_text("G21 G90 G17\nG0 Z10\nG0 X40 Y10\nG1 Z-1 F300\nG1 Z10\nG0 X0 Y0\nG1 Z-1\nM2\n")
+    out_nc = tmp_path / "out.ngc"
+    code, out, err = run(["optimize", str(src), "-o", str(out_nc), "--mode", "rewrite"], capsys)
+    assert code == 0, err
+    assert "rewritten as G01" in out
+    plan_line = next(ln for ln in out.splitlines() if ln.strip().startswith("plan:"))
+    written_line = next(ln for ln in out.splitlines() if ln.strip().startswith("written program:"))
+    code, js, err = run(["audit", str(out_nc), "--json"], capsys)
+    own = json.loads(js)
+    assert f"-> {own['cycle_time_s']['original']:.2f} s" in written_line
+    code, js, err = run(["audit", str(src), "--json"], capsys)
+    before = json.loads(js)
+    assert f"-> {before['cycle_time_s']['replanned']:.2f} s" in plan_line
+    worse = (own["total_energy_j"]["original"] > before["total_energy_j"]["original"]
+             or own["cycle_time_s"]["original"] > before["cycle_time_s"]["original"])
+    assert ("WORSE than the original on this controller model" in out) == worse

@@ -111,7 +111,11 @@ def run(args) -> int:
                 line += f", {len(result.not_rewritten)} kept as G0 (reasons in the comments)"
         sys.stdout.write(line + "\n")
         saved = s.get("savings_pct")
-        if saved is not None:
+        if result.written_summary is not None:
+            from energy.optimize import rewrite_verdict
+            for text in rewrite_verdict(s, result.written_summary):
+                sys.stdout.write(f"  {text}\n")
+        elif saved is not None:
             t = s.get("cycle_time_s", {})
             sys.stdout.write(f"  cycle time {t.get('original', 0):.2f} s -> "
                              f"{t.get('replanned', 0):.2f} s, energy saving {saved:.2f} %\n")
