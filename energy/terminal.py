@@ -178,12 +178,16 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
 class ProgressBar:
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal.
 
-    Call it as ``bar(done_lines, total_lines)``; it redraws at most every ``interval_s`` and
-    ``close()`` clears the line. On a pipe or a file it does nothing at all, so logs stay clean.
+    Call it as ``bar(done_lines, total_lines)``; it redraws at most every
+    ``interval_s`` and ``close()`` clears the line. On a pipe or a file it does nothing at all, so
+    logs stay clean. The ETA is the work left at the rate of the last ``window_s`` of work, not
+    since the start: the first seconds (solver set-up, kernel compilation, the first OT/OE solves)
+    are far slower than the rest and would put the estimate off by hours.
     """
 
     def __init__(self, stream: "TextIO | None" = None, *, label: str = "audit",
-                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None):
+                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None,
+                 window_s: float = 20.0, clock=time.monotonic):
         self.stream = stream if stream is not None else sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -192,23 +196,36 @@ class ProgressBar:
         self.label = label
         self.interval_s = interval_s
         self.width = width
+        self.window_s = window_s
+        self._clock = clock
         self._last = -math.inf
-        self._start = time.monotonic()
+        self._history: "list[tuple[float, int]]" = []    # (time, done) over the rate window
         self._drawn = False
+
+    def eta_s(self, now: float, done: int, total: int) -> "float | None":
+        """Seconds left at the recent rate (None until there is a rate)."""
+        hist = self._history
+        while len(hist) > 2 and now - hist[0][0] > self.window_s:
+            hist.pop(0)
+        t0, d0 = hist[0]
+        if now <= t0 or done <= d0:
+            return None
+        return (total - done) * (now - t0) / (done - d0)
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
             return
-        now = time.monotonic()
+        now = self._clock()
+        if not self._history or done > self._history[-1][1]:
+            self._history.append((now, done))
         if now - self._last < self.interval_s and done < total:
             return
         self._last = now
         frac = min(1.0, done / total) if total else 0.0
         filled = int(round(frac * self.width))
-        elapsed = now - self._start
         eta = ""
-        if 0 < frac < 1:
-            left = elapsed * (1 - frac) / frac
+        left = self.eta_s(now, done, total) if 0 < frac < 1 else None
+        if left is not None:
             eta = f" ETA {left:.0f} s" if left < 60 else f" ETA {format_duration(left)}"
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
                           f"{frac * 100:5.1f} % line {done}/{total}{eta}\x1b[K")

@@ -353,3 +353,24 @@ def test_summary_lists_every_reason_group_opt_in_first_or_says_how_many_more():
     short = format_summary(summary, reasons=3)
     assert "+ 3 more reason groups (3 rapids" in short
     assert all(len(line) <= 80 for line in short.splitlines())
+
+
+def test_progress_eta_follows_the_recent_rate_not_the_slow_start():
+    """A slow first line (solver set-up, kernel compilation) must not put the ETA off by hours:
+    after it, 100 lines/s with 799 lines left is about 8 s, not the ~400 s of elapsed x left/done."""
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    now = [0.0]
+    out = Tty()
+    bar = ProgressBar(out, interval_s=0.0, window_s=5.0, clock=lambda: now[0])
+    bar(0, 1000)
+    now[0] = 100.0
+    bar(1, 1000)
+    for k in range(1, 21):
+        now[0] = 100.0 + k * 0.1
+        bar(1 + 10 * k, 1000)
+    assert bar.eta_s(now[0], 201, 1000) == pytest.approx(7.99, rel=0.05)
+    assert out.getvalue().rsplit("\r", 2)[-1].endswith("ETA 8 s\x1b[K")
