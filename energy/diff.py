@@ -26,6 +26,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
+from energy.segment_counts import MOVE_KINDS
+
 KEY_DECIMALS = 4          # mm / deg: far below any machine's resolution, above float noise
 MOTION_KINDS = ("rapid", "feed", "arc", "dwell", "tool_change", "spindle")
 _OWN_NOTE = re.compile(r"offcut(:| \d)")      # offcut's annotations and header
@@ -316,6 +318,11 @@ def _text(text, line: int) -> str:
         return ""
 
 
+def _moves(ops: "list[Operation]") -> int:
+    """The moves of the operations, as every output counts them (``energy.segment_counts.MOVE_KINDS``)."""
+    return sum(m.kind in MOVE_KINDS for o in ops for m in o.moves)
+
+
 def to_json(d: ProgramDiff) -> dict:
     """The ``--json`` document."""
     ca, cb = d.moves_changed
@@ -323,7 +330,8 @@ def to_json(d: ProgramDiff) -> dict:
         "a": d.a, "b": d.b, "identical": d.identical,
         "version_compared": VERSION if d.summary_a is not None else None,
         "operations": {"a": len(d.ops_a), "b": len(d.ops_b)},
-        "moves": {"a": sum(len(o.moves) for o in d.ops_a),
+        "moves": {"a": _moves(d.ops_a), "b": _moves(d.ops_b)},
+        "items": {"a": sum(len(o.moves) for o in d.ops_a),
                   "b": sum(len(o.moves) for o in d.ops_b)},
         "moves_changed": {"a": ca, "b": cb},
         "side_by_side": side_by_side(d) if d.summary_a is not None else [],
@@ -364,14 +372,16 @@ def format_text(d: ProgramDiff, *, max_moves: int = 20) -> str:
             out.append(f"  {name:28s}{_fmt(row['a']):>14s}{_fmt(row['b']):>14s}"
                        f"{_fmt(row['diff'], signed=True):>14s}{pct:>9s}")
     out.append("")
-    moves_a = sum(len(o.moves) for o in d.ops_a)
-    moves_b = sum(len(o.moves) for o in d.ops_b)
+    items_a = sum(len(o.moves) for o in d.ops_a)
+    items_b = sum(len(o.moves) for o in d.ops_b)
     if d.identical:
-        out.append(f"motion identical: {moves_a} moves in {len(d.ops_a)} operations")
+        out.append(f"motion identical: {_moves(d.ops_a)} moves (rapids, feeds, arcs) and "
+                   f"{items_a - _moves(d.ops_a)} dwells/tool/spindle changes in {len(d.ops_a)} "
+                   f"operations")
         return "\n".join(out) + "\n"
     ca, cb = d.moves_changed
-    out.append(f"motion differs: {len(d.differences)} places; {ca} of {moves_a} moves in A and "
-               f"{cb} of {moves_b} in B")
+    out.append(f"motion differs: {len(d.differences)} places; {ca} of {items_a} items in A and "
+               f"{cb} of {items_b} in B (items: moves, dwells, tool and spindle changes)")
     for x in d.differences:
         op = x.op_a or x.op_b
         where_a = f"A lines {x.a[0].line}-{x.a[-1].line}" if x.a else "not in A"

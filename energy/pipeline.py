@@ -26,7 +26,9 @@ progress bar.
 with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
-``machine``, ``file``, ``dialect``, ``segments``, ``samples_simulated``.
+``machine``, ``file``, ``dialect``, ``segments`` (every canonical segment, events included),
+``moves`` (rapids, feeds and arcs), ``segment_counts`` (both and per kind:
+``energy.segment_counts.segment_counts``), ``samples_simulated``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ import pandas as pd
 
 from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_account,
                              segment_total_energy_j, summarize)
+from energy.segment_counts import segment_counts
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
 from planner.machine import Axis, Machine
@@ -188,7 +191,10 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
                         replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned)
     summary["dialect"] = tap.dialect
     summary["dialect_reason"] = tap.reason
-    summary["segments"] = len(run.records)
+    counts = segment_counts(rec.kind for rec in run.records)
+    summary["segments"] = counts["segments"]
+    summary["moves"] = counts["moves"]
+    summary["segment_counts"] = counts
     summary["samples_simulated"] = run.samples
     if progress is not None:
         done = max(total_lines, run.last_line)

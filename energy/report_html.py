@@ -326,17 +326,21 @@ def _missing(v) -> bool:
     return v is None or (isinstance(v, float) and math.isnan(v))
 
 
-def shown_segments(wide: pd.DataFrame, max_rows: int) -> "tuple[list, str]":
+def shown_segments(wide: pd.DataFrame, max_rows: int, counts: "dict | None" = None
+                   ) -> "tuple[list, str]":
     """The segment indices the page lists and the note saying what was left out: every segment
-    up to ``max_rows``, else the rapids only (the first ``max_rows`` of them)."""
+    up to ``max_rows``, else the rapids only (the first ``max_rows`` of them). ``counts``: the
+    summary's ``segment_counts`` (what the program has, named as in the JSON)."""
     indices = list(wide.index)
     if len(indices) <= max_rows:
         return indices, ""
+    has = (f"{counts['moves']:,} moves (rapids, feeds, arcs) in {counts['segments']:,} segments"
+           if counts else f"{len(indices):,} simulated segments")
     rclass = wide["rapid_class"] if "rapid_class" in wide else pd.Series(None, index=wide.index)
     kind = wide["kind"] if "kind" in wide else pd.Series("", index=wide.index)
     rapid_idx = list(wide.index[rclass.notna().to_numpy() | (kind == "rapid").to_numpy()])
     shown = rapid_idx[:max_rows]
-    note = (f"<p class=\"note\">This program has {len(indices):,} segments; the page lists the "
+    note = (f"<p class=\"note\">This program has {has}; the page lists the "
             f"{len(shown):,} rapid segments{' (first ones)' if len(rapid_idx) > max_rows else ''}"
             f" only — feeds and arcs move identically in both versions. The full table of every "
             f"segment is the CSV (<code>offcut audit FILE --csv OUT.csv</code>).</p>")
@@ -596,7 +600,7 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
                 v = float(wide.at[planned.index, f"input_energy_j_{version}"])
                 if math.isfinite(v):
                     seg_energy[(version, int(planned.index))] = v
-    indices, note = shown_segments(wide, max_rows)
+    indices, note = shown_segments(wide, max_rows, summary.get("segment_counts"))
     wanted = [p.line for p, _ in tops]
     if "line" in wide.columns:
         wanted += [int(v) for v in wide.loc[indices, "line"].tolist() if not _missing(v)]

@@ -184,3 +184,25 @@ def test_machine_without_the_programs_axes_still_diffs_motion(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert code == 0 and doc["identical"] and doc["side_by_side"] == []
     assert doc["energy_error"] and "a" in doc["energy_error"]
+
+
+def test_one_move_count_in_audit_diff_and_motion(tmp_path, capsys):
+    """JSON, diff and motion count the same moves (rapids, feeds, arcs) of one program, and the
+    audit names its other counts for what they count."""
+    import json as _json
+
+    from energy.cli import main
+    from tests.conftest import SAMPLES
+    program = SAMPLES / "pocket_adaptive.ngc"
+    assert main(["motion", str(program), "--json"]) == 0
+    kinds = [_json.loads(ln)["kind"] for ln in capsys.readouterr().out.splitlines()]
+    moves = sum(k in ("rapid", "feed", "arc") for k in kinds)
+    assert main(["audit", str(program), "--json"]) == 0
+    s = _json.loads(capsys.readouterr().out)
+    assert s["moves"] == s["segment_counts"]["moves"] == moves
+    assert s["segments"] == len(kinds)
+    main(["diff", str(program), str(program), "--json", "--no-energy"])
+    d = _json.loads(capsys.readouterr().out)
+    assert d["moves"] == {"a": moves, "b": moves}
+    main(["diff", str(program), str(program), "--no-energy"])
+    assert f"motion identical: {moves} moves (rapids, feeds, arcs)" in capsys.readouterr().out

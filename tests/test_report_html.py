@@ -166,7 +166,11 @@ def test_segment_table_capped(result):
     body = page[page.index('id="segments"'):]
     assert "The full table of every segment is the CSV" in body
     assert body.count("<tr") - 1 == 5        # header + 5 rows
-    assert "has 42 segments" in body
+    assert "has 42 simulated segments" in body       # a summary without the counts
+    result.summary["segment_counts"] = {"segments": 45, "moves": 42, "rapid": 12, "feed": 30}
+    body = render_report(result, max_rows=5)
+    del result.summary["segment_counts"]
+    assert "has 42 moves (rapids, feeds, arcs) in 45 segments" in body
 
 
 def test_write_report_atomic(tmp_path, result):
