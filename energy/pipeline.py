@@ -28,7 +28,9 @@ tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {tim
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
 ``machine``, ``file``, ``dialect``, ``segments`` (every canonical segment, events included),
 ``moves`` (rapids, feeds and arcs), ``segment_counts`` (both and per kind:
-``energy.segment_counts.segment_counts``), ``samples_simulated``.
+``energy.segment_counts.segment_counts``), ``samples_simulated``, ``not_simulated`` (the
+constructs not simulated, per code: ``code``, ``what``, ``lines``), ``not_simulated_lines_pct``
+(their share of the program's lines), ``warnings`` (readable lines about all that).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ import pandas as pd
 
 from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_account,
                              segment_total_energy_j, summarize)
+from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
@@ -149,15 +152,20 @@ def _motion_of(path_or_source, dialect: str):
 
 class _DialectTap:
     """Passes the motion through, noting the interpreter's dialect choice (an ``Event`` with code
-    ``"dialect"`` and detail ``"<name> (<why>)"``)."""
+    ``"dialect"`` and detail ``"<name> (<why>)"``) and the constructs it did not simulate
+    (:mod:`energy.not_simulated`)."""
 
     def __init__(self, motion: Iterable, dialect: str):
         self._motion = motion
         self.dialect = dialect
         self.reason = ""
+        self.not_simulated = NotSimulatedTally()
+        self.last_line = 0
 
     def __iter__(self):
         for seg in self._motion:
+            self.not_simulated.observe(seg)
+            self.last_line = max(self.last_line, getattr(seg, "line", 0))
             if seg.kind == "event" and seg.code.lower() == "dialect":
                 name, _, why = seg.detail.partition(" (")
                 self.dialect, self.reason = name.strip(), why.rstrip(")")
@@ -190,6 +198,11 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     summary = summarize(accounts, machine, file=label, rapids=run.rapids,
                         replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned)
     summary["dialect"] = tap.dialect
+    lines = total_lines or (_count_lines(Path(path_or_source))
+                            if isinstance(path_or_source, (str, os.PathLike)) else tap.last_line)
+    summary["not_simulated"], summary["not_simulated_lines_pct"] = tap.not_simulated.summary(lines)
+    summary["warnings"] = [w for w in (warning_text(summary["not_simulated"],
+                                                    summary["not_simulated_lines_pct"]),) if w]
     summary["dialect_reason"] = tap.reason
     counts = segment_counts(rec.kind for rec in run.records)
     summary["segments"] = counts["segments"]

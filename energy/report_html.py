@@ -476,6 +476,7 @@ table.segments td{white-space:nowrap}table.segments td.why{white-space:normal;mi
 td.why{color:var(--muted);max-width:360px}
 td.code{font:11px ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;white-space:pre;color:#444}
 .note{background:#fff8c5;border:1px solid #d4a72c;padding:6px 10px;border-radius:6px}
+.warning{background:#ffebe9;border:1px solid #cf222e;padding:6px 10px;border-radius:6px}
 p.machine{color:var(--muted);font-size:12px;max-width:1000px}
 a{color:#0969da}
 footer{color:var(--muted);font-size:12px;padding:16px 32px;border-top:1px solid var(--line)}
@@ -622,6 +623,8 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         + (f" · dialect {_e(dialect)}" if dialect else "")
         + f" · {_e(generated)} · offcut {_e(_offcut_version())}</p></header><main>",
         _cards(summary),
+        "".join(f"<p class=\"warning\" role=\"alert\"><b>Warning:</b> {_e(w)}</p>"
+                for w in summary.get("warnings") or ()),
         "<section id=\"summary\"><h2>Summary</h2>"
         "<p>The same program moved two ways on the same simulated machine: <b>original</b> — every "
         "G00 as the control executes it today; <b>replanned</b> — each eligible multi-axis rapid "

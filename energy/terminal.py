@@ -172,6 +172,9 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
         done = summary.get("replanned_rapids", 0)
         lines.append(f"  Rapids: {rapids}, replanned: {done}, not replanned: {rapids - done}")
         lines.extend(reason_lines(summary, reasons))
+    for warning in summary.get("warnings") or ():
+        lines.extend(textwrap.wrap(f"Warning: {warning}", 79, initial_indent="  ",
+                                   subsequent_indent="    "))
     return "\n".join(lines) + "\n"
 
 

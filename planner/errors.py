@@ -104,8 +104,8 @@ def reason_hint(code: "Reason | str") -> str:
 def _range(lo: "float | None", hi: "float | None") -> str:
     if lo is None or hi is None:
         return ""
-    a, b = f"{lo:.3g}" if abs(lo) < 0.1 else f"{lo:.1f}", f"{hi:.3g}" if abs(hi) < 0.1 else f"{hi:.1f}"
-    return a if a == b else f"{a}-{b}"
+    a, b = (f"{x:.3g}" if abs(x) < 0.1 else f"{x:.1f}" for x in (lo, hi))
+    return a if a == b else f"{a}-{b}" if lo >= 0 else f"{a} to {b}"
 
 
 def describe_group(code: "Reason | str", count: int, value: "tuple | None" = None,

@@ -245,3 +245,52 @@ def test_program_without_motion(tmp_path, capsys):
     assert s["rapids"] == 0 and s["total_energy_j"] == {"original": 0.0, "replanned": 0.0}
     assert "No rapid was replanned" in (tmp_path / "e.html").read_text(encoding="utf-8")
     assert (tmp_path / "e.csv").read_text().startswith("segment,version")
+
+
+LATHE = """%
+O1000 (HAAS LATHE)
+G20 G40 G99
+T101
+G50 S2000
+G96 S900 M03
+G00 X1.2 Z0.1
+G71 P10 Q20 U0.02 W0.005 D0.05 F0.01
+N10 G00 X0.5
+G01 Z-0.5 F0.005
+X0.8 Z-0.8
+N20 X1.2
+G70 P10 Q20
+G00 X2.0 Z1.0
+G97 S500
+G75 X0.8 Z-1.0 P0.05 F0.002
+G00 X2.0 Z1.0
+M30
+%
+"""
+
+
+def test_what_was_not_simulated_is_named_with_its_share_of_the_lines(tmp_path, capsys):
+    import re
+    path = tmp_path / "lathe.nc"
+    path.write_text(LATHE)
+    report = tmp_path / "r.html"
+    assert main(["audit", str(path), "--json", "--report", str(report)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    codes = {r["code"]: r["lines"] for r in s["not_simulated"]}
+    assert {"G70", "G71", "G75", "G96"} <= set(codes)
+    text_lines = LATHE.split("\n")       # the file's lines, as an editor numbers them
+    cycle_lines = [ln for ln in text_lines if re.search(r"\bG(7[0-6]|50|96)\b", ln)]
+    assert sum(codes.values()) == len(cycle_lines)
+    assert s["not_simulated_lines_pct"] == pytest.approx(100 * len(cycle_lines) / len(text_lines))
+    assert "lathe roughing cycle G71" in s["warnings"][0]
+    assert "Warning:" in report.read_text() and "G71" in report.read_text()
+    assert main(["audit", str(path)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "Warning: not simulated (" in out and "G75 on 1 line: lathe grooving cycle" in out
+
+
+def test_a_milling_program_has_no_warning(capsys):
+    from tests.conftest import SAMPLES as SAMPLES_DIR
+    assert main(["audit", str(SAMPLES_DIR / "pocket_adaptive.ngc"), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["not_simulated"] == [] and s["warnings"] == []
