@@ -107,21 +107,35 @@ class AccountsBuilder:
         return len(self._i["segment"])
 
     def frame(self, *, release: bool = False) -> pd.DataFrame:
-        """The table. ``release`` empties the builder as it goes (the table is its one copy)."""
-        data = {}
-        for k in COLUMNS:
+        """The table. ``release`` empties the builder as it goes: each column is moved into the
+        table and its array dropped at once, so the rows are never held twice (the float columns
+        go into one block that the table uses as it is)."""
+        n = len(self)
+        floats = [k for k in COLUMNS if k in self._f]
+        block = np.empty((len(floats), n))
+        for j, k in enumerate(floats):
+            block[j] = np.frombuffer(self._f[k], dtype=np.float64) if n else block[j]
+            if release:
+                self._f[k] = array("d")
+        out = pd.DataFrame(block.T, columns=floats, copy=False)
+        del block
+        for loc, k in enumerate(COLUMNS):
             if k in self._f:
-                data[k] = np.frombuffer(self._f[k], dtype=np.float64)   # DataFrame copies once
-            elif k in self._i:
-                data[k] = np.frombuffer(self._i[k], dtype=np.int64)
+                continue
+            if k in self._i:
+                values = np.frombuffer(self._i[k], dtype=np.int64).copy()
+                if release:
+                    self._i[k] = array("q")
             elif k in self._b:
-                data[k] = np.frombuffer(self._b[k], dtype=np.int8).astype(bool)
+                values = np.frombuffer(self._b[k], dtype=np.int8).astype(bool)
+                if release:
+                    self._b[k] = array("b")
             else:
-                data[k] = pd.Series(self._s[k], dtype=object)
-        out = pd.DataFrame(data, columns=list(COLUMNS), copy=True)
-        del data
-        if release:
-            self.__init__()
+                values = np.empty(n, dtype=object)
+                values[:] = self._s[k]
+                if release:
+                    self._s[k] = []
+            out.insert(loc, k, values)
         return out
 
 
@@ -133,10 +147,44 @@ _SEGMENT_MAX = ("duration_s", "peak_current_a", "peak_voltage_v", "saturated_s")
 def segment_table(accounts: pd.DataFrame) -> pd.DataFrame:
     """One row per (segment, version) summed over the axes (durations, peaks and saturated time
     are the largest over the axes, ``final_error_mm`` / ``max_error_mm`` the largest magnitude),
-    ordered by segment then version."""
+    ordered by segment then version.
+
+    The rows of one (segment, version) are usually consecutive (the pipeline adds them so): then
+    each column is reduced over its runs with numpy, without copying the table; otherwise pandas
+    groups them."""
     if accounts.empty:
         return pd.DataFrame(columns=["segment", "version", *_SEGMENT_FIRST,
                                      *(c for c in AXIS_VALUES)])
+    seg = accounts["segment"].to_numpy()
+    ver = accounts["version"].to_numpy()
+    change = np.empty(len(seg), dtype=bool)
+    change[0] = True
+    change[1:] = (seg[1:] != seg[:-1]) | (ver[1:] != ver[:-1])
+    starts = np.flatnonzero(change)
+    keys = pd.MultiIndex.from_arrays([seg[starts], ver[starts]])
+    if not keys.is_unique:
+        return _segment_table_grouped(accounts)
+    out = {"segment": seg[starts], "version": ver[starts]}
+    for c in _SEGMENT_FIRST:
+        if c in accounts.columns:
+            out[c] = accounts[c].to_numpy()[starts]
+    for c in AXIS_VALUES:
+        values = accounts[c].to_numpy()
+        if c == "final_error_mm":
+            out[c] = np.maximum.reduceat(np.abs(values), starts)
+        elif c in _SEGMENT_MAX or c.endswith("_error_mm"):
+            out[c] = np.maximum.reduceat(values, starts)
+        else:
+            out[c] = np.add.reduceat(values, starts)
+    table = pd.DataFrame(out)
+    order = np.lexsort((table["version"].to_numpy(), table["segment"].to_numpy()))
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.iloc[order].reset_index(drop=True)
+    return table
+
+
+def _segment_table_grouped(accounts: pd.DataFrame) -> pd.DataFrame:
+    """:func:`segment_table` for rows in any order (pandas groupby; copies the table)."""
     acc = accounts.assign(final_error_mm=accounts["final_error_mm"].abs())
     agg = {c: "first" for c in _SEGMENT_FIRST if c in acc.columns}
     for c in AXIS_VALUES:
@@ -207,13 +255,15 @@ class ReasonGroups:
 
 def summarize(accounts: pd.DataFrame, machine, *, file: str = "", rapids: "int | None" = None,
               replanned_rapids: "int | None" = None,
-              not_replanned: "ReasonGroups | None" = None) -> dict:
+              not_replanned: "ReasonGroups | None" = None,
+              segments: "pd.DataFrame | None" = None) -> dict:
     """The program totals, ``{"original": .., "replanned": ..}`` each (see the module docstring
     of ``energy.pipeline`` for the keys). Stand-by energy = ``machine.standby_power_w`` × cycle
     time; spindle energy = ``machine.spindle_power_w`` × the time the spindle turns. Rapid counts
     default to those in the table (``rapid_class`` not None); the pipeline passes its own, which
-    also count rapids of zero duration."""
-    seg = segment_table(accounts)
+    also count rapids of zero duration. ``segments``: :func:`segment_table` of ``accounts`` when
+    the caller has it already."""
+    seg = segment_table(accounts) if segments is None else segments
     out: dict = {}
     by_version = {v: seg[seg["version"] == v] for v in VERSIONS}
     cycle = {v: float(g["duration_s"].sum()) for v, g in by_version.items()}

@@ -38,6 +38,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import os
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable
@@ -45,11 +46,12 @@ from typing import Callable, Iterable
 import pandas as pd
 
 from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_account,
-                             segment_total_energy_j, summarize)
+                             segment_table, segment_total_energy_j, summarize)
 from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
+from planner.errors import MachineError
 from planner.machine import Axis, Machine
 from planner.plan import PlannedSegment
 
@@ -99,6 +101,7 @@ class AuditResult:
     summary: dict
     top_rapids: "list[tuple[PlannedSegment, dict[str, dict[str, SimulatedAxis]]]]" = \
         field(default_factory=list)
+    segment_table: "pd.DataFrame | None" = None     # energy.accounts.segment_table of accounts
 
 
 def scaled_plant(machine: Machine, *, inertia_factor: float = 1.0) -> Machine:
@@ -161,11 +164,13 @@ class _DialectTap:
         self.reason = ""
         self.not_simulated = NotSimulatedTally()
         self.last_line = 0
+        self.last = None          # the segment handed on last (the one being planned)
 
     def __iter__(self):
         for seg in self._motion:
             self.not_simulated.observe(seg)
             self.last_line = max(self.last_line, getattr(seg, "line", 0))
+            self.last = seg
             if seg.kind == "event" and seg.code.lower() == "dialect":
                 name, _, why = seg.detail.partition(" (")
                 self.dialect, self.reason = name.strip(), why.rstrip(")")
@@ -190,13 +195,20 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
         total_lines = _count_lines(Path(path_or_source))
 
     run = _Run(machine, plant, sim_opts, on_segment, keep_top, progress, total_lines)
-    for ps in _replan(machine, tap, replan_options):
-        run.add(ps)
+    try:
+        for ps in _replan(machine, tap, replan_options):
+            run.add(ps)
+    except MachineError as exc:
+        if not exc.axis or tap.last is None:
+            raise
+        raise missing_axis_error(exc, machine, label, tap.last, path_or_source) from None
     run.flush()
 
     accounts = run.builder.frame(release=True)
+    segments = segment_table(accounts)
     summary = summarize(accounts, machine, file=label, rapids=run.rapids,
-                        replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned)
+                        replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned,
+                        segments=segments)
     summary["dialect"] = tap.dialect
     lines = total_lines or (_count_lines(Path(path_or_source))
                             if isinstance(path_or_source, (str, os.PathLike)) else tap.last_line)
@@ -214,7 +226,8 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
         progress(done, done)
     top_rapids = [item[2] for item in sorted(run.top, key=lambda it: (-it[0], it[1]))]
     return AuditResult(path=label, machine=machine, dialect=tap.dialect, segments=run.records,
-                       accounts=accounts, summary=summary, top_rapids=top_rapids)
+                       accounts=accounts, summary=summary, top_rapids=top_rapids,
+                       segment_table=segments)
 
 
 #: A batch of segments is simulated in one kernel call per axis and version once it holds this
@@ -383,6 +396,31 @@ class _Run:
         if self.progress is not None and seg.line != self.last_line:
             self.last_line = seg.line
             self.progress(seg.line, max(self.total_lines, seg.line))
+
+
+def missing_axis_error(exc: MachineError, machine: Machine, label: str, seg, source) -> Exception:
+    """The "machine has no axis a" error at the program's ``file:line:col`` (the column of the
+    axis word on the segment's line), with what the user can do about it."""
+    from gcode.errors import GCodeError
+    text = None
+    if isinstance(source, (str, os.PathLike)) or hasattr(source, "lines"):
+        from gcode.source import Source
+        try:
+            src = source if hasattr(source, "lines") else Source.from_path(source)
+            text = src.line_text(seg.line)
+        except (OSError, IndexError, KeyError, ValueError):
+            text = None
+    col = 0
+    if text:
+        found = re.search(rf"(?<![A-Za-z#<_]){exc.axis}\s*[-+.\d#\[]", text, re.I)
+        col = found.start() + 1 if found else len(text) - len(text.lstrip()) + 1
+    where = machine.source or machine.name
+    return GCodeError(
+        f"{seg.kind} moves axis {exc.axis.upper()}, which machine {where} does not have "
+        f"(axes: {', '.join(a.upper() for a in machine.axes)})", file=label, line=seg.line,
+        col=col, source_line=text,
+        hint=f"pick a machine with an {exc.axis.upper()} axis with --machine (`offcut machines` "
+             f"lists the presets), or add an [axes.{exc.axis}] table to the machine file")
 
 
 def plan_loss_j(machine: Machine, spindle_on: bool, duration_s: "dict[str, float]",

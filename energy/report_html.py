@@ -591,7 +591,9 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
                   segment_table: "pd.DataFrame | None" = None) -> str:
     """The report page for ``result`` (an ``AuditResult``) as HTML text."""
     summary = result.summary
-    table = segment_table if segment_table is not None else segment_table_of(result.accounts)
+    table = segment_table if segment_table is not None else getattr(result, "segment_table", None)
+    if table is None:
+        table = segment_table_of(result.accounts)
     wide = wide_segment_table(table)
     tops = list(getattr(result, "top_rapids", None) or [])
     seg_energy = {}

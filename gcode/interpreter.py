@@ -763,10 +763,17 @@ class Interpreter:
         if not self.collect:
             raise exc
 
-    def _err(self, message: str, col: int = 0, hint: "str | None" = None) -> GCodeError:
+    def _err(self, message: str, col: int = 0, hint: "str | None" = None,
+             word: str = "") -> GCodeError:
+        """The error at this line; ``word`` (e.g. ``"M98"``) puts the column on that word, and
+        without a column it points at the block's first character."""
         blk = self.block
+        text = blk.text if blk is not None else self.text
+        if not col and text:
+            at = text.upper().find(word.upper()) if word else -1
+            col = at + 1 if at >= 0 else len(text) - len(text.lstrip()) + 1
         return GCodeError(message, file=self.reader.source.name, line=self.line, col=col,
-                          source_line=blk.text if blk is not None else self.text, hint=hint)
+                          source_line=text, hint=hint)
 
     # --------------------------------------------------------------------------- one block
     def _execute(self, blk: Block) -> None:
@@ -1835,7 +1842,7 @@ class Interpreter:
         else:
             start = self.reader.program_line(number)
             if start is None:
-                raise self._err(f"M98: program O{number} not found in this file")
+                raise self._err(f"M98: program O{number} not found in this file", word="M98")
             start += 1
         frame = Frame(self.reader, self.next_line, self.line, {}, {}, None,
                       repeats_left=repeats - 1, start_line=start, kind=f"m{code}")
@@ -1848,7 +1855,7 @@ class Interpreter:
             raise self._err("G65 needs a P word (macro program number)")
         start = self.reader.program_line(int(p))
         if start is None:
-            raise self._err(f"G65: program O{int(p)} not found in this file")
+            raise self._err(f"G65: program O{int(p)} not found in this file", word="G65")
         repeats = int(vals.get("L", 1))
         saved = {n: self.params[n] for n in range(1, 34) if n in self.params}
         self._push(Frame(self.reader, self.next_line, self.line, saved, {}, None,

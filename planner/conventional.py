@@ -171,7 +171,7 @@ def _axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[st
             if abs(e - s) > _EPS_MM:
                 raise MachineError(f"{what} moves axis {name} ({s:g} -> {e:g}), which this machine "
                                    f"does not have (axes: {', '.join(machine.axes)})",
-                                   source=machine.source or machine.name)
+                                   source=machine.source or machine.name, axis=name)
             continue
         out.append((machine.axes[name], s, e))
     return out

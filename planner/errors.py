@@ -9,13 +9,15 @@ from dataclasses import dataclass
 
 class MachineError(ValueError):
     """A machine description that cannot be used. ``field`` names the TOML key
-    (``axes.z.motor.R_ohm``), ``source`` the file or preset it came from."""
+    (``axes.z.motor.R_ohm``), ``source`` the file or preset it came from, ``axis`` the axis a
+    program moves that the machine lacks (the caller that knows the program line locates it)."""
 
-    def __init__(self, message: str, *, field: str = "", source: str = ""):
+    def __init__(self, message: str, *, field: str = "", source: str = "", axis: str = ""):
         super().__init__(message)
         self.message = message
         self.field = field
         self.source = source
+        self.axis = axis          # the axis a program moves that the machine does not have
 
     def __str__(self) -> str:
         where = self.source or "machine"

@@ -47,6 +47,8 @@ LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
+CACHE_BYTES = 48 << 20      # the solution cache's trajectories: a bound on memory, whatever the
+                            # move lengths (512 two-second moves at 10 kHz would be ~600 MB)
 ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest
                             # estimate, or a solver's own ESTIMATE_REL_ERROR when larger
 
@@ -91,6 +93,7 @@ _solution_cache: "OrderedDict[tuple, AxisSolution]" = OrderedDict()
 def clear_cache() -> None:
     _steps_cache.clear()
     _solution_cache.clear()
+    _cache_bytes[0] = 0
 
 
 def _symmetric(axis: Axis) -> bool:
@@ -105,11 +108,27 @@ def _key(axis: Axis, distance_rad: float, Ts: float, *rest) -> "tuple[tuple, flo
     return (axis, float(Ts), round(abs(distance_rad), 9), canon) + rest, (sgn if canon > 0 else 1.0)
 
 
+def _solution_bytes(sol: AxisSolution) -> int:
+    tr = sol.trajectory
+    return sum(a.nbytes for a in (tr.t_s, tr.theta_rad, tr.omega_rad_s, tr.alpha_rad_s2,
+                                  tr.current_a, tr.voltage_v, tr.position_mm, tr.speed_mm_s,
+                                  tr.current_d_a, tr.voltage_d_v) if a is not None)
+
+
+_cache_bytes = [0]      # the solution cache's trajectory bytes
+
+
 def _remember(cache: OrderedDict, key, value):
+    if cache is _solution_cache:
+        old = cache.get(key)
+        _cache_bytes[0] += _solution_bytes(value) - (_solution_bytes(old) if old is not None else 0)
     cache[key] = value
     cache.move_to_end(key)
-    while len(cache) > CACHE_SIZE:
-        cache.popitem(last=False)
+    while len(cache) > CACHE_SIZE or (cache is _solution_cache and len(cache) > 1
+                                      and _cache_bytes[0] > CACHE_BYTES):
+        _, dropped = cache.popitem(last=False)
+        if cache is _solution_cache:
+            _cache_bytes[0] -= _solution_bytes(dropped)
 
 
 def _min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:

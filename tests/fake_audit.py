@@ -1,6 +1,6 @@
 """A small hand-made ``AuditResult``-shaped object for the report and CLI tests.
 
-It follows the shape helper F's ``energy.pipeline.audit`` returns (``/work/briefs/F_sim.md``):
+It follows the shape ``energy.pipeline.audit`` returns (``energy.pipeline.AuditResult``):
 ``summary`` dict, long ``accounts`` DataFrame (one row per version, segment, axis), ``segments``
 records and ``top_rapids`` as ``(PlannedSegment, {version: {axis: SimulatedAxis}})``. The simulated
 arrays are closed-form profiles (a trapezoid for the original G00, a smoother OE-like profile for the

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -134,3 +135,23 @@ def test_not_replanned_reasons_group_by_code_with_value_ranges():
     assert rows[1]["code"] == "single_axis"
     saving = next(r for r in rows if r["code"] == "no_saving")
     assert "0.01-0.2 J more than G00, 2 rapids" in saving["text"]
+
+
+def test_segment_table_of_consecutive_rows_equals_the_grouped_one():
+    """The numpy path (rows of a segment and version consecutive, as the pipeline adds them) gives
+    pandas groupby's table."""
+    from energy.accounts import _segment_table_grouped
+    rng = np.random.default_rng(3)
+    b = AccountsBuilder()
+    for seg in range(40):
+        for version in ("original", "replanned"):
+            for ax in ("x", "y", "z"):
+                r = _row(version, seg, ax, "rapid" if seg % 3 else "feed", *rng.uniform(0, 5, 2),
+                         rapid_class="traverse" if seg % 3 else None, reason_code="")
+                r["values"].update({k: float(rng.normal()) for k in AXIS_VALUES})
+                b.add(**r)
+    acc = b.frame()
+    fast, grouped = segment_table(acc), _segment_table_grouped(acc)
+    pd.testing.assert_frame_equal(fast, grouped, check_dtype=False)
+    shuffled = acc.sample(frac=1.0, random_state=1).reset_index(drop=True)
+    pd.testing.assert_frame_equal(segment_table(shuffled), grouped, check_dtype=False)

@@ -294,3 +294,18 @@ def test_a_milling_program_has_no_warning(capsys):
     assert main(["audit", str(SAMPLES_DIR / "pocket_adaptive.ngc"), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["not_simulated"] == [] and s["warnings"] == []
+
+
+@pytest.mark.parametrize("text, line, word, words", [
+    ("G21\nG0 X1 A5\nM2\n", 2, "A5", ("[axes.a]", "--machine", "offcut machines")),
+    ("G21\nO<nowhere> call\nM2\n", 2, "O<nowhere>", ("unknown subroutine",)),
+    ("G21\nN10 G0 X1\nN20 M98 P1234\nM30\n", 3, "M98", ("O1234 not found",)),
+])
+def test_errors_carry_file_line_col_and_say_what_to_do(tmp_path, capsys, text, line, word, words):
+    path = tmp_path / "p.ngc"
+    path.write_text(text)
+    assert main(["audit", str(path)]) == 2
+    err = capsys.readouterr().err
+    col = text.split("\n")[line - 1].index(word) + 1
+    assert err.startswith(f"{path}:{line}:{col}: "), err
+    assert "Traceback" not in err and all(w in err for w in words), err

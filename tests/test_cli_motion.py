@@ -79,3 +79,20 @@ def test_corpus_program_runs(corpus, capsys):
     assert main(["motion", "--json", str(corpus / "pcb2gcode_drill_g81_inch.ngc")]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert sum(r["kind"] == "rapid" for r in rows) == 110      # manifest: rs274_traverses
+
+
+def test_a_closed_pipe_ends_quietly_and_python_m_works(tmp_path):
+    """``offcut motion FILE | head`` (here: ``python -m energy.cli``, read one line, close)."""
+    import subprocess
+    import sys
+    path = tmp_path / "long.ngc"
+    path.write_text("G21 G90\n" + "".join(f"G1 X{k % 50} Y{k % 7} F600\n" for k in range(20000)))
+    proc = subprocess.Popen([sys.executable, "-m", "energy.cli", "motion", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert first.strip()
+    assert "Broken pipe" not in err and "Traceback" not in err, err
+    assert proc.returncode == 141

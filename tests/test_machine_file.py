@@ -53,6 +53,15 @@ def test_every_preset_number_has_a_source_comment():
         assert re.search(rf"^{key} = .*#", top, re.M) or re.search(rf"#.*\n{key} =", top), key
 
 
+def test_presets_cite_the_thesis_by_title_not_by_a_path_users_do_not_have():
+    from planner.machine_file import list_presets
+    for name, _ in list_presets():
+        text = preset_path(name).read_text()
+        assert not re.search(r"(^|[\s\"'(])/(work|home|root|tmp)/|seed/", text), name
+        if name.startswith("thesis-"):
+            assert "Performance of multi-drive systems" in text, name
+
+
 def test_list_presets_has_thesis_dc_with_description():
     presets = dict(planner.list_presets())
     assert "thesis-dc" in presets and "M642TE" in presets["thesis-dc"]

@@ -221,3 +221,14 @@ def test_property_random_machines(m, a, b):
 def test_downward_z_moves_that_the_ot_search_misses(thesis, start_z, end_z):
     plan = plan_rapid(thesis, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
     _assert_safe(thesis, plan, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
+
+
+def test_the_solution_cache_is_bounded_in_bytes(thesis, monkeypatch):
+    from planner import rapid
+    rapid.clear_cache()
+    monkeypatch.setattr(rapid, "CACHE_BYTES", 2 << 20)
+    for k in range(12):
+        plan_rapid(thesis, {"x": 0, "y": 0}, {"x": 30 + 3 * k, "y": 7 + k})
+    held = sum(rapid._solution_bytes(s) for s in rapid._solution_cache.values())
+    assert held == rapid._cache_bytes[0] and held <= 2 << 20 and len(rapid._solution_cache) >= 1
+    rapid.clear_cache()

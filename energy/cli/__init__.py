@@ -76,6 +76,10 @@ def main(argv: "list[str] | None" = None) -> int:
             raise
         print(f"offcut: {exc}" if isinstance(exc, UsageError) else str(exc), file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (``offcut motion FILE | head``): end quietly, as a pipe should
+        _silence_stdout()
+        return 141
     except OSError as exc:
         if args.debug:
             raise
@@ -84,6 +88,16 @@ def main(argv: "list[str] | None" = None) -> int:
     except KeyboardInterrupt:
         print("offcut: interrupted", file=sys.stderr)
         return 130
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -113,7 +113,9 @@ def open_logger(path: "Path | None", rate_hz: float):
 def write_csv(result, path: Path) -> None:
     from energy.accounts import segment_table
     from gcode.atomic_file import atomic_output
-    table = segment_table(result.accounts)
+    table = getattr(result, "segment_table", None)
+    if table is None:
+        table = segment_table(result.accounts)
     with atomic_output(path, "w", newline="") as fh:
         table.to_csv(fh, index=False, float_format="%.9g")
 
