@@ -75,15 +75,40 @@ def axis_account(axis, sim) -> dict:
     }
 
 
+class _StringColumn:
+    """A text column as 4-byte codes into its distinct values (a few kinds, axes, reasons)."""
+
+    __slots__ = ("codes", "values", "_index")
+
+    def __init__(self) -> None:
+        self.codes = array("i")
+        self.values: list = []
+        self._index: dict = {}
+
+    def append(self, value) -> None:
+        code = self._index.get(value)
+        if code is None:
+            code = self._index[value] = len(self.values)
+            self.values.append(value)
+        self.codes.append(code)
+
+    def array(self) -> np.ndarray:
+        """The column as an object array (one reference per row to the shared values)."""
+        lookup = np.empty(len(self.values), dtype=object)
+        lookup[:] = self.values
+        return lookup[np.frombuffer(self.codes, dtype=np.int32)] if len(self.codes) else \
+            np.empty(0, dtype=object)
+
+
 class AccountsBuilder:
     """Collects account rows column by column in compact arrays (a million-segment program makes
-    millions of rows: no dict per row is kept)."""
+    millions of rows: no dict per row is kept, text columns are codes)."""
 
     def __init__(self):
         self._f = {k: array("d") for k in _FLOAT_KEYS}
         self._i = {k: array("q") for k in _INT_KEYS}
         self._b = {k: array("b") for k in _BOOL_KEYS}
-        self._s = {k: [] for k in _STR_KEYS}
+        self._s = {k: _StringColumn() for k in _STR_KEYS}
 
     def add(self, *, version: str, segment: int, axis: str, line: int, kind: str,
             tool: "int | None", rapid_class: "str | None", replanned: bool, reason: str,
@@ -131,10 +156,9 @@ class AccountsBuilder:
                 if release:
                     self._b[k] = array("b")
             else:
-                values = np.empty(n, dtype=object)
-                values[:] = self._s[k]
+                values = self._s[k].array()
                 if release:
-                    self._s[k] = []
+                    self._s[k] = _StringColumn()
             out.insert(loc, k, values)
         return out
 

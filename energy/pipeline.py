@@ -379,7 +379,7 @@ class _Run:
         self.records.append(SegmentRecord(
             index=ps.index, line=seg.line, kind=seg.kind, tool=ps.tool,
             rapid_class=ps.rapid_class, eligible=ps.eligible, reason=ps.reason,
-            roles=dict(ps.plan.roles) if ps.plan is not None else {},
+            roles=dict(ps.plan.roles) if ps.plan is not None else _NO_ROLES,
             duration_original_s=durations["original"], duration_replanned_s=durations["replanned"],
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
             replanned=ps.plan is not None))
@@ -444,6 +444,9 @@ def refuse_no_saving(ps: PlannedSegment, loss_j: float) -> None:
     refuse(ps, PlanRejected(f"the plan saves no energy: {loss_j:.4g} J more than the G00 in total "
                             f"(axis, stand-by and spindle; {dt_ms:+.1f} ms)", Reason.NO_SAVING,
                             value=loss_j))
+
+
+_NO_ROLES: "dict[str, str]" = {}     # shared by the records of segments that were not replanned
 
 
 def _start_mm(seg, axis_name: str) -> float:
