@@ -199,9 +199,9 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
         for ps in _replan(machine, tap, replan_options):
             run.add(ps)
     except MachineError as exc:
-        if not exc.axis or tap.last is None:
+        if tap.last is None or exc.field:      # a bad machine file, not a program line
             raise
-        raise missing_axis_error(exc, machine, label, tap.last, path_or_source) from None
+        raise located_error(exc, machine, label, tap.last, path_or_source) from None
     run.flush()
 
     accounts = run.builder.frame(release=True)
@@ -398,9 +398,10 @@ class _Run:
             self.progress(seg.line, max(self.total_lines, seg.line))
 
 
-def missing_axis_error(exc: MachineError, machine: Machine, label: str, seg, source) -> Exception:
-    """The "machine has no axis a" error at the program's ``file:line:col`` (the column of the
-    axis word on the segment's line), with what the user can do about it."""
+def located_error(exc: MachineError, machine: Machine, label: str, seg, source) -> Exception:
+    """A machine error that a program line caused (an axis the machine does not have, a feed it
+    cannot move) at the program's ``file:line:col`` (the column of the axis word, else the
+    block's start), with what the user can do about it."""
     from gcode.errors import GCodeError
     text = None
     if isinstance(source, (str, os.PathLike)) or hasattr(source, "lines"):
@@ -410,11 +411,15 @@ def missing_axis_error(exc: MachineError, machine: Machine, label: str, seg, sou
             text = src.line_text(seg.line)
         except (OSError, IndexError, KeyError, ValueError):
             text = None
-    col = 0
-    if text:
+    col = len(text) - len(text.lstrip()) + 1 if text else 0
+    if text and exc.axis:
         found = re.search(rf"(?<![A-Za-z#<_]){exc.axis}\s*[-+.\d#\[]", text, re.I)
-        col = found.start() + 1 if found else len(text) - len(text.lstrip()) + 1
+        col = found.start() + 1 if found else col
     where = machine.source or machine.name
+    if not exc.axis:
+        message = re.sub(r"^line \d+: ", "", exc.message)
+        return GCodeError(f"{message} (machine {where})", file=label, line=seg.line, col=col,
+                          source_line=text)
     return GCodeError(
         f"{seg.kind} moves axis {exc.axis.upper()}, which machine {where} does not have "
         f"(axes: {', '.join(a.upper() for a in machine.axes)})", file=label, line=seg.line,
