@@ -51,6 +51,7 @@ from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
+from gcode.errors import GCodeError
 from planner.errors import MachineError
 from planner.machine import Axis, Machine
 from planner.plan import PlannedSegment
@@ -398,11 +399,15 @@ class _Run:
             self.progress(seg.line, max(self.total_lines, seg.line))
 
 
+class ProgramMachineError(GCodeError, MachineError):
+    """A machine error that a program line caused, located like a G-code error (it is both: the
+    CLI prints it as a ``file:line:col`` error, ``offcut diff`` still knows it as a machine's)."""
+
+
 def located_error(exc: MachineError, machine: Machine, label: str, seg, source) -> Exception:
     """A machine error that a program line caused (an axis the machine does not have, a feed it
     cannot move) at the program's ``file:line:col`` (the column of the axis word, else the
     block's start), with what the user can do about it."""
-    from gcode.errors import GCodeError
     text = None
     if isinstance(source, (str, os.PathLike)) or hasattr(source, "lines"):
         from gcode.source import Source
@@ -418,9 +423,9 @@ def located_error(exc: MachineError, machine: Machine, label: str, seg, source) 
     where = machine.source or machine.name
     if not exc.axis:
         message = re.sub(r"^line \d+: ", "", exc.message)
-        return GCodeError(f"{message} (machine {where})", file=label, line=seg.line, col=col,
+        return ProgramMachineError(f"{message} (machine {where})", file=label, line=seg.line, col=col,
                           source_line=text)
-    return GCodeError(
+    return ProgramMachineError(
         f"{seg.kind} moves axis {exc.axis.upper()}, which machine {where} does not have "
         f"(axes: {', '.join(a.upper() for a in machine.axes)})", file=label, line=seg.line,
         col=col, source_line=text,
