@@ -39,6 +39,7 @@ class Reason(str, enum.Enum):
     RETRACT_NOT_ALLOWED = "retract_not_allowed"
     APPROACH_NOT_ALLOWED = "approach_not_allowed"
     NOT_PLANNED = "not_planned"
+    BLENDED = "blended"
     SOLVE_FAILED = "solve_failed"
     OFF_TARGET = "off_target"
     CURRENT_LIMIT = "current_limit"
@@ -73,6 +74,7 @@ _TEXTS = {
     Reason.APPROACH_NOT_ALLOWED: _ReasonText("approach with other axes moving", "Z {v} -> {l} mm",
                                              "opt in with --allow-approach", True),
     Reason.NOT_PLANNED: _ReasonText("eligible, not planned (classification only)"),
+    Reason.BLENDED: _ReasonText("blended with its neighbouring G00s by the controller"),
     Reason.SOLVE_FAILED: _ReasonText("OT/OE solve failed"),
     Reason.OFF_TARGET: _ReasonText("plan does not end on target at rest"),
     Reason.CURRENT_LIMIT: _ReasonText("plan exceeds the current limit", "{v} A > {l} A"),
