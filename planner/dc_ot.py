@@ -27,6 +27,7 @@ in ``N`` steps of ``Ts`` under the ZOH model and the limits of ``planner.dc_oe``
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -35,12 +36,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from planner.dc_common import (OEQP, SOLVED, clarabel_states, copper_loss_j, make_trajectory,
+                               oriented_plant, sparse_constraints)
 from planner.dc_model import DCDiscrete, DCPlant, rest_state, simulate, zoh
-from planner.dc_oe import (OEQP, SOLVED, copper_loss_j, make_trajectory, oriented_plant,
-                           sparse_constraints)
 from planner.machine import Axis
+from planner.plan import AxisSolution
 
-WINDOW = 48                 # steps left free around the switch (≈ 10 current time constants)
+WINDOW = 48                 # steps left free around the switch (≈ 10 current time constants);
+                            # with a configured acceleration, the braking ramp's steps too
 MAX_GREEDY_S = 5.0          # stop the greedy pieces after this long (top speed long reached)
 
 
@@ -60,6 +63,7 @@ class GreedyPieces:
     bx: np.ndarray
     bu: np.ndarray
     cruise: np.ndarray           # fixed-point state [i, ω] and speed
+    window: int = 48             # steps the window LP leaves free around the switch
     memo: dict = field(default_factory=dict)   # N -> (reach, a0, b0)
 
     def fwd(self, a: int) -> np.ndarray:
@@ -101,13 +105,18 @@ def _forward(d: DCDiscrete, n_max: int):
     x = rest_state(p)
     xs = [x]
     us = []
+    w_cap, dw_cap = p.omega_cap_rad_s, p.alpha_cap_rad_s2 * d.Ts
     for _ in range(n_max):
-        u_cap = (p.I_max_a - Ad[0] @ x - ed[0]) / Bd[0]
-        u = min(p.V_max_v, u_cap)
+        u = min(p.V_max_v, (p.I_max_a - Ad[0] @ x - ed[0]) / Bd[0])
+        w_free = Ad[1] @ x + ed[1]                   # ω_{k+1} = w_free + Bd[1] u, Bd[1] > 0
+        u = min(u, (w_cap - w_free) / Bd[1], (x[1] + dw_cap - w_free) / Bd[1])
+        u = max(u, -p.V_max_v)
         xn = Ad @ x + Bd * u + ed
         xs.append(xn)
         us.append(u)
-        done = u == p.V_max_v and abs(xn[1] - x[1]) <= 1e-12 * max(abs(xn[1]), 1.0)
+        # settled: top speed (or the configured one) and the current with it
+        done = (abs(xn[1] - x[1]) <= 1e-12 * max(abs(xn[1]), 1.0)
+                and abs(xn[0] - x[0]) <= 1e-12 * p.I_max_a)
         x = xn
         if done:
             break
@@ -124,11 +133,14 @@ def _backward(d: DCDiscrete, n_max: int, omega_stop: float):
     x = rest_state(p)
     xs = [x]
     us = []
+    dw_cap = p.alpha_cap_rad_s2 * d.Ts
     for _ in range(n_max):
         c = Pinv @ (x - d.ed)
         lo, hi = -p.V_max_v, p.V_max_v
-        # i_pred = c0 - q0 u in [-I, I];  ω_pred = c1 - q1 u >= 0
-        for (cc, qq, blo, bhi) in ((c[0], q[0], -p.I_max_a, p.I_max_a), (c[1], q[1], 0.0, np.inf)):
+        # i_pred = c0 - q0 u in [-I, I];  ω_pred = c1 - q1 u in [0, ω_cap] and within a step's
+        # acceleration of ω
+        w_lo, w_hi = max(0.0, x[1] - dw_cap), min(p.omega_cap_rad_s, x[1] + dw_cap)
+        for (cc, qq, blo, bhi) in ((c[0], q[0], -p.I_max_a, p.I_max_a), (c[1], q[1], w_lo, w_hi)):
             if qq > 0:
                 lo, hi = max(lo, (cc - bhi) / qq), min(hi, (cc - blo) / qq)
             elif qq < 0:
@@ -140,7 +152,7 @@ def _backward(d: DCDiscrete, n_max: int, omega_stop: float):
         xs.append(xp)
         us.append(u)
         x = xp
-        if xp[1] >= omega_stop:
+        if xp[1] >= omega_stop * (1.0 - 1e-12):
             break
     return np.array(xs), np.array(us)
 
@@ -150,8 +162,14 @@ def greedy_pieces(p: DCPlant, Ts: float) -> GreedyPieces:
     d = zoh(p, Ts)
     n_max = int(MAX_GREEDY_S / Ts)
     fx, fu = _forward(d, n_max)
-    bx, bu = _backward(d, n_max, omega_stop=1.02 * fx[-1, 1] + 1e-9)
-    return GreedyPieces(d=d, fx=fx, fu=fu, bx=bx, bu=bu, cruise=fx[-1, :2].copy())
+    bx, bu = _backward(d, n_max, omega_stop=min(1.02 * fx[-1, 1] + 1e-9, p.omega_cap_rad_s))
+    window = WINDOW
+    if math.isfinite(p.alpha_cap_rad_s2):
+        # braking at exactly the configured acceleration, built backwards from rest, rings up
+        # (the current that holds ω on the ramp oscillates, growing backwards) and stops after a
+        # few steps: the window then covers the whole braking ramp from top speed
+        window += int(math.ceil(fx[-1, 1] / (p.alpha_cap_rad_s2 * Ts)))
+    return GreedyPieces(d=d, fx=fx, fu=fu, bx=bx, bu=bu, cruise=fx[-1, :2].copy(), window=window)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,9 +191,93 @@ def _window_matrix(p: DCPlant, Ts: float, W: int):
     lb = np.empty(nxv + W)
     ub = np.empty(nxv + W)
     lb[:nxv].reshape(-1, 3)[:] = [-p.I_max_a, 0.0, -np.inf]
-    ub[:nxv].reshape(-1, 3)[:] = [p.I_max_a, np.inf, np.inf]
+    ub[:nxv].reshape(-1, 3)[:] = [p.I_max_a, p.omega_cap_rad_s, np.inf]
     lb[nxv:], ub[nxv:] = -p.V_max_v, p.V_max_v
-    return A, lb, ub
+    return A, lb, ub, accel_rows(p, Ts, W, 3 * W + W, -3)
+
+
+def accel_rows(p: DCPlant, Ts: float, n_steps: int, n_vars: int, first: int):
+    """``(A_ub, d)``: the configured acceleration limit as rows ``A_ub z ≤ b`` over variables whose
+    speeds are ``z[first + 1 + 3 j]`` for the states j = 0..n_steps (state 0 is ``first``'s; with
+    ``first = -3`` it is fixed outside the vector: its speed enters ``b`` through ``d``, which
+    holds each row's coefficient on it). None when no acceleration limit is configured."""
+    if not math.isfinite(p.alpha_cap_rad_s2):
+        return None
+    rows = np.arange(n_steps)
+    col_next = first + 1 + 3 * (rows + 1)
+    col_prev = first + 1 + 3 * rows
+    D = sp.csr_matrix((np.ones(n_steps), (rows, col_next)), shape=(n_steps, n_vars))
+    inside = col_prev >= 0
+    D = D - sp.csr_matrix((np.ones(inside.sum()), (rows[inside], col_prev[inside])),
+                          shape=(n_steps, n_vars))
+    d = np.where(inside, 0.0, -1.0)          # ω_0's coefficient, when ω_0 is fixed outside
+    return sp.vstack([D, -D]).tocsr(), np.concatenate([d, -d])
+
+
+class _WindowModel:
+    """The window LP of one (plant, Ts, W) built once in HiGHS: between calls only the right-hand
+    side (the start and end states) and θ_W's bound change (1-2 ms a solve against 5 ms through
+    ``scipy.optimize.linprog``, which rebuilds and checks the model every time)."""
+
+    def __init__(self, p: DCPlant, Ts: float, W: int):
+        import highspy
+        A, lb, ub, acc = _window_matrix(p, Ts, W)
+        self.n_eq = A.shape[0]
+        rows = A if acc is None else sp.vstack([A, acc[0]]).tocsc()
+        inf = highspy.kHighsInf
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = rows.shape[1], rows.shape[0]
+        c = np.zeros(rows.shape[1])
+        c[3 * W - 1] = -1.0
+        lp.col_cost_ = c
+        lp.col_lower_ = np.where(np.isfinite(lb), lb, -inf)
+        lp.col_upper_ = np.where(np.isfinite(ub), ub, inf)
+        lp.row_lower_ = np.zeros(rows.shape[0])
+        lp.row_upper_ = np.zeros(rows.shape[0])
+        if acc is not None:
+            lp.row_lower_[self.n_eq:] = -inf
+        rows = rows.tocsc()
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = rows.indptr
+        lp.a_matrix_.index_ = rows.indices
+        lp.a_matrix_.value_ = rows.data
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        self.h.setOptionValue("presolve", "off")   # a small LP: presolve costs more than it saves
+        self.h.passModel(lp)
+        self.optimal = highspy.HighsModelStatus.kOptimal
+        self.theta_col = 3 * W - 1
+        self.theta_ub = float(lp.col_upper_[self.theta_col])
+        self.acc = acc
+        self.rows_eq = np.arange(self.n_eq, dtype=np.int32)
+        self.rows_ub = np.arange(self.n_eq, rows.shape[0], dtype=np.int32)
+        self.lock = threading.Lock()
+
+    def solve(self, b_eq: np.ndarray, b_ub: "np.ndarray | None", theta_cap: float):
+        """The LP's solution vector, or None when it is not optimal (infeasible)."""
+        with self.lock:
+            h = self.h
+            h.changeRowsBounds(self.n_eq, self.rows_eq, b_eq, b_eq)
+            if b_ub is not None:
+                h.changeRowsBounds(len(b_ub), self.rows_ub, np.full(len(b_ub), -np.inf), b_ub)
+            h.changeColBounds(self.theta_col, -np.inf,
+                              min(theta_cap, self.theta_ub) if np.isfinite(theta_cap)
+                              else self.theta_ub)
+            # from the same start every time: the optimal inputs of this LP are not unique, and a
+            # start from the last call's basis would make the move depend on the calls before
+            h.clearSolver()
+            h.run()
+            if h.getModelStatus() != self.optimal:
+                return None
+            return np.array(h.getSolution().col_value)
+
+
+@lru_cache(maxsize=64)
+def _window_model(p: DCPlant, Ts: float, W: int) -> "_WindowModel | None":
+    try:
+        return _WindowModel(p, Ts, W)
+    except ImportError:                    # pragma: no cover - highspy is a dependency
+        return None
 
 
 def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: int,
@@ -183,30 +285,44 @@ def _window_lp(p: DCPlant, Ts: float, x0: np.ndarray, x_end_iw: np.ndarray, W: i
     """max θ_W (≤ theta_cap) over W steps from x0 to (i, ω) = x_end_iw. Returns (θ_W, X (W+1,3),
     U (W,)) or None when infeasible."""
     d = zoh(p, Ts)
-    A, lb, ub = _window_matrix(p, Ts, W)
+    A, lb, ub, acc = _window_matrix(p, Ts, W)
     nxv = 3 * W
     b = np.empty(nxv + 2)
     b[:nxv] = np.tile(d.ed, W)
     b[:3] += d.Ad @ x0
     b[nxv:] = x_end_iw
-    c = np.zeros(nxv + W)
-    c[nxv - 1] = -1.0
-    ub = ub.copy()
-    if np.isfinite(theta_cap):
-        ub[nxv - 1] = theta_cap
-    res = linprog(c, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]), method="highs")
-    if res.status != 0:
-        return None
-    z = res.x
+    A_ub = b_ub = None
+    if acc is not None:                  # |ω_{k+1} − ω_k| ≤ α_cap Ts, ω_0 = x0's
+        A_ub, coef = acc
+        b_ub = p.alpha_cap_rad_s2 * Ts - coef * x0[1]
+    model = _window_model(p, float(Ts), W) if W <= 2 * WINDOW else None
+    if model is not None:
+        z = model.solve(b, b_ub, theta_cap)
+        if z is None:
+            return None
+    else:
+        c = np.zeros(nxv + W)
+        c[nxv - 1] = -1.0
+        ub = ub.copy()
+        if np.isfinite(theta_cap):
+            ub[nxv - 1] = theta_cap
+        # a long window (the braking ramp of a configured acceleration) is a degenerate LP on
+        # which the interior point is 4x faster than the simplex (0.4 s against 1.7 s, 1048 steps)
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A, b_eq=b, bounds=np.column_stack([lb, ub]),
+                      method="highs-ipm" if W > 2 * WINDOW else "highs")
+        if res.status != 0:
+            return None
+        z = res.x
     Xw = np.vstack([x0, z[:nxv].reshape(-1, 3)])
     return float(Xw[-1, 2]), Xw, z[nxv:]
 
 
-def _split(g: GreedyPieces, N: int) -> "tuple[int, int, int]":
+def _split(g: GreedyPieces, N: int, window: "int | None" = None) -> "tuple[int, int, int]":
     """(a0, W, b0): greedy steps before the window, window length, greedy steps after it."""
     nb = len(g.bx) - 1
-    W = min(WINDOW, N)
-    if N <= WINDOW + 2:
+    window = g.window if window is None else window
+    W = min(window, N)
+    if N <= window + 2:
         return 0, N, 0
     a = np.arange(N + 1)
     b = N - a
@@ -241,9 +357,13 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
 
     For a given N the crossing a_c = min{a : ω_fwd(a) ≥ ω_back(N − a)} is found by bisection (the
     difference grows with a), and the joined distance grows with N: bisection again."""
-    nb = len(g.bx) - 1
-    nf = len(g.fx) - 1
     fx, bx = g.fx, g.bx
+    if g.window > WINDOW:
+        # the backward piece stopped early (a configured acceleration): brake as the forward
+        # piece accelerates, both at that acceleration
+        bx = fx * np.array([1.0, 1.0, -1.0])
+    nb = len(bx) - 1
+    nf = len(fx) - 1
     step = fx[nf, 2] - fx[nf - 1, 2] if nf >= 1 else 0.0
 
     def wf(a):
@@ -271,7 +391,7 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
     lo, hi = 1, 64
     while d0(hi) < X:
         lo, hi = hi, hi * 2
-        if hi > 1e8:
+        if hi > 1e15:
             raise RuntimeError(f"no OT estimate for {X:.6g} rad: the greedy pieces never meet")
     while lo < hi:
         mid = (lo + hi) // 2
@@ -282,30 +402,50 @@ def _estimate_steps(g: GreedyPieces, X: float) -> int:
     return lo
 
 
-def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    """Cheap estimate of ``min_steps`` (the greedy pieces joined at their speed crossing, no LP);
-    ``planner.rapid`` uses it to pick the axes worth an exact search."""
-    p, _ = oriented_plant(axis, distance_rad)
-    X = abs(distance_rad)
+def estimate_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
+    """Cheap estimate of the OT horizon of a forward move over X rad (the greedy pieces joined at
+    their speed crossing, no LP)."""
     return 0 if X <= 0.0 else _estimate_steps(greedy_pieces(p, float(Ts)), X)
 
 
-def _capped(p: DCPlant, Ts: float, X: float, N: int):
-    """The window LP for exactly X in N steps: (states, inputs) or None if N is too short."""
+def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
+    """Cheap estimate of ``min_steps``; ``planner.rapid`` uses it to pick the axes worth an exact
+    search."""
+    p, _ = oriented_plant(axis, distance_rad)
+    return estimate_steps_plant(p, Ts, abs(distance_rad))
+
+
+def _capped(p: DCPlant, Ts: float, X: float, N: int, window: "int | None" = None):
+    """The window LP for exactly X in N steps: (states, inputs) or None if N is too short, or if
+    X lies below what the window can shed from the family's farthest reach."""
     g = greedy_pieces(p, float(Ts))
     if N <= 0:
         return None
-    a0, W, b0 = _split(g, N)
+    a0, W, b0 = _split(g, N, window)
     target = X + g.bx[b0, 2]
     out = _window_lp(p, Ts, g.fwd(a0), g.bx[b0, :2], W, theta_cap=target)
     if out is None or out[0] < target - 1e-9 * max(X, 1.0):
-        if out is not None:
+        if out is not None and window in (None, g.window):
             g.memo.setdefault(N, out[0] - g.bx[b0, 2])
         return None
     _, Xw, Uw = out
     U = np.concatenate([g.fwd_u(a0), Uw, g.bu[:b0][::-1]])
     S = simulate(g.d, U, rest_state(p))       # one consistent trajectory through the ZOH model
     return S, U
+
+
+def _reaching(p: DCPlant, Ts: float, X: float, N: int):
+    """A move over exactly X in N steps when the family reaches at least X in N: the window LP,
+    widened until it can shed the difference (the farthest reach grows by about a step of top
+    speed per step of N, more than a short window can shed when the braking is weak — a
+    downward move with gravity — so the capped LP at the fewest N can need a wider window; at
+    W = N it is the LP over the whole horizon, whose reachable distances are an interval)."""
+    W = greedy_pieces(p, float(Ts)).window
+    while True:
+        sol = _capped(p, Ts, X, N, W)
+        if sol is not None or W >= N:
+            return sol
+        W = min(2 * W, N)
 
 
 @lru_cache(maxsize=256)
@@ -320,36 +460,49 @@ def _ot_search(p: DCPlant, Ts: float, X: float):
     sol = _capped(p, Ts, X, N)
     n_est = N
     while sol is None:                       # estimate too short: step up
+        if reach(p, Ts, N) >= X - tol:       # ... or X is in reach, but not for this window
+            sol = _reaching(p, Ts, X, N)
+            break
         N += 1
-        if N > n_est + 2 * WINDOW + 100:
+        if N > n_est + 2 * g.window + 100:
             raise RuntimeError(f"OT search for {X:.6g} rad found no feasible N near {n_est}")
         sol = _capped(p, Ts, X, N)
     while N > 1 and reach(p, Ts, N - 1) >= X - tol:    # estimate too long: step down
         N -= 1
-        sol = _capped(p, Ts, X, N)
-        if sol is None:                      # reach said yes but the capped LP no: keep N+1
-            N += 1
-            sol = _capped(p, Ts, X, N)
-            break
+        sol = _reaching(p, Ts, X, N)
+    if sol is None:
+        raise RuntimeError(f"OT search for {X:.6g} rad: {N} steps reach it, yet no move of "
+                           f"exactly that length was found")
     S, U = sol
     S.setflags(write=False)
     U.setflags(write=False)
     return N, S, U
 
 
-def _min_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
-    return _ot_search(p, float(Ts), round(float(X), 12))[0]
+def ot_search(p: DCPlant, Ts: float, X: float):
+    """(N, states (N+1,3), inputs (N,)) of the OT move forward over X rad (cached, read-only)."""
+    return _ot_search(p, float(Ts), round(float(X), 12))
+
+
+def clear_cache() -> None:
+    """Forget the cached OT moves (the greedy pieces per plant stay)."""
+    _ot_search.cache_clear()
+
+
+def min_steps_plant(p: DCPlant, Ts: float, X: float) -> int:
+    """OT horizon of a forward move over X rad."""
+    return ot_search(p, Ts, X)[0]
 
 
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     """OT horizon: the smallest N in which the axis goes rest to rest over ``distance_rad``."""
     p, _ = oriented_plant(axis, distance_rad)
-    return _min_steps_plant(p, Ts, abs(distance_rad))
+    return min_steps_plant(p, Ts, abs(distance_rad))
 
 
 def ot_states(p: DCPlant, Ts: float, X: float, N: int):
     """States (N+1,3) and inputs (N,) of a forward move over X in N steps (N >= min_steps)."""
-    n_min, S, U = _ot_search(p, float(Ts), round(float(X), 12))
+    n_min, S, U = ot_search(p, Ts, X)
     if N == n_min:
         return S.copy(), U.copy()
     sol = _capped(p, Ts, X, N)
@@ -360,10 +513,9 @@ def ot_states(p: DCPlant, Ts: float, X: float, N: int):
 
 def solve_ot(axis: Axis, distance_rad: float, Ts: float):
     """OT move of ``axis`` over ``distance_rad`` (signed shaft rad): AxisSolution, angles from 0."""
-    from planner.plan import AxisSolution
     t0 = time.perf_counter()
     p, sgn = oriented_plant(axis, distance_rad)
-    N, S, U = _ot_search(p, float(Ts), round(abs(float(distance_rad)), 12))
+    N, S, U = ot_search(p, Ts, abs(float(distance_rad)))
     S, U = S * sgn, U * sgn
     traj = make_trajectory(axis, S, U, Ts)
     return AxisSolution(role="OT", n_steps=N, trajectory=traj,
@@ -386,11 +538,17 @@ def reach_lp(p: DCPlant, Ts: float, N: int) -> float:
     lb = np.empty(n)
     ub = np.empty(n)
     lb[:nx].reshape(-1, 3)[:] = [-p.I_max_a, 0.0, -np.inf]
-    ub[:nx].reshape(-1, 3)[:] = [p.I_max_a, np.inf, np.inf]
+    ub[:nx].reshape(-1, 3)[:] = [p.I_max_a, p.omega_cap_rad_s, np.inf]
     lb[nx:], ub[nx:] = -p.V_max_v, p.V_max_v
     c = np.zeros(n)
     c[3 * N + 2] = -1.0
-    res = linprog(c, A_eq=Aeq, b_eq=beq, bounds=np.column_stack([lb, ub]), method="highs")
+    A_ub = b_ub = None
+    acc = accel_rows(p, Ts, N, n, 0)
+    if acc is not None:
+        A_ub, coef = acc
+        b_ub = np.full(A_ub.shape[0], p.alpha_cap_rad_s2 * Ts)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=Aeq, b_eq=beq, bounds=np.column_stack([lb, ub]),
+                  method="highs")
     return -res.fun if res.status == 0 else -np.inf
 
 
@@ -404,8 +562,7 @@ def qp_feasible_clarabel(p: DCPlant, Ts: float, N: int, X: float) -> bool:
     """Feasibility of the QP (5.16) by Clarabel (interior point): infeasible only when Clarabel
     certifies it (status PrimalInfeasible). Near the boundary it sometimes stops with
     InsufficientProgress on a feasible N; counting only certificates keeps the test monotone in N."""
-    from planner.dc_oe import _clarabel_states
-    return _clarabel_states(p, float(Ts), X, int(N), want_status=True) != "PrimalInfeasible"
+    return clarabel_states(p, float(Ts), X, int(N), want_status=True) != "PrimalInfeasible"
 
 
 def default_feasibility():

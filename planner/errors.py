@@ -46,6 +46,8 @@ class Reason(str, enum.Enum):
     VOLTAGE_LIMIT = "voltage_limit"
     NOT_MONOTONE = "not_monotone"
     SLOWER_THAN_G00 = "slower_than_g00"
+    AXIS_LIMIT = "axis_limit"
+    TOO_LONG = "too_long"
     GRID_TOO_COARSE = "grid_too_coarse"
     NO_SAVING = "no_saving"
     REJECTED = "rejected"
@@ -81,6 +83,8 @@ _TEXTS = {
     Reason.VOLTAGE_LIMIT: _ReasonText("plan exceeds the voltage limit", "{v} V > {l} V"),
     Reason.NOT_MONOTONE: _ReasonText("plan leaves the box of the end points", "reverses by {v} mm"),
     Reason.SLOWER_THAN_G00: _ReasonText("plan slower than G00", "by {v} ms"),
+    Reason.AXIS_LIMIT: _ReasonText("plan exceeds a configured axis speed or acceleration"),
+    Reason.TOO_LONG: _ReasonText("rapid longer than a replanned rapid may take"),
     Reason.GRID_TOO_COARSE: _ReasonText("move too long for the PMSM planner's grid"),
     Reason.NO_SAVING: _ReasonText("plan saves no energy (axis + stand-by + spindle)",
                                   "{v} J more than G00"),
