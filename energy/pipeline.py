@@ -38,6 +38,7 @@ import pandas as pd
 from energy.accounts import VERSIONS, AccountsBuilder, axis_account, reason_group, summarize
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
+from planner.inverse_dynamics import standing_still
 from planner.machine import Axis, Machine
 from planner.plan import PlannedSegment
 
@@ -250,13 +251,15 @@ class _Run:
                 continue
             simulated.append(True)
             n_samples = max((tr.samples for tr in trajs.values()), default=0)
-            if n_samples == 0:
+            still = n_samples == 0          # a duration without motion: a stand-still
+            if still:
                 n_samples = int(round(duration / dt)) + 1
             for name, axis in machine.axes.items():
                 ref = trajs.get(name)
                 if ref is None:
                     pos = last.get(name, _start_mm(ps.segment, name))
-                    ref = standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis))
+                    ref = (standing_still(axis, dt, pos, n_samples - 1) if still else
+                           standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
                 if ref.samples:
                     last[name] = float(ref.position_mm[-1])
                 refs[name].append(ref)

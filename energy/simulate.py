@@ -46,7 +46,7 @@ import numpy as np
 from energy import kernels, reference_loop
 from energy.discretise import dc_step
 from planner.machine import Axis
-from planner.trajectory import AxisTrajectory
+from planner.trajectory import AxisTrajectory, StandingTrajectory
 
 #: Largest |eigenvalue|·step of one RK4 substep of the PMSM plant: RK4's local error on a mode of
 #: rate r over a step h is ~(r·h)^5/120, i.e. < 1e-7 relative at 0.1 (stability ends at 2.8).
@@ -214,13 +214,38 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     of the time when segments are short. The simulated arrays are views into shared buffers."""
     if engine not in ("kernel", "python"):
         raise ValueError(f"engine must be 'kernel' or 'python', not {engine!r}")
-    plant = plant_axis or axis
-    options = controller or _DEFAULT_OPTIONS
     nonempty = [r for r in refs if r.samples]
     if state is None:
         st = AxisState.at_rest(axis, nonempty[0]) if nonempty else AxisState()
     else:
         st = state.copy()
+    args = dict(dt_s=dt_s, plant_axis=plant_axis, noise=noise, controller=controller, engine=engine)
+    out: "list[SimulatedAxis]" = []
+    run: "list[AxisTrajectory]" = []
+    for ref in refs:
+        if isinstance(ref, StandingTrajectory):
+            if run:
+                sims, st = _simulate_sampled(axis, run, st, **args)
+                out.extend(sims)
+                run = []
+            sim, st = _simulate_standstill(axis, ref, st, **args)
+            out.append(sim)
+        else:
+            run.append(ref)
+    if run or not out:
+        sims, st = _simulate_sampled(axis, run, st, **args)
+        out.extend(sims)
+    return out, st
+
+
+def _simulate_sampled(axis: Axis, refs: "list[AxisTrajectory]", st: AxisState, *, dt_s: float,
+                      plant_axis: "Axis | None", noise: "CurrentNoise | None",
+                      controller: "ControllerOptions | None", engine: str
+                      ) -> "tuple[list[SimulatedAxis], AxisState]":
+    """:func:`simulate_axis_batch` over sampled references only; ``st`` is updated in place."""
+    plant = plant_axis or axis
+    options = controller or _DEFAULT_OPTIONS
+    nonempty = [r for r in refs if r.samples]
     if not nonempty:
         empty = np.zeros(0)
         return [SimulatedAxis(axis.name, empty, empty, empty, empty, empty, empty, empty)
@@ -327,6 +352,109 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
             half_L * (sq1s[j] - sq0s[j]), t[6] * dt_s, t[8], t[7], t[9], t[10]))
         j += 1
     return out, st
+
+
+#: A stand-still is simulated sample by sample, in chunks of STANDSTILL_CHUNK steps, only until the
+#: closed loop has settled (the transient the previous move left); the rest is the settled state's
+#: energy per step times the steps left. The samples of the first STANDSTILL_KEEP steps are kept for
+#: the log and the plots, beyond that only the totals (memory does not grow with the duration).
+STANDSTILL_CHUNK = 4096
+STANDSTILL_KEEP = 100_000
+#: Settled: one more control period changes no state variable (currents, speed, angle, integrators)
+#: by more than this, relative to 1 + |value| — round-off, so the extrapolated tail is the sampled
+#: one to round-off (``tests/test_simulate_standstill.py``).
+SETTLED_TOL = 1e-13
+
+_STATE_FIELDS = ("current_a", "omega_rad_s", "theta_rad", "integrator_v", "current_d_a",
+                 "integrator_d_v")
+_SUMMED = ("input_energy_j", "input_energy_noregen_j", "copper_loss_j", "friction_loss_j",
+           "static_work_j", "mech_work_j")
+_ARRAYS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "power_w", "current_d_a",
+           "voltage_d_v")
+
+
+def _settled(before: AxisState, after: AxisState) -> bool:
+    for name in _STATE_FIELDS:
+        a, b = getattr(before, name), getattr(after, name)
+        if abs(b - a) > SETTLED_TOL * (1.0 + abs(b)):
+            return False
+    return True
+
+
+def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, dt_s: float,
+                         **args) -> "tuple[SimulatedAxis, AxisState]":
+    """One stand-still (no commanded motion for ``ref.n_steps`` steps) from ``st``: sampled until the
+    loop settles, then in closed form. The result holds the samples of the settling (at most
+    STANDSTILL_KEEP steps) and the segment's end point; its totals are those of the whole
+    duration. With current noise there is no rest state: it is simulated in chunks throughout."""
+    noise = args.get("noise")
+    noisy = noise is not None and noise.std_a > 0.0
+    n = ref.n_steps
+    chunk = ref.steps(min(STANDSTILL_CHUNK, n)).sampled()
+    probe = ref.steps(1).sampled()
+    kept: "list[tuple[int, SimulatedAxis]]" = []     # (first step, chunk) of the kept samples
+    sums = dict.fromkeys(_SUMMED, 0.0)
+    kinetic = magnetic = saturated = 0.0
+    max_error = peak_i = peak_v = 0.0
+    last: "SimulatedAxis | None" = None
+    done = 0
+
+    def account(sim: SimulatedAxis, first_step: int, times: int = 1) -> None:
+        nonlocal kinetic, magnetic, saturated, max_error, peak_i, peak_v, last
+        for name in _SUMMED:
+            sums[name] += times * getattr(sim, name)
+        if times == 1:                         # the settled steps change neither (to round-off)
+            kinetic += sim.kinetic_change_j
+            magnetic += sim.magnetic_change_j
+        saturated += times * sim.saturated_s
+        max_error = max(max_error, sim.max_error_mm)
+        peak_i, peak_v = max(peak_i, sim.peak_current_a), max(peak_v, sim.peak_voltage_v)
+        if first_step < STANDSTILL_KEEP:
+            kept.append((first_step, sim))
+        last = sim
+
+    while done < n:
+        m = min(STANDSTILL_CHUNK, n - done)
+        (sim,), st = _simulate_sampled(axis, [chunk if m == chunk.samples - 1
+                                              else ref.steps(m).sampled()], st, dt_s=dt_s, **args)
+        account(sim, done)
+        done += m
+        if noisy or done >= n:
+            continue
+        before = st.copy()
+        (sim,), st = _simulate_sampled(axis, [probe], st, dt_s=dt_s, **args)
+        account(sim, done)
+        done += 1
+        if _settled(before, st) and done < n:
+            account(sim, STANDSTILL_KEEP, times=n - done)   # the settled steps left, per step
+            done = n
+    assert last is not None
+    parts = {name: [] for name in _ARRAYS}
+    times, energy = [], []
+    e0 = 0.0
+    for j, (first_step, sim) in enumerate(kept):
+        lo = 0 if j == 0 else 1                # a chunk's first sample is the previous one's last
+        times.append((first_step + np.arange(lo, sim.samples)) * dt_s)
+        energy.append(e0 + sim.energy_j[lo:])
+        e0 += float(sim.energy_j[-1])
+        for name in _ARRAYS:
+            arr = getattr(sim, name)
+            if arr is not None:
+                parts[name].append(arr[lo:])
+    kept_steps = kept[-1][0] + kept[-1][1].samples - 1
+    if kept_steps < n:                         # the end point of what was not kept
+        times.append(np.array([n * dt_s]))
+        energy.append(np.array([sums["input_energy_j"]]))
+        for name in _ARRAYS:
+            arr = getattr(last, name)
+            if arr is not None:
+                parts[name].append(arr[-1:])
+    cat = {name: (np.concatenate(p) if p else None) for name, p in parts.items()}
+    return SimulatedAxis(
+        axis.name, np.concatenate(times), cat["position_mm"], cat["speed_mm_s"], cat["current_a"],
+        cat["voltage_v"], cat["power_w"], np.concatenate(energy), cat["current_d_a"],
+        cat["voltage_d_v"], *(sums[name] for name in _SUMMED),
+        kinetic, magnetic, saturated, last.final_error_mm, max_error, peak_i, peak_v), st
 
 
 def standing_trajectory(axis: Axis, position_mm: float, n_samples: int, dt_s: float,

@@ -35,7 +35,8 @@ import numpy as np
 
 from gcode.motion import AXES, PLANE_AXES, Arc, Dwell, Feed, Rapid, ToolChange
 from planner.errors import MachineError
-from planner.inverse_dynamics import axis_trajectories, standing_trajectory, torque_constant_n_m_a
+from planner.inverse_dynamics import (axis_trajectories, standing_still, standing_trajectory,
+                                      torque_constant_n_m_a)
 from planner.machine import Axis, Machine
 from planner.trajectory import AxisTrajectory
 
@@ -325,8 +326,8 @@ def _standing(machine: Machine, position, duration_s: float) -> "tuple[float, di
     if n == 0:
         return 0.0, {}
     pose = dict(zip(AXES, position))
-    return n * machine.sample_time_s, {name: standing_trajectory(axis, machine.sample_time_s,
-                                                                 pose[name], n)
+    # held by constants, not samples: the simulator treats a stand-still in closed form
+    return n * machine.sample_time_s, {name: standing_still(axis, machine.sample_time_s, pose[name], n)
                                        for name, axis in machine.axes.items()}
 
 

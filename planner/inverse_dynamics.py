@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.machine import Axis
-from planner.trajectory import AxisTrajectory
+from planner.trajectory import AxisTrajectory, StandingTrajectory
 
 
 def torque_constant_n_m_a(axis: Axis) -> float:
@@ -136,6 +136,14 @@ def axis_trajectory(axis: Axis, Ts: float, theta_rad: np.ndarray,
     pos_mm = theta * (axis.mm_per_rev / (2.0 * math.pi)) if position_mm is None else position_mm
     return axis_trajectories([axis], Ts, theta[None, :], omega[None, :], alpha[None, :],
                              np.asarray(pos_mm, dtype=float)[None, :])[0]
+
+
+def standing_still(axis: Axis, Ts: float, position_mm: float, n_steps: int) -> StandingTrajectory:
+    """The same reference as :func:`standing_trajectory`, held by its constants (no samples): what a
+    dwell or a tool change gives the simulator, which treats it in closed form."""
+    i_hold = axis.gravity_torque_n_m / torque_constant_n_m_a(axis)
+    return StandingTrajectory(Ts, n_steps, position_mm * axis.rad_per_mm, float(position_mm), i_hold,
+                              axis.motor.R_ohm * i_hold, pmsm=axis.motor.kind == "pmsm")
 
 
 def standing_trajectory(axis: Axis, Ts: float, position_mm: float, n_steps: int) -> AxisTrajectory:

@@ -47,3 +47,88 @@ class AxisTrajectory:
     @property
     def samples(self) -> int:
         return len(self.t_s)
+
+
+@dataclass(frozen=True, slots=True)
+class StandingTrajectory:
+    """An axis standing still for ``n_steps`` steps of ``Ts_s`` (a dwell, a tool change), held by
+    its constants rather than by samples: a ten-hour dwell at 10 kHz would be 360 M samples per
+    array. The simulator treats it in closed form (``energy.simulate``); the array attributes of
+    :class:`AxisTrajectory` are there for anyone who wants them, built on access (the constant
+    ones as zero-stride read-only views, so only ``t_s`` costs memory)."""
+    Ts_s: float
+    n_steps: int
+    hold_theta_rad: float          # motor shaft angle held, rad
+    hold_position_mm: float        # axis position held, mm (deg for rotary axes)
+    hold_current_a: float          # armature / q-axis current held (against gravity), A
+    hold_voltage_v: float          # armature / q-axis voltage at rest (R·i), V
+    pmsm: bool = False             # d-axis arrays present (zeros), as for a PMSM AxisTrajectory
+
+    @property
+    def samples(self) -> int:
+        return self.n_steps + 1
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_steps * self.Ts_s
+
+    def _const(self, value: float) -> np.ndarray:
+        return np.broadcast_to(np.float64(value), (self.samples,))
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return np.arange(self.samples, dtype=float) * self.Ts_s
+
+    @property
+    def theta_rad(self) -> np.ndarray:
+        return self._const(self.hold_theta_rad)
+
+    @property
+    def omega_rad_s(self) -> np.ndarray:
+        return self._const(0.0)
+
+    @property
+    def alpha_rad_s2(self) -> np.ndarray:
+        return self._const(0.0)
+
+    @property
+    def current_a(self) -> np.ndarray:
+        return self._const(self.hold_current_a)
+
+    @property
+    def voltage_v(self) -> np.ndarray:
+        return self._const(self.hold_voltage_v)
+
+    @property
+    def position_mm(self) -> np.ndarray:
+        return self._const(self.hold_position_mm)
+
+    @property
+    def speed_mm_s(self) -> np.ndarray:
+        return self._const(0.0)
+
+    @property
+    def speed(self) -> np.ndarray:
+        return self.speed_mm_s
+
+    @property
+    def current_d_a(self) -> "np.ndarray | None":
+        return self._const(0.0) if self.pmsm else None
+
+    @property
+    def voltage_d_v(self) -> "np.ndarray | None":
+        return self._const(0.0) if self.pmsm else None
+
+    def steps(self, n_steps: int) -> "StandingTrajectory":
+        """The same stand-still over ``n_steps`` steps (a chunk of it)."""
+        return StandingTrajectory(self.Ts_s, n_steps, self.hold_theta_rad, self.hold_position_mm,
+                                  self.hold_current_a, self.hold_voltage_v, self.pmsm)
+
+    def sampled(self) -> AxisTrajectory:
+        """The same reference as an :class:`AxisTrajectory` of ``samples`` samples (owning arrays)."""
+        d = np.zeros(self.samples) if self.pmsm else None
+        return AxisTrajectory(self.t_s, np.array(self.theta_rad), np.zeros(self.samples),
+                              np.zeros(self.samples), np.array(self.current_a),
+                              np.array(self.voltage_v), np.array(self.position_mm),
+                              np.zeros(self.samples), current_d_a=d,
+                              voltage_d_v=None if d is None else d.copy())
