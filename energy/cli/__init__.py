@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from pathlib import Path
 
@@ -22,6 +23,16 @@ COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
 
 class UsageError(Exception):
     """A command-line mistake found after argparse (a refused output path, conflicting options)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (schedulers, CI, ``timeout``), raised where the program is, so every output's
+    clean-up runs as for Ctrl-C: temporaries removed, nothing half-written left."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)      # a second one must not cut the clean-up
+    raise Terminated()
 
 
 #: ``--dialect`` choices of every command: ``auto`` (guessed from the program) and the names
@@ -70,6 +81,17 @@ def main(argv: "list[str] | None" = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:              # not the main thread (an embedding program): its own handling
+        return _run(args)
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args) -> int:
+    try:
         return int(args.func(args) or 0)
     except (GCodeError, MachineError, UsageError) as exc:
         if args.debug:
@@ -81,6 +103,9 @@ def main(argv: "list[str] | None" = None) -> int:
             raise
         print(f"offcut: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("offcut: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("offcut: interrupted", file=sys.stderr)
         return 130
