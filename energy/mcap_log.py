@@ -1,32 +1,40 @@
 """The MCAP log of an audit: simulated drive states, the segments, and the tool path in 3D.
 
-``McapLogger(path, rate_hz=1000)`` is handed to ``energy.pipeline.audit(..., on_segment=logger.
-on_segment)``; ``close(summary)`` finishes the file. Written with the ``mcap`` package, JSON
-messages with JSON Schemas, **log time = simulated machine time** (ns from the program start of that
-version), so the original and the replanned program can be scrubbed side by side in Foxglove.
+``McapLogger(path)`` is handed to ``energy.pipeline.audit(..., on_segment=logger.on_segment)``;
+``close(summary)`` finishes the file. **Log time = simulated machine time** (ns from the program
+start of that version), so the original and the replanned program can be scrubbed side by side in
+Foxglove.
+
+What is logged at which rate: the replanned rapids, in both versions (the plan and the G00 it
+replaces), at the full control rate, every sample; everything else decimated to ``rate_hz``
+(default DEFAULT_RATE_HZ) on the machine-time grid; ``rate_hz=None`` (``--log-rate full``) logs
+every sample of everything. The last sample of the program is always written (the final
+cumulative energy is exact). A stand-still (dwell, tool change) comes from the simulator as its
+settling samples and its end point, and is logged so. The rule applies to every time-series
+channel, the tool spheres included.
 
 Channels
-- ``/original/<axis>``, ``/replanned/<axis>`` (schema ``offcut.AxisState``): position (mm or deg),
-  speed, current(s), voltage(s), electrical power and the cumulative input energy of that axis since
-  the program start, decimated to ``rate_hz`` on the machine-time grid (the last sample of the
-  program is always written, so the final cumulative energy is exact).
-- ``/segments`` (``offcut.Segment``): one message per segment at its original start time: line,
-  source text, kind, rapid class, roles, time and energy before/after, whether it was replanned
-  and why not.
-- ``/toolpath`` (``foxglove.SceneUpdate``): the tool path of both versions as line strips (in metres,
-  Foxglove's unit; original rapids red, replanned rapids green, cutting moves blue), at log time 0 so
-  Foxglove's 3D panel shows it for the whole recording.
-- ``/original/tool``, ``/replanned/tool`` (``foxglove.SceneUpdate``): the tool as a 4 mm sphere at
-  50 Hz, so the 3D panel shows where each version's tool is at the playhead.
-- ``/summary`` (``offcut.Summary``): the audit summary (``AuditResult.summary``) once at the end.
+- ``/original/<axis>``, ``/replanned/<axis>`` (protobuf ``offcut.AxisState``): machine time, segment
+  and line, position (mm or deg), speed, current(s), voltage(s), electrical power and the cumulative
+  input energy of that axis since the program start.
+- ``/original/tool``, ``/replanned/tool`` (protobuf ``foxglove.SceneUpdate``): the tool as a 4 mm
+  sphere at the simulated position, at the same times as the axis channels.
+- ``/toolpath`` (protobuf ``foxglove.SceneUpdate``): the tool path of both versions as line strips
+  (in metres, Foxglove's unit; original rapids red, replanned rapids green, cutting moves blue), at
+  log time 0 so Foxglove's 3D panel shows it for the whole recording.
+- ``/segments`` (JSON ``offcut.Segment``): one message per segment at its original start time:
+  line, source text, kind, rapid class, roles, time and energy before/after, whether it was
+  replanned and why not.
+- ``/summary`` (JSON ``offcut.Summary``): the audit summary (``AuditResult.summary``) once at the end.
+
+Encoding, chosen by measurement (``bench/bench_outputs.py``): the time series are protobuf with a
+fixed layout (doubles and fixed32 only, every field present), so a segment's messages are laid out
+as one numpy structured array and written in bulk (``energy.mcap_writer``), not formatted one by
+one: JSON through ``mcap.writer.Writer`` ran at ~30 k messages/s, this at millions; zstd chunks
+shrink the repetitive layout several-fold. Segments and the summary are few and stay JSON.
 
 The file is written under a temporary name beside the target and renamed by ``close``; ``abort``
 (or an exception inside a ``with`` block) removes it.
-
-Cost: one message per axis, version and 1/rate_hz of machine time. Decimation and formatting are
-vectorised per segment; what remains is ``mcap``'s own ``Writer.add_message`` (about 10 us a
-message), so a 3-axis log at 1 kHz costs about 0.1 s per second of machine time
-(``bench/bench_outputs.py``); ``--log-rate`` trades resolution for speed and size.
 """
 
 from __future__ import annotations
@@ -40,35 +48,108 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
+
 
 VERSIONS = ("original", "replanned")
 STATE_FIELDS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "current_d_a", "voltage_d_v",
                 "power_w", "energy_j")
+#: The decimated rate of what is not a replanned rapid, samples per second of machine time.
+DEFAULT_RATE_HZ = 100.0
 #: Tool-path points per second of machine time in the 3D scene (plus every segment's end points);
 #: the scene is a single message, so it is kept far coarser than the state channels.
 SCENE_RATE_HZ = 50.0
 SCENE_MAX_POINTS = 200_000
 
-AXIS_STATE_SCHEMA = {
-    "title": "offcut.AxisState",
-    "description": "Simulated state of one drive axis (closed-loop simulation, machine time).",
-    "type": "object",
-    "properties": {
-        "t_s": {"type": "number", "description": "machine time since program start, s"},
-        "segment": {"type": "integer", "description": "segment index in the program"},
-        "line": {"type": "integer", "description": "source line of the segment"},
-        "position_mm": {"type": "number", "description": "axis position, mm (deg for rotary)"},
-        "speed_mm_s": {"type": "number", "description": "axis speed, mm/s (deg/s)"},
-        "current_a": {"type": "number", "description": "armature / q-axis current, A"},
-        "voltage_v": {"type": "number", "description": "armature / q-axis voltage, V"},
-        "current_d_a": {"type": "number", "description": "PMSM d-axis current, A (0 for DC)"},
-        "voltage_d_v": {"type": "number", "description": "PMSM d-axis voltage, V (0 for DC)"},
-        "power_w": {"type": "number", "description": "electrical input power, W"},
-        "energy_j": {"type": "number",
-                     "description": "cumulative electrical input energy since program start, J"},
-    },
-}
+#: ``offcut.AxisState``: (field name, protobuf type) in field-number order (1, 2, ...). Time and the
+#: cumulative energy are doubles (an hour at 0.1 ms, kJ to the µJ); the drive states are floats, 7
+#: digits being more than a plot shows (they halve the file).
+AXIS_STATE_FIELDS = (("t_s", "double"), ("segment", "fixed32"), ("line", "fixed32"),
+                     ("position_mm", "double"), ("speed_mm_s", "float"), ("current_a", "float"),
+                     ("voltage_v", "float"), ("current_d_a", "float"), ("voltage_d_v", "float"),
+                     ("power_w", "float"), ("energy_j", "double"))
+_WIRE = {"double": (1, "<f8"), "fixed32": (5, "<u4"), "float": (5, "<f4")}  # wire type, layout
+_D_FIELDS = ("current_d_a", "voltage_d_v")
+
+
+def axis_state_layout(pmsm: bool) -> np.ndarray:
+    """One AxisState message as a one-row structured array: each field its one-byte tag and its
+    fixed-size value, tags filled in (a DC axis leaves out the d-axis fields, which read as 0)."""
+    items, tags = [], {}
+    for number, (name, kind) in enumerate(AXIS_STATE_FIELDS, 1):
+        if name in _D_FIELDS and not pmsm:
+            continue
+        items += [(f"tag{number}", "u1"), (name, _WIRE[kind][1])]
+        tags[f"tag{number}"] = (number << 3) | _WIRE[kind][0]
+    row = np.zeros(1, dtype=np.dtype(items))
+    for name, tag in tags.items():
+        row[name] = tag
+    return row
+
+
+def _axis_state_descriptor() -> bytes:
+    """The FileDescriptorSet of ``offcut.AxisState`` (the schema Foxglove decodes it with)."""
+    from google.protobuf import descriptor_pb2
+    fds = descriptor_pb2.FileDescriptorSet()
+    f = fds.file.add(name="offcut/AxisState.proto", package="offcut", syntax="proto3")
+    m = f.message_type.add(name="AxisState")
+    kinds = {"double": descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+             "fixed32": descriptor_pb2.FieldDescriptorProto.TYPE_FIXED32,
+             "float": descriptor_pb2.FieldDescriptorProto.TYPE_FLOAT}
+    for number, (name, kind) in enumerate(AXIS_STATE_FIELDS, 1):
+        m.field.add(name=name, number=number, type=kinds[kind], json_name=name,
+                    label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
+    return fds.SerializeToString()
+
+
+def _file_descriptor_set(message_class) -> bytes:
+    """A generated protobuf class's file and its imports as a FileDescriptorSet."""
+    from google.protobuf import descriptor_pb2
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd) -> None:
+        for dep in fd.dependencies:
+            if dep.name not in seen:
+                seen.add(dep.name)
+                add(dep)
+        fd.CopyToProto(fds.file.add())
+    add(message_class.DESCRIPTOR.file)
+    return fds.SerializeToString()
+
+
+class _SphereTemplate:
+    """``foxglove.SceneUpdate`` messages of one tool sphere that differ only in its position: one
+    message serialised by protobuf with marker coordinates, copied and the three doubles
+    overwritten per message (the layout is fixed: every field of the template is present)."""
+    MARKS = (1234.5678901, 2345.6789012, 3456.7890123)
+
+    def __init__(self, entity_id: str, colour: "dict[str, float]"):
+        from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+        update = SceneUpdate()
+        entity = update.entities.add(frame_id="machine", id=entity_id)
+        sphere = entity.spheres.add()
+        sphere.pose.position.x, sphere.pose.position.y, sphere.pose.position.z = self.MARKS
+        sphere.pose.orientation.w = 1.0
+        sphere.size.x = sphere.size.y = sphere.size.z = 0.004
+        for k, v in colour.items():
+            setattr(sphere.color, k, v)
+        raw = update.SerializeToString()
+        self.template = np.frombuffer(raw, dtype=np.uint8)
+        self.at = []
+        for mark in self.MARKS:
+            where = raw.find(np.float64(mark).tobytes())
+            assert where >= 0 and raw.count(np.float64(mark).tobytes()) == 1
+            self.at.append(where)
+
+    def messages(self, xyz_m: np.ndarray) -> bytes:
+        """One message per row of ``xyz_m`` (k×3, metres), concatenated."""
+        k = len(xyz_m)
+        out = np.tile(self.template, (k, 1))
+        for j, at in enumerate(self.at):
+            out[:, at:at + 8] = np.ascontiguousarray(xyz_m[:, j], dtype="<f8").view(
+                np.uint8).reshape(k, 8)
+        return out.tobytes()
+
 
 SEGMENT_SCHEMA = {
     "title": "offcut.Segment",
@@ -98,90 +179,33 @@ SUMMARY_SCHEMA = {
     "type": "object",
 }
 
-_TIME = {"type": "object", "title": "time",
-         "properties": {"sec": {"type": "integer", "minimum": 0},
-                        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
-_DURATION = {"type": "object", "title": "duration",
-             "properties": {"sec": {"type": "integer"},
-                            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
-_VEC3 = {"title": "foxglove.Vector3", "type": "object",
-         "properties": {k: {"type": "number"} for k in "xyz"}}
-_POINT3 = {"title": "foxglove.Point3", "type": "object",
-           "properties": {k: {"type": "number"} for k in "xyz"}}
-_QUAT = {"title": "foxglove.Quaternion", "type": "object",
-         "properties": {k: {"type": "number"} for k in "xyzw"}}
-_POSE = {"title": "foxglove.Pose", "type": "object",
-         "properties": {"position": _VEC3, "orientation": _QUAT}}
-_COLOR = {"title": "foxglove.Color", "type": "object",
-          "properties": {k: {"type": "number"} for k in "rgba"}}
-_LINE = {
-    "title": "foxglove.LinePrimitive", "type": "object",
-    "properties": {
-        "type": {"title": "foxglove.LineType",
-                 "oneOf": [{"title": "LINE_STRIP", "const": 0}, {"title": "LINE_LOOP", "const": 1},
-                           {"title": "LINE_LIST", "const": 2}]},
-        "pose": _POSE,
-        "thickness": {"type": "number"},
-        "scale_invariant": {"type": "boolean"},
-        "points": {"type": "array", "items": _POINT3},
-        "color": _COLOR,
-        "colors": {"type": "array", "items": _COLOR},
-        "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}},
-    },
-}
-_SPHERE = {"title": "foxglove.SpherePrimitive", "type": "object",
-           "properties": {"pose": _POSE, "size": _VEC3, "color": _COLOR}}
-#: The parts of Foxglove's ``foxglove.SceneUpdate`` JSON Schema (foxglove/schemas,
-#: schemas/jsonschema/SceneUpdate.json) that this log uses; the other primitive arrays are declared
-#: as arrays and always written empty.
-SCENE_UPDATE_SCHEMA = {
-    "title": "foxglove.SceneUpdate",
-    "description": "An update to the entities displayed in a 3D scene",
-    "type": "object",
-    "properties": {
-        "deletions": {"type": "array", "items": {
-            "title": "foxglove.SceneEntityDeletion", "type": "object",
-            "properties": {"timestamp": _TIME, "type": {"type": "integer"},
-                           "id": {"type": "string"}}}},
-        "entities": {"type": "array", "items": {
-            "title": "foxglove.SceneEntity", "type": "object",
-            "properties": {
-                "timestamp": _TIME,
-                "frame_id": {"type": "string"},
-                "id": {"type": "string"},
-                "lifetime": _DURATION,
-                "frame_locked": {"type": "boolean"},
-                "metadata": {"type": "array", "items": {
-                    "title": "foxglove.KeyValuePair", "type": "object",
-                    "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
-                "arrows": {"type": "array"}, "cubes": {"type": "array"},
-                "spheres": {"type": "array", "items": _SPHERE}, "cylinders": {"type": "array"},
-                "lines": {"type": "array", "items": _LINE},
-                "triangles": {"type": "array"}, "texts": {"type": "array"},
-                "models": {"type": "array"},
-            }}},
-    },
-}
-
 _COLORS = {"rapid-original": {"r": 0.9, "g": 0.2, "b": 0.2, "a": 1.0},
            "rapid-replanned": {"r": 0.1, "g": 0.75, "b": 0.3, "a": 1.0},
            "cut": {"r": 0.2, "g": 0.45, "b": 0.95, "a": 1.0}}
 
 
-def _num(x: float) -> str:
-    """A finite float as JSON (NaN/inf become null, which JSON has no number for)."""
-    return repr(float(x)) if math.isfinite(x) else "null"
-
-
 @dataclass(slots=True)
 class _Stream:
-    """Decimation and cumulative-energy bookkeeping of one (version, axis) channel."""
+    """Decimation bookkeeping of one time-series channel (an axis or a tool of one version), and
+    its messages not yet handed to the writer (handed over in batches of BUFFER_BYTES)."""
     channel: int
-    next_m: int = 0                   # index of the next grid point (m / rate_hz)
+    layout: "np.ndarray | None" = None   # AxisState row template of an axis stream
+    next_t_s: float = 0.0             # machine time of the next grid point to serve
     energy_offset_j: float = 0.0
-    last: "str | None" = None         # the last sample not yet written (the program's final one)
-    last_t_ns: int = 0
+    # the segment's last sample, not yet written: written only if it ends the program (the next
+    # segment starts with it); a function building (stamps, payload, size), called only then
+    last: "Callable[[], tuple[np.ndarray, bytes, int]] | None" = None
+    end_written: bool = False         # the previous segment's last sample was written
     count: int = 0
+    stamps: list = field(default_factory=list)
+    payloads: list = field(default_factory=list)
+    size: int = 0                     # payload bytes of one message
+    buffered: int = 0                 # bytes in ``payloads``
+
+
+#: Messages of a stream are handed to the writer once this many bytes are buffered (one bulk call
+#: for many short segments).
+BUFFER_BYTES = 1 << 20
 
 
 @dataclass(slots=True)
@@ -191,55 +215,119 @@ class _Path:
     points: int = 0
 
 
+def _rows(times_s: np.ndarray, stream: _Stream, rate_hz: "float | None") -> np.ndarray:
+    """The samples of a segment to log (indices into ``times_s``, machine time, s), moving the
+    stream on. Decimated: the first sample at or after each grid point m / rate_hz from
+    ``stream.next_t`` on (one pick may serve several grid points of a sparse stand-still); full
+    rate: every sample but the first when the previous segment's last (the same instant) was
+    written. Segments of different rates follow each other on one stream."""
+    n = len(times_s)
+    if rate_hz is None:
+        stream.next_t_s = float(times_s[-1]) + 1e-9
+        return np.arange(1 if stream.end_written else 0, n)
+    first = math.ceil(stream.next_t_s * rate_hz - 1e-9)      # the first grid point not served
+    grid = np.floor(times_s * rate_hz + 1e-9).astype(np.int64)
+    prev = np.empty(n, dtype=np.int64)
+    prev[0] = first - 1
+    prev[1:] = grid[:-1]
+    rows = np.flatnonzero((grid >= first) & (grid > prev))
+    if len(rows):
+        stream.next_t_s = (int(grid[rows[-1]]) + 1) / rate_hz
+    return rows
+
+
 class McapLogger:
     """Write an audit's simulated states, segments and tool path to an MCAP file.
 
-    ``rate_hz``: samples per second of machine time on the state channels (default 1 kHz; the
-    simulation runs at the machine's control period, usually 10 kHz). ``source_text(line)``, if
+    ``rate_hz``: samples per second of machine time of everything that is not a replanned rapid
+    (default DEFAULT_RATE_HZ; ``None`` = every sample of everything). ``source_text(line)``, if
     given, returns the source text of a line for the ``/segments`` messages.
     """
 
-    def __init__(self, path: "str | os.PathLike", rate_hz: float = 1000.0, *,
-                 source_text: "Callable[[int], str] | None" = None,
-                 compression: CompressionType = CompressionType.ZSTD):
-        if not rate_hz > 0:
-            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    def __init__(self, path: "str | os.PathLike", rate_hz: "float | None" = DEFAULT_RATE_HZ, *,
+                 rapid_rate_hz: "float | None" = None,
+                 source_text: "Callable[[int], str] | None" = None):
+        if rate_hz is not None and not rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0 (or None for every sample), got {rate_hz}")
+        from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+        from energy.mcap_writer import BulkMcapWriter
         self.path = Path(path)
-        self.rate_hz = float(rate_hz)
+        self.rate_hz = None if rate_hz is None else float(rate_hz)
+        self.rapid_rate_hz = None if rapid_rate_hz is None else float(rapid_rate_hz)
         self.source_text = source_text
         folder = self.path.parent if str(self.path.parent) else Path(".")
         fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=folder)
         self._fh = os.fdopen(fd, "wb")
-        self._writer = Writer(self._fh, compression=compression)
+        self._writer = BulkMcapWriter(self._fh)
         self._writer.start(profile="", library="offcut")
         self._schemas = {
-            name: self._writer.register_schema(name=name, encoding="jsonschema",
-                                               data=json.dumps(schema).encode())
-            for name, schema in (("offcut.AxisState", AXIS_STATE_SCHEMA),
-                                 ("offcut.Segment", SEGMENT_SCHEMA),
-                                 ("offcut.Summary", SUMMARY_SCHEMA),
-                                 ("foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA))}
+            "offcut.AxisState": self._writer.register_schema(
+                "offcut.AxisState", "protobuf", _axis_state_descriptor()),
+            "foxglove.SceneUpdate": self._writer.register_schema(
+                "foxglove.SceneUpdate", "protobuf", _file_descriptor_set(SceneUpdate)),
+            **{name: self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
+               for name, schema in (("offcut.Segment", SEGMENT_SCHEMA),
+                                    ("offcut.Summary", SUMMARY_SCHEMA))}}
         self._segments_channel = self._channel("/segments", "offcut.Segment")
         self._streams: dict[tuple[str, str], _Stream] = {}
+        self._spheres = {v: _SphereTemplate(f"tool-{v}", _COLORS["rapid-original" if v == "original"
+                                                                  else "rapid-replanned"])
+                         for v in VERSIONS}
         self._pending: dict[int, dict] = {}
         self._paths = {v: _Path() for v in VERSIONS}
-        self._tool_next_m = {v: 0 for v in VERSIONS}
-        self._tool_channels: dict[str, int] = {}
         self._end_ns = 0
-        self._sequence = 0
         self.closed = False
 
     # -------------------------------------------------------------------------------------
     def _channel(self, topic: str, schema: str) -> int:
-        return self._writer.register_channel(topic=topic, message_encoding="json",
+        encoding = "json" if self._schemas_encoding(schema) == "jsonschema" else "protobuf"
+        return self._writer.register_channel(topic=topic, message_encoding=encoding,
                                              schema_id=self._schemas[schema])
 
-    def _write(self, channel: int, t_ns: int, data: bytes) -> None:
-        self._sequence += 1
-        self._writer.add_message(channel_id=channel, log_time=t_ns, data=data,
-                                 publish_time=t_ns, sequence=self._sequence)
-        if t_ns > self._end_ns:
-            self._end_ns = t_ns
+    @staticmethod
+    def _schemas_encoding(schema: str) -> str:
+        return "jsonschema" if schema in ("offcut.Segment", "offcut.Summary") else "protobuf"
+
+    def _stream(self, version: str, name: str, topic: str, schema: str) -> _Stream:
+        stream = self._streams.get((version, name))
+        if stream is None:
+            stream = self._streams[(version, name)] = _Stream(self._channel(topic, schema))
+        return stream
+
+    def _write(self, stream: _Stream, stamps: np.ndarray, payloads: bytes, size: int) -> None:
+        if not len(stamps):
+            return
+        stream.stamps.append(stamps)
+        stream.payloads.append(payloads)
+        stream.size = size
+        stream.buffered += len(payloads)
+        stream.count += len(stamps)
+        self._end_ns = max(self._end_ns, int(stamps[-1]))
+        if stream.buffered >= BUFFER_BYTES:
+            self._hand_over(stream)
+
+    def _hand_over(self, stream: _Stream) -> None:
+        if stream.stamps:
+            self._writer.add_messages(stream.channel, np.concatenate(stream.stamps),
+                                      b"".join(stream.payloads), stream.size)
+        stream.stamps, stream.payloads, stream.buffered = [], [], 0
+
+    def _segment_rows(self, stream: _Stream, times_s: np.ndarray, rate: "float | None",
+                      build: "Callable[[np.ndarray], tuple[np.ndarray, bytes, int]]") -> None:
+        """Log the picked samples of one segment (``build(rows)`` makes their messages); its last
+        sample, unless picked, is left pending."""
+        n = len(times_s)
+        if rate is not None and math.floor(times_s[-1] * rate + 1e-9) < \
+                math.ceil(stream.next_t_s * rate - 1e-9):
+            picks = ()                    # a short segment between two grid points: no numpy
+        else:
+            picks = _rows(times_s, stream, rate)
+        last_is_pick = bool(len(picks)) and picks[-1] == n - 1
+        if len(picks):
+            self._write(stream, *build(np.asarray(picks)))
+        stream.end_written = last_is_pick
+        stream.last = None if last_is_pick else (lambda: build(np.array([n - 1])))
 
     def on_segment(self, version: str, planned: Any, t0_s: float,
                    sims: "Mapping[str, Any]") -> None:
@@ -247,8 +335,10 @@ class McapLogger:
         at machine time ``t0_s``; ``sims`` maps axis name to a ``SimulatedAxis``."""
         energy = 0.0
         duration = 0.0
+        # the replanned rapids and the G00s they replace at the full rate, the rest decimated
+        rate = self.rapid_rate_hz if getattr(planned, "plan", None) is not None else self.rate_hz
         for axis, sim in sims.items():
-            self._log_axis(version, axis, planned, t0_s, sim)
+            self._log_axis(version, axis, planned, t0_s, sim, rate)
             if len(sim.t_s):
                 energy += float(sim.energy_j[-1] - sim.energy_j[0])
                 duration = max(duration, float(sim.t_s[-1]))
@@ -257,104 +347,58 @@ class McapLogger:
             if version == "replanned" and getattr(planned, "plan", None) is not None:
                 duration = float(planned.plan.duration_s)
         self._add_path(version, planned, t0_s, sims)
-        self._log_tool(version, t0_s, sims)
+        self._log_tool(version, t0_s, sims, rate)
         record = self._pending.setdefault(planned.index, {"planned": planned})
         record[version] = (t0_s, duration, energy)
         if all(v in record for v in VERSIONS):
             self._write_segment(self._pending.pop(planned.index))
 
-    def _log_axis(self, version: str, axis: str, planned: Any, t0_s: float, sim: Any) -> None:
-        key = (version, axis)
-        stream = self._streams.get(key)
-        if stream is None:
-            stream = self._streams[key] = _Stream(self._channel(f"/{version}/{axis}",
-                                                                "offcut.AxisState"))
-        t = np.asarray(sim.t_s, dtype=float)
+    def _log_axis(self, version: str, axis: str, planned: Any, t0_s: float, sim: Any,
+                  rate: "float | None") -> None:
+        stream = self._stream(version, axis, f"/{version}/{axis}", "offcut.AxisState")
+        t = sim.t_s
         if not len(t):
             return
+        if stream.layout is None:
+            stream.layout = axis_state_layout(getattr(sim, "current_d_a", None) is not None)
+        layout = stream.layout
         e0 = float(sim.energy_j[0])
-        times = t0_s + t
-        n = len(times)
-        # sample k is written when it is the first at or after a grid point m / rate_hz of this
-        # stream (vectorised: one searchsorted per segment, not per sample)
-        rate = self.rate_hz
-        m_last = math.floor(times[-1] * rate + 1e-9)
-        if m_last >= stream.next_m:
-            grid = np.arange(stream.next_m, m_last + 1) / rate
-            picks = np.unique(np.searchsorted(times, grid - 1e-12))
-            picks = picks[picks < n]
-        else:
-            picks = np.empty(0, dtype=np.int64)
-        if len(picks):
-            stream.next_m = math.floor(times[picks[-1]] * rate + 1e-9) + 1
-        last_k = n - 1
-        rows = picks if (len(picks) and picks[-1] == last_k) else np.append(picks, last_k)
-        cols = [times[rows]]
-        for name in STATE_FIELDS:
-            col = getattr(sim, name, None)
-            if name == "energy_j":
-                cols.append(stream.energy_offset_j + (np.asarray(col)[rows] - e0))
-            elif col is None:
-                cols.append(np.zeros(len(rows)))
-            else:
-                cols.append(np.asarray(col, dtype=float)[rows])
-        table = np.column_stack(cols)
-        if not np.isfinite(table).all():
-            table = np.where(np.isfinite(table), table, 0.0)   # JSON has no NaN; never expected
-        head = f'"segment":{int(planned.index)},"line":{int(planned.line)}'
-        template = ('{"t_s":%r,' + head + "," +
-                    ",".join(f'"{name}":%r' for name in STATE_FIELDS) + "}")
-        texts = [template % tuple(row) for row in table.tolist()]
-        stamps = np.round(times[rows] * 1e9).astype(np.int64).tolist()
-        written_last = bool(len(picks)) and picks[-1] == last_k
-        upto = len(texts) if written_last else len(texts) - 1
-        for k in range(upto):
-            self._write(stream.channel, stamps[k], texts[k].encode())
-        stream.count += upto
-        if written_last:
-            stream.last = None
-        else:                             # the segment's last sample: written only if it ends
-            stream.last = texts[-1]       # the program (the next segment starts at this time)
-            stream.last_t_ns = stamps[-1]
+        offset = stream.energy_offset_j
+        index, line = int(planned.index), int(planned.line)
+
+        def build(rows: np.ndarray) -> "tuple[np.ndarray, bytes, int]":
+            rec = np.repeat(layout, len(rows))
+            times = t0_s + np.asarray(t, dtype=float)[rows]
+            rec["t_s"] = times
+            rec["segment"] = index
+            rec["line"] = line
+            for name in rec.dtype.names[7::2]:        # the state fields, after t, segment, line
+                col = np.asarray(getattr(sim, name), dtype=float)[rows]
+                rec[name] = offset + (col - e0) if name == "energy_j" else col
+            return np.round(times * 1e9).astype(np.int64), rec.tobytes(), rec.dtype.itemsize
+
+        self._segment_rows(stream, t0_s + np.asarray(t, dtype=float), rate, build)
         stream.energy_offset_j += float(sim.energy_j[-1]) - e0
 
-    def _log_tool(self, version: str, t0_s: float, sims: Mapping[str, Any]) -> None:
-        """The tool as a sphere on ``/<version>/tool`` (SceneUpdate) at SCENE_RATE_HZ, so the 3D
+    def _log_tool(self, version: str, t0_s: float, sims: Mapping[str, Any],
+                  rate: "float | None") -> None:
+        """The tool as a sphere on ``/<version>/tool`` at the rate of the axis channels, so the 3D
         panel shows where each version's tool is at the playhead."""
         if not all(a in sims for a in ("x", "y", "z")):
             return
         t = t0_s + np.asarray(sims["x"].t_s, dtype=float)
         if not len(t):
             return
-        m_last = math.floor(t[-1] * SCENE_RATE_HZ + 1e-9)
-        m0 = self._tool_next_m[version]
-        if m_last < m0:
-            return
-        picks = np.unique(np.searchsorted(t, np.arange(m0, m_last + 1) / SCENE_RATE_HZ - 1e-12))
-        picks = picks[picks < len(t)]
-        if not len(picks):
-            return
-        self._tool_next_m[version] = math.floor(t[picks[-1]] * SCENE_RATE_HZ + 1e-9) + 1
-        channel = self._tool_channels.get(version)
-        if channel is None:
-            channel = self._tool_channels[version] = self._channel(f"/{version}/tool",
-                                                                   "foxglove.SceneUpdate")
-        colour = _COLORS["rapid-original" if version == "original" else "rapid-replanned"]
-        xyz = np.column_stack([np.asarray(sims[a].position_mm, dtype=float)[picks] / 1000.0
-                               for a in "xyz"]).tolist()
-        for k, (x, y, z) in zip(picks.tolist(), xyz):
-            t_ns = round(t[k] * 1e9)
-            stamp = {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
-            message = {"deletions": [], "entities": [{
-                "timestamp": stamp, "frame_id": "machine", "id": f"tool-{version}",
-                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
-                "arrows": [], "cubes": [], "cylinders": [], "lines": [], "triangles": [],
-                "texts": [], "models": [],
-                "spheres": [{"pose": {"position": {"x": x, "y": y, "z": z},
-                                      "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-                             "size": {"x": 0.004, "y": 0.004, "z": 0.004},
-                             "color": colour}]}]}
-            self._write(channel, t_ns, json.dumps(message).encode())
+        stream = self._stream(version, "tool", f"/{version}/tool", "foxglove.SceneUpdate")
+        sphere = self._spheres[version]
+        xyz_mm = [sims[a].position_mm for a in "xyz"]
+
+        def build(rows: np.ndarray) -> "tuple[np.ndarray, bytes, int]":
+            xyz = np.column_stack([np.asarray(p, dtype=float)[rows] / 1000.0 for p in xyz_mm])
+            return (np.round(t[rows] * 1e9).astype(np.int64), sphere.messages(xyz),
+                    len(sphere.template))
+
+        self._segment_rows(stream, t, rate, build)
 
     def _add_path(self, version: str, planned: Any, t0_s: float, sims: Mapping[str, Any]) -> None:
         seg = planned.segment
@@ -385,7 +429,7 @@ class McapLogger:
             pts = [tuple(seg.start[:3]), tuple(seg.end[:3])]
         if path.strips and path.strips[-1][0] == colour:
             strip = path.strips[-1][1]
-            if strip and np.allclose(strip[-1], pts[0], atol=1e-9):
+            if strip and max(abs(a - b) for a, b in zip(strip[-1], pts[0])) <= 1e-9:
                 pts = pts[1:]
             strip.extend(pts)
         else:
@@ -413,32 +457,27 @@ class McapLogger:
             "energy_j": {v: record[v][2] for v in VERSIONS},
         }
         t_ns = round(record["original"][0] * 1e9)
-        self._write(self._segments_channel, t_ns, json.dumps(message).encode())
+        self._writer.add_message(self._segments_channel, t_ns, json.dumps(message).encode())
+
 
     def _scene(self) -> bytes:
-        entities = []
+        from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+        update = SceneUpdate()
         for version in VERSIONS:
-            lines = []
+            entity = update.entities.add(frame_id="machine", id=version)
+            entity.metadata.add(key="version", value=version)
+            entity.metadata.add(key="units", value="m (program mm / 1000)")
             for colour, pts in self._paths[version].strips:
                 if len(pts) < 2:
                     continue
-                lines.append({
-                    "type": 0,
-                    "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
-                             "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-                    "thickness": 2.0 if colour.startswith("rapid") else 1.0,
-                    "scale_invariant": True,
-                    "points": [{"x": p[0] / 1000.0, "y": p[1] / 1000.0, "z": p[2] / 1000.0}
-                               for p in pts],
-                    "color": _COLORS[colour], "colors": [], "indices": []})
-            entities.append({
-                "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "machine", "id": version,
-                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False,
-                "metadata": [{"key": "version", "value": version},
-                             {"key": "units", "value": "m (program mm / 1000)"}],
-                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines,
-                "triangles": [], "texts": [], "models": []})
-        return json.dumps({"deletions": [], "entities": entities}).encode()
+                line = entity.lines.add(type=0, thickness=2.0 if colour.startswith("rapid") else 1.0,
+                                        scale_invariant=True)
+                line.pose.orientation.w = 1.0
+                for k, v in _COLORS[colour].items():
+                    setattr(line.color, k, v)
+                for x, y, z in pts:
+                    line.points.add(x=x / 1000.0, y=y / 1000.0, z=z / 1000.0)
+        return update.SerializeToString()
 
     # -------------------------------------------------------------------------------------
     def close(self, summary: "Mapping[str, Any] | None" = None) -> Path:
@@ -449,19 +488,20 @@ class McapLogger:
         try:
             for stream in self._streams.values():
                 if stream.last is not None:
-                    self._write(stream.channel, stream.last_t_ns, stream.last.encode())
-                    stream.count += 1
+                    self._write(stream, *stream.last())
                     stream.last = None
+                self._hand_over(stream)
             for index in sorted(self._pending):
                 record = self._pending[index]
                 for v in VERSIONS:
                     record.setdefault(v, record.get("original") or record.get("replanned"))
                 self._write_segment(record)
             self._pending.clear()
-            self._write(self._channel("/toolpath", "foxglove.SceneUpdate"), 0, self._scene())
+            self._writer.add_message(self._channel("/toolpath", "foxglove.SceneUpdate"), 0,
+                                     self._scene())
             if summary is not None:
-                self._write(self._channel("/summary", "offcut.Summary"), self._end_ns,
-                            json.dumps(summary, default=_jsonable).encode())
+                self._writer.add_message(self._channel("/summary", "offcut.Summary"), self._end_ns,
+                                         json.dumps(summary, default=_jsonable).encode())
                 self._writer.add_metadata("offcut.summary", {
                     k: json.dumps(v, default=_jsonable) for k, v in summary.items()})
             self._writer.finish()

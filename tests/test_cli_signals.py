@@ -32,7 +32,7 @@ def test_sigterm_during_log_removes_every_temporary(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c",
                              "import sys; from energy.cli import main; sys.exit(main())",
                              "audit", str(program), "--log", str(log), "--csv", str(csv),
-                             "--report", str(report)],
+                             "--report", str(report), "--log-rate", "full"],
                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60.0
@@ -43,7 +43,7 @@ def test_sigterm_during_log_removes_every_temporary(tmp_path):
         time.sleep(0.5)
         assert proc.poll() is None, "the audit finished before it could be interrupted"
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()

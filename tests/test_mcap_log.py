@@ -1,16 +1,16 @@
-"""energy.mcap_log: read the log back with mcap's own reader and check what it holds."""
+"""energy.mcap_log: read the log back with mcap's own reader (protobuf decoded from the file's own
+schemas by mcap-protobuf-support) and check what it holds against closed-form simulated axes."""
 
 from __future__ import annotations
 
-import json
 import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
 
 from energy.mcap_log import McapLogger
+from mcap_read import as_dict, read_log
 from gcode.motion import Feed, Rapid
 from planner.plan import PlannedSegment, RapidPlan
 
@@ -52,8 +52,9 @@ def _program():
     return out
 
 
-def _run(path, rate_hz):
-    logger = McapLogger(path, rate_hz=rate_hz, source_text=lambda n: f"line {n} text")
+def _run(path, rate_hz, rapid_rate_hz=None):
+    logger = McapLogger(path, rate_hz=rate_hz, rapid_rate_hz=rapid_rate_hz,
+                        source_text=lambda n: f"line {n} text")
     expected = {"original": 0.0, "replanned": 0.0}
     totals = {"original": 0.0, "replanned": 0.0}
     for version, power in (("original", {"x": 10.0, "y": 6.0, "z": 1.0}),
@@ -73,12 +74,14 @@ def _run(path, rate_hz):
 
 
 def _read(path):
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        summary = reader.get_summary()
-        messages = [(ch.topic, sch.name, msg.log_time, json.loads(msg.data))
-                    for sch, ch, msg in reader.iter_messages(log_time_order=True)]
-    return summary, messages
+    return read_log(path, log_time_order=True)
+
+
+def _by_topic(messages):
+    by_topic: dict[str, list] = {}
+    for topic, _, t_ns, data in messages:
+        by_topic.setdefault(topic, []).append((t_ns, data))
+    return by_topic
 
 
 def test_channels_schemas_counts_and_energies(tmp_path):
@@ -94,25 +97,38 @@ def test_channels_schemas_counts_and_energies(tmp_path):
                       "/replanned/tool": "foxglove.SceneUpdate",
                       **{f"/{v}/{a}": "offcut.AxisState"
                          for v in ("original", "replanned") for a in "xyz"}}
-    for schema in info.schemas.values():
-        assert schema.encoding == "jsonschema"
-        assert json.loads(schema.data)["title"] == schema.name
     for ch in info.channels.values():
-        assert ch.message_encoding == "json"
+        schema = info.schemas[ch.schema_id]
+        json_channel = schema.name in ("offcut.Segment", "offcut.Summary")
+        assert ch.message_encoding == ("json" if json_channel else "protobuf")
+        assert schema.encoding == ("jsonschema" if json_channel else "protobuf")
+    assert info.statistics.message_count == len(messages)
 
-    by_topic: dict[str, list] = {}
-    for topic, _, t_ns, data in messages:
-        by_topic.setdefault(topic, []).append((t_ns, data))
-    # 1 kHz on a 1.6 s program: the grid points 0, 1 ms, ..., 1.6 s (the end is on the grid)
-    total_s = 0.35 + 1.2 + 0.05
-    expected_count = math.floor(total_s * rate + 1e-9) + 1
+    by_topic = _by_topic(messages)
+    # the replanned traverse (0.35 s) at every sample in both versions, the rest (1.25 s) on the
+    # 1 kHz grid: grid points 0.35 + 1 ms ... 1.6 s, plus the program's final sample
+    full = int(round(0.35 / TS)) + 1
+    decimated = math.floor(1.6 * rate + 1e-9) - math.floor(0.35 * rate + 1e-9)
     for v in ("original", "replanned"):
         for a in "xyz":
             samples = by_topic[f"/{v}/{a}"]
-            assert len(samples) == expected_count
+            assert len(samples) == full + decimated
             times = [t for t, _ in samples]
-            assert times == sorted(times)
+            assert times == sorted(times) and len(set(times)) == len(times)
             assert all(abs(d["t_s"] * 1e9 - t) < 1 for t, d in samples)   # log time = machine time
+            assert all(d["current_d_a"] == 0.0 for _, d in samples)       # a DC axis
+            # every value is the simulated one at that instant (floats to 7 digits)
+            i = "xyz".index(a)
+            refs = [(t0, _sim(dur, p.segment.start[i], p.segment.end[i], 1.0))
+                    for t0, dur, (p, _, _) in zip((0.0, 0.35, 1.55), (0.35, 1.2, 0.05),
+                                                  _program())]
+            for t_ns, d in samples[::97]:
+                k = d["segment"]
+                t0, ref = refs[k]
+                j = int(round((d["t_s"] - t0) / TS))
+                assert d["position_mm"] == pytest.approx(ref.position_mm[j], abs=1e-9)
+                assert d["speed_mm_s"] == pytest.approx(ref.speed_mm_s[j], rel=1e-6, abs=1e-6)
+                assert d["line"] == [3, 4, 5][k]
         final = sum(by_topic[f"/{v}/{a}"][-1][1]["energy_j"] for a in "xyz")
         assert final == pytest.approx(summary["axis_energy_j"][v], rel=1e-12)
     # energy is cumulative across segments (monotone for positive power)
@@ -130,32 +146,43 @@ def test_channels_schemas_counts_and_energies(tmp_path):
         summary["axis_energy_j"]["original"])
 
     (t_scene, scene), = by_topic["/toolpath"]
+    scene = as_dict(scene)
     assert t_scene == 0
     ids = [e["id"] for e in scene["entities"]]
     assert ids == ["original", "replanned"]
     lines = scene["entities"][1]["lines"]
-    assert lines and all(ln["type"] == 0 and len(ln["points"]) >= 2 for ln in lines)
+    assert lines and all(ln["type"] == "LINE_STRIP" and len(ln["points"]) >= 2 for ln in lines)
     first = lines[0]["points"]
     assert (first[0]["x"], first[-1]["x"]) == pytest.approx((0.0, 0.04))   # metres
-    # the tool marker: 50 Hz of machine time, at the simulated position
+    # the tool marker: at the times of the axis channels, at the simulated position
     tool = by_topic["/replanned/tool"]
-    assert len(tool) == math.floor(total_s * 50 + 1e-9) + 1
+    assert [t for t, _ in tool] == [t for t, _ in by_topic["/replanned/x"]]
     t_ns, msg = tool[-1]
-    sphere = msg["entities"][0]["spheres"][0]["pose"]["position"]
+    sphere = as_dict(msg)["entities"][0]["spheres"][0]["pose"]["position"]
     assert (sphere["x"], sphere["y"], sphere["z"]) == pytest.approx((0.04, 0.03, 0.005))
-    assert msg["entities"][0]["timestamp"]["sec"] * 10 ** 9 + \
-        msg["entities"][0]["timestamp"]["nsec"] == t_ns
     (_, summ), = by_topic["/summary"]
     assert summ["axis_energy_j"] == pytest.approx(summary["axis_energy_j"])
 
 
-def test_lower_rate_decimates(tmp_path):
+def test_lower_rate_decimates_every_channel(tmp_path):
     path = tmp_path / "slow.mcap"
-    _run(path, 10.0)
+    _run(path, 10.0, rapid_rate_hz=10.0)
     _, messages = _read(path)
-    xs = [m for m in messages if m[0] == "/original/x"]
-    # grid 0, 0.1, ..., 1.6 s -> 17 samples
-    assert len(xs) == 17
+    by_topic = _by_topic(messages)
+    # grid 0, 0.1, ..., 1.6 s -> 17 samples, on the axis and the tool channels alike
+    for topic in ("/original/x", "/replanned/z", "/original/tool", "/replanned/tool"):
+        assert len(by_topic[topic]) == 17, topic
+
+
+def test_full_rate_logs_every_sample_once(tmp_path):
+    path = tmp_path / "full.mcap"
+    _run(path, None)
+    _, messages = read_log(path, topics=["/original/x"])
+    xs = _by_topic(messages)["/original/x"]
+    # every sample of the three segments, the shared instants between segments once
+    n = sum(int(round(d / TS)) for d in (0.35, 1.2, 0.05)) + 1
+    assert len(xs) == n
+    assert len({t for t, _ in xs}) == n
 
 
 def test_abort_leaves_nothing(tmp_path):

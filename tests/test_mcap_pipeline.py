@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
-from mcap.reader import make_reader
 
+from mcap_read import read_log
 from tests.conftest import SAMPLES
 
 
@@ -22,7 +20,7 @@ def test_log_of_a_sample_matches_the_summary(tmp_path):
     path = SAMPLES / "pocket_adaptive.ngc"
     src = Source.from_path(path)
     log = tmp_path / "pocket.mcap"
-    logger = McapLogger(log, rate_hz=200, source_text=src.line_text)
+    logger = McapLogger(log, rate_hz=200, rapid_rate_hz=2000, source_text=src.line_text)
     result = audit(path, "thesis-dc", on_segment=logger.on_segment, keep_top=0)
     logger.close(result.summary)
     s = result.summary
@@ -30,26 +28,33 @@ def test_log_of_a_sample_matches_the_summary(tmp_path):
     last: dict[str, dict] = {}
     counts: dict[str, int] = {}
     segments = []
-    with open(log, "rb") as fh:
-        reader = make_reader(fh)
-        info = reader.get_summary()
-        schemas = {ch.topic: info.schemas[ch.schema_id].name for ch in info.channels.values()}
-        for _, ch, msg in reader.iter_messages(log_time_order=True):
-            data = json.loads(msg.data)
-            counts[ch.topic] = counts.get(ch.topic, 0) + 1
-            if ch.topic == "/segments":
-                segments.append(data)
-            elif ch.topic.count("/") == 2:
-                last[ch.topic] = data
+    info, _ = read_log(log, topics=["/summary"])
+    schemas = {ch.topic: info.schemas[ch.schema_id].name for ch in info.channels.values()}
+    _, messages = read_log(log, topics=[t for t in schemas if not t.endswith("/tool")],
+                           log_time_order=True)
+    for topic, _, _, data in messages:
+        counts[topic] = counts.get(topic, 0) + 1
+        if topic == "/segments":
+            segments.append(data)
+        elif topic.count("/") == 2:
+            last[topic] = data
     axes = sorted(result.machine.axes)
     for version in ("original", "replanned"):
         for a in axes:
             assert schemas[f"/{version}/{a}"] == "offcut.AxisState"
         logged = sum(last[f"/{version}/{a}"]["energy_j"] for a in axes)
         assert logged == pytest.approx(s["axis_energy_j"][version], rel=1e-9, abs=1e-9)
-        # 200 Hz over the cycle time, plus the exact final sample
+        # the replanned rapids at 2 kHz, the rest at 200 Hz, plus the exact final sample
+        rapid_s = sum(r.duration_original_s if version == "original" else r.duration_replanned_s
+                      for r in result.segments if r.replanned)
+        # stand-stills are the settling samples and the end point: at most 200 Hz
+        still_s = sum(r.duration_original_s for r in result.segments
+                      if r.kind in ("dwell", "tool_change"))
+        moving_s = s["cycle_time_s"][version] - rapid_s - still_s
         n = counts[f"/{version}/{axes[0]}"]
-        assert abs(n - s["cycle_time_s"][version] * 200) <= 2
+        slack = 2 * s["replanned_rapids"] + 2
+        assert rapid_s * 2000 + moving_s * 200 - slack <= n
+        assert n <= rapid_s * 2000 + (moving_s + still_s) * 200 + slack
         assert last[f"/{version}/{axes[0]}"]["t_s"] == pytest.approx(s["cycle_time_s"][version])
     assert schemas["/toolpath"] == "foxglove.SceneUpdate"
     assert len(segments) == len([r for r in result.segments

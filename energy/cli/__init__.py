@@ -31,7 +31,6 @@ class Terminated(KeyboardInterrupt):
 
 
 def _on_sigterm(signum, frame) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)      # a second one must not cut the clean-up
     raise Terminated()
 
 

@@ -37,8 +37,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="write a self-contained HTML report")
     p.add_argument("--log", metavar="OUT.mcap", type=Path,
                    help="write an MCAP log of the simulated drives (for Foxglove)")
-    p.add_argument("--log-rate", metavar="HZ", type=float, default=1000.0,
-                   help="sample rate of the MCAP log's drive channels in Hz (default: %(default)g)")
+    add_log_rate_option(p)
     add_replan_options(p, "replanning opt-ins (moves whose path may matter are left alone "
                           "unless asked)")
     p.add_argument("--top", metavar="N", type=int, default=10,
@@ -64,6 +63,28 @@ def check_output_path(path: "Path | None", option: str, source: Path) -> None:
             raise UsageError(f"{option} {path}: would overwrite the input program")
     except OSError:
         pass
+
+
+def log_rate(text: str) -> "float | None":
+    """``--log-rate``: a positive rate in Hz, or ``full`` (every sample: None)."""
+    if text.strip().lower() == "full":
+        return None
+    try:
+        rate = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a rate in Hz or 'full'") from None
+    if not (rate > 0 and rate < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a positive rate in Hz or 'full'")
+    return rate
+
+
+def add_log_rate_option(parser: argparse.ArgumentParser) -> None:
+    from energy.mcap_log import DEFAULT_RATE_HZ
+    parser.add_argument("--log-rate", metavar="HZ|full", type=log_rate, default=DEFAULT_RATE_HZ,
+                        help="samples per second of machine time in the MCAP log, except the "
+                             "replanned rapids and their original G00s, always logged at the full "
+                             "control rate; 'full' logs every sample of everything "
+                             "(default: %(default)g)")
 
 
 def add_replan_options(parser: argparse.ArgumentParser, title: str) -> None:
@@ -97,17 +118,17 @@ def replan_options(args):
     return ReplanOptions(**values)
 
 
-def open_logger(path: "Path | None", rate_hz: float):
-    """G2's MCAP logger when ``--log`` is given (a clear message if it is not built yet)."""
+def open_logger(path: "Path | None", rate_hz: "float | None", source: Path):
+    """The MCAP logger when ``--log`` is given (``/segments`` carry ``source``'s line texts)."""
     if path is None:
         return None
     try:
         from energy.mcap_log import McapLogger
     except ImportError as exc:
         raise UsageError(f"--log: the MCAP log is not available in this build ({exc})") from None
-    if not rate_hz > 0:
-        raise UsageError(f"--log-rate {rate_hz:g}: must be positive")
-    return McapLogger(str(path), rate_hz=rate_hz)
+    from gcode.source import Source
+    return McapLogger(str(path), rate_hz=rate_hz,
+                      source_text=Source.from_path(source).line_text)
 
 
 def write_csv(result, path: Path) -> None:
@@ -139,7 +160,7 @@ def run(args) -> int:
 
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
-    logger = open_logger(args.log, args.log_rate)
+    logger = open_logger(args.log, args.log_rate, source)
     bar = ProgressBar(sys.stderr, label=f"audit {source.name}")
     try:
         result = audit(str(source), machine, dialect=args.dialect, replan_options=options,

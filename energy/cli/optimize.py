@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 from energy.cli import UsageError, add_dialect_option, input_program
-from energy.cli.audit import add_replan_options, check_output_path, open_logger, replan_options
+from energy.cli.audit import (add_log_rate_option, add_replan_options, check_output_path,
+                              open_logger, replan_options)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -47,8 +48,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_dialect_option(p)
     p.add_argument("--log", metavar="OUT.mcap", type=Path,
                    help="also write an MCAP log of the simulated drives (for Foxglove)")
-    p.add_argument("--log-rate", metavar="HZ", type=float, default=1000.0,
-                   help="sample rate of the MCAP log's drive channels in Hz (default: %(default)g)")
+    add_log_rate_option(p)
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
     add_replan_options(p, "replanning opt-ins (as for `offcut audit`)")
     p.set_defaults(func=run)
@@ -80,11 +80,7 @@ def run(args) -> int:
 
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
-    logger = open_logger(args.log, args.log_rate)
-    if logger is not None:
-        from gcode.source import Source
-        text_source = Source.from_path(source)
-        logger.source_text = text_source.line_text
+    logger = open_logger(args.log, args.log_rate, source)
     bar = ProgressBar(sys.stderr, label=f"optimize {source.name}")
     try:
         result = optimize(source, output, machine, mode=args.mode, tolerance_mm=args.tolerance,
