@@ -42,6 +42,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,6 +85,14 @@ def axis_state_layout(pmsm: bool) -> np.ndarray:
     for name, tag in tags.items():
         row[name] = tag
     return row
+
+
+def _packer(layout: np.ndarray) -> "tuple[struct.Struct, tuple[int, ...]]":
+    """``layout``'s message as a ``struct`` format and its tag bytes, in field order."""
+    codes = {"u1": "B", "<f8": "d", "<u4": "I", "<f4": "f", "|u1": "B"}
+    fmt = "<" + "".join(codes[layout.dtype[k].str] for k in range(len(layout.dtype)))
+    tags = tuple(int(layout[0][k]) for k in range(0, len(layout.dtype), 2))
+    return struct.Struct(fmt), tags
 
 
 def _axis_state_descriptor() -> bytes:
@@ -190,18 +199,29 @@ class _Stream:
     its messages not yet handed to the writer (handed over in batches of BUFFER_BYTES)."""
     channel: int
     layout: "np.ndarray | None" = None   # AxisState row template of an axis stream
-    next_t_s: float = 0.0             # machine time of the next grid point to serve
+    packer: "struct.Struct | None" = None    # the same layout, one message at a time
+    tags: tuple = ()
     energy_offset_j: float = 0.0
     # the segment's last sample, not yet written: written only if it ends the program (the next
     # segment starts with it); a function building (stamps, payload, size), called only then
     last: "Callable[[], tuple[np.ndarray, bytes, int]] | None" = None
-    end_written: bool = False         # the previous segment's last sample was written
     count: int = 0
     stamps: list = field(default_factory=list)
     payloads: list = field(default_factory=list)
     size: int = 0                     # payload bytes of one message
     buffered: int = 0                 # bytes in ``payloads``
 
+
+@dataclass(slots=True)
+class _Clock:
+    """Where the decimation of one version stands (its axis and tool channels move together)."""
+    next_t_s: float = 0.0             # machine time of the next grid point to serve
+    end_written: bool = False         # the previous segment's last sample was written
+
+
+#: At most this many messages of a segment are packed one by one (``struct``); more, as one numpy
+#: structured array (numpy's per-call cost is then paid once for many messages).
+FEW = 16
 
 #: Messages of a stream are handed to the writer once this many bytes are buffered (one bulk call
 #: for many short segments).
@@ -215,7 +235,7 @@ class _Path:
     points: int = 0
 
 
-def _rows(times_s: np.ndarray, stream: _Stream, rate_hz: "float | None") -> np.ndarray:
+def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> np.ndarray:
     """The samples of a segment to log (indices into ``times_s``, machine time, s), moving the
     stream on. Decimated: the first sample at or after each grid point m / rate_hz from
     ``stream.next_t`` on (one pick may serve several grid points of a sparse stand-still); full
@@ -274,6 +294,7 @@ class McapLogger:
         self._spheres = {v: _SphereTemplate(f"tool-{v}", _COLORS["rapid-original" if v == "original"
                                                                   else "rapid-replanned"])
                          for v in VERSIONS}
+        self._clocks = {v: _Clock() for v in VERSIONS}
         self._pending: dict[int, dict] = {}
         self._paths = {v: _Path() for v in VERSIONS}
         self._end_ns = 0
@@ -313,92 +334,110 @@ class McapLogger:
                                       b"".join(stream.payloads), stream.size)
         stream.stamps, stream.payloads, stream.buffered = [], [], 0
 
-    def _segment_rows(self, stream: _Stream, times_s: np.ndarray, rate: "float | None",
-                      build: "Callable[[np.ndarray], tuple[np.ndarray, bytes, int]]") -> None:
-        """Log the picked samples of one segment (``build(rows)`` makes their messages); its last
-        sample, unless picked, is left pending."""
+    def _picks(self, clock: _Clock, times_s: np.ndarray, rate: "float | None"
+               ) -> "tuple[np.ndarray | list, bool]":
+        """The samples of one segment to log and whether its last is one of them (otherwise the
+        last is left pending on every stream)."""
         n = len(times_s)
         if rate is not None and math.floor(times_s[-1] * rate + 1e-9) < \
-                math.ceil(stream.next_t_s * rate - 1e-9):
-            picks = ()                    # a short segment between two grid points: no numpy
+                math.ceil(clock.next_t_s * rate - 1e-9):
+            picks = []                    # a short segment between two grid points: no numpy
         else:
-            picks = _rows(times_s, stream, rate)
+            picks = _rows(times_s, clock, rate)
         last_is_pick = bool(len(picks)) and picks[-1] == n - 1
+        clock.end_written = last_is_pick
+        return picks, last_is_pick
+
+    def _log(self, stream: _Stream, picks, last_is_pick: bool, n: int,
+             build: "Callable[[Any], tuple[np.ndarray, bytes, int]]") -> None:
         if len(picks):
-            self._write(stream, *build(np.asarray(picks)))
-        stream.end_written = last_is_pick
-        stream.last = None if last_is_pick else (lambda: build(np.array([n - 1])))
+            self._write(stream, *build(picks))
+        stream.last = None if last_is_pick else (lambda: build([n - 1]))
 
     def on_segment(self, version: str, planned: Any, t0_s: float,
                    sims: "Mapping[str, Any]") -> None:
         """Log one simulated segment of ``version`` (``"original"`` or ``"replanned"``) that starts
-        at machine time ``t0_s``; ``sims`` maps axis name to a ``SimulatedAxis``."""
+        at machine time ``t0_s``; ``sims`` maps axis name to a ``SimulatedAxis`` (all on one time
+        grid, as the pipeline simulates them)."""
         energy = 0.0
         duration = 0.0
-        # the replanned rapids and the G00s they replace at the full rate, the rest decimated
+        # the replanned rapids and the G00s they replace at their own rate, the rest decimated
         rate = self.rapid_rate_hz if getattr(planned, "plan", None) is not None else self.rate_hz
-        for axis, sim in sims.items():
-            self._log_axis(version, axis, planned, t0_s, sim, rate)
-            if len(sim.t_s):
-                energy += float(sim.energy_j[-1] - sim.energy_j[0])
-                duration = max(duration, float(sim.t_s[-1]))
-        if not sims:
+        timed = [sim for sim in sims.values() if len(sim.t_s)]
+        if timed:
+            n = len(timed[0].t_s)
+            if any(len(sim.t_s) != n for sim in timed):
+                raise ValueError(f"segment {planned.index}: axes on different time grids")
+            times = t0_s + np.asarray(timed[0].t_s, dtype=float)
+            picks, last_is_pick = self._picks(self._clocks[version], times, rate)
+            for axis, sim in sims.items():
+                if len(sim.t_s):
+                    self._log_axis(version, axis, planned, times, sim, picks, last_is_pick)
+                    energy += float(sim.energy_j[-1] - sim.energy_j[0])
+                    duration = max(duration, float(sim.t_s[-1]))
+            self._log_tool(version, times, sims, picks, last_is_pick)
+        else:
             duration = float(getattr(planned, "duration_s", 0.0) or 0.0)
             if version == "replanned" and getattr(planned, "plan", None) is not None:
                 duration = float(planned.plan.duration_s)
         self._add_path(version, planned, t0_s, sims)
-        self._log_tool(version, t0_s, sims, rate)
         record = self._pending.setdefault(planned.index, {"planned": planned})
         record[version] = (t0_s, duration, energy)
         if all(v in record for v in VERSIONS):
             self._write_segment(self._pending.pop(planned.index))
 
-    def _log_axis(self, version: str, axis: str, planned: Any, t0_s: float, sim: Any,
-                  rate: "float | None") -> None:
+    def _log_axis(self, version: str, axis: str, planned: Any, times: np.ndarray, sim: Any,
+                  picks, last_is_pick: bool) -> None:
         stream = self._stream(version, axis, f"/{version}/{axis}", "offcut.AxisState")
-        t = sim.t_s
-        if not len(t):
-            return
         if stream.layout is None:
             stream.layout = axis_state_layout(getattr(sim, "current_d_a", None) is not None)
-        layout = stream.layout
+            stream.packer, stream.tags = _packer(stream.layout)
+        layout, packer, tags = stream.layout, stream.packer, stream.tags
+        names = layout.dtype.names[7::2]                  # the state fields, after t, segment, line
+        cols = [getattr(sim, name) for name in names]
         e0 = float(sim.energy_j[0])
-        offset = stream.energy_offset_j
+        offset = stream.energy_offset_j - e0              # cumulative energy = offset + e[k]
         index, line = int(planned.index), int(planned.line)
 
-        def build(rows: np.ndarray) -> "tuple[np.ndarray, bytes, int]":
+        def build(rows) -> "tuple[np.ndarray, bytes, int]":
+            if len(rows) <= FEW:
+                out = []
+                for k in rows:
+                    values = [float(c[k]) for c in cols]
+                    values[-1] += offset
+                    fields = [float(times[k]), index, line, *values]
+                    out.append(packer.pack(*(x for pair in zip(tags, fields) for x in pair)))
+                stamps = np.round(times[np.asarray(rows)] * 1e9).astype(np.int64)
+                return stamps, b"".join(out), packer.size
             rec = np.repeat(layout, len(rows))
-            times = t0_s + np.asarray(t, dtype=float)[rows]
-            rec["t_s"] = times
+            rec["t_s"] = times[rows]
             rec["segment"] = index
             rec["line"] = line
-            for name in rec.dtype.names[7::2]:        # the state fields, after t, segment, line
-                col = np.asarray(getattr(sim, name), dtype=float)[rows]
-                rec[name] = offset + (col - e0) if name == "energy_j" else col
-            return np.round(times * 1e9).astype(np.int64), rec.tobytes(), rec.dtype.itemsize
+            for name, col in zip(names, cols):
+                col = np.asarray(col, dtype=float)[rows]
+                rec[name] = offset + col if name == "energy_j" else col
+            return np.round(times[rows] * 1e9).astype(np.int64), rec.tobytes(), rec.dtype.itemsize
 
-        self._segment_rows(stream, t0_s + np.asarray(t, dtype=float), rate, build)
+        self._log(stream, picks, last_is_pick, len(times), build)
         stream.energy_offset_j += float(sim.energy_j[-1]) - e0
 
-    def _log_tool(self, version: str, t0_s: float, sims: Mapping[str, Any],
-                  rate: "float | None") -> None:
-        """The tool as a sphere on ``/<version>/tool`` at the rate of the axis channels, so the 3D
-        panel shows where each version's tool is at the playhead."""
+    def _log_tool(self, version: str, times: np.ndarray, sims: Mapping[str, Any], picks,
+                  last_is_pick: bool) -> None:
+        """The tool as a sphere on ``/<version>/tool`` at the times of the axis channels, so the
+        3D panel shows where each version's tool is at the playhead."""
         if not all(a in sims for a in ("x", "y", "z")):
-            return
-        t = t0_s + np.asarray(sims["x"].t_s, dtype=float)
-        if not len(t):
             return
         stream = self._stream(version, "tool", f"/{version}/tool", "foxglove.SceneUpdate")
         sphere = self._spheres[version]
         xyz_mm = [sims[a].position_mm for a in "xyz"]
 
-        def build(rows: np.ndarray) -> "tuple[np.ndarray, bytes, int]":
+        def build(rows) -> "tuple[np.ndarray, bytes, int]":
+            rows = np.asarray(rows)
             xyz = np.column_stack([np.asarray(p, dtype=float)[rows] / 1000.0 for p in xyz_mm])
-            return (np.round(t[rows] * 1e9).astype(np.int64), sphere.messages(xyz),
+            return (np.round(times[rows] * 1e9).astype(np.int64), sphere.messages(xyz),
                     len(sphere.template))
 
-        self._segment_rows(stream, t, rate, build)
+        self._log(stream, picks, last_is_pick, len(times), build)
 
     def _add_path(self, version: str, planned: Any, t0_s: float, sims: Mapping[str, Any]) -> None:
         seg = planned.segment
