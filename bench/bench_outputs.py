@@ -5,14 +5,13 @@
 - emitter: ``gcode.emit.emit_lines`` + ``write_atomic`` on a CAM-style program of LINES lines
   (default 1,000,000) with a note on every rapid, against the floor of reading and writing the same
   bytes line by line (``Source.lines()`` + one write per line).
-- MCAP: ``McapLogger.on_segment`` on simulated-looking segments (3 axes x 2 versions, 10 kHz
-  samples decimated to 1 kHz), messages/s against the floor of ``mcap.writer.Writer.add_message``
-  with pre-built payloads of the same size.
+- MCAP: ``McapLogger.on_segment`` on simulated-looking segments (3 axes x 2 versions, 10 kHz):
+  axis-samples/s at the full rate, and MB and seconds per hour of machining at the default rate,
+  each against the JSON logger it replaced (loaded from git, same segments, same run).
 """
 
 from __future__ import annotations
 
-import io
 import os
 import sys
 import tempfile
@@ -69,46 +68,91 @@ def bench_emitter(lines: int) -> None:
           f"{lines / floor / 1e3:,.0f} k lines/s; ratio floor/ours {ours / floor:.2f}")
 
 
-def bench_mcap(seconds: float = 20.0) -> None:
+def _baseline_logger():
+    """The JSON logger this one replaced (``energy/mcap_log.py`` at the commit named by
+    OFFCUT_MCAP_BASELINE, default ``c84b856``), loaded from git as a module of its own."""
+    import importlib.util
+    import subprocess
+    rev = os.environ.get("OFFCUT_MCAP_BASELINE", "c84b856")
+    root = Path(__file__).resolve().parent.parent
+    try:
+        text = subprocess.run(["git", "show", f"{rev}:energy/mcap_log.py"], cwd=root, check=True,
+                              capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    folder = Path(tempfile.mkdtemp())
+    path = folder / "mcap_log_baseline.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location("mcap_log_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module           # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module.McapLogger
+
+
+def _segments(seconds: float, seg_s: float, replanned_every: int):
+    """Simulated-looking segments (3 axes, 10 kHz): every ``replanned_every``-th a replanned
+    rapid (logged at its own rate), the rest feeds."""
     ts = 1e-4
-    seg_s = 0.25
     n = int(round(seg_s / ts)) + 1
     t = np.arange(n) * ts
     sim = SimpleNamespace(t_s=t, position_mm=np.sin(t), speed_mm_s=np.cos(t),
                           current_a=np.sin(3 * t), voltage_v=np.cos(3 * t), power_w=np.ones(n),
-                          energy_j=t.copy())
-    planned = SimpleNamespace(index=0, line=1, segment=Rapid(start=(0.0,) * 6, end=(1.0,) * 6,
-                                                             line=1),
-                              tool=None, rapid_class="traverse", eligible=True, reason="",
-                              plan=None, duration_s=seg_s)
-    segments = int(seconds / seg_s)
+                          energy_j=t.copy(), current_d_a=None, voltage_d_v=None)
+    sims = {a: sim for a in "xyz"}
+    out = []
+    for k in range(int(seconds / seg_s)):
+        rapid = replanned_every and k % replanned_every == 0
+        seg = Rapid(start=(0.0,) * 6, end=(1.0,) * 6, line=k + 1)
+        plan = SimpleNamespace(duration_s=seg_s, roles={}) if rapid else None
+        out.append((SimpleNamespace(index=k, line=k + 1, segment=seg, tool=None,
+                                    rapid_class="traverse" if rapid else None, eligible=bool(rapid),
+                                    reason="", plan=plan, duration_s=seg_s), k * seg_s, sims))
+    return out
+
+
+def _log(logger, segments) -> "tuple[float, int]":
+    """(CPU s, messages): CPU time, the machine being shared (wall time is printed beside)."""
+    start = time.process_time()
+    for planned, t0, sims in segments:
+        for version in ("original", "replanned"):
+            logger.on_segment(version, planned, t0, sims)
+    logger.close({})
+    return time.process_time() - start, sum(s.count for s in logger._streams.values())
+
+
+def bench_mcap(seconds: float = 20.0) -> None:
+    """Full rate and default rate, this logger against the baseline (same segments, same run)."""
+    from energy.mcap_log import DEFAULT_RATE_HZ
+    baseline = _baseline_logger()
     with tempfile.TemporaryDirectory() as tmp:
-        logger = McapLogger(Path(tmp) / "b.mcap", rate_hz=1000)
-        start = time.perf_counter()
-        for k in range(segments):
-            planned.index = k
-            for version in ("original", "replanned"):
-                logger.on_segment(version, planned, k * seg_s, {a: sim for a in "xyz"})
-        logger.close({})
-        ours = time.perf_counter() - start
-        messages = sum(s.count for s in logger._streams.values())
-    from mcap.writer import Writer
-    payload = (b'{"t_s":0.1234567890123,"segment":12,"line":34,"position_mm":12.345678901234,'
-               b'"speed_mm_s":-1.2345678901234,"current_a":0.123456789012,"voltage_v":'
-               b'3.45678901234,"current_d_a":0.0,"voltage_d_v":0.0,"power_w":0.4267890123,'
-               b'"energy_j":12.345678901234}')
-    w = Writer(io.BytesIO())
-    w.start()
-    ch = w.register_channel("/x", "json", w.register_schema("s", "jsonschema", b"{}"))
-    start = time.perf_counter()
-    for k in range(messages):
-        w.add_message(ch, k * 1000, payload, k * 1000)
-    w.finish()
-    floor = time.perf_counter() - start
-    print(f"mcap     {seconds:g} s of machine time, {messages:,} messages: "
-          f"{messages / ours / 1e3:,.0f} k msg/s ({ours:.2f} s); floor (Writer.add_message, "
-          f"pre-built payloads) {messages / floor / 1e3:,.0f} k msg/s; ratio ours/floor "
-          f"{ours / floor:.2f}")
+        out = Path(tmp) / "b.mcap"
+        segs = _segments(seconds, 0.25, replanned_every=0)
+        axis_samples = 2 * 3 * sum(len(s["x"].t_s) - 1 for _, _, s in segs)
+        ours_t, ours_n = _log(McapLogger(out, rate_hz=None), segs)
+        ours_mb = os.path.getsize(out) / 1e6
+        line = (f"mcap full rate, {seconds:g} s of machine time (3 axes x 2 versions, 10 kHz): "
+                f"{axis_samples / ours_t / 1e6:.2f} M axis-samples/s ({ours_n:,} messages incl. "
+                f"tool, {ours_t:.2f} s CPU, {ours_mb:.0f} MB)")
+        if baseline is not None:
+            base_t, base_n = _log(baseline(out, rate_hz=1e4), segs)
+            line += (f"; baseline JSON logger at 10 kHz: {axis_samples / base_t / 1e6:.2f} M "
+                     f"axis-samples/s ({os.path.getsize(out) / 1e6:.0f} MB); "
+                     f"ratio {base_t / ours_t:.1f}x")
+        print(line)
+        hour = 120.0                       # 2 min of machining, scaled to an hour
+        segs = _segments(hour, 0.25, replanned_every=20)
+        ours_t, ours_n = _log(McapLogger(out), segs)
+        mb_h = os.path.getsize(out) / 1e6 * 3600 / hour
+        line = (f"mcap default ({DEFAULT_RATE_HZ:g} Hz, 1 rapid in 20 replanned at its own "
+                f"rate): {mb_h:.1f} MB per hour of machining, {ours_t * 3600 / hour:.1f} s CPU "
+                f"of logging per hour")
+        if baseline is not None:
+            base_t, _ = _log(baseline(out, rate_hz=1000.0), segs)
+            line += (f"; baseline (1 kHz JSON, its default): "
+                     f"{os.path.getsize(out) / 1e6 * 3600 / hour:.0f} MB/h, "
+                     f"{base_t * 3600 / hour:.0f} s/h")
+        print(line)
 
 
 if __name__ == "__main__":

@@ -6,9 +6,9 @@ start of that version), so the original and the replanned program can be scrubbe
 Foxglove.
 
 What is logged at which rate: the replanned rapids, in both versions (the plan and the G00 it
-replaces), at the full control rate, every sample; everything else decimated to ``rate_hz``
-(default DEFAULT_RATE_HZ) on the machine-time grid; ``rate_hz=None`` (``--log-rate full``) logs
-every sample of everything. The last sample of the program is always written (the final
+replaces), at ``rapid_rate_hz`` (default DEFAULT_RAPID_RATE_HZ); everything else at ``rate_hz``
+(default DEFAULT_RATE_HZ), both on the machine-time grid; ``None`` for either means every sample
+(the control rate, usually 10 kHz). The last sample of the program is always written (the final
 cumulative energy is exact). A stand-still (dwell, tool change) comes from the simulator as its
 settling samples and its end point, and is logged so. The rule applies to every time-series
 channel, the tool spheres included.
@@ -54,8 +54,12 @@ import numpy as np
 VERSIONS = ("original", "replanned")
 STATE_FIELDS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "current_d_a", "voltage_d_v",
                 "power_w", "energy_j")
-#: The decimated rate of what is not a replanned rapid, samples per second of machine time.
-DEFAULT_RATE_HZ = 100.0
+#: The default rates, samples per second of machine time: of the replanned rapids (both versions:
+#: the plan and the G00 it replaces; 1 kHz draws a 0.1 s rapid's profiles with 100 points) and of
+#: everything else. Chosen for the file's size: ~40 MB per hour of a rapid-dense CAM program
+#: (``bench/bench_outputs.py``); every sample is ``--log-rate full``.
+DEFAULT_RAPID_RATE_HZ = 1000.0
+DEFAULT_RATE_HZ = 20.0
 #: Tool-path points per second of machine time in the 3D scene (plus every segment's end points);
 #: the scene is a single message, so it is kept far coarser than the state channels.
 SCENE_RATE_HZ = 50.0
@@ -259,16 +263,17 @@ def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> np.nd
 class McapLogger:
     """Write an audit's simulated states, segments and tool path to an MCAP file.
 
-    ``rate_hz``: samples per second of machine time of everything that is not a replanned rapid
-    (default DEFAULT_RATE_HZ; ``None`` = every sample of everything). ``source_text(line)``, if
-    given, returns the source text of a line for the ``/segments`` messages.
+    ``rate_hz``, ``rapid_rate_hz``: samples per second of machine time of everything else and of
+    the replanned rapids (``None`` = every sample). ``source_text(line)``, if given, returns the
+    source text of a line for the ``/segments`` messages.
     """
 
     def __init__(self, path: "str | os.PathLike", rate_hz: "float | None" = DEFAULT_RATE_HZ, *,
-                 rapid_rate_hz: "float | None" = None,
+                 rapid_rate_hz: "float | None" = DEFAULT_RAPID_RATE_HZ,
                  source_text: "Callable[[int], str] | None" = None):
-        if rate_hz is not None and not rate_hz > 0:
-            raise ValueError(f"rate_hz must be > 0 (or None for every sample), got {rate_hz}")
+        for name, rate in (("rate_hz", rate_hz), ("rapid_rate_hz", rapid_rate_hz)):
+            if rate is not None and not rate > 0:
+                raise ValueError(f"{name} must be > 0 (or None for every sample), got {rate}")
         from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
         from energy.mcap_writer import BulkMcapWriter
@@ -319,12 +324,16 @@ class McapLogger:
     def _write(self, stream: _Stream, stamps: np.ndarray, payloads: bytes, size: int) -> None:
         if not len(stamps):
             return
+        stream.count += len(stamps)
+        self._end_ns = max(self._end_ns, int(stamps[-1]))
+        if len(payloads) >= BUFFER_BYTES // 16:       # big enough to go on its own
+            self._hand_over(stream)
+            self._writer.add_messages(stream.channel, stamps, payloads, size)
+            return
         stream.stamps.append(stamps)
         stream.payloads.append(payloads)
         stream.size = size
         stream.buffered += len(payloads)
-        stream.count += len(stamps)
-        self._end_ns = max(self._end_ns, int(stamps[-1]))
         if stream.buffered >= BUFFER_BYTES:
             self._hand_over(stream)
 

@@ -17,7 +17,6 @@ bulk records, so ``mcap``'s reader and Foxglove read it with or without the inde
 from __future__ import annotations
 
 import struct
-import zlib
 from typing import IO
 
 import numpy as np
@@ -45,7 +44,7 @@ def message_dtype(payload_bytes: int) -> np.dtype:
 class BulkMcapWriter:
     """Write an MCAP file to ``stream`` (binary, positioned at its start)."""
 
-    def __init__(self, stream: IO[bytes], *, chunk_bytes: int = CHUNK_BYTES, level: int = 3):
+    def __init__(self, stream: IO[bytes], *, chunk_bytes: int = CHUNK_BYTES, level: int = 1):
         self._out = stream
         self._pos = 0
         self._chunk_bytes = chunk_bytes
@@ -138,7 +137,7 @@ class BulkMcapWriter:
         raw = b"".join(self._pieces)
         packed = self._compressor.compress(raw)
         chunk = Chunk(compression="zstd", data=packed, message_start_time=self._t_min,
-                      message_end_time=self._t_max, uncompressed_crc=zlib.crc32(raw),
+                      message_end_time=self._t_max, uncompressed_crc=0,     # 0: not given
                       uncompressed_size=len(raw))
         start, length = self._record(chunk)
         index_start = self._pos

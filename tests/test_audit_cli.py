@@ -222,6 +222,32 @@ def test_log_written(program, fake, tmp_path, capsys):
     assert msgs and msgs[-1]["total_energy_j"] == result.summary["total_energy_j"]
 
 
+@pytest.mark.parametrize("value, rates", [("full", (None, None)), ("50", (50.0, 1000.0)),
+                                          ("5000", (5000.0, 5000.0))])
+def test_log_rate_reaches_the_logger(program, fake, tmp_path, monkeypatch, capsys, value, rates):
+    """--log-rate HZ: every channel but the replanned rapids (1 kHz, or HZ if higher); full: all."""
+    import energy.mcap_log
+    seen = []
+    real = energy.mcap_log.McapLogger
+
+    def logger(path, **kw):
+        seen.append((kw["rate_hz"], kw["rapid_rate_hz"]))
+        return real(path, **kw)
+    monkeypatch.setattr(energy.mcap_log, "McapLogger", logger)
+    assert main(["audit", str(program), "--log", str(tmp_path / "a.mcap"),
+                 "--log-rate", value]) == 0
+    assert seen == [rates]
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "fast", "inf"])
+def test_bad_log_rate(program, fake, tmp_path, capsys, value):
+    with pytest.raises(SystemExit) as exc:
+        main(["audit", str(program), "--log", str(tmp_path / "a.mcap"), "--log-rate", value])
+    assert exc.value.code == 2
+    assert "--log-rate" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [program]
+
+
 def test_failed_run_drops_the_log(program, tmp_path, monkeypatch, capsys):
     pytest.importorskip("energy.mcap_log")
     from gcode.errors import GCodeError

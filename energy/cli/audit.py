@@ -79,11 +79,12 @@ def log_rate(text: str) -> "float | None":
 
 
 def add_log_rate_option(parser: argparse.ArgumentParser) -> None:
-    from energy.mcap_log import DEFAULT_RATE_HZ
+    from energy.mcap_log import DEFAULT_RAPID_RATE_HZ, DEFAULT_RATE_HZ
     parser.add_argument("--log-rate", metavar="HZ|full", type=log_rate, default=DEFAULT_RATE_HZ,
-                        help="samples per second of machine time in the MCAP log, except the "
-                             "replanned rapids and their original G00s, always logged at the full "
-                             "control rate; 'full' logs every sample of everything "
+                        help="samples per second of machine time on every channel of the MCAP "
+                             "log (drives and tool), except the replanned rapids and their "
+                             f"original G00s, logged at {DEFAULT_RAPID_RATE_HZ:g} Hz or HZ if "
+                             "higher; 'full' logs every sample of everything "
                              "(default: %(default)g)")
 
 
@@ -126,8 +127,10 @@ def open_logger(path: "Path | None", rate_hz: "float | None", source: Path):
         from energy.mcap_log import McapLogger
     except ImportError as exc:
         raise UsageError(f"--log: the MCAP log is not available in this build ({exc})") from None
+    from energy.mcap_log import DEFAULT_RAPID_RATE_HZ
     from gcode.source import Source
-    return McapLogger(str(path), rate_hz=rate_hz,
+    rapid = None if rate_hz is None else max(rate_hz, DEFAULT_RAPID_RATE_HZ)
+    return McapLogger(str(path), rate_hz=rate_hz, rapid_rate_hz=rapid,
                       source_text=Source.from_path(source).line_text)
 
 
