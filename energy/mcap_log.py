@@ -39,6 +39,8 @@ The file is written under a temporary name beside the target and renamed by ``cl
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import json
 import math
 import os
@@ -130,6 +132,9 @@ def _file_descriptor_set(message_class) -> bytes:
     return fds.SerializeToString()
 
 
+_DOUBLE = struct.Struct("<d")
+
+
 class _SphereTemplate:
     """``foxglove.SceneUpdate`` messages of one tool sphere that differ only in its position: one
     message serialised by protobuf with marker coordinates, copied and the three doubles
@@ -147,12 +152,22 @@ class _SphereTemplate:
         for k, v in colour.items():
             setattr(sphere.color, k, v)
         raw = update.SerializeToString()
+        self._pieces = None
         self.template = np.frombuffer(raw, dtype=np.uint8)
         self.at = []
         for mark in self.MARKS:
             where = raw.find(np.float64(mark).tobytes())
             assert where >= 0 and raw.count(np.float64(mark).tobytes()) == 1
             self.at.append(where)
+
+    def message(self, x_m: float, y_m: float, z_m: float) -> bytes:
+        """One message (the few-at-a-time path of :meth:`messages`)."""
+        if self._pieces is None:
+            raw = self.template.tobytes()
+            a, b, c = self.at
+            self._pieces = (raw[:a], raw[a + 8:b], raw[b + 8:c], raw[c + 8:])
+        p0, p1, p2, p3 = self._pieces
+        return b"".join((p0, _DOUBLE.pack(x_m), p1, _DOUBLE.pack(y_m), p2, _DOUBLE.pack(z_m), p3))
 
     def messages(self, xyz_m: np.ndarray) -> bytes:
         """One message per row of ``xyz_m`` (k×3, metres), concatenated."""
@@ -239,7 +254,7 @@ class _Path:
     points: int = 0
 
 
-def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> np.ndarray:
+def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> "np.ndarray | list[int]":
     """The samples of a segment to log (indices into ``times_s``, machine time, s), moving the
     stream on. Decimated: the first sample at or after each grid point m / rate_hz from
     ``stream.next_t`` on (one pick may serve several grid points of a sparse stand-still); full
@@ -250,6 +265,18 @@ def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> np.nd
         stream.next_t_s = float(times_s[-1]) + 1e-9
         return np.arange(1 if stream.end_written else 0, n)
     first = math.ceil(stream.next_t_s * rate_hz - 1e-9)      # the first grid point not served
+    last = math.floor(times_s[-1] * rate_hz + 1e-9)
+    if last - first < FEW:            # few grid points: bisect each, the same rule without numpy
+        def grid_of(t: float) -> int:
+            return math.floor(t * rate_hz + 1e-9)
+        picks: list[int] = []
+        for m in range(first, last + 1):
+            k = bisect.bisect_left(times_s, m, key=grid_of)
+            if not picks or k != picks[-1]:
+                picks.append(k)
+        if picks:
+            stream.next_t_s = (grid_of(times_s[picks[-1]]) + 1) / rate_hz
+        return picks
     grid = np.floor(times_s * rate_hz + 1e-9).astype(np.int64)
     prev = np.empty(n, dtype=np.int64)
     prev[0] = first - 1
@@ -321,7 +348,9 @@ class McapLogger:
             stream = self._streams[(version, name)] = _Stream(self._channel(topic, schema))
         return stream
 
-    def _write(self, stream: _Stream, stamps: np.ndarray, payloads: bytes, size: int) -> None:
+    def _write(self, stream: _Stream, stamps: "np.ndarray | list[int]", payloads: bytes,
+               size: int) -> None:
+        """Messages of one stream, log times ``stamps`` (ns); buffered, handed over in bulk."""
         if not len(stamps):
             return
         stream.count += len(stamps)
@@ -339,8 +368,9 @@ class McapLogger:
 
     def _hand_over(self, stream: _Stream) -> None:
         if stream.stamps:
-            self._writer.add_messages(stream.channel, np.concatenate(stream.stamps),
-                                      b"".join(stream.payloads), stream.size)
+            stamps = np.fromiter(itertools.chain.from_iterable(stream.stamps), dtype=np.int64)
+            self._writer.add_messages(stream.channel, stamps, b"".join(stream.payloads),
+                                      stream.size)
         stream.stamps, stream.payloads, stream.buffered = [], [], 0
 
     def _picks(self, clock: _Clock, times_s: np.ndarray, rate: "float | None"
@@ -408,15 +438,19 @@ class McapLogger:
         offset = stream.energy_offset_j - e0              # cumulative energy = offset + e[k]
         index, line = int(planned.index), int(planned.line)
 
-        def build(rows) -> "tuple[np.ndarray, bytes, int]":
+        def build(rows) -> "tuple[np.ndarray | list[int], bytes, int]":
             if len(rows) <= FEW:
-                out = []
+                out, stamps = [], []
+                args = [x for tag in tags for x in (tag, 0)]     # tag, value, tag, value, ...
+                args[3], args[5] = index, line
                 for k in rows:
-                    values = [float(c[k]) for c in cols]
-                    values[-1] += offset
-                    fields = [float(times[k]), index, line, *values]
-                    out.append(packer.pack(*(x for pair in zip(tags, fields) for x in pair)))
-                stamps = np.round(times[np.asarray(rows)] * 1e9).astype(np.int64)
+                    t_k = float(times[k])
+                    args[1] = t_k
+                    for j, c in enumerate(cols):
+                        args[7 + 2 * j] = float(c[k])
+                    args[-1] += offset                          # energy_j, cumulative
+                    out.append(packer.pack(*args))
+                    stamps.append(round(t_k * 1e9))
                 return stamps, b"".join(out), packer.size
             rec = np.repeat(layout, len(rows))
             rec["t_s"] = times[rows]
@@ -440,7 +474,11 @@ class McapLogger:
         sphere = self._spheres[version]
         xyz_mm = [sims[a].position_mm for a in "xyz"]
 
-        def build(rows) -> "tuple[np.ndarray, bytes, int]":
+        def build(rows) -> "tuple[np.ndarray | list[int], bytes, int]":
+            if len(rows) <= FEW:
+                return ([round(float(times[k]) * 1e9) for k in rows],
+                        b"".join(sphere.message(*(float(p[k]) / 1000.0 for p in xyz_mm))
+                                 for k in rows), len(sphere.template))
             rows = np.asarray(rows)
             xyz = np.column_stack([np.asarray(p, dtype=float)[rows] / 1000.0 for p in xyz_mm])
             return (np.round(times[rows] * 1e9).astype(np.int64), sphere.messages(xyz),

@@ -32,6 +32,7 @@ MAGIC = b"\x89MCAP0\r\n"
 #: small enough that a viewer seeking to a time decompresses little.
 CHUNK_BYTES = 4 << 20
 _MESSAGE_HEAD = 2 + 4 + 8 + 8          # channel, sequence, log time, publish time
+_MESSAGE = struct.Struct("<BQHIQQ")     # a Message record up to its data
 
 
 def message_dtype(payload_bytes: int) -> np.dtype:
@@ -54,6 +55,7 @@ class BulkMcapWriter:
         self._pieces: list[bytes] = []
         self._size = 0
         self._index: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._singles: dict[int, tuple[list[int], list[int]]] = {}   # add_message's index
         self._t_min: "int | None" = None
         self._t_max = 0
         self._counts: dict[int, int] = {}
@@ -98,7 +100,20 @@ class BulkMcapWriter:
 
     # -------------------------------------------------------------------------------------
     def add_message(self, channel: int, log_time_ns: int, data: bytes) -> None:
-        self.add_messages(channel, np.array([log_time_ns], dtype=np.int64), data, len(data))
+        """One message of any size (log time = publish time)."""
+        t = int(log_time_ns)
+        record = _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_HEAD + len(data), channel, 0, t, t)
+        times, offsets = self._singles.setdefault(channel, ([], []))
+        times.append(t)
+        offsets.append(self._size)
+        self._pieces += (record, data)
+        self._size += len(record) + len(data)
+        self._counts[channel] += 1
+        self._message_count += 1
+        self._t_min = t if self._t_min is None else min(self._t_min, t)
+        self._t_max = max(self._t_max, t)
+        if self._size >= self._chunk_bytes:
+            self._finish_chunk()
 
     def add_messages(self, channel: int, log_times_ns: np.ndarray, payloads: bytes,
                      payload_bytes: int) -> None:
@@ -142,6 +157,9 @@ class BulkMcapWriter:
         start, length = self._record(chunk)
         index_start = self._pos
         offsets: dict[int, int] = {}
+        for channel, (times, where) in self._singles.items():
+            self._index.setdefault(channel, []).append(
+                (np.array(times, dtype=np.int64), np.array(where, dtype=np.int64)))
         for channel, parts in self._index.items():
             times = np.concatenate([t for t, _ in parts])
             where = np.concatenate([o for _, o in parts])
@@ -160,7 +178,7 @@ class BulkMcapWriter:
             compressed_size=len(packed), uncompressed_size=len(raw)))
         self._t_first = self._t_min if self._t_first is None else min(self._t_first, self._t_min)
         self._t_last = max(self._t_last, self._t_max)
-        self._pieces, self._size, self._index = [], 0, {}
+        self._pieces, self._size, self._index, self._singles = [], 0, {}, {}
         self._t_min, self._t_max = None, 0
 
     def add_metadata(self, name: str, data: "dict[str, str]") -> None:
