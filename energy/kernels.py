@@ -1,6 +1,6 @@
 """The fast simulation kernels: the controller and plant of ``energy.reference_loop``, compiled.
 
-Why a compiled per-sample kernel (numba ``@njit(cache=True)``) rather than the alternatives:
+Why a compiled per-sample kernel (numba ``njit``, cached on disk) rather than the alternatives:
 
 * The loop is inherently sequential within an axis (each sample's controller output depends on the
   previous sample's state) and nonlinear (current limit, voltage saturation with anti-windup, static
@@ -13,7 +13,8 @@ Why a compiled per-sample kernel (numba ``@njit(cache=True)``) rather than the a
 * A compiled loop does every case with one piece of code, costs ~50 flops per DC sample (the
   energy integrals are constant quadratic forms, so only the sums of 10 monomials are kept per
   step) and runs at 10-25 million axis-samples per second on this machine
-  (``bench/bench_simulate.py``); the compile (a few seconds) is cached on disk by ``cache=True``.
+  (``bench/bench_simulate.py``); the compile (a few seconds) is cached on disk
+  (``planner.compiled.njit_cached``: numba's ``cache=True`` where a folder is writable).
 * Programs are mostly short segments (a few hundred samples), where Python's cost per call would
   dominate: the ``*_batch`` kernels run many consecutive segments of one axis in one call (the
   state carried through), with exactly the per-segment arithmetic (``energy.pipeline`` batches).
@@ -28,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from planner.compiled import njit_cached
 
 
 #: Relative margin beyond V_max before a control period counts as saturated (an OT reference that
@@ -36,12 +37,12 @@ from numba import njit
 SAT_TOL = 1e-9
 
 
-@njit(cache=True, inline="always")
+@njit_cached(inline="always")
 def _clip(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 
 
-@njit(cache=True, inline="always")
+@njit_cached(inline="always")
 def _load_torque(lam_i, w, B, J, T_static, T_gravity, dt):
     if T_static > 0.0:
         stop = lam_i - B * w - T_gravity + J * w / dt
@@ -49,7 +50,7 @@ def _load_torque(lam_i, w, B, J, T_static, T_gravity, dt):
     return T_gravity
 
 
-@njit(cache=True)
+@njit_cached()
 def dc_kernel(ctrl, plant, Phi, Qflat, th_ref, w_ref, i_ref, v_ref, noise, state,
               out_i, out_w, out_th, out_v, out_p, out_e, totals):
     Kpc, Kic, Kps, Kpp, Kdp = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[4]
@@ -155,7 +156,7 @@ def dc_kernel(ctrl, plant, Phi, Qflat, th_ref, w_ref, i_ref, v_ref, noise, state
     totals[10] = v_peak
 
 
-@njit(cache=True, inline="always")
+@njit_cached(inline="always")
 def _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp, iL, iJ, B):
     """(6.14) in mechanical speed: d/dt of i_d, i_q, ω (θ̇ = ω is the caller's) and the powers
     (input, copper, viscous, static, shaft). ``iL``, ``iJ`` = 1/L, 1/J (no division per call)."""
@@ -168,7 +169,7 @@ def _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp, iL, iJ, B):
             torque * w)
 
 
-@njit(cache=True)
+@njit_cached()
 def pmsm_kernel(ctrl, plant, substeps, thr, wr, iqr, vqr, idr, vdr, noise_d, noise_q, state,
                 out_id, out_iq, out_w, out_th, out_vd, out_vq, out_p, out_e, totals):
     Kpc, Kic, Kps, Kpp, Kdp = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[4]
@@ -287,7 +288,7 @@ def pmsm_kernel(ctrl, plant, substeps, thr, wr, iqr, vqr, idr, vdr, noise_d, noi
     totals[10] = v_peak
 
 
-@njit(cache=True)
+@njit_cached()
 def dc_kernel_batch(ctrl, plant, Phi, Qflat, offsets, th_ref, w_ref, i_ref, v_ref, noise, state,
                     out_i, out_w, out_th, out_v, out_p, out_e, totals):
     """``dc_kernel`` over consecutive segments in one call (the per-call cost of Python is paid
@@ -304,7 +305,7 @@ def dc_kernel_batch(ctrl, plant, Phi, Qflat, offsets, th_ref, w_ref, i_ref, v_re
                   out_e[a:b], totals[j])
 
 
-@njit(cache=True)
+@njit_cached()
 def pmsm_kernel_batch(ctrl, plant, substeps, offsets, thr, wr, iqr, vqr, idr, vdr, noise_d,
                       noise_q, state, out_id, out_iq, out_w, out_th, out_vd, out_vq, out_p, out_e,
                       totals):

@@ -127,8 +127,8 @@ def _simulate_py(Ad, Bd, ed, u, x0):
 
 
 try:                                   # the loop is the hot path of every OT plan: compile it
-    from numba import njit
-    _simulate = njit(cache=True)(_simulate_py)
+    from planner.compiled import njit_cached
+    _simulate = njit_cached()(_simulate_py)
 except ImportError:                    # pragma: no cover - numba is a runtime dependency
     _simulate = _simulate_py
 

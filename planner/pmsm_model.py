@@ -198,13 +198,14 @@ def _param_vector(p: PMSMParams, direction: float) -> np.ndarray:
 
 
 try:                                    # numba makes the fine re-simulation ~100x faster
-    from numba import njit
+    from planner.compiled import njit_cached
+    njit_cached()                       # numba itself imports here
 except ImportError:                     # pragma: no cover - numba is a runtime dependency
-    def njit(*a, **k):
-        return (lambda f: f) if not (a and callable(a[0])) else a[0]
+    def njit_cached(**k):
+        return lambda f: f
 
 
-@njit(cache=True)
+@njit_cached()
 def _f(x, vd, vq, pv, decouple):
     R, L, lam, kq, bj, pj, ts, tg, eps = pv
     i_d, i_q, w = x[0], x[1], x[2]
@@ -218,7 +219,7 @@ def _f(x, vd, vq, pv, decouple):
     return out
 
 
-@njit(cache=True)
+@njit_cached()
 def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
     n = vd_a.shape[0]
     X = np.empty((n + 1, 4))
