@@ -17,6 +17,7 @@ from pathlib import Path
 from energy.cli import UsageError, add_dialect_option, input_program
 from energy.cli.audit import (add_log_rate_option, add_replan_options, check_output_path,
                               open_logger, replan_options)
+from energy.cli.stock_options import add_stock_options, stock_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -51,6 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_log_rate_option(p)
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
     add_replan_options(p, "replanning opt-ins (as for `offcut audit`)")
+    add_stock_options(p)
     p.set_defaults(func=run)
     return p
 
@@ -80,13 +82,14 @@ def run(args) -> int:
 
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
+    stock = stock_options(args)
     logger = open_logger(args.log, args.log_rate, source)
     bar = ProgressBar(sys.stderr, label=f"optimize {source.name}")
     try:
         result = optimize(source, output, machine, mode=args.mode, tolerance_mm=args.tolerance,
                           dialect=args.dialect, replan_options=options, in_place=args.in_place,
                           on_segment=logger.on_segment if logger is not None else None,
-                          progress=bar)
+                          progress=bar, stock=stock)
     except BaseException:
         bar.close()
         if logger is not None:
