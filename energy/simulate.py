@@ -23,6 +23,13 @@ Plants: DC — the exact ZOH discretisation of (5.5) with the load torque held o
 pulls towards negative positions) plus static friction: the torque that would bring the shaft to rest
 within the step, limited to ±T_static (= Coulomb ``T_static·sign(ω)`` while moving, stiction at rest).
 
+Stand-stills (a dwell, a tool change: a ``planner.trajectory.StandingTrajectory``, held by its
+constants) are simulated sample by sample only until the closed loop has settled from the move
+before — one more control period changes no state variable beyond round-off — and the rest is the
+settled state's per-step energy times the steps left: time and memory do not grow with the
+duration, and the result is the sampled simulation's to round-off
+(``tests/test_simulate_standstill.py``).
+
 ``simulate_axis`` carries the controller and plant state (:class:`AxisState`) from segment to
 segment; ``simulate_axis_batch`` does the same for a list of consecutive segments in one kernel
 call (what the pipeline uses). ``plant_axis`` simulates a different true plant under the
