@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import planner
-from planner import dc_oe, dc_ot
+from planner import dc_common, dc_ot
 from planner.conventional import rapid_trajectories
 from planner.machine import Axis, DCMotor, Machine
 from planner.rapid import PlanRejected, check_plan, plan_rapid
@@ -53,7 +53,7 @@ def _assert_safe(machine, plan, start, end):
             assert plan.duration_s <= conv_T + Ts + 1e-12
             ot = next(n for n, r in plan.roles.items() if r == "OT")
             X = (plan.end_mm[ot] - plan.start_mm[ot]) * machine.axes[ot].rad_per_mm
-            p, _ = dc_oe.oriented_plant(machine.axes[ot], X)
+            p, _ = dc_common.oriented_plant(machine.axes[ot], X)
             n_steps = round(plan.duration_s / Ts)
             assert dc_ot.reach_lp(p, Ts, n_steps - 1) < abs(X)
 
@@ -69,9 +69,9 @@ def test_thesis_5_4_roles_time_and_energy(thesis):
     # OE copper loss against a high-accuracy interior-point solve of the same QP
     N = round(plan.duration_s / thesis.sample_time_s)
     y = thesis.axes["y"]
-    p, _ = dc_oe.oriented_plant(y, 45.0 * y.rad_per_mm)
+    p, _ = dc_common.oriented_plant(y, 45.0 * y.rad_per_mm)
     status, Z, _ = clarabel_oe(p, thesis.sample_time_s, N, 45.0 * y.rad_per_mm)
-    ref = dc_oe.copper_loss_j(y.motor.R_ohm, Z[:, 0], thesis.sample_time_s)
+    ref = dc_common.copper_loss_j(y.motor.R_ohm, Z[:, 0], thesis.sample_time_s)
     assert plan.copper_loss_j["y"] == pytest.approx(ref, rel=1e-3)
     # OE uses less copper loss than OT, as in thesis Fig. 5.13 (lower, smoother current)
     assert plan.copper_loss_j["y"] < plan.copper_loss_j["x"]
@@ -154,6 +154,19 @@ def test_property_random_moves_on_thesis_dc(thesis, a, b):
     _assert_safe(thesis, plan, a, b)
 
 
+long_moves = st.fixed_dictionaries({
+    "x": st.floats(-800, 800), "y": st.floats(-800, 800), "z": st.floats(-200, 200)})
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(a=long_moves, b=long_moves)
+def test_property_long_moves_on_thesis_dc(thesis, a, b):
+    # up to 1.6 m and 80,000 steps: the Riccati OE and the OT search stay exact and safe
+    assume(any(abs(a[k] - b[k]) > 1.0 for k in a))
+    plan = plan_rapid(thesis, a, b)
+    _assert_safe(thesis, plan, a, b)
+
+
 @st.composite
 def machines(draw):
     axes = {}
@@ -199,11 +212,69 @@ def test_property_random_machines(m, a, b):
     _assert_safe(m, plan, a, b)
 
 
-@pytest.mark.xfail(strict=True, raises=PlanRejected, reason=(
-    "known bug (found by the property test above, session 2): for a few downward Z moves, where "
-    "gravity helps, dc_ot's greedy+window search finds no feasible N within estimate + 196 "
-    "steps (1 of 240 distances on a 0.25 mm grid over +-30 mm); the rapid keeps its G00"))
+# found by the property test above: downward Z moves (gravity helps, the braking is weak) whose
+# fewest steps reach farther than the target by more than the short window around the switch can
+# shed; the OT search widens the window
 @pytest.mark.parametrize("start_z, end_z", [(9.369140625, -12.212890625), (0.0, -24.5)])
-def test_downward_z_moves_that_the_ot_search_misses(thesis, start_z, end_z):
-    plan = plan_rapid(thesis, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
-    _assert_safe(thesis, plan, {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z})
+def test_downward_z_moves_whose_fewest_steps_overshoot_the_window(thesis, start_z, end_z):
+    start, end = {"x": 0.0, "y": 0.0, "z": start_z}, {"x": 0.0, "y": 0.0, "z": end_z}
+    plan = plan_rapid(thesis, start, end)
+    _assert_safe(thesis, plan, start, end)
+    # the fewest steps: the exact LP over the whole horizon cannot reach in one step less
+    z = thesis.axes["z"]
+    X = (end_z - start_z) * z.rad_per_mm
+    p, _ = dc_common.oriented_plant(z, X)
+    N = round(plan.duration_s / thesis.sample_time_s)
+    assert dc_ot.reach_lp(p, thesis.sample_time_s, N) >= abs(X) > dc_ot.reach_lp(
+        p, thesis.sample_time_s, N - 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The machine's configured axis limits (rapid_mm_min, accel_mm_s2)
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def limited():
+    """thesis-dc with LinuxCNC-like axis limits, 50 mm/s and 500 mm/s², far below the motors'."""
+    m = planner.load_machine("thesis-dc")
+    return replace(m, axes={n: replace(a, rapid_mm_min=3000.0, accel_mm_s2=500.0)
+                            for n, a in m.axes.items()})
+
+
+def test_configured_axis_limits_bind_ot_and_oe(limited):
+    start, end = {"x": 0.0, "y": 0.0, "z": 5.0}, {"x": 60.0, "y": 45.0, "z": 5.0}
+    plan = plan_rapid(limited, start, end)
+    _assert_safe(limited, plan, start, end)
+    assert plan.roles == {"x": "OT", "y": "OE", "z": "still"}
+    for name, tr in plan.trajectories.items():
+        ax = limited.axes[name]
+        assert np.abs(tr.speed_mm_s).max() <= 50.0 * (1 + 1e-9)
+        assert np.abs(tr.alpha_rad_s2).max() / ax.rad_per_mm <= 500.0 * (1 + 1e-9)
+    assert any("configured axis limits" in c for c in plan.checks)
+    # OT is the closed-form trapezoid d/v + v/a within one step: the motor is far stronger
+    Ts = limited.sample_time_s
+    assert abs(plan.duration_s - (60.0 / 50.0 + 50.0 / 500.0)) <= Ts + 1e-12
+    # the OE axis's speed limit binds too (45 mm in 1.3 s: a free cubic would peak at 52 mm/s)
+    assert np.abs(plan.trajectories["y"].speed_mm_s).max() >= 50.0 * (1 - 1e-6)
+
+
+def test_configured_limits_in_the_checks(limited, thesis):
+    # a plan made without the limits breaks them: the check refuses it
+    start, end = {"x": 0.0, "y": 0.0}, {"x": 20.0, "y": 5.0}
+    plan = plan_rapid(thesis, start, end)
+    _, conv = rapid_trajectories(limited, start, end)
+    with pytest.raises(PlanRejected, match="configured 50 mm/s"):
+        check_plan(limited, plan, conv)
+    only_accel = replace(limited, axes={n: replace(a, rapid_mm_min=None)
+                                        for n, a in limited.axes.items()})
+    with pytest.raises(PlanRejected, match="configured 500 mm/s²"):
+        check_plan(only_accel, plan, conv)
+
+
+def test_configured_limits_ot_is_the_fewest_steps(limited):
+    x = limited.axes["x"]
+    Ts = limited.sample_time_s
+    X = 12.0 * x.rad_per_mm
+    N = dc_ot.min_steps(x, X, Ts)
+    p, _ = dc_common.oriented_plant(x, X)
+    assert dc_ot.reach_lp(p, Ts, N) >= X > dc_ot.reach_lp(p, Ts, N - 1)
