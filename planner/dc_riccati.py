@@ -174,10 +174,10 @@ def _update_py(X, V, H, c, d, e0, lo, hi, scale, act_row, act_hi, N, viol_rtol, 
 
 
 try:                                     # the passes are the whole cost: compile them
-    from numba import njit
-    _sweeps = njit(cache=True)(_sweeps_py)
-    _rollout = njit(cache=True)(_rollout_py)
-    _update = njit(cache=True)(_update_py)
+    from planner.compiled import njit_cached
+    _sweeps = njit_cached()(_sweeps_py)
+    _rollout = njit_cached()(_rollout_py)
+    _update = njit_cached()(_update_py)
 except ImportError:                      # pragma: no cover - numba is a runtime dependency
     _sweeps, _rollout, _update = _sweeps_py, _rollout_py, _update_py
 

@@ -16,9 +16,9 @@ SCRIPT = """
 from numba.core import caching
 caching.CacheImpl._locator_classes = []          # numba finds no writable cache folder
 from energy import kernels
-from planner import dc_model, pmsm_model
+from planner import dc_model, dc_riccati, pmsm_model
 for f in (kernels.dc_kernel_batch, kernels.pmsm_kernel_batch, dc_model._simulate,
-          pmsm_model._simulate):
+          pmsm_model._simulate, dc_riccati._sweeps):
     assert type(f._cache).__name__ == "NullCache", f
 print(kernels._clip(5.0, 0.0, 1.0), kernels._clip(-5.0, 0.0, 1.0))
 """
