@@ -762,7 +762,79 @@ def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
 
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     """Smallest number of steps of Ts in which the axis goes rest to rest over the signed
-    mechanical shaft angle ``distance_rad`` (the OT horizon), within the limits of its mode."""
+    mechanical shaft angle ``distance_rad`` (the OT horizon), within the limits of its mode: the
+    certified i_d = 0 move of :mod:`planner.pmsm_linear` where it applies, else the NLP."""
+    lin = _linear_ot(axis, distance_rad, Ts)
+    return lin.n_steps if lin is not None else nlp_min_steps(axis, distance_rad, Ts)
+
+
+def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
+    """Optimal-time move: the certified i_d = 0 move where it applies, else the NLP."""
+    t0 = time.perf_counter()
+    lin = _linear_ot(axis, distance_rad, Ts)
+    if lin is None:
+        return nlp_solve_ot(axis, distance_rad, Ts)
+    return _linear_solution(axis, distance_rad, Ts, lin, "OT", t0)
+
+
+def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
+    """Optimal-energy (minimum copper loss) move over ``distance_rad`` in exactly ``n_steps``·Ts:
+    the certified i_d = 0 QP optimum of :mod:`planner.pmsm_linear` where no voltage limit is
+    active, else the NLP. Raises PlanRejected when the move is infeasible in that time."""
+    t0 = time.perf_counter()
+    p = params_of(axis)
+    theta_e = abs(distance_rad) * p.pole_pairs
+    if theta_e > 0.0 and not _too_short(p, theta_e, n_steps, Ts):
+        from planner import pmsm_linear
+        lin = pmsm_linear.linear_move(axis, p, theta_e, _direction(distance_rad), Ts, n_steps)
+        if lin is not None:
+            return _linear_solution(axis, distance_rad, Ts, lin, "OE", t0)
+    return nlp_solve_oe(axis, distance_rad, n_steps, Ts)
+
+
+def _direction(distance_rad: float) -> float:
+    return 1.0 if distance_rad >= 0 else -1.0
+
+
+_LINEAR_OT: "dict[tuple, object]" = {}
+
+
+def _linear_ot(axis: Axis, distance_rad: float, Ts: float):
+    """The certified i_d = 0 OT move (cached, also when there is none), or None."""
+    from planner import pmsm_linear
+    p = params_of(axis)
+    theta_e = abs(distance_rad) * p.pole_pairs
+    if theta_e == 0.0:
+        return None
+    key = (p, round(theta_e, 9), _direction(distance_rad), float(Ts))
+    if key not in _LINEAR_OT:
+        if len(_LINEAR_OT) > 1024:
+            _LINEAR_OT.clear()
+        _LINEAR_OT[key] = pmsm_linear.linear_move(axis, p, theta_e, _direction(distance_rad), Ts)
+    return _LINEAR_OT[key]
+
+
+def _linear_solution(axis: Axis, distance_rad: float, Ts: float, lin, role: str, t0: float
+                     ) -> AxisSolution:
+    p = params_of(axis)
+    fine = _Fine(lin.n_steps, lin.X, lin.v_d, lin.v_q, 0.0)
+    traj = _finish(axis, _trajectory(axis, p, fine, _direction(distance_rad), Ts), distance_rad)
+    return AxisSolution(role, lin.n_steps, traj, _copper_loss_j(p, lin.X, Ts), lin.solver,
+                        time.perf_counter() - t0)
+
+
+def _too_short(p: PMSMParams, theta_e: float, n_steps: int, Ts: float) -> bool:
+    """A lower bound of the OT time (full-current acceleration, no speed limit, no load): below it
+    every solver is infeasible, and IPOPT takes long to prove that."""
+    return n_steps * Ts < 2.0 * math.sqrt(theta_e / (p.accel_per_a_e * p.I_max_a))
+
+
+# ----------------------------------------------------------------------------------------------
+# The NLP's answers (the oracle of the fast path, and its fallback)
+
+
+def nlp_min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
+    """The OT horizon from the NLP."""
     return _ot_fine(axis, distance_rad, Ts)[0]
 
 
@@ -789,8 +861,8 @@ def _ot_fine(axis: Axis, distance_rad: float, Ts: float) -> "tuple[int, _Fine | 
     return n, fine, time.perf_counter() - t0
 
 
-def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
-    """Optimal-time move (with the copper-loss optimum at that minimal N, as TOMPC's last step)."""
+def nlp_solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
+    """Optimal-time move by the NLP."""
     t0 = time.perf_counter()
     n, fine, _ = _ot_fine(axis, distance_rad, Ts)
     if fine is None:
@@ -802,18 +874,16 @@ def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
                         time.perf_counter() - t0)
 
 
-def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
-    """Optimal-energy (minimum copper loss) move over ``distance_rad`` in exactly ``n_steps``·Ts.
-    Raises PlanRejected when the NLP fails or the move is infeasible in that time."""
+def nlp_solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
+    """Optimal-energy (minimum copper loss) move by the NLP over ``distance_rad`` in exactly
+    ``n_steps``·Ts. Raises PlanRejected when the NLP fails or the move is infeasible in that time."""
     t0 = time.perf_counter()
     p = params_of(axis)
     theta_e = abs(distance_rad) * p.pole_pairs
     if theta_e == 0.0:
         return _still(axis, Ts, n_steps, "OE")
     direction = 1.0 if distance_rad >= 0 else -1.0
-    # a lower bound of the OT time (full-current acceleration, no speed limit, no load):
-    # below it the NLP is infeasible, and IPOPT takes long to prove that
-    if n_steps * Ts < 2.0 * math.sqrt(theta_e / (p.accel_per_a_e * p.I_max_a)):
+    if _too_short(p, theta_e, n_steps, Ts):
         raise PlanRejected(f"PMSM OE: {n_steps} steps of {Ts:g} s are shorter than the fastest "
                            f"possible move over {abs(distance_rad):.4g} rad")
     fine = _fixed(p, theta_e, direction, n_steps, Ts)

@@ -1,0 +1,153 @@
+"""PMSM moves where the axis is linear: i_d ≡ 0 turns the q axis into a brushed DC motor (thesis 6.x).
+
+With i_d held at 0 by the decoupling feed-forward v_d = -ω_e L i_q, the dq model (6.14) leaves
+
+    L di_q/dt = -R i_q - (p/2) λ ω_m + v_q,      J dω_m/dt = (3/2)(p/2) λ i_q - B ω_m - T_L,
+
+which is the DC model (5.5) with a torque constant 3/2 times its back-emf constant. In the scaled
+current i' = c·i_q and voltage v' = c·v_q, c = √(3/2), it is exactly a DC motor with
+λ' = c (p/2) λ, I' = c I_max, V' = c V_box, and its copper loss R Σ i'² is the PMSM's
+(3/2) R Σ i_q². So the DC solvers (``planner.dc_oe``, ``planner.dc_ot``: the QP (5.16) and its
+fast exact paths) solve the PMSM move, at the 10 kHz grid, in milliseconds.
+
+The voltage limit: the NLP's hexagon (6.36) rows with v_d = -ω L i_q read
+|v_q| <= V - c1·ω L |i_q| (and ω L |i_q| <= -v_d,min); the circle (6.19): v_q² <= V² - (ω L i_q)².
+The DC box is V_max, the most q voltage any input of the limit set has; the solved move's samples
+must then keep the full limit set with their v_d, else the move is handed back.
+
+Certificate, verified on every move against the nonlinear model: the inputs (v_q held over each
+step, v_d the feed-forward) drive :func:`planner.pmsm_model.simulate_zoh` (RK4 of (6.14) with its
+Coulomb friction), and every sample must keep the current limit, the NLP's voltage set at both ends
+of each step, ω >= 0, and end on target at rest (``planner.pmsm_ocp``'s checks). When it does, the
+move is the optimum of the i_d = 0 problem, and for an OE move of the full problem: i_d produces no
+torque and only adds copper loss, so with no voltage row active it stays 0 at the optimum (the
+bench and tests compare against the NLP). Otherwise the caller solves the NLP.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from planner.machine import Axis, DCMotor
+from planner.pmsm_model import PMSMParams, holding_current_a, simulate_zoh, voltage_hexagon
+
+C_SCALE = math.sqrt(1.5)        # i' = c i_q: makes the torque and back-emf constants equal
+CURRENT_SHRINK = 1e-3           # the DC current limit sits this far inside I_max: the DC model's
+                                # Coulomb torque is constant, the PMSM's fades in below ~ε, so the
+                                # braking current of the nonlinear model overshoots by ~2e-4
+OE_SUBSTEPS = 2                 # OE inputs held over Ts/2: at Ts the ZOH class cost up to 0.6 %
+                                # more copper than the NLP's linear voltage ramps on 6 ms moves
+OE_SUBSTEPS_BELOW = 4000        # ... for horizons up to this many steps (beyond: < 0.02 %)
+OMEGA_TOL_REL = 1e-9
+
+
+@dataclasses.dataclass
+class LinearMove:
+    """A verified i_d = 0 move in the solver's frame (positive direction, electrical units)."""
+    n_steps: int
+    X: np.ndarray               # (N+1, 4) states of the nonlinear model at k·Ts
+    v_d: np.ndarray             # (N+1,) the feed-forward -ω L i_q at the samples
+    v_q: np.ndarray             # (N+1,) q voltage, held over each step (last: repeated)
+    solver: str
+
+
+def dc_equivalent(axis: Axis, p: PMSMParams, direction: float, v_box: float) -> Axis:
+    """The brushed DC axis that the i_d = 0 PMSM axis is (module docstring), in the solver's frame:
+    moves go positive, gravity flipped with ``direction`` as in ``planner.pmsm_ocp``."""
+    c = C_SCALE
+    motor = DCMotor(R_ohm=p.R_ohm, L_h=p.L_h, lambda_v_s_rad=c * p.pole_pairs * p.lambda_v_s_rad,
+                    J_kg_m2=p.J_kg_m2, B_n_m_s_rad=p.B_n_m_s_rad,
+                    I_max_a=c * p.I_max_a * (1.0 - CURRENT_SHRINK), V_max_v=c * v_box)
+    return Axis(name=axis.name, motor=motor, mm_per_rev=axis.mm_per_rev,
+                static_torque_n_m=p.static_torque_n_m,
+                gravity_torque_n_m=direction * p.gravity_torque_n_m)
+
+
+def _q_room(p: PMSMParams, v_d: np.ndarray) -> np.ndarray:
+    """Largest |v_q| the limit set leaves at each v_d (negative where v_d alone is outside)."""
+    V = p.V_max_v
+    if p.constraints == "circle":
+        return np.sqrt(np.maximum(V * V - v_d ** 2, 0.0)) - np.where(np.abs(v_d) > V, 1.0, 0.0)
+    A, b = voltage_hexagon(p)
+    c1 = -A[2, 0]
+    return np.where(np.abs(v_d) <= b[0], V - c1 * np.abs(v_d), -1.0)
+
+
+def _simulate(axis: Axis, p: PMSMParams, direction: float, v_box: float, theta_m: float,
+              n_steps: "int | None", Ts: float):
+    """Solve the DC-equivalent move (OT when ``n_steps`` is None, else OE in n_steps) and drive the
+    nonlinear model with its inputs. Returns (n, X, v_d, v_q, solver name)."""
+    from planner import dc_oe, dc_ot
+    dc = dc_equivalent(axis, p, direction, v_box)
+    sol = (dc_ot.solve_ot(dc, theta_m, Ts) if n_steps is None
+           else dc_oe.solve_oe(dc, theta_m, n_steps, Ts))
+    tr = sol.trajectory
+    c = C_SCALE
+    vq = tr.voltage_v / c
+    i0 = tr.current_a[0] / c
+    X = simulate_zoh(p, [0.0, i0, 0.0, 0.0], np.zeros(sol.n_steps), vq[:-1], Ts,
+                     _fine_substeps(), direction, decouple_d=True)
+    vd = -X[:, 2] * p.L_h * X[:, 1]
+    return sol.n_steps, X, vd, vq, sol.solver
+
+
+def _fine_substeps() -> int:
+    from planner.pmsm_ocp import FINE_SUBSTEPS
+    return FINE_SUBSTEPS
+
+
+def voltage_excess(p: PMSMParams, vd: np.ndarray, vq: np.ndarray) -> float:
+    """How far (V) the held q voltages leave the limit set: v_q is held over each step while v_d
+    moves with the state, so both ends of every step are checked."""
+    room = np.minimum(_q_room(p, vd[:-1]), _q_room(p, vd[1:]))
+    return float(np.max(np.abs(vq[:-1]) - room, initial=0.0))
+
+
+def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts: float,
+                n_steps: "int | None" = None) -> "LinearMove | None":
+    """The i_d = 0 move over ``theta_e`` (electrical rad, > 0) — OT when ``n_steps`` is None, else
+    OE in exactly n_steps — verified on the nonlinear model; None when it cannot be certified.
+    OE inputs of horizons up to OE_SUBSTEPS_BELOW change every Ts/OE_SUBSTEPS."""
+    from planner import pmsm_ocp
+    from planner.rapid import PlanRejected
+    K = OE_SUBSTEPS if n_steps is not None and n_steps <= OE_SUBSTEPS_BELOW else 1
+    if K > 1:
+        n_steps, Ts = n_steps * K, Ts / K
+    theta_m = theta_e / p.pole_pairs
+    V = p.V_max_v
+    i_hold = holding_current_a(p, direction)
+    try:
+        n, X, vd, vq, name = _simulate(axis, p, direction, V, theta_m, n_steps, Ts)
+    except (RuntimeError, ValueError, PlanRejected):
+        return None
+    if voltage_excess(p, vd, vq) > pmsm_ocp.VOLTAGE_TOL_REL * V:
+        return None
+    # OE: only the DC solver's relaxed optimum (no voltage row active) is certified
+    if n_steps is not None and name != "oe-fast":
+        return None
+    if X[:, 2].min() < -OMEGA_TOL_REL * max(p.base_speed_e, 1.0):
+        return None
+    try:
+        pmsm_ocp._check(p, theta_e, X, vd, vq, i_hold)
+    except PlanRejected:
+        return None
+    if n_steps is None and not ot_certified(p, float(X[:, 2].max())):
+        return None
+    return LinearMove(n // K, X[::K], vd[::K], vq[::K], f"idq0-{name}")
+
+
+def ot_certified(p: PMSMParams, omega_peak_e: float, margin: float = 0.01) -> bool:
+    """Whether the i_d = 0 OT reaching ``omega_peak_e`` is the OT of the full problem. It had the
+    whole q voltage (the DC box V_max: |v_q| <= V_max holds for every input of the limit set, so
+    no other input raises or reverses i_q faster), and up to the peak speed full current needs
+    less than the limit set's voltage (``margin`` of V_max spare) with i_d = 0 (so field
+    weakening, which only lowers the admissible i_q below base speed, cannot accelerate harder).
+    A negative i_d adds -ω L i_d to the q equation, but while the current is at its limit more
+    q voltage buys nothing, and when reversing it works against the fall."""
+    V, I = p.V_max_v, p.I_max_a
+    vd_ss = omega_peak_e * p.L_h * I
+    vq_ss = p.R_ohm * I + omega_peak_e * p.lambda_v_s_rad
+    return vq_ss <= float(_q_room(p, np.array([vd_ss]))[0]) - margin * V
