@@ -1,0 +1,416 @@
+"""Time-optimal PMSM moves by a phase-plane (switching-curve) construction, field weakening included.
+
+A rest-to-rest OT move of one axis is an acceleration as hard as the limits allow, a switch, and a
+braking as hard as they allow (thesis 4.1, 7.3). For the PMSM the largest acceleration depends on
+the speed: below base speed full current with i_d = 0, above it the current moves along the
+polygon (6.37) towards i_d,min while the voltage rides the hexagon (6.36) (field weakening, 6.2).
+
+* **Quasi-steady boundary.** At each electrical speed ω the steady voltage is affine in the current,
+  v = R i + ω L [[0, -1], [1, 0]] i + [0, ω λ], so the hardest accelerating (braking) current is a
+  two-variable LP over the polygon and the hexagon's rows; it is tabulated once per axis.
+* **Construction at Ts.** A per-step controller drives the real model (6.14): with ω frozen over
+  the step the current obeys dz/dt = (-R/L - jω) z + (u - jωλ)/L (z = i_d + j i_q), whose exact
+  zero-order-hold map is z⁺ = α + β u; the voltage u held over the step is the point of the hexagon,
+  with z⁺ inside the polygon, whose z⁺ comes closest to the boundary current at the next speed
+  (a projection onto a convex polygon of ten half-planes). The current therefore rises, reverses
+  and falls as fast as the voltage allows and otherwise tracks the boundary. States are integrated
+  by the same RK4 as :func:`planner.pmsm_model.simulate_zoh`.
+* **Switch and landing.** The acceleration from rest is the same for every distance (cached per
+  axis and direction). From its state at a switch instant s (fractional: the step's input blends
+  the accelerating and braking voltages) the braking runs until a look-ahead says that ramping the
+  current to the holding current now still leaves ω >= 0 at the end of the ramp and one step later
+  would not; that ramp lands the axis at rest. The landing angle grows with s, so a bisection on s
+  puts it on the target.
+
+The result is checked like the NLP's (``planner.pmsm_ocp``): re-simulated from rest, current inside
+the circle at every sample, voltage inside the hexagon, ω >= 0, on target at rest. The NLP is the
+oracle in tests and benchmarks (the OT times agree within ~0.2 %) and the fallback when the
+construction fails (circle limits, no field weakening with i_d ≡ 0 are not built here).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from planner.pmsm_model import (PMSMParams, _f, _param_vector, current_polygon, holding_current_a,
+                                njit, voltage_hexagon)
+
+CURRENT_MARGIN_REL = 5e-4     # the controller keeps the predicted current this far inside the
+                              # polygon (the frozen-ω prediction is off by ~1e-5 of I_max)
+SUBSTEPS = 4                  # RK4 steps per Ts, as planner.pmsm_ocp.FINE_SUBSTEPS
+N_SPEED = 4000                # boundary table points
+MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
+LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
+BISECT_ITER = 40
+
+
+# ----------------------------------------------------------------------------------------------
+# Small geometry in numba
+
+
+@njit(cache=True)
+def _feasible(G, g, u, tol):
+    for r in range(G.shape[0]):
+        if G[r, 0] * u[0] + G[r, 1] * u[1] > g[r] + tol:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _project(G, g, p0, p1):
+    """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
+    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    u = np.array([p0, p1])
+    if _feasible(G, g, u, tol):
+        return p0, p1, True
+    best = np.inf
+    b0, b1 = p0, p1
+    m = G.shape[0]
+    for r in range(m):
+        n2 = G[r, 0] ** 2 + G[r, 1] ** 2
+        t = (G[r, 0] * p0 + G[r, 1] * p1 - g[r]) / n2
+        c = np.array([p0 - t * G[r, 0], p1 - t * G[r, 1]])
+        if _feasible(G, g, c, tol):
+            d = (c[0] - p0) ** 2 + (c[1] - p1) ** 2
+            if d < best:
+                best, b0, b1 = d, c[0], c[1]
+    for r in range(m):
+        for s in range(r + 1, m):
+            det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
+            if abs(det) < 1e-14:
+                continue
+            c = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
+                          (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
+            if _feasible(G, g, c, tol):
+                d = (c[0] - p0) ** 2 + (c[1] - p1) ** 2
+                if d < best:
+                    best, b0, b1 = d, c[0], c[1]
+    return b0, b1, best < np.inf
+
+
+@njit(cache=True)
+def _lp_max(G, g, c0, c1):
+    """max c·x over {G x <= g} (2-D, bounded) by its vertices: (x0, x1, ok)."""
+    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    best = -np.inf
+    b0 = b1 = 0.0
+    m = G.shape[0]
+    for r in range(m):
+        for s in range(r + 1, m):
+            det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
+            if abs(det) < 1e-14:
+                continue
+            x = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
+                          (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
+            if _feasible(G, g, x, tol):
+                v = c0 * x[0] + c1 * x[1]
+                if v > best:
+                    best, b0, b1 = v, x[0], x[1]
+    return b0, b1, best > -np.inf
+
+
+# ----------------------------------------------------------------------------------------------
+# The boundary table
+
+
+@njit(cache=True)
+def _boundary(Ai, bi, Av, bv, R, L, lam, w_grid, braking):
+    """Per speed: the current (i_d, i_q) of the largest (braking: most negative) i_q whose steady
+    voltage lies in the hexagon, within the polygon; ties go to the i_d nearest 0."""
+    n = w_grid.shape[0]
+    out = np.zeros((n, 2))
+    G = np.zeros((Ai.shape[0] + Av.shape[0], 2))
+    g = np.zeros(G.shape[0])
+    sgn = -1.0 if braking else 1.0
+    for k in range(n):
+        w = w_grid[k]
+        for r in range(Ai.shape[0]):
+            G[r, 0], G[r, 1], g[r] = Ai[r, 0], Ai[r, 1], bi[r]
+        for r in range(Av.shape[0]):
+            # v_d = R i_d - w L i_q, v_q = w L i_d + R i_q + w lam
+            q = Ai.shape[0] + r
+            G[q, 0] = Av[r, 0] * R + Av[r, 1] * w * L
+            G[q, 1] = -Av[r, 0] * w * L + Av[r, 1] * R
+            g[q] = bv[r] - Av[r, 1] * w * lam
+        x0, x1, ok = _lp_max(G, g, 1e-6, sgn)
+        if ok:
+            out[k, 0], out[k, 1] = x0, x1
+        elif k > 0:
+            out[k, 0], out[k, 1] = out[k - 1, 0], out[k - 1, 1]
+    return out
+
+
+@dataclass(frozen=True)
+class _Axis:
+    """What the construction needs of one axis and direction."""
+    pv: np.ndarray            # planner.pmsm_model._param_vector
+    Ai: np.ndarray
+    bi: np.ndarray            # polygon, shrunk by CURRENT_MARGIN_REL
+    Av: np.ndarray
+    bv: np.ndarray
+    w_grid: np.ndarray        # electrical rad/s
+    acc: np.ndarray           # (n, 2) boundary currents accelerating
+    brk: np.ndarray           # (n, 2) braking
+    i_hold: float
+    a_brake: float            # electrical rad/s² of braking at full current, at rest
+    ramp_s: float             # L·I/V: the current's reversal scale
+    settle_a: float           # the landing ramp is done within this many A of the holding current
+
+
+@lru_cache(maxsize=32)
+def axis_data(p: PMSMParams, direction: float) -> _Axis:
+    Ai, bi = current_polygon(p)
+    Av, bv = voltage_hexagon(p)
+    bi = bi.copy()
+    # shrink towards the origin (rows with a zero bound, i_d <= 0, stay)
+    bi -= CURRENT_MARGIN_REL * p.I_max_a * np.hypot(Ai[:, 0], Ai[:, 1]) * (bi > 0)
+    pv = _param_vector(p, direction)
+    # the top speed: where even the field-weakening boundary leaves no accelerating torque; at
+    # most V/(λ - L|i_d,min|)-ish, bounded generously
+    w_hi = 1.2 * p.V_max_v / max(p.lambda_v_s_rad + p.L_h * p.id_min_a, 0.05 * p.lambda_v_s_rad)
+    w_grid = np.linspace(0.0, w_hi, N_SPEED)
+    acc = _boundary(Ai, bi, Av, bv, p.R_ohm, p.L_h, p.lambda_v_s_rad, w_grid, False)
+    brk = _boundary(Ai, bi, Av, bv, p.R_ohm, p.L_h, p.lambda_v_s_rad, w_grid, True)
+    a_brake = p.accel_per_a_e * p.I_max_a
+    return _Axis(pv, Ai, bi, Av, bv, w_grid, acc, brk, holding_current_a(p, direction), a_brake,
+                 p.L_h * p.I_max_a / p.V_max_v, 1e-4 * p.I_max_a)
+
+
+# ----------------------------------------------------------------------------------------------
+# The per-step controller and integrator
+
+
+@njit(cache=True)
+def _rk4(x, vd, vq, pv, Ts, S):
+    h = Ts / S
+    for _ in range(S):
+        k1 = _f(x, vd, vq, pv, False)
+        k2 = _f(x + 0.5 * h * k1, vd, vq, pv, False)
+        k3 = _f(x + 0.5 * h * k2, vd, vq, pv, False)
+        k4 = _f(x + h * k3, vd, vq, pv, False)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@njit(cache=True)
+def _interp(w_grid, tab, w):
+    dw = w_grid[1] - w_grid[0]
+    f = max(w, 0.0) / dw
+    k = int(f)
+    if k >= w_grid.shape[0] - 1:
+        return tab[-1, 0], tab[-1, 1]
+    a = f - k
+    return (tab[k, 0] + a * (tab[k + 1, 0] - tab[k, 0]),
+            tab[k, 1] + a * (tab[k + 1, 1] - tab[k, 1]))
+
+
+@njit(cache=True)
+def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
+    """The held voltage (v_d, v_q) in the hexagon whose next current (frozen-ω exact ZOH map)
+    lies in the polygon nearest (zr0, zr1); ok False when no input keeps the polygon."""
+    R, L, lam = pv[0], pv[1], pv[2]
+    w = x[2]
+    s = complex(-R / L, -w)
+    E = np.exp(s * Ts)
+    z = complex(x[0], x[1])
+    beta = (E - 1.0) / (s * L)
+    alpha = E * z - beta * complex(0.0, w * lam)
+    br, bim = beta.real, beta.imag
+    # rows in u: hexagon Av u <= bv; polygon Ai (alpha + B u) <= bi, B = [[br, -bim], [bim, br]]
+    m1, m2 = Av.shape[0], Ai.shape[0]
+    G = np.zeros((m1 + m2, 2))
+    g = np.zeros(m1 + m2)
+    for r in range(m1):
+        G[r, 0], G[r, 1], g[r] = Av[r, 0], Av[r, 1], bv[r]
+    for r in range(m2):
+        G[m1 + r, 0] = Ai[r, 0] * br + Ai[r, 1] * bim
+        G[m1 + r, 1] = -Ai[r, 0] * bim + Ai[r, 1] * br
+        g[m1 + r] = bi[r] - Ai[r, 0] * alpha.real - Ai[r, 1] * alpha.imag
+    ustar = (complex(zr0, zr1) - alpha) / beta
+    return _project(G, g, ustar.real, ustar.imag)
+
+
+@njit(cache=True)
+def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S):
+    """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok."""
+    X = np.empty((n + 1, 4))
+    U = np.empty((n, 2))
+    X[0] = x0
+    x = x0.copy()
+    for k in range(n):
+        r0, r1 = _interp(w_grid, acc, x[2])
+        u0, u1, ok = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+        if not ok:
+            return X[:k + 1], U[:k], False
+        U[k, 0], U[k, 1] = u0, u1
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        X[k + 1] = x
+    return X, U, True
+
+
+@njit(cache=True)
+def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
+    """ω when the current, driven to (0, i_hold) as fast as the voltage allows from x, gets
+    there (within ``tol`` A); and the steps it took. -inf if ω went negative first."""
+    for k in range(max_steps):
+        if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
+            return x[2], k
+        u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        if x[2] < 0.0:
+            return -np.inf, k + 1
+    return x[2], max_steps
+
+
+@njit(cache=True)
+def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
+    """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
+    (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
+    X = np.empty((max_steps + 1, 4))
+    U = np.empty((max_steps, 2))
+    X[0] = x0
+    x = x0.copy()
+    k = 0
+    ramp = False
+    ramp_len = 400
+    while k < max_steps:
+        if not ramp and x[2] <= w_land:
+            # would ramping one braking step later still land with ω >= 0?
+            r0, r1 = _interp(w_grid, brk, x[2])
+            b0, b1, okb = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+            if not okb:
+                return X[:k + 1], U[:k], False
+            xn = _rk4(x, b0, b1, pv, Ts, S)
+            wl, _ = _ramp_end_speed(xn, i_hold, pv, Ai, bi, Av, bv, Ts, S, ramp_len, tol)
+            if wl < 0.0 or xn[2] < 0.0:
+                ramp = True
+        if ramp:
+            if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
+                return X[:k + 1], U[:k], True
+            r0, r1 = 0.0, i_hold
+        else:
+            r0, r1 = _interp(w_grid, brk, x[2])
+        u0, u1, ok = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+        if not ok:
+            return X[:k + 1], U[:k], False
+        U[k, 0], U[k, 1] = u0, u1
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        X[k + 1] = x
+        k += 1
+        if x[2] < 0.0:
+            return X[:k + 1], U[:k], False
+    return X[:k + 1], U[:k], False
+
+
+# ----------------------------------------------------------------------------------------------
+# Driver
+
+
+class _Profile:
+    """The hardest acceleration from rest of one axis and direction, extended on demand."""
+
+    def __init__(self, ax: _Axis, Ts: float):
+        self.ax, self.Ts = ax, Ts
+        self.X = np.array([[0.0, ax.i_hold, 0.0, 0.0]])
+        self.U = np.zeros((0, 2))
+
+    def upto(self, n: int) -> bool:
+        if len(self.U) >= n:
+            return True
+        if n * self.Ts > MAX_PROFILE_S:
+            return False
+        ax = self.ax
+        more = max(n - len(self.U), len(self.U), 256)
+        X, U, ok = _accelerate(self.X[-1].copy(), more, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv,
+                               ax.w_grid, ax.acc, self.Ts, SUBSTEPS)
+        self.X = np.vstack([self.X, X[1:]])
+        self.U = np.vstack([self.U, U])
+        return ok and len(self.U) >= n
+
+
+_PROFILES: "dict[tuple, _Profile]" = {}
+
+
+def _profile(p: PMSMParams, direction: float, Ts: float) -> _Profile:
+    key = (p, direction, float(Ts))
+    if key not in _PROFILES:
+        _PROFILES[key] = _Profile(axis_data(p, direction), float(Ts))
+    return _PROFILES[key]
+
+
+@dataclass
+class PhaseMove:
+    n_steps: int
+    X: np.ndarray             # (N+1, 4) states at k·Ts, solver frame
+    U: np.ndarray             # (N, 2) held voltages (v_d, v_q)
+
+
+def _landing(prof: _Profile, s: float, max_steps: int):
+    """Switch at the (fractional) step s: (states, inputs, ok) of the whole move."""
+    ax, Ts = prof.ax, prof.Ts
+    a = int(math.floor(s))
+    f = s - a
+    if not prof.upto(a + 1):
+        return None
+    x = prof.X[a].copy()
+    r0, r1 = _interp(ax.w_grid, ax.brk, x[2])
+    b0, b1, ok = _control(x, r0, r1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, Ts)
+    if not ok:
+        return None
+    u = (1.0 - f) * prof.U[a] + f * np.array([b0, b1])
+    x1 = _rk4(x, u[0], u[1], ax.pv, Ts, SUBSTEPS)
+    w_land = LAND_SPEED_FACTOR * ax.a_brake * max(ax.ramp_s, Ts) + 2.0 * ax.a_brake * Ts
+    Xb, Ub, ok = _brake_and_land(x1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, ax.w_grid, ax.brk,
+                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a)
+    if not ok:
+        return None
+    X = np.vstack([prof.X[:a + 1], Xb])
+    U = np.vstack([prof.U[:a], u[None, :], Ub])
+    return X, U
+
+
+def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float,
+             n_guess: int) -> "PhaseMove | None":
+    """The constructed OT move over ``theta_e`` (electrical rad) or None. ``n_guess``: an
+    estimate of its steps (the switch is searched from half of it)."""
+    if not p.field_weakening or p.constraints != "polygon":
+        return None
+    prof = _profile(p, direction, Ts)
+    max_steps = 4 * n_guess + 2000
+
+    def end_theta(s):
+        out = _landing(prof, s, max_steps)
+        return (None, None) if out is None else (out[0][-1, 3], out)
+
+    lo, hi = 0.0, max(1.0, 0.5 * n_guess)
+    th_hi, out_hi = end_theta(hi)
+    if th_hi is None:
+        return None
+    while th_hi < theta_e:                  # grow the bracket
+        lo = hi
+        hi *= 1.25
+        th_hi, out_hi = end_theta(hi)
+        if th_hi is None:
+            return None
+    if lo == 0.0:
+        th_lo, _ = end_theta(0.0)
+        if th_lo is not None and th_lo >= theta_e:
+            return None                     # shorter than the shortest landing: the NLP
+    best = out_hi
+    for _ in range(BISECT_ITER):
+        mid = 0.5 * (lo + hi)
+        th, out = end_theta(mid)
+        if th is None:
+            return None
+        if th >= theta_e:
+            hi, best = mid, out
+        else:
+            lo = mid
+        if hi - lo < 1e-4:
+            break
+    X, U = best
+    return PhaseMove(len(U), X, U)
