@@ -46,6 +46,8 @@ N_SPEED = 4000                # boundary table points
 MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
 LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
 BISECT_ITER = 40
+LEAD_ACC_S = 5e-4
+LEAD_BRK_S = 0.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -209,9 +211,9 @@ def _interp(w_grid, tab, w):
 
 
 @njit(cache=True)
-def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
-    """The held voltage (v_d, v_q) in the hexagon whose next current (frozen-ω exact ZOH map)
-    lies in the polygon nearest (zr0, zr1); ok False when no input keeps the polygon."""
+def _rows(x, pv, Ai, bi, Av, bv, Ts):
+    """The held voltages u allowed at state x as rows G u <= g (hexagon; next current, by the
+    frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β."""
     R, L, lam = pv[0], pv[1], pv[2]
     w = x[2]
     s = complex(-R / L, -w)
@@ -220,30 +222,62 @@ def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
     beta = (E - 1.0) / (s * L)
     alpha = E * z - beta * complex(0.0, w * lam)
     br, bim = beta.real, beta.imag
-    # rows in u: hexagon Av u <= bv; polygon Ai (alpha + B u) <= bi, B = [[br, -bim], [bim, br]]
     m1, m2 = Av.shape[0], Ai.shape[0]
-    G = np.zeros((m1 + m2, 2))
-    g = np.zeros(m1 + m2)
+    G = np.zeros((m1 + m2 + 2, 2))
+    g = np.zeros(m1 + m2 + 2)
     for r in range(m1):
         G[r, 0], G[r, 1], g[r] = Av[r, 0], Av[r, 1], bv[r]
     for r in range(m2):
+        # Ai (alpha + B u) <= bi with B = [[br, -bim], [bim, br]]
         G[m1 + r, 0] = Ai[r, 0] * br + Ai[r, 1] * bim
         G[m1 + r, 1] = -Ai[r, 0] * bim + Ai[r, 1] * br
         g[m1 + r] = bi[r] - Ai[r, 0] * alpha.real - Ai[r, 1] * alpha.imag
-    ustar = (complex(zr0, zr1) - alpha) / beta
-    return _project(G, g, ustar.real, ustar.imag)
+    return G, g, alpha, beta
 
 
 @njit(cache=True)
-def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S):
-    """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok."""
+def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
+    """The held voltage (v_d, v_q) whose next current comes nearest (zr0, zr1); ok False when
+    no input keeps the polygon."""
+    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
+    ustar = (complex(zr0, zr1) - alpha) / beta
+    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+
+
+@njit(cache=True)
+def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
+    """The held voltage that moves i_q hardest in the direction ``q_sign``, but not beyond the
+    boundary current ``q_ref`` (beyond it the voltage cannot hold the current: at speed the
+    rotation term drags i_d out of the polygon), with the next i_d at most ``d_ref`` (field
+    weakening as the boundary asks). When no input does that, the one nearest the boundary."""
+    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
+    br, bim = beta.real, beta.imag
+    m = G.shape[0] - 2
+    # i_d⁺ = α_r + br u_d - bim u_q <= d_ref;  q_sign·i_q⁺ <= q_sign·q_ref,
+    # i_q⁺ = α_i + bim u_d + br u_q
+    G[m, 0], G[m, 1], g[m] = br, -bim, d_ref - alpha.real
+    G[m + 1, 0], G[m + 1, 1] = q_sign * bim, q_sign * br
+    g[m + 1] = q_sign * (q_ref - alpha.imag)
+    eps = 1e-6                      # tie-break: the next i_d near d_ref
+    u0, u1, ok = _lp_max(G, g, q_sign * bim + eps * br, q_sign * br - eps * bim)
+    if ok:
+        return u0, u1, True
+    ustar = (complex(d_ref, q_ref) - alpha) / beta
+    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+
+
+@njit(cache=True)
+def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s):
+    """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok. The
+    reference is the boundary at the speed ``lead_s`` ahead (the current needs voltage to move
+    along the boundary, which is spare only before the boundary is reached)."""
     X = np.empty((n + 1, 4))
     U = np.empty((n, 2))
     X[0] = x0
     x = x0.copy()
     for k in range(n):
-        r0, r1 = _interp(w_grid, acc, x[2])
-        u0, u1, ok = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+        r0, r1 = _interp(w_grid, acc, x[2] + lead_s * max(pv[3] * x[1] - pv[4] * x[2], 0.0))
+        u0, u1, ok = _control_hard(x, r0, r1, 1.0, pv, Ai, bi, Av, bv, Ts)
         if not ok:
             return X[:k + 1], U[:k], False
         U[k, 0], U[k, 1] = u0, u1
@@ -267,7 +301,8 @@ def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
 
 
 @njit(cache=True)
-def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
+def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol,
+                    lead_s):
     """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
     (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
     X = np.empty((max_steps + 1, 4))
@@ -280,8 +315,8 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
     while k < max_steps:
         if not ramp and x[2] <= w_land:
             # would ramping one braking step later still land with ω >= 0?
-            r0, r1 = _interp(w_grid, brk, x[2])
-            b0, b1, okb = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+            r0, r1 = _interp(w_grid, brk, x[2] - lead_s * max(-pv[3] * x[1] + pv[4] * x[2], 0.0))
+            b0, b1, okb = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
             if not okb:
                 return X[:k + 1], U[:k], False
             xn = _rk4(x, b0, b1, pv, Ts, S)
@@ -291,10 +326,10 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
         if ramp:
             if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
                 return X[:k + 1], U[:k], True
-            r0, r1 = 0.0, i_hold
+            u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
         else:
-            r0, r1 = _interp(w_grid, brk, x[2])
-        u0, u1, ok = _control(x, r0, r1, pv, Ai, bi, Av, bv, Ts)
+            r0, r1 = _interp(w_grid, brk, x[2] - lead_s * max(-pv[3] * x[1] + pv[4] * x[2], 0.0))
+            u0, u1, ok = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
         if not ok:
             return X[:k + 1], U[:k], False
         U[k, 0], U[k, 1] = u0, u1
@@ -326,7 +361,7 @@ class _Profile:
         ax = self.ax
         more = max(n - len(self.U), len(self.U), 256)
         X, U, ok = _accelerate(self.X[-1].copy(), more, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv,
-                               ax.w_grid, ax.acc, self.Ts, SUBSTEPS)
+                               ax.w_grid, ax.acc, self.Ts, SUBSTEPS, LEAD_ACC_S)
         self.X = np.vstack([self.X, X[1:]])
         self.U = np.vstack([self.U, U])
         return ok and len(self.U) >= n
@@ -358,14 +393,15 @@ def _landing(prof: _Profile, s: float, max_steps: int):
         return None
     x = prof.X[a].copy()
     r0, r1 = _interp(ax.w_grid, ax.brk, x[2])
-    b0, b1, ok = _control(x, r0, r1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, Ts)
+    b0, b1, ok = _control_hard(x, r0, r1, -1.0, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, Ts)
     if not ok:
         return None
-    u = (1.0 - f) * prof.U[a] + f * np.array([b0, b1])
+    u = f * prof.U[a] + (1.0 - f) * np.array([b0, b1])     # s = a: brake from step a on
     x1 = _rk4(x, u[0], u[1], ax.pv, Ts, SUBSTEPS)
     w_land = LAND_SPEED_FACTOR * ax.a_brake * max(ax.ramp_s, Ts) + 2.0 * ax.a_brake * Ts
     Xb, Ub, ok = _brake_and_land(x1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, ax.w_grid, ax.brk,
-                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a)
+                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a,
+                                 LEAD_BRK_S)
     if not ok:
         return None
     X = np.vstack([prof.X[:a + 1], Xb])
