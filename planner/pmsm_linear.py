@@ -45,8 +45,9 @@ OMEGA_TOL_REL = 1e-9
 
 
 @dataclasses.dataclass
-class LinearMove:
-    """A verified i_d = 0 move in the solver's frame (positive direction, electrical units)."""
+class VerifiedMove:
+    """A move checked on the nonlinear model, in the solver's frame (positive direction,
+    electrical units)."""
     n_steps: int
     X: np.ndarray               # (N+1, 4) states of the nonlinear model at k·Ts
     v_d: np.ndarray             # (N+1,) the feed-forward -ω L i_q at the samples
@@ -107,7 +108,7 @@ def voltage_excess(p: PMSMParams, vd: np.ndarray, vq: np.ndarray) -> float:
 
 
 def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts: float,
-                n_steps: "int | None" = None) -> "LinearMove | None":
+                n_steps: "int | None" = None) -> "VerifiedMove | None":
     """The i_d = 0 move over ``theta_e`` (electrical rad, > 0) — OT when ``n_steps`` is None, else
     OE in exactly n_steps — verified on the nonlinear model; None when it cannot be certified.
     OE inputs of horizons up to OE_SUBSTEPS_BELOW change every Ts/OE_SUBSTEPS."""
@@ -134,13 +135,14 @@ def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts:
         pmsm_ocp._check(p, theta_e, X, vd, vq, i_hold)
     except PlanRejected:
         return None
-    if n_steps is None and not ot_certified(p, float(X[:, 2].max())):
+    if n_steps is None and p.field_weakening and not ot_certified(p, float(X[:, 2].max())):
         return None
-    return LinearMove(n // K, X[::K], vd[::K], vq[::K], f"idq0-{name}")
+    return VerifiedMove(n // K, X[::K], vd[::K], vq[::K], f"idq0-{name}")
 
 
 def ot_certified(p: PMSMParams, omega_peak_e: float, margin: float = 0.01) -> bool:
-    """Whether the i_d = 0 OT reaching ``omega_peak_e`` is the OT of the full problem. It had the
+    """Whether the i_d = 0 OT reaching ``omega_peak_e`` is the OT of the full problem with field
+    weakening (without, i_d = 0 is the problem). It had the
     whole q voltage (the DC box V_max: |v_q| <= V_max holds for every input of the limit set, so
     no other input raises or reverses i_q faster), and up to the peak speed full current needs
     less than the limit set's voltage (``margin`` of V_max spare) with i_d = 0 (so field

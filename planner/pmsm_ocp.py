@@ -763,63 +763,44 @@ def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     """Smallest number of steps of Ts in which the axis goes rest to rest over the signed
     mechanical shaft angle ``distance_rad`` (the OT horizon), within the limits of its mode: the
-    certified i_d = 0 move of :mod:`planner.pmsm_linear` where it applies, else the NLP."""
-    lin = _linear_ot(axis, distance_rad, Ts)
-    return lin.n_steps if lin is not None else nlp_min_steps(axis, distance_rad, Ts)
+    verified fast move of :mod:`planner.pmsm_fast` where there is one, else the NLP."""
+    from planner import pmsm_fast
+    fast = pmsm_fast.ot_move(axis, distance_rad, Ts)
+    return fast.n_steps if fast is not None else nlp_min_steps(axis, distance_rad, Ts)
 
 
 def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
-    """Optimal-time move: the certified i_d = 0 move where it applies, else the NLP."""
+    """Optimal-time move: the verified fast move where there is one, else the NLP."""
+    from planner import pmsm_fast
     t0 = time.perf_counter()
-    lin = _linear_ot(axis, distance_rad, Ts)
-    if lin is None:
+    fast = pmsm_fast.ot_move(axis, distance_rad, Ts)
+    if fast is None:
         return nlp_solve_ot(axis, distance_rad, Ts)
-    return _linear_solution(axis, distance_rad, Ts, lin, "OT", t0)
+    return _fast_solution(axis, distance_rad, Ts, fast, "OT", t0)
 
 
 def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
     """Optimal-energy (minimum copper loss) move over ``distance_rad`` in exactly ``n_steps``·Ts:
-    the certified i_d = 0 QP optimum of :mod:`planner.pmsm_linear` where no voltage limit is
-    active, else the NLP. Raises PlanRejected when the move is infeasible in that time."""
+    the i_d = 0 QP optimum (:mod:`planner.pmsm_fast`) where no voltage limit is active, else the
+    NLP. Raises PlanRejected when the move is infeasible in that time."""
+    from planner import pmsm_fast
     t0 = time.perf_counter()
     p = params_of(axis)
     theta_e = abs(distance_rad) * p.pole_pairs
     if theta_e > 0.0 and not _too_short(p, theta_e, n_steps, Ts):
-        from planner import pmsm_linear
-        lin = pmsm_linear.linear_move(axis, p, theta_e, _direction(distance_rad), Ts, n_steps)
-        if lin is not None:
-            return _linear_solution(axis, distance_rad, Ts, lin, "OE", t0)
+        fast = pmsm_fast.oe_move(axis, distance_rad, n_steps, Ts)
+        if fast is not None:
+            return _fast_solution(axis, distance_rad, Ts, fast, "OE", t0)
     return nlp_solve_oe(axis, distance_rad, n_steps, Ts)
 
 
-def _direction(distance_rad: float) -> float:
-    return 1.0 if distance_rad >= 0 else -1.0
-
-
-_LINEAR_OT: "dict[tuple, object]" = {}
-
-
-def _linear_ot(axis: Axis, distance_rad: float, Ts: float):
-    """The certified i_d = 0 OT move (cached, also when there is none), or None."""
-    from planner import pmsm_linear
+def _fast_solution(axis: Axis, distance_rad: float, Ts: float, move, role: str, t0: float
+                   ) -> AxisSolution:
     p = params_of(axis)
-    theta_e = abs(distance_rad) * p.pole_pairs
-    if theta_e == 0.0:
-        return None
-    key = (p, round(theta_e, 9), _direction(distance_rad), float(Ts))
-    if key not in _LINEAR_OT:
-        if len(_LINEAR_OT) > 1024:
-            _LINEAR_OT.clear()
-        _LINEAR_OT[key] = pmsm_linear.linear_move(axis, p, theta_e, _direction(distance_rad), Ts)
-    return _LINEAR_OT[key]
-
-
-def _linear_solution(axis: Axis, distance_rad: float, Ts: float, lin, role: str, t0: float
-                     ) -> AxisSolution:
-    p = params_of(axis)
-    fine = _Fine(lin.n_steps, lin.X, lin.v_d, lin.v_q, 0.0)
-    traj = _finish(axis, _trajectory(axis, p, fine, _direction(distance_rad), Ts), distance_rad)
-    return AxisSolution(role, lin.n_steps, traj, _copper_loss_j(p, lin.X, Ts), lin.solver,
+    fine = _Fine(move.n_steps, move.X, move.v_d, move.v_q, 0.0)
+    direction = 1.0 if distance_rad >= 0 else -1.0
+    traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
+    return AxisSolution(role, move.n_steps, traj, _copper_loss_j(p, move.X, Ts), move.solver,
                         time.perf_counter() - t0)
 
 

@@ -10,7 +10,7 @@ polygon (6.37) towards i_d,min while the voltage rides the hexagon (6.36) (field
   two-variable LP over the polygon and the hexagon's rows; it is tabulated once per axis.
 * **Construction at Ts.** A per-step controller drives the real model (6.14): with ω frozen over
   the step the current obeys dz/dt = (-R/L - jω) z + (u - jωλ)/L (z = i_d + j i_q), whose exact
-  zero-order-hold map is z⁺ = α + β u; the voltage u held over the step is the point of the hexagon,
+  zero-order-hold map is z⁺ = α + β u (ω taken at mid-step); the voltage u held over the step is the point of the hexagon,
   with z⁺ inside the polygon, whose z⁺ comes closest to the boundary current at the next speed
   (a projection onto a convex polygon of ten half-planes). The current therefore rises, reverses
   and falls as fast as the voltage allows and otherwise tracks the boundary. States are integrated
@@ -45,7 +45,7 @@ SUBSTEPS = 4                  # RK4 steps per Ts, as planner.pmsm_ocp.FINE_SUBST
 N_SPEED = 4000                # boundary table points
 MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
 LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
-BISECT_ITER = 40
+ROOT_ITER = 40
 LEAD_ACC_S = 5e-4
 LEAD_BRK_S = 0.0
 
@@ -215,7 +215,9 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
     """The held voltages u allowed at state x as rows G u <= g (hexagon; next current, by the
     frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β."""
     R, L, lam = pv[0], pv[1], pv[2]
-    w = x[2]
+    # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
+    # hard at speed
+    w = x[2] + 0.5 * Ts * _f(x, 0.0, 0.0, pv, False)[2]
     s = complex(-R / L, -w)
     E = np.exp(s * Ts)
     z = complex(x[0], x[1])
@@ -409,44 +411,96 @@ def _landing(prof: _Profile, s: float, max_steps: int):
     return X, U
 
 
-def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float,
-             n_guess: int) -> "PhaseMove | None":
-    """The constructed OT move over ``theta_e`` (electrical rad) or None. ``n_guess``: an
-    estimate of its steps (the switch is searched from half of it)."""
+def _braking_distance(ax: _Axis) -> np.ndarray:
+    """Quasi-steady angle (electrical rad) to brake from each table speed to rest along the
+    braking boundary: the switch's first guess."""
+    R, L, lam, kq, bj, pj, ts, tg, eps = ax.pv
+    w = ax.w_grid
+    a_dn = kq * np.maximum(-ax.brk[:, 1], 0.0) + bj * w + pj * (ts * w / (w + eps) + tg)
+    f = w / np.maximum(a_dn, 1e-9)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(w))])
+
+
+def _first_guess(prof: _Profile, theta_e: float) -> "int | None":
+    """The profile step from which braking along the boundary ends nearest ``theta_e``."""
+    ax = prof.ax
+    D = _braking_distance(ax)
+    n = max(len(prof.U), 256)
+    while True:
+        ok = prof.upto(n)
+        reach = prof.X[:, 3] + np.interp(prof.X[:, 2], ax.w_grid, D)
+        k = int(np.searchsorted(reach, theta_e))
+        if k < len(reach):
+            return k
+        if not ok:
+            return None
+        n *= 2
+
+
+def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "PhaseMove | None":
+    """The constructed OT move over ``theta_e`` (electrical rad) or None."""
     if not p.field_weakening or p.constraints != "polygon":
         return None
     prof = _profile(p, direction, Ts)
-    max_steps = 4 * n_guess + 2000
-
-    def end_theta(s):
-        out = _landing(prof, s, max_steps)
-        return (None, None) if out is None else (out[0][-1, 3], out)
-
-    lo, hi = 0.0, max(1.0, 0.5 * n_guess)
-    th_hi, out_hi = end_theta(hi)
-    if th_hi is None:
+    a0 = _first_guess(prof, theta_e)
+    if a0 is None:
         return None
-    while th_hi < theta_e:                  # grow the bracket
-        lo = hi
-        hi *= 1.25
-        th_hi, out_hi = end_theta(hi)
-        if th_hi is None:
-            return None
-    if lo == 0.0:
-        th_lo, _ = end_theta(0.0)
-        if th_lo is not None and th_lo >= theta_e:
-            return None                     # shorter than the shortest landing: the NLP
-    best = out_hi
-    for _ in range(BISECT_ITER):
-        mid = 0.5 * (lo + hi)
-        th, out = end_theta(mid)
-        if th is None:
-            return None
-        if th >= theta_e:
-            hi, best = mid, out
-        else:
-            lo = mid
-        if hi - lo < 1e-4:
+    max_steps = 4 * a0 + 2000
+    memo: dict = {}
+
+    def g(s):
+        if s not in memo:
+            out = _landing(prof, s, max_steps)
+            memo[s] = (None, None) if out is None else (out[0][-1, 3] - theta_e, out)
+        return memo[s]
+
+    # bracket the switch around the first guess, then regula falsi (Illinois)
+    step = max(4.0, 0.01 * a0)
+    lo = hi = float(a0)
+    g_lo, _ = g(lo)
+    if g_lo is None:
+        return None
+    if g_lo < 0:
+        g_hi = g_lo
+        while g_hi < 0:
+            lo, g_lo = hi, g_hi
+            hi += step
+            step *= 2
+            g_hi, _ = g(hi)
+            if g_hi is None:
+                return None
+    else:
+        g_hi = g_lo
+        while g_lo >= 0:
+            if lo == 0.0:
+                return None             # shorter than the shortest landing: the NLP
+            hi, g_hi = lo, g_lo
+            lo = max(0.0, lo - step)
+            step *= 2
+            g_lo, _ = g(lo)
+            if g_lo is None:
+                return None
+    side = 0
+    tol = 1e-9 * max(theta_e, 1.0)
+    for _ in range(ROOT_ITER):
+        if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
             break
-    X, U = best
+        mid = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        g_mid, _ = g(mid)
+        if g_mid is None:
+            return None
+        if g_mid >= 0:
+            hi, g_hi = mid, g_mid
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo = mid, g_mid
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+    X, U = min((v[1] for v in memo.values() if v[1] is not None),
+               key=lambda o: abs(o[0][-1, 3] - theta_e))
     return PhaseMove(len(U), X, U)

@@ -1,0 +1,103 @@
+"""The PMSM solvers' fast paths, each answer checked on the nonlinear model before it is used.
+
+``planner.pmsm_ocp``'s public functions ask here first and solve the NLP only when this returns
+None:
+
+* **OT:** the phase-plane construction of :mod:`planner.pmsm_phase` (field weakening, polygon
+  limits), else the certified i_d = 0 move of :mod:`planner.pmsm_linear`.
+* **OE:** the i_d = 0 QP optimum of :mod:`planner.pmsm_linear` when no voltage limit is active
+  (then it is the optimum of the full problem: i_d only adds copper loss).
+
+Check of a constructed move (held d and q voltages): re-simulated from rest by
+:func:`planner.pmsm_model.simulate_zoh` (an integration independent of the construction's own),
+the same states within ``CONSISTENCY_REL``; current inside the circle at every sample and inside
+the polygon within the NLP's margin; voltages inside the hexagon (6.36); ω >= 0; on target at rest (the NLP's checks,
+``planner.pmsm_ocp._check``). Results are cached per axis, |distance| (1e-9 rad), direction, Ts
+(and N for OE): CAM programs repeat their moves.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from planner.machine import Axis
+from planner.pmsm_linear import VerifiedMove, linear_move
+from planner.pmsm_model import (PMSMParams, current_violation, holding_current_a, params_of,
+                                simulate_zoh, voltage_violation)
+
+CONSISTENCY_REL = 1e-6          # re-simulated states vs constructed ones, relative to the scale
+LIMIT_TOL_REL = 1e-6
+CACHE_SIZE = 1024
+
+_OT: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
+_OE: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
+
+
+def _remember(cache: OrderedDict, key, value):
+    cache[key] = value
+    while len(cache) > CACHE_SIZE:
+        cache.popitem(last=False)
+    return value
+
+
+def _frame(axis: Axis, distance_rad: float) -> "tuple[PMSMParams, float, float]":
+    p = params_of(axis)
+    return p, abs(distance_rad) * p.pole_pairs, (1.0 if distance_rad >= 0 else -1.0)
+
+
+def ot_move(axis: Axis, distance_rad: float, Ts: float) -> "VerifiedMove | None":
+    """The verified fast OT move over the signed shaft angle ``distance_rad``, or None."""
+    p, theta_e, direction = _frame(axis, distance_rad)
+    if theta_e == 0.0:
+        return None
+    key = (p, round(theta_e, 9), direction, float(Ts))
+    if key in _OT:
+        return _OT[key]
+    from planner import pmsm_phase
+    mv = pmsm_phase.phase_ot(p, theta_e, direction, Ts)
+    out = verify_held(p, theta_e, direction, mv.X, mv.U, Ts) if mv is not None else None
+    if out is None:
+        out = linear_move(axis, p, theta_e, direction, Ts)
+    return _remember(_OT, key, out)
+
+
+def oe_move(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> "VerifiedMove | None":
+    """The verified fast OE move in exactly ``n_steps``, or None."""
+    p, theta_e, direction = _frame(axis, distance_rad)
+    if theta_e == 0.0:
+        return None
+    key = (p, round(theta_e, 9), direction, float(Ts), int(n_steps))
+    if key not in _OE:
+        _remember(_OE, key, linear_move(axis, p, theta_e, direction, Ts, int(n_steps)))
+    return _OE[key]
+
+
+def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, U: np.ndarray,
+                Ts: float) -> "VerifiedMove | None":
+    """The constructed move (states X (N+1, 4), held voltages U (N, 2)) if it passes the checks
+    of the module docstring, with the re-simulated states; else None."""
+    from planner import pmsm_ocp
+    from planner.rapid import PlanRejected
+    if len(U) == 0:
+        return None
+    i_hold = holding_current_a(p, direction)
+    Xs = simulate_zoh(p, [0.0, i_hold, 0.0, 0.0], U[:, 0], U[:, 1], Ts, pmsm_ocp.FINE_SUBSTEPS,
+                      direction)
+    scale = np.array([p.I_max_a, p.I_max_a, max(p.base_speed_e, 1.0), max(theta_e, 1.0)])
+    if not np.all(np.abs(Xs - X) <= CONSISTENCY_REL * scale):
+        return None
+    vd = np.append(U[:, 0], U[-1, 0])
+    vq = np.append(U[:, 1], U[-1, 1])
+    # the polygon within the NLP's own margin (its re-simulation leaves it by as much between
+    # checkpoints); the circle, the physical limit, strictly (_check)
+    if (current_violation(p, Xs[:, 0], Xs[:, 1]).max() > pmsm_ocp.CURRENT_MARGIN_REL * p.I_max_a
+            or voltage_violation(p, vd, vq).max() > LIMIT_TOL_REL * p.V_max_v
+            or Xs[:, 2].min() < -1e-9 * scale[2]):
+        return None
+    try:
+        pmsm_ocp._check(p, theta_e, Xs, vd, vq, i_hold)
+    except PlanRejected:
+        return None
+    return VerifiedMove(len(U), Xs, vd, vq, "phase-plane")
