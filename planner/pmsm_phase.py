@@ -46,8 +46,7 @@ N_SPEED = 4000                # boundary table points
 MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
 LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
 ROOT_ITER = 40
-LEAD_ACC_S = 5e-4
-LEAD_BRK_S = 0.0
+LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
 
 
 # ----------------------------------------------------------------------------------------------
@@ -120,9 +119,13 @@ def _lp_max(G, g, c0, c1):
 
 
 @njit(cache=True)
-def _boundary(Ai, bi, Av, bv, R, L, lam, w_grid, braking):
-    """Per speed: the current (i_d, i_q) of the largest (braking: most negative) i_q whose steady
-    voltage lies in the hexagon, within the polygon; ties go to the i_d nearest 0."""
+def _boundary(Ai, bi, Av, bv, pv, w_grid, braking):
+    """Per speed: the current (i_d, i_q) of the largest (braking: most negative) i_q within the
+    polygon whose steady voltage lies in the hexagon; ties go to the i_d nearest 0. (Braking
+    above ω_idmin the NLP goes beyond it, using the L di/dt of a growing current; capping there
+    costs ~0.5 % of OT time on the notional machine's 100 rad, < 0.2 % on the lab and the mill.
+    A cap at a lower speed's boundary let the rotation term drag i_d out of the polygon.)"""
+    R, L, lam = pv[0], pv[1], pv[2]
     n = w_grid.shape[0]
     out = np.zeros((n, 2))
     G = np.zeros((Ai.shape[0] + Av.shape[0], 2))
@@ -175,8 +178,8 @@ def axis_data(p: PMSMParams, direction: float) -> _Axis:
     # most V/(λ - L|i_d,min|)-ish, bounded generously
     w_hi = 1.2 * p.V_max_v / max(p.lambda_v_s_rad + p.L_h * p.id_min_a, 0.05 * p.lambda_v_s_rad)
     w_grid = np.linspace(0.0, w_hi, N_SPEED)
-    acc = _boundary(Ai, bi, Av, bv, p.R_ohm, p.L_h, p.lambda_v_s_rad, w_grid, False)
-    brk = _boundary(Ai, bi, Av, bv, p.R_ohm, p.L_h, p.lambda_v_s_rad, w_grid, True)
+    acc = _boundary(Ai, bi, Av, bv, pv, w_grid, False)
+    brk = _boundary(Ai, bi, Av, bv, pv, w_grid, True)
     a_brake = p.accel_per_a_e * p.I_max_a
     return _Axis(pv, Ai, bi, Av, bv, w_grid, acc, brk, holding_current_a(p, direction), a_brake,
                  p.L_h * p.I_max_a / p.V_max_v, 1e-4 * p.I_max_a)
@@ -271,7 +274,7 @@ def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
 @njit(cache=True)
 def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s):
     """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok. The
-    reference is the boundary at the speed ``lead_s`` ahead (the current needs voltage to move
+    reference is the boundary at the speed ``lead_s`` seconds ahead (the current needs voltage to move
     along the boundary, which is spare only before the boundary is reached)."""
     X = np.empty((n + 1, 4))
     U = np.empty((n, 2))
@@ -303,8 +306,7 @@ def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
 
 
 @njit(cache=True)
-def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol,
-                    lead_s):
+def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
     """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
     (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
     X = np.empty((max_steps + 1, 4))
@@ -317,7 +319,7 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
     while k < max_steps:
         if not ramp and x[2] <= w_land:
             # would ramping one braking step later still land with ω >= 0?
-            r0, r1 = _interp(w_grid, brk, x[2] - lead_s * max(-pv[3] * x[1] + pv[4] * x[2], 0.0))
+            r0, r1 = _interp(w_grid, brk, x[2])
             b0, b1, okb = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
             if not okb:
                 return X[:k + 1], U[:k], False
@@ -330,7 +332,7 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
                 return X[:k + 1], U[:k], True
             u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
         else:
-            r0, r1 = _interp(w_grid, brk, x[2] - lead_s * max(-pv[3] * x[1] + pv[4] * x[2], 0.0))
+            r0, r1 = _interp(w_grid, brk, x[2])
             u0, u1, ok = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
         if not ok:
             return X[:k + 1], U[:k], False
@@ -402,8 +404,7 @@ def _landing(prof: _Profile, s: float, max_steps: int):
     x1 = _rk4(x, u[0], u[1], ax.pv, Ts, SUBSTEPS)
     w_land = LAND_SPEED_FACTOR * ax.a_brake * max(ax.ramp_s, Ts) + 2.0 * ax.a_brake * Ts
     Xb, Ub, ok = _brake_and_land(x1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, ax.w_grid, ax.brk,
-                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a,
-                                 LEAD_BRK_S)
+                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a)
     if not ok:
         return None
     X = np.vstack([prof.X[:a + 1], Xb])

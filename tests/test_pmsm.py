@@ -118,7 +118,7 @@ def test_notional_ot_times_reproduce_thesis_6_5(kw, thesis_s):
 
 def test_notional_ot_trajectory_ends_on_target_within_limits():
     ax = notional()
-    sol = pmsm_ocp.solve_ot(ax, 100.0 / PP, TS)
+    sol = pmsm_ocp.nlp_solve_ot(ax, 100.0 / PP, TS)
     tr = sol.trajectory
     assert sol.role == "OT" and sol.n_steps * TS == pytest.approx(0.2825, rel=5e-3)
     assert tr.samples == sol.n_steps + 1
@@ -138,7 +138,7 @@ def test_trajectory_is_consistent_with_an_independent_simulation():
     """Feed the returned dq voltages (linear between samples) to scipy's integrator: it must land
     on the returned angle and currents (the trajectory is a solution of the model, not a sketch)."""
     ax = notional()
-    tr = pmsm_ocp.solve_ot(ax, 100.0 / PP, TS).trajectory
+    tr = pmsm_ocp.nlp_solve_ot(ax, 100.0 / PP, TS).trajectory      # voltages linear in between
     p = params_of(ax)
     vd, vq = tr.voltage_d_v, tr.voltage_v
     n = len(vd) - 1
@@ -242,7 +242,7 @@ def test_ipopt_output_is_shown_when_asked_for(capfd, monkeypatch):
     monkeypatch.setenv("OFFCUT_IPOPT_PRINT_LEVEL", "5")
     for cache in ("_PROBLEMS", "_OT_CACHE", "_FINE_CACHE"):
         monkeypatch.setattr(pmsm_ocp, cache, {})
-    pmsm_ocp.solve_ot(lab(), 7.0, TS)
+    pmsm_ocp.nlp_solve_ot(lab(), 7.0, TS)
     out, _ = capfd.readouterr()
     assert "EXIT: Optimal Solution Found." in out and "iter" in out
 
@@ -282,7 +282,7 @@ def test_a_long_move_gets_a_finer_grid_and_stays_within_its_bounds():
 def test_a_move_too_long_for_the_grid_is_rejected_with_its_reason():
     ax = lab()
     with pytest.raises(PlanRejected, match="longer than the planner's grid resolves"):
-        pmsm_ocp.solve_ot(ax, 5000.0 * ax.rad_per_mm, TS)          # 500 revolutions, ~24 s
+        pmsm_ocp.nlp_solve_ot(ax, 5000.0 * ax.rad_per_mm, TS)      # 500 revolutions, ~24 s
 
 
 @pytest.mark.parametrize("preset", ["thesis-pmsm-lab", "thesis-pmsm-notional", "vmc-yaskawa-sgmsh"])
