@@ -41,6 +41,9 @@ CURRENT_SHRINK = 1e-3           # the DC current limit sits this far inside I_ma
 OE_SUBSTEPS = 2                 # OE inputs held over Ts/2: at Ts the ZOH class cost up to 0.6 %
                                 # more copper than the NLP's linear voltage ramps on 6 ms moves
 OE_SUBSTEPS_BELOW = 4000        # ... for horizons up to this many steps (beyond: < 0.02 %)
+OE_BOX_MARGIN = 2e-3            # the OE's q box below V_max: the hexagon's top at the small v_d
+                                # of the current's first and last steps
+OE_LOW_SPEED_SHARE = 0.01
 OMEGA_TOL_REL = 1e-9
 
 
@@ -83,16 +86,20 @@ def _simulate(axis: Axis, p: PMSMParams, direction: float, v_box: float, theta_m
     nonlinear model with its inputs. Returns (n, X, v_d, v_q, solver name)."""
     from planner import dc_oe, dc_ot
     dc = dc_equivalent(axis, p, direction, v_box)
-    sol = (dc_ot.solve_ot(dc, theta_m, Ts) if n_steps is None
-           else dc_oe.solve_oe(dc, theta_m, n_steps, Ts))
-    tr = sol.trajectory
+    if n_steps is None:
+        sol = dc_ot.solve_ot(dc, theta_m, Ts)
+        n, i_dc, v_dc, name = sol.n_steps, sol.trajectory.current_a, sol.trajectory.voltage_v, sol.solver
+    else:
+        # the DC solver's exact fast path only: its interior-point fallbacks take ~0.3 s at
+        # these horizons, more than the NLP this path would replace
+        S, U, name = dc_oe.solve_oe_states(dc, theta_m, n_steps, Ts, method="fast")
+        n, i_dc, v_dc = n_steps, S[:, 0], np.append(U, U[-1] if len(U) else 0.0)
     c = C_SCALE
-    vq = tr.voltage_v / c
-    i0 = tr.current_a[0] / c
-    X = simulate_zoh(p, [0.0, i0, 0.0, 0.0], np.zeros(sol.n_steps), vq[:-1], Ts,
+    vq = v_dc / c
+    X = simulate_zoh(p, [0.0, i_dc[0] / c, 0.0, 0.0], np.zeros(n), vq[:-1], Ts,
                      _fine_substeps(), direction, decouple_d=True)
     vd = -X[:, 2] * p.L_h * X[:, 1]
-    return sol.n_steps, X, vd, vq, sol.solver
+    return n, X, vd, vq, name
 
 
 def _fine_substeps() -> int:
@@ -111,23 +118,37 @@ def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts:
                 n_steps: "int | None" = None) -> "VerifiedMove | None":
     """The i_d = 0 move over ``theta_e`` (electrical rad, > 0) — OT when ``n_steps`` is None, else
     OE in exactly n_steps — verified on the nonlinear model; None when it cannot be certified.
-    OE inputs of horizons up to OE_SUBSTEPS_BELOW change every Ts/OE_SUBSTEPS."""
+    OE inputs of horizons up to OE_SUBSTEPS_BELOW change every Ts/OE_SUBSTEPS when that can be
+    certified (the current's first and last steps need twice the voltage in half a step), else
+    every Ts."""
+    if n_steps is not None and n_steps <= OE_SUBSTEPS_BELOW:
+        fine = _linear_move(axis, p, theta_e, direction, Ts / OE_SUBSTEPS, n_steps * OE_SUBSTEPS)
+        if fine is not None:
+            K = OE_SUBSTEPS
+            return VerifiedMove(n_steps, fine.X[::K], fine.v_d[::K], fine.v_q[::K], fine.solver)
+    return _linear_move(axis, p, theta_e, direction, Ts, n_steps)
+
+
+def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts: float,
+                 n_steps: "int | None") -> "VerifiedMove | None":
     from planner import pmsm_ocp
     from planner.rapid import PlanRejected
-    K = OE_SUBSTEPS if n_steps is not None and n_steps <= OE_SUBSTEPS_BELOW else 1
-    if K > 1:
-        n_steps, Ts = n_steps * K, Ts / K
     theta_m = theta_e / p.pole_pairs
     V = p.V_max_v
     i_hold = holding_current_a(p, direction)
+    v_box = V if n_steps is None else V * (1.0 - OE_BOX_MARGIN)
     try:
-        n, X, vd, vq, name = _simulate(axis, p, direction, V, theta_m, n_steps, Ts)
+        n, X, vd, vq, name = _simulate(axis, p, direction, v_box, theta_m, n_steps, Ts)
     except (RuntimeError, ValueError, PlanRejected):
         return None
     if voltage_excess(p, vd, vq) > pmsm_ocp.VOLTAGE_TOL_REL * V:
         return None
-    # OE: only the DC solver's relaxed optimum (no voltage row active) is certified
-    if n_steps is not None and name != "oe-fast":
+    # OE: the i_d = 0 optimum is the full problem's where no voltage row is active; where the
+    # box is (the current's first and last steps), the speed must be too low for field weakening
+    # to lend the q axis any voltage (ω L I_max below OE_LOW_SPEED_SHARE of V_max)
+    active = np.abs(vq[:-1]) >= v_box * (1.0 - 1e-6)
+    if n_steps is not None and np.any(X[:-1, 2][active] * p.L_h * p.I_max_a
+                                      > OE_LOW_SPEED_SHARE * V):
         return None
     if X[:, 2].min() < -OMEGA_TOL_REL * max(p.base_speed_e, 1.0):
         return None
@@ -137,7 +158,7 @@ def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts:
         return None
     if n_steps is None and p.field_weakening and not ot_certified(p, float(X[:, 2].max())):
         return None
-    return VerifiedMove(n // K, X[::K], vd[::K], vq[::K], f"idq0-{name}")
+    return VerifiedMove(n, X, vd, vq, f"idq0-{name}")
 
 
 def ot_certified(p: PMSMParams, omega_peak_e: float, margin: float = 0.01) -> bool:

@@ -1,0 +1,89 @@
+"""The PMSM fast paths (planner.pmsm_fast: phase-plane OT, i_d = 0 QP OE) against the NLP oracle
+(planner.pmsm_ocp.nlp_*) on a handful of moves, against an independent integrator, and their
+fallback to the NLP. NLP solves are slow: few cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from planner import load_machine
+from planner.pmsm_model import dq_rhs, params_of
+
+pmsm_ocp = pytest.importorskip("planner.pmsm_ocp")
+
+TS = 1e-4
+MILL = "vmc-yaskawa-sgmsh"
+LAB = "thesis-pmsm-lab"
+
+
+@pytest.mark.parametrize("preset, axis, mm", [
+    (MILL, "x", 0.3), (MILL, "x", 20.0), (MILL, "x", 300.0),     # i_d ≈ 0 / field weakening
+    (MILL, "z", -40.0),                                          # gravity helps, field weakening
+    (LAB, "x", 74.27),                                           # thesis 6.7's 140 rad (electrical)
+])
+def test_phase_plane_ot_matches_the_nlp(preset, axis, mm):
+    """Within 0.2 % (or one step) of the NLP's horizon: the goal of the fast path."""
+    ax = load_machine(preset).axes[axis]
+    d = mm * ax.rad_per_mm
+    fast = pmsm_ocp.solve_ot(ax, d, TS)
+    n_nlp = pmsm_ocp.nlp_min_steps(ax, d, TS)
+    assert fast.solver == "phase-plane"
+    assert abs(fast.n_steps - n_nlp) <= max(1, 0.002 * n_nlp), (fast.n_steps, n_nlp)
+    tr = fast.trajectory
+    assert tr.position_mm[-1] == pytest.approx(mm, abs=1e-9)
+    assert np.all(np.sign(mm) * tr.omega_rad_s >= -1e-9)
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= ax.motor.I_max_a * (1 + 1e-6)
+    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= ax.motor.V_max_v * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("preset, ot_axis, oe_axis, mm, frac", [
+    (MILL, "x", "y", 20.0, 0.3), (MILL, "x", "z", 150.0, 0.3), (LAB, "x", "y", 40.0, 0.6),
+])
+def test_linear_oe_copper_loss_matches_the_nlp(preset, ot_axis, oe_axis, mm, frac):
+    """The i_d = 0 QP optimum (when no voltage limit is active) within 0.5 % of the NLP's copper
+    loss, in the OT axis's horizon, and i_d stays 0."""
+    m = load_machine(preset)
+    a, b = m.axes[ot_axis], m.axes[oe_axis]
+    n = pmsm_ocp.min_steps(a, mm * a.rad_per_mm, TS)
+    d = frac * mm * b.rad_per_mm
+    fast = pmsm_ocp.solve_oe(b, d, n, TS)
+    ref = pmsm_ocp.nlp_solve_oe(b, d, n, TS)
+    assert fast.solver.startswith("idq0")
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    assert np.all(fast.trajectory.current_d_a == 0.0)
+    assert fast.trajectory.position_mm[-1] == pytest.approx(frac * mm, abs=1e-9)
+
+
+def test_an_oe_move_at_its_own_voltage_limit_falls_back_to_the_nlp():
+    """y in the horizon of an x move of 90 % of its length: the i_d = 0 optimum needs the voltage
+    limit (field weakening), so the fast path declines and the NLP answers."""
+    m = load_machine(MILL)
+    a, b = m.axes["x"], m.axes["y"]
+    n = pmsm_ocp.min_steps(a, 30.0 * a.rad_per_mm, TS)
+    sol = pmsm_ocp.solve_oe(b, 0.7 * 30.0 * b.rad_per_mm, n, TS)
+    assert sol.solver == "ipopt"
+
+
+def test_phase_plane_move_is_a_solution_of_the_model():
+    """The held voltages of a field-weakening OT, fed to scipy's integrator (zero-order hold),
+    land where the trajectory says."""
+    ax = load_machine(MILL).axes["y"]
+    p = params_of(ax)
+    tr = pmsm_ocp.solve_ot(ax, 50.0 * ax.rad_per_mm, TS).trajectory
+    vd, vq = tr.voltage_d_v, tr.voltage_v
+    n = len(vd) - 1
+
+    def f(t, x):
+        k = min(int(t / TS), n - 1)
+        return dq_rhs(p, x, (vd[k], vq[k]))
+
+    ref = solve_ivp(f, (0, n * TS), [0, 0, 0, 0], rtol=1e-9, atol=1e-9, max_step=TS / 2)
+    assert ref.y[3, -1] / p.pole_pairs == pytest.approx(tr.theta_rad[-1], rel=1e-4)
+    k = n // 3
+    assert abs(np.interp(k * TS, ref.t, ref.y[1]) - tr.current_a[k]) < 1e-3 * p.I_max_a
+    assert abs(ref.y[2, -1]) / p.pole_pairs < 2.0          # at rest (rad/s, a step's braking)
+    assert math.isfinite(ref.y[0, -1])
