@@ -30,6 +30,7 @@ from planner.pmsm_model import (PMSMParams, current_violation, holding_current_a
 CONSISTENCY_REL = 1e-6          # re-simulated states vs constructed ones, relative to the scale
 LIMIT_TOL_REL = 1e-6
 CACHE_SIZE = 1024
+ENABLED = True                  # False: every answer from the NLP (benchmarks' baseline)
 
 _OT: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
 _OE: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
@@ -50,7 +51,7 @@ def _frame(axis: Axis, distance_rad: float) -> "tuple[PMSMParams, float, float]"
 def ot_move(axis: Axis, distance_rad: float, Ts: float) -> "VerifiedMove | None":
     """The verified fast OT move over the signed shaft angle ``distance_rad``, or None."""
     p, theta_e, direction = _frame(axis, distance_rad)
-    if theta_e == 0.0:
+    if theta_e == 0.0 or not ENABLED:
         return None
     key = (p, round(theta_e, 9), direction, float(Ts))
     if key in _OT:
@@ -66,7 +67,7 @@ def ot_move(axis: Axis, distance_rad: float, Ts: float) -> "VerifiedMove | None"
 def oe_move(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> "VerifiedMove | None":
     """The verified fast OE move in exactly ``n_steps``, or None."""
     p, theta_e, direction = _frame(axis, distance_rad)
-    if theta_e == 0.0:
+    if theta_e == 0.0 or not ENABLED:
         return None
     key = (p, round(theta_e, 9), direction, float(Ts), int(n_steps))
     if key not in _OE:

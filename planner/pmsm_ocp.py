@@ -1,7 +1,11 @@
 """OT and OE moves of a PMSM axis: the NLP (6.42) solved with CasADi/IPOPT over the whole move.
 
 Same interface as the DC solver modules, so ``planner.rapid.plan_rapid`` dispatches on
-``axis.motor.kind``: :func:`min_steps`, :func:`solve_ot`, :func:`solve_oe`.
+``axis.motor.kind``: :func:`min_steps`, :func:`estimate_steps`, :func:`solve_ot`, :func:`solve_oe`.
+These answer from the verified fast paths of :mod:`planner.pmsm_fast` (a phase-plane OT, the
+i_d = 0 QP for OE) where those apply and fall back to the NLP otherwise; ``nlp_min_steps``,
+``nlp_solve_ot`` and ``nlp_solve_oe`` are the NLP alone (the fast paths' oracle in tests and
+benchmarks). The rest of this docstring describes the NLP.
 
 Method (why it is not the thesis's forward Euler at Ts = 1e-4 s over every step):
 

@@ -62,6 +62,17 @@ def _feasible(G, g, u, tol):
 
 
 @njit(cache=True)
+def _vertex(G, g, r, s, tol):
+    """Where rows r and s of G x <= g meet, and whether that point is feasible."""
+    det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
+    if abs(det) < 1e-14:
+        return 0.0, 0.0, False
+    x = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
+                  (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
+    return x[0], x[1], _feasible(G, g, x, tol)
+
+
+@njit(cache=True)
 def _project(G, g, p0, p1):
     """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
     tol = 1e-9 * (1.0 + np.max(np.abs(g)))
@@ -81,15 +92,11 @@ def _project(G, g, p0, p1):
                 best, b0, b1 = d, c[0], c[1]
     for r in range(m):
         for s in range(r + 1, m):
-            det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
-            if abs(det) < 1e-14:
-                continue
-            c = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
-                          (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
-            if _feasible(G, g, c, tol):
-                d = (c[0] - p0) ** 2 + (c[1] - p1) ** 2
+            x0, x1, ok = _vertex(G, g, r, s, tol)
+            if ok:
+                d = (x0 - p0) ** 2 + (x1 - p1) ** 2
                 if d < best:
-                    best, b0, b1 = d, c[0], c[1]
+                    best, b0, b1 = d, x0, x1
     return b0, b1, best < np.inf
 
 
@@ -102,15 +109,11 @@ def _lp_max(G, g, c0, c1):
     m = G.shape[0]
     for r in range(m):
         for s in range(r + 1, m):
-            det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
-            if abs(det) < 1e-14:
-                continue
-            x = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
-                          (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
-            if _feasible(G, g, x, tol):
-                v = c0 * x[0] + c1 * x[1]
+            x0, x1, ok = _vertex(G, g, r, s, tol)
+            if ok:
+                v = c0 * x0 + c1 * x1
                 if v > best:
-                    best, b0, b1 = v, x[0], x[1]
+                    best, b0, b1 = v, x0, x1
     return b0, b1, best > -np.inf
 
 

@@ -1,0 +1,149 @@
+"""PMSM plan_rapid speed and accuracy, fast paths vs the NLP: ``.venv/bin/python bench/bench_pmsm_fast.py``.
+
+Per preset (``vmc-yaskawa-sgmsh``, ``thesis-pmsm-lab``): ``--moves`` fresh multi-axis rapids (2-3
+moving axes, random direction, length log-uniform from 0.1 mm to the travel: the axis's
+``travel_mm`` when the machine file gives it, else ``--travel``), each through
+``planner.plan_rapid`` with every cache cleared (no reuse between rapids; the compiled NLPs, numba
+code and per-axis tables stay: the steady state of a process). Prints the CPU time per plan
+(median, p95, worst; ``time.process_time``: the machine is shared) and the solvers used.
+
+Then, on every ``--every``-th rapid, the same rapid with the fast paths switched off (today's
+solver: the NLP for every axis) in the same run: the time ratio, and the accuracy of the fast
+path against that oracle — OT horizon (steps) and OE copper loss per axis.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from planner import load_machine, pmsm_fast, pmsm_ocp          # noqa: E402
+from planner.rapid import PlanRejected, clear_cache, plan_rapid  # noqa: E402
+
+PRESETS = ("vmc-yaskawa-sgmsh", "thesis-pmsm-lab")
+
+
+def clear_all() -> None:
+    clear_cache()
+    for c in (pmsm_fast._OT, pmsm_fast._OE, pmsm_ocp._OT_CACHE, pmsm_ocp._FINE_CACHE):
+        c.clear()
+
+
+def rapids(machine, n: int, travel_mm: float, rng) -> "list[tuple[dict, dict]]":
+    axes = sorted(machine.axes)
+    out = []
+    for _ in range(n):
+        moving = list(rng.choice(axes, size=int(rng.integers(2, len(axes) + 1)), replace=False))
+        length = float(np.exp(rng.uniform(np.log(0.1), np.log(travel_mm))))
+        u = rng.normal(size=len(moving))
+        u /= np.linalg.norm(u)
+        end = {a: 0.0 for a in axes}
+        for a, c in zip(moving, u):
+            tr = machine.axes[a].travel_mm
+            span = (tr[1] - tr[0]) if tr else travel_mm
+            end[a] = float(np.clip(length * c, -span, span))
+        out.append(({a: 0.0 for a in axes}, end))
+    return out
+
+
+def plan(machine, start, end):
+    clear_all()
+    t0 = time.process_time()
+    try:
+        p = plan_rapid(machine, start, end)
+    except PlanRejected as e:
+        return time.process_time() - t0, None, str(e)
+    return time.process_time() - t0, p, ""
+
+
+def pct(xs, q):
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--moves", type=int, default=200)
+    ap.add_argument("--every", type=int, default=5, help="compare every n-th rapid with the NLP")
+    ap.add_argument("--travel", type=float, default=500.0, help="mm, when the machine file has none")
+    ap.add_argument("--seed", type=int, default=10)
+    args = ap.parse_args()
+    print("(CPU seconds; the machine is shared with other jobs, wall times would be noisier)")
+    for name in PRESETS:
+        m = load_machine(name)
+        rng = np.random.default_rng(args.seed)
+        moves = rapids(m, args.moves, args.travel, rng)
+        plan(m, *moves[0])                       # warm-up: numba, tables, NLPs of this preset
+        times, kept = [], collections.Counter()
+        FALLBACKS.clear()
+        fast_plans = []
+        for s, e in moves:
+            dt, p, why = plan(m, s, e)
+            times.append(dt)
+            fast_plans.append(p)
+            if p is None:
+                kept[why[:60]] += 1
+                continue
+        print(f"{name}: {len(moves)} rapids, plan_rapid CPU median {statistics.median(times)*1e3:.1f} ms, "
+              f"p95 {pct(times, 0.95)*1e3:.1f} ms, worst {max(times)*1e3:.1f} ms "
+              f"(goal: median <= 50, p95 <= 200); kept G00: {sum(kept.values())}")
+        print(f"   NLP fallbacks: {dict(FALLBACKS)} (OT searches and OE solves that the fast "
+              f"paths could not certify)")
+        for why, k in kept.most_common():
+            print(f"   kept G00 {k} x {why}")
+        # the same rapids, every n-th, with the NLP only
+        pmsm_fast.ENABLED = False
+        t_fast, t_nlp, d_ot, d_oe = [], [], [], []
+        try:
+            for k in range(0, len(moves), args.every):
+                if fast_plans[k] is None:
+                    continue
+                dt, ref, _ = plan(m, *moves[k])
+                if ref is None:
+                    continue
+                t_fast.append(times[k])
+                t_nlp.append(dt)
+                pf = fast_plans[k]
+                d_ot.append(pf.duration_s / ref.duration_s - 1.0)
+                for a in pf.roles:
+                    if pf.duration_s == ref.duration_s and pf.roles[a] == "OE" and ref.roles[a] == "OE" and ref.copper_loss_j[a] > 0:
+                        d_oe.append(pf.copper_loss_j[a] / ref.copper_loss_j[a] - 1.0)
+        finally:
+            pmsm_fast.ENABLED = True
+        if t_nlp:
+            print(f"   vs the NLP (today's solver) on {len(t_nlp)} of them: NLP median {statistics.median(t_nlp)*1e3:.0f} ms; "
+                  f"speed-up median {statistics.median(np.array(t_nlp) / np.array(t_fast)):.1f}x, "
+                  f"total {sum(t_nlp) / sum(t_fast):.1f}x")
+            print(f"   OT time fast/NLP - 1: min {min(d_ot):+.3%}, median {statistics.median(d_ot):+.3%}, "
+                  f"max {max(d_ot):+.3%} (goal within 0.2 %; one 0.1 ms step is more on short moves)")
+            if d_oe:
+                print(f"   OE copper loss fast/NLP - 1 ({len(d_oe)} axes; the same horizon only when "
+                      f"the OT agrees): min {min(d_oe):+.3%}, median {statistics.median(d_oe):+.3%}, "
+                      f"max {max(d_oe):+.3%} (goal within 0.5 %)")
+
+
+FALLBACKS: "collections.Counter[str]" = collections.Counter()
+
+
+def _counting(name: str, fn):
+    def wrapped(*a, **k):
+        if pmsm_fast.ENABLED:
+            FALLBACKS[name] += 1
+        return fn(*a, **k)
+    return wrapped
+
+
+pmsm_ocp.nlp_min_steps = _counting("OT", pmsm_ocp.nlp_min_steps)
+pmsm_ocp.nlp_solve_oe = _counting("OE", pmsm_ocp.nlp_solve_oe)
+
+
+if __name__ == "__main__":
+    main()
