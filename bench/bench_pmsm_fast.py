@@ -75,9 +75,10 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=5, help="compare every n-th rapid with the NLP")
     ap.add_argument("--travel", type=float, default=500.0, help="mm, when the machine file has none")
     ap.add_argument("--seed", type=int, default=10)
+    ap.add_argument("--presets", nargs="+", default=list(PRESETS))
     args = ap.parse_args()
     print("(CPU seconds; the machine is shared with other jobs, wall times would be noisier)")
-    for name in PRESETS:
+    for name in args.presets:
         m = load_machine(name)
         rng = np.random.default_rng(args.seed)
         moves = rapids(m, args.moves, args.travel, rng)

@@ -41,9 +41,9 @@ CURRENT_SHRINK = 1e-3           # the DC current limit sits this far inside I_ma
 OE_SUBSTEPS = 2                 # OE inputs held over Ts/2: at Ts the ZOH class cost up to 0.6 %
                                 # more copper than the NLP's linear voltage ramps on 6 ms moves
 OE_SUBSTEPS_BELOW = 4000        # ... for horizons up to this many steps (beyond: < 0.02 %)
-OE_BOX_MARGIN = 2e-3            # the OE's q box below V_max: the hexagon's top at the small v_d
-                                # of the current's first and last steps
-OE_LOW_SPEED_SHARE = 0.01
+OE_LOW_SPEED_SHARE = 0.01       # an OE may use its whole q box only below ω L I_max = this x V_max
+OE_BOX_MARGIN = OE_LOW_SPEED_SHARE  # ... and the box is that much below V_max, so there
+                                # |v_q| <= V_max - c1 |v_d| holds (c1 <= 1) with |v_d| <= ω L I_max
 OMEGA_TOL_REL = 1e-9
 
 
