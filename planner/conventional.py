@@ -2,15 +2,16 @@
 
 - G00 (:func:`rapid_trajectories`): trapezoidal velocity (thesis 5.2, Fig. 5.7) with the limits of
   (5.8), ``V = V_max/λ`` and ``A = λ·I_max/J``, less what the static, gravity and viscous torques
-  need (see :func:`axis_limits`), unless the axis sets ``rapid_mm_min`` / ``accel_mm_s2``.
+  need, or the executable ones of (5.9) (``[controller] g00_reference``, :func:`axis_limits`),
+  and the axis's ``rapid_mm_min`` / ``accel_mm_s2``.
   ``machine.g00_mode == "independent"``: every axis runs its own trapezoid and stops when done
   (Fanuc's "dogleg", the thesis's G00); ``"linear"``: straight-line interpolation with the path
   speed/acceleration limited by the slowest axis (LinuxCNC, grbl).
 - G01 and arcs (:func:`segment_trajectories`): a trapezoid along the path at the programmed feed,
   the path acceleration limited by the slowest axis (arcs: half of it tangential and a centripetal
   speed limit ``v ≤ √(A/2 · r)``, as LinuxCNC's planner does).
-- Every block ends with an exact stop (G61 behaviour). Lookahead/blending between blocks (G64) is a
-  later step; until then conventional durations of short-segment programs are pessimistic.
+- Every block ends with an exact stop (``[controller] kind = "exact-stop"``, G61 behaviour);
+  :mod:`planner.controller` plans lookahead and blending between blocks for the other kinds.
 - Dwell: the axes stand for its duration; tool change: they stand for ``machine.tool_change_time_s``.
 - Repeated relative moves reuse one computed profile (:func:`segment_trajectories`'s cache): the
   time, speed, current and voltage arrays of a move may be shared with other segments and are
@@ -51,54 +52,80 @@ class AxisLimits:
     accel_mm_s2: float
 
 
-def _cruise_speed_rad_s(axis: Axis) -> float:
-    """Highest steady speed with the voltage limit: (5.8)'s V_max/λ less the resistive drop of the
-    current that holds the static + gravity + viscous torque (the same in both directions: one
-    rapid rate per axis, as a CNC's machine parameters have)."""
+def _cruise_speed_rad_s(axis: Axis, current_a: "float | None" = None) -> float:
+    """Highest steady speed with the voltage limit while the motor carries ``current_a``, or, when
+    it is ``None``, the current that holds the static + gravity + viscous torque: (5.8)'s V_max/λ
+    less the resistive drop (the same in both directions: one rapid rate per axis, as a CNC's
+    machine parameters have)."""
     m = axis.motor
     T0 = axis.static_torque_n_m + abs(axis.gravity_torque_n_m)
     kt = torque_constant_n_m_a(axis)
     if m.kind == "dc":
+        if current_a is not None:           # v = R i + λ ω
+            return (m.V_max_v - m.R_ohm * current_a) / m.lambda_v_s_rad
         # v = R i + λ ω with i = (T0 + B ω)/λ
         return (m.V_max_v - m.R_ohm * T0 / kt) / (m.lambda_v_s_rad + m.R_ohm * m.B_n_m_s_rad / kt)
-    # PMSM with i_d = 0: (ω_e L i)² + (R i + ω_e λ)² = V_max², i = (T0 + B ω)/kt; fixed point in ω.
+    # PMSM with i_d = 0: (ω_e L i)² + (R i + ω_e λ)² = V_max², i = (T0 + B ω)/kt or the given
+    # current; fixed point in ω.
     pp, lam, L, R, V = m.pole_pairs, m.lambda_v_s_rad, m.L_h, m.R_ohm, m.V_max_v
     w = V / (pp * lam)
     for _ in range(20):
-        i = (T0 + m.B_n_m_s_rad * w) / kt
+        i = (T0 + m.B_n_m_s_rad * w) / kt if current_a is None else current_a
         a = (L * i) ** 2 + lam ** 2
         b = 2.0 * R * i * lam
         c = (R * i) ** 2 - V ** 2
-        w_new = (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a) / pp
-        if abs(w_new - w) < 1e-12 * w:
+        w_new = (-b + math.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a) / pp
+        if abs(w_new - w) <= 1e-12 * abs(w):
             break
         w = w_new
     return w_new
 
 
 @functools.lru_cache(maxsize=256)
-def axis_limits(axis: Axis) -> AxisLimits:
-    """The trapezoid limits of thesis (5.8) for this axis, or its overrides.
+def axis_limits(axis: Axis, reference: str = "thesis") -> AxisLimits:
+    """The G00 trapezoid limits of this axis.
 
-    ``A = (k_t·I_max − T_static − |T_gravity| − B·V)/J``: the acceleration the peak current gives at
-    top speed against the worst-case load (so it holds in every direction and phase).
+    ``reference = "thesis"``: the limits of thesis (5.8), or the axis's overrides where it sets them;
+    ``A = (k_t·I_max − T_static − |T_gravity| − B·V)/J``, the acceleration the peak current gives at
+    top speed against the worst-case load (so it holds in every direction and phase), and ``V`` the
+    steady speed the voltage allows. Its accelerations end beyond the voltage limit (the current
+    I_max at speed V needs ``R·I_max`` more than the supply has).
+
+    ``reference = "executable"``: the fastest such trapezoid the drive can follow, thesis (5.9):
+    ``V`` is the speed at which the voltage still drives I_max (DC: ``(V_max − R·I_max)/λ``; PMSM
+    with i_d = 0: on the voltage circle at I_max), ``A`` as above at that ``V`` (a supply too weak
+    to drive I_max through R with half its voltage accelerates with ``V_max/(2R)``); the axis's
+    ``rapid_mm_min`` / ``accel_mm_s2`` lower them further (configured limits, never raise them).
     """
     rad_per_mm = axis.rad_per_mm
-    if axis.rapid_mm_min is not None:
+    m = axis.motor
+    executable = reference == "executable"
+    # the acceleration current: I_max, unless the supply cannot even drive it through R with
+    # half its voltage (then half the voltage for R·i, half for the speed)
+    current = min(m.I_max_a, 0.5 * m.V_max_v / m.R_ohm) if executable else m.I_max_a
+    if axis.rapid_mm_min is not None and not executable:
         V = axis.rapid_mm_min / 60.0 * rad_per_mm
     else:
-        V = _cruise_speed_rad_s(axis)
-    if axis.accel_mm_s2 is not None:
+        V = _cruise_speed_rad_s(axis, current if executable else None)
+        if axis.rapid_mm_min is not None:
+            V = min(V, axis.rapid_mm_min / 60.0 * rad_per_mm)
+    if axis.accel_mm_s2 is not None and not executable:
         A = axis.accel_mm_s2 * rad_per_mm
     else:
-        m = axis.motor
-        torque = (torque_constant_n_m_a(axis) * m.I_max_a - axis.static_torque_n_m
+        torque = (torque_constant_n_m_a(axis) * current - axis.static_torque_n_m
                   - abs(axis.gravity_torque_n_m) - m.B_n_m_s_rad * V)
         A = torque / axis.J_total_kg_m2
+        if axis.accel_mm_s2 is not None:
+            A = min(A, axis.accel_mm_s2 * rad_per_mm)
     if not (V > 0 and A > 0):
         raise MachineError(f"no usable G00 limits (V = {V:g} rad/s, A = {A:g} rad/s²): the load "
                            f"torques leave the motor nothing to move with", field=f"axes.{axis.name}")
     return AxisLimits(V, A, V / rad_per_mm, A / rad_per_mm)
+
+
+def machine_axis_limits(machine: Machine, axis: Axis) -> AxisLimits:
+    """:func:`axis_limits` with the machine's G00 reference (``[controller] g00_reference``)."""
+    return axis_limits(axis, machine.controller.g00_reference)
 
 
 def trapezoid_time_s(distance: float, speed: float, accel: float) -> float:
@@ -212,7 +239,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
     if machine.g00_mode == "linear":
         delta = np.array([e - s for _, s, e in moving])
         return _linear_path(machine, axes, delta, moving, feed_mm_s=math.inf)
-    limits = {a.name: axis_limits(a) for a, _, _ in moving}
+    limits = {a.name: machine_axis_limits(machine, a) for a, _, _ in moving}
     times = [trapezoid_time_s(abs(e - s), limits[a.name].speed_mm_s, limits[a.name].accel_mm_s2)
              for a, s, e in moving]
     n = _steps(max(times), Ts)
@@ -227,6 +254,15 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
     return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, vel, acc), Ts, n)
 
 
+def path_limits(machine: Machine, feed_mm_s: float) -> "tuple[float, float]":
+    """Path speed and acceleration caps before the axes' own: the feed (``inf`` for G00) and the
+    controller's trajectory limits (``[controller] max_linear_*``)."""
+    c = machine.controller
+    v = feed_mm_s if c.max_linear_velocity_mm_s is None else min(feed_mm_s, c.max_linear_velocity_mm_s)
+    a = math.inf if c.max_linear_accel_mm_s2 is None else c.max_linear_accel_mm_s2
+    return v, a
+
+
 def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s: float
                  ) -> "tuple[float, dict[str, AxisTrajectory]]":
     """Straight-line interpolation: one trapezoid along the path (length in the mm/deg space of the
@@ -234,9 +270,9 @@ def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s
     Ts = machine.sample_time_s
     length = float(np.linalg.norm(delta))
     u = delta / length
-    v_path, a_path = feed_mm_s, math.inf
+    v_path, a_path = path_limits(machine, feed_mm_s)
     for (axis, _, _), ui in zip(moving, u):
-        lim = axis_limits(axis)
+        lim = machine_axis_limits(machine, axis)
         if abs(ui) > 0:
             v_path = min(v_path, lim.speed_mm_s / abs(ui))
             a_path = min(a_path, lim.accel_mm_s2 / abs(ui))
@@ -248,47 +284,97 @@ def _linear_path(machine: Machine, axes, delta: np.ndarray, moving, *, feed_mm_s
     return n * Ts, _with_standing(axes, moved, Ts, n)
 
 
-def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTrajectory]]":
-    """An arc/helix at its feed: positions as functions of the arc length ``s``; the in-plane axes
-    follow the circle (radius blended linearly from start to end radius, as LinuxCNC tolerates a
-    small mismatch), the others move linearly in ``s``."""
-    Ts = machine.sample_time_s
+@dataclass(frozen=True, slots=True)
+class ArcGeometry:
+    """A programmed arc/helix as a function of its path length ``s`` (mm, 0..``length_mm``): the
+    in-plane axes ``i``, ``j`` follow the circle, the radius blended linearly from start to end
+    radius (as LinuxCNC tolerates a small mismatch), the other axes move linearly in ``s``."""
+    i: int
+    j: int
+    center: np.ndarray             # pose (6)
+    start: np.ndarray              # pose (6)
+    r0_mm: float
+    dr_ds: float
+    a0_rad: float
+    dphi_ds: float                 # rad/mm
+    lin: np.ndarray                # d(pose)/ds of the off-plane axes (zeros at i, j)
+    length_mm: float
+    planar_mm: float               # the in-plane part of the length
+    radius_mm: float               # mean radius
+
+    def eval(self, s) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+        """Pose (6 × n), its first and second derivatives with respect to ``s`` at lengths ``s``."""
+        s = np.asarray(s, dtype=float)
+        phi = self.a0_rad + self.dphi_ds * s
+        r = self.r0_mm + self.dr_ds * s
+        c, sn = np.cos(phi), np.sin(phi)
+        pos = self.start[:, None] + self.lin[:, None] * s
+        d1 = np.repeat(self.lin[:, None], s.size, axis=1)
+        d2 = np.zeros_like(pos)
+        i, j, k, q = self.i, self.j, self.dphi_ds, self.dr_ds
+        pos[i] = self.center[i] + r * c
+        pos[j] = self.center[j] + r * sn
+        d1[i] = q * c - r * k * sn
+        d1[j] = q * sn + r * k * c
+        d2[i] = -2 * q * k * sn - r * k * k * c
+        d2[j] = 2 * q * k * c - r * k * k * sn
+        return pos, d1, d2
+
+    def tangent(self, s: float) -> np.ndarray:
+        """The unit tangent at length ``s``."""
+        d1 = self.eval(np.array([s]))[1][:, 0]
+        return d1 / max(float(np.linalg.norm(d1)), 1e-300)
+
+
+def arc_geometry(seg: Arc) -> "ArcGeometry | None":
+    """The geometry of an arc segment, ``None`` if it has no length."""
     i, j = PLANE_AXES[seg.plane]
+    start = np.asarray(seg.start, dtype=float)
+    end = np.asarray(seg.end, dtype=float)
+    center = np.asarray(seg.center, dtype=float)
+    r0 = math.hypot(start[i] - center[i], start[j] - center[j])
+    r1 = math.hypot(end[i] - center[i], end[j] - center[j])
     sweep = seg.sweep_rad
-    r0 = math.hypot(seg.start[i] - seg.center[i], seg.start[j] - seg.center[j])
-    r1 = math.hypot(seg.end[i] - seg.center[i], seg.end[j] - seg.center[j])
-    a0 = math.atan2(seg.start[j] - seg.center[j], seg.start[i] - seg.center[i])
-    linear_idx = [k for k in range(len(AXES)) if k not in (i, j)]
-    planar_len = 0.5 * (r0 + r1) * abs(sweep)
-    lin_delta = np.array([seg.end[k] - seg.start[k] for k in linear_idx])
-    length = math.sqrt(planar_len ** 2 + float(lin_delta @ lin_delta))
+    planar = 0.5 * (r0 + r1) * abs(sweep)
+    lin = end - start
+    lin[i] = lin[j] = 0.0
+    length = math.sqrt(planar ** 2 + float(lin @ lin))
     if length <= _EPS_MM:
+        return None
+    return ArcGeometry(i, j, center, start, r0, (r1 - r0) / length,
+                       math.atan2(start[j] - center[j], start[i] - center[i]), sweep / length,
+                       lin / length, length, planar, max(0.5 * (r0 + r1), 1e-12))
+
+
+def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTrajectory]]":
+    """An arc/helix at its feed (:class:`ArcGeometry`), exact stop at both ends."""
+    Ts = machine.sample_time_s
+    geom = arc_geometry(seg)
+    if geom is None:
         return 0.0, {}
+    i, j = geom.i, geom.j
+    length = geom.length_mm
     start = dict(zip(AXES, seg.start))
     end = dict(zip(AXES, seg.end))
     axes = _axes_of(machine, start, end, f"the arc at line {seg.line}")
     names = {a.name for a, _, _ in axes}
-    k_phi = sweep / length                  # dφ/ds
-    q = (r1 - r0) / length                  # dr/ds
-    r_mid = max(0.5 * (r0 + r1), 1e-12)
     # Path limits: the programmed feed; each in-plane axis can reach the full path speed; linear
     # components scale with their share; half the slowest in-plane acceleration goes tangential and
     # the centripetal acceleration v²/r is held to the other half.
-    v_path = seg.feed_mm_min / 60.0
-    a_plane = math.inf
+    v_path, a_plane = path_limits(machine, seg.feed_mm_min / 60.0)
     for name in (AXES[i], AXES[j]):
         if name in names:
-            lim = axis_limits(machine.axes[name])
+            lim = machine_axis_limits(machine, machine.axes[name])
             v_path = min(v_path, lim.speed_mm_s)
             a_plane = min(a_plane, lim.accel_mm_s2)
     a_path = 0.5 * a_plane
-    if math.isfinite(a_plane) and planar_len > _EPS_MM:   # (a zero-radius "arc" is a straight line)
-        v_path = min(v_path, math.sqrt(0.5 * a_plane * r_mid))
-    for k, d in zip(linear_idx, lin_delta):
+    if math.isfinite(a_plane) and geom.planar_mm > _EPS_MM:   # (a zero-radius "arc" is a line)
+        v_path = min(v_path, math.sqrt(0.5 * a_plane * geom.radius_mm))
+    for k in range(len(AXES)):
         name = AXES[k]
-        if name in names and abs(d) > _EPS_MM:
-            lim = axis_limits(machine.axes[name])
-            share = abs(d) / length
+        if k not in (i, j) and name in names and abs(geom.lin[k]) * length > _EPS_MM:
+            lim = machine_axis_limits(machine, machine.axes[name])
+            share = abs(geom.lin[k])
             v_path = min(v_path, lim.speed_mm_s / share)
             a_path = min(a_path, lim.accel_mm_s2 / share)
     if not math.isfinite(a_path):
@@ -296,28 +382,15 @@ def _arc_path(machine: Machine, seg: Arc) -> "tuple[float, dict[str, AxisTraject
     n = _steps(trapezoid_time_s(length, v_path, a_path), Ts)
     t = _grid(n, Ts)
     s, v, a = trapezoid_samples(t, length, v_path, a_path)
-    phi = a0 + k_phi * s
-    r = r0 + q * s
-    cos, sin = np.cos(phi), np.sin(phi)
-    # first and second derivatives with respect to s
-    d1 = {i: q * cos - r * k_phi * sin, j: q * sin + r * k_phi * cos}
-    d2 = {i: -2 * q * k_phi * sin - r * k_phi ** 2 * cos, j: 2 * q * k_phi * cos - r * k_phi ** 2 * sin}
-    pos = {i: seg.center[i] + r * cos, j: seg.center[j] + r * sin}
-    moving, rows = [], []
-    for axis, st, en in axes:
-        k = AXES.index(axis.name)
-        if k in (i, j):
-            rows.append((pos[k] - st, d1[k] * v, d2[k] * v * v + d1[k] * a))
-        elif abs(en - st) > _EPS_MM:
-            share = (en - st) / length
-            rows.append((share * s, share * v, share * a))
-        else:
-            continue
-        moving.append((axis, st, en))
+    pos, d1, d2 = geom.eval(s)
+    moving = [(axis, st, en) for axis, st, en in axes
+              if AXES.index(axis.name) in (i, j) or abs(en - st) > _EPS_MM]
     if not moving:
         return n * Ts, _with_standing(axes, {}, Ts, n)
-    delta, vel, acc = (np.stack(col) for col in zip(*rows))
-    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, vel, acc), Ts, n)
+    rows = [AXES.index(axis.name) for axis, _, _ in moving]
+    delta = pos[rows] - np.asarray([st for _, st, _ in moving])[:, None]
+    return n * Ts, _with_standing(axes, _moving_axes(moving, Ts, delta, d1[rows] * v,
+                                                      d2[rows] * (v * v) + d1[rows] * a), Ts, n)
 
 
 def _standing(machine: Machine, position, duration_s: float) -> "tuple[float, dict[str, AxisTrajectory]]":

@@ -8,6 +8,13 @@ when neither the options nor the machine set it, comes from the program's own re
 iterator a running value (see :class:`planner.classify.ClearanceTracker`). Pass
 ``ReplanOptions(prepass=False)`` to stream a list too.
 
+The original program's trajectories come from :func:`planner.controller.conventional_stream` (the
+machine's ``[controller]``: exact stops, or LinuxCNC's lookahead blending). Only rapids that start
+and end at rest there are replanned: an OT/OE set is a rest-to-rest move, and a G00 blended into a
+neighbouring G00 keeps its blended profile (reason ``"blended with its neighbours"``). LinuxCNC stops
+at every G0<->G1 transition, so that leaves the rapids between cuts replannable, and only chains of
+consecutive G00s run blended.
+
 A rapid whose plan fails (``planner.rapid.PlanRejected`` from the safety checks, or any solver
 error) keeps its conventional G00; ``reason`` says why.
 """
@@ -19,7 +26,7 @@ from dataclasses import dataclass
 
 from gcode.motion import AXES, Arc, Feed, Rapid, ToolChange
 from planner.classify import HOME_ORIGINS, ClearanceTracker, classify_move, program_clearance_mm
-from planner.conventional import segment_trajectories
+from planner.controller import conventional_stream
 from planner.machine import Machine
 from planner.plan import PlannedSegment
 
@@ -33,7 +40,9 @@ class ReplanOptions:
     or above this feed as rapids (``"fast-feed"``; ``None`` = off). ``clearance_mm``: the safe Z for
     traverses (``None`` = the machine's, else from the program). ``plan``: solve OT/OE for eligible
     rapids (``False`` = classify only, e.g. for a quick audit). ``prepass``: find the program-wide
-    clearance first when the motion is a list.
+    clearance first when the motion is a list. ``air_feeds``: motion indices of feed moves (G1/G2/G3)
+    that a stock model found to cut air with their whole box of end points clear of the stock
+    (``energy.stock``): they are planned like rapids (``"air-feed"``), whatever their height.
     """
     allow_retract: bool = False
     allow_approach: bool = False
@@ -41,6 +50,7 @@ class ReplanOptions:
     clearance_mm: "float | None" = None
     plan: bool = True
     prepass: bool = True
+    air_feeds: frozenset = frozenset()
 
 
 def _pose_mm(machine: Machine, pose) -> "dict[str, float]":
@@ -71,17 +81,25 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             tracker = None
     tool = None
     home_z = None          # Z left by a G53/G28/G30 rapid, while no other move has changed Z
-    for index, seg in enumerate(motion):
-        if tracker is not None:
-            tracker.observe(seg)
+    observed = _observing(motion, tracker)
+    for index, (seg, duration, conventional, at_rest_start, at_rest_end) in enumerate(
+            conventional_stream(machine, observed)):
         if isinstance(seg, ToolChange):
             tool = seg.tool
-        duration, conventional = segment_trajectories(machine, seg)
         out = PlannedSegment(index=index, segment=seg, conventional=conventional, duration_s=duration,
                              tool=tool)
         is_fast_feed = (isinstance(seg, Feed) and opts.fast_feed_mm_min is not None
                         and seg.feed_mm_min >= opts.fast_feed_mm_min)
-        if isinstance(seg, Rapid) or is_fast_feed:
+        is_air_feed = isinstance(seg, (Feed, Arc)) and index in opts.air_feeds
+        if is_air_feed:
+            out.rapid_class = "air-feed"
+            out.reason = "feed that cuts air, its box clear of the stock (--replan-air-cuts)"
+            out.eligible = True
+            if opts.plan:
+                plan, why = _plan(machine, seg)
+                out.plan = plan
+                out.reason = f"{out.reason}; replanned" if plan is not None else f"{out.reason}; {why}"
+        elif isinstance(seg, Rapid) or is_fast_feed:
             clearance = tracker.clearance_mm if tracker is not None else fixed
             c = classify_move(seg.start, seg.end, clearance, allow_retract=opts.allow_retract,
                               allow_approach=opts.allow_approach, home_z_mm=home_z)
@@ -89,7 +107,11 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             out.reason = (f"fast feed F{seg.feed_mm_min:g} >= {opts.fast_feed_mm_min:g} mm/min as a "
                           f"rapid: {c.reason}") if is_fast_feed else c.reason
             out.eligible = c.eligible
-            if c.eligible and opts.plan:
+            if c.eligible and not (at_rest_start and at_rest_end):
+                out.eligible = False
+                out.reason = (f"{out.reason}; blended with its neighbours (the controller does not "
+                              f"stop at its ends), kept as the controller runs it")
+            if out.eligible and opts.plan:
                 plan, why = _plan(machine, seg)
                 if plan is not None:
                     out.plan = plan
@@ -98,6 +120,15 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                     out.reason = f"{out.reason}; {why}"
         home_z = _home_z_after(seg, home_z)
         yield out
+
+
+def _observing(motion: Iterable, tracker: "ClearanceTracker | None") -> Iterator:
+    """``motion`` with every segment shown to the running clearance tracker as it is read (the
+    controller looks ahead, so the tracker sees a few segments before they are classified)."""
+    for seg in motion:
+        if tracker is not None:
+            tracker.observe(seg)
+        yield seg
 
 
 def _home_z_after(seg, home_z: "float | None") -> "float | None":
