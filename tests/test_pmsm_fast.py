@@ -59,12 +59,13 @@ def test_linear_oe_copper_loss_matches_the_nlp(preset, ot_axis, oe_axis, mm, fra
 
 
 def test_an_oe_move_at_its_own_voltage_limit_falls_back_to_the_nlp():
-    """y in the horizon of an x move of 90 % of its length: the i_d = 0 optimum needs the voltage
-    limit (field weakening), so the fast path declines and the NLP answers."""
+    """y over 70 % of an x move's 100 mm in x's horizon (y's own OT is 7 % shorter): the i_d = 0
+    optimum runs into the hexagon at speed (field weakening would be needed), so the fast path
+    declines and the NLP answers."""
     m = load_machine(MILL)
     a, b = m.axes["x"], m.axes["y"]
-    n = pmsm_ocp.min_steps(a, 30.0 * a.rad_per_mm, TS)
-    sol = pmsm_ocp.solve_oe(b, 0.7 * 30.0 * b.rad_per_mm, n, TS)
+    n = pmsm_ocp.min_steps(a, 100.0 * a.rad_per_mm, TS)
+    sol = pmsm_ocp.solve_oe(b, 0.7 * 100.0 * b.rad_per_mm, n, TS)
     assert sol.solver == "ipopt"
 
 
