@@ -5,7 +5,8 @@ Prints, for the thesis lab machine (Table 6.3, 10 mm/rev) and the datasheet mill
   functions compiled to C on first use and cached on disk (planner/nlp_compile.py); set
   OFFCUT_COMPILE_NLP=0 to measure CasADi's virtual machine instead,
 * per typical rapid (OT axis + one OE axis at 60 % of its distance, trajectories at 10 kHz):
-  the OT+OE pair time, median and p95 over the set, with the solution caches cleared per rapid
+  the OT+OE pair time of pmsm_ocp's public functions (the fast paths of planner.pmsm_fast, the
+  NLP where they decline; bench/bench_pmsm_fast.py compares the two), median and p95 over the set, with the solution caches cleared per rapid
   (the NLPs stay built, warm starts from neighbouring solves stay: the planner's steady state),
 * side by side with the straightforward formulation (planner.pmsm_reference: CasADi Opti + IPOPT,
   forward Euler at Ts = 1e-4 s over every step, free-time NLP + fixed-N checks) on the thesis's
