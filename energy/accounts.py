@@ -7,7 +7,8 @@ views of. Columns (units in the names):
 * keys: ``version``, ``segment`` (index in the program), ``axis``, ``line``, ``kind`` (segment kind:
   rapid, feed, arc, dwell, tool_change), ``tool`` (tool in the spindle; 0 = none), ``rapid_class``
   (None for non-rapids), ``replanned`` (bool: this segment's replanned version is an OT/OE plan),
-  ``reason`` (why a rapid was not replanned, else ""), ``spindle_on`` (bool), ``t0_s`` (start time
+  ``reason_code`` (the ``planner.errors.Reason`` a rapid kept its G00 for, else ""), ``reason``
+  (the same in words, with the move's numbers), ``spindle_on`` (bool), ``t0_s`` (start time
   of the segment in that version's program);
 * :func:`axis_account`'s values: ``duration_s``, ``input_energy_j`` (∫v·i dt, net: regenerated
   energy counts negative), ``input_energy_noregen_j`` (only the control periods drawing energy
@@ -24,12 +25,12 @@ mech work; mech work = friction + static + kinetic change.
 
 from __future__ import annotations
 
-import re
-
 from array import array
 
 import numpy as np
 import pandas as pd
+
+from planner.errors import describe_group, is_opt_in, reason_code, reason_hint
 
 VERSIONS = ("original", "replanned")
 
@@ -47,9 +48,9 @@ AXIS_VALUES = ("duration_s", "input_energy_j", "input_energy_noregen_j", "regene
 _FLOAT_KEYS = ("t0_s",) + AXIS_VALUES
 _INT_KEYS = ("segment", "line", "tool")
 _BOOL_KEYS = ("replanned", "spindle_on")
-_STR_KEYS = ("version", "axis", "kind", "rapid_class", "reason")
+_STR_KEYS = ("version", "axis", "kind", "rapid_class", "reason_code", "reason")
 COLUMNS = ("version", "segment", "axis", "line", "kind", "tool", "rapid_class", "replanned",
-           "reason", "spindle_on", "t0_s") + AXIS_VALUES
+           "reason_code", "reason", "spindle_on", "t0_s") + AXIS_VALUES
 
 
 def axis_account(axis, sim) -> dict:
@@ -74,24 +75,50 @@ def axis_account(axis, sim) -> dict:
     }
 
 
+class _StringColumn:
+    """A text column as 4-byte codes into its distinct values (a few kinds, axes, reasons)."""
+
+    __slots__ = ("codes", "values", "_index")
+
+    def __init__(self) -> None:
+        self.codes = array("i")
+        self.values: list = []
+        self._index: dict = {}
+
+    def append(self, value) -> None:
+        code = self._index.get(value)
+        if code is None:
+            code = self._index[value] = len(self.values)
+            self.values.append(value)
+        self.codes.append(code)
+
+    def array(self) -> np.ndarray:
+        """The column as an object array (one reference per row to the shared values)."""
+        lookup = np.empty(len(self.values), dtype=object)
+        lookup[:] = self.values
+        return lookup[np.frombuffer(self.codes, dtype=np.int32)] if len(self.codes) else \
+            np.empty(0, dtype=object)
+
+
 class AccountsBuilder:
     """Collects account rows column by column in compact arrays (a million-segment program makes
-    millions of rows: no dict per row is kept)."""
+    millions of rows: no dict per row is kept, text columns are codes)."""
 
     def __init__(self):
         self._f = {k: array("d") for k in _FLOAT_KEYS}
         self._i = {k: array("q") for k in _INT_KEYS}
         self._b = {k: array("b") for k in _BOOL_KEYS}
-        self._s = {k: [] for k in _STR_KEYS}
+        self._s = {k: _StringColumn() for k in _STR_KEYS}
 
     def add(self, *, version: str, segment: int, axis: str, line: int, kind: str,
             tool: "int | None", rapid_class: "str | None", replanned: bool, reason: str,
-            spindle_on: bool, t0_s: float, values: dict) -> None:
+            spindle_on: bool, t0_s: float, values: dict, reason_code: str = "") -> None:
         self._s["version"].append(version)
         self._s["axis"].append(axis)
         self._s["kind"].append(kind)
         self._s["rapid_class"].append(rapid_class)
         self._s["reason"].append(reason)
+        self._s["reason_code"].append(reason_code)
         self._i["segment"].append(segment)
         self._i["line"].append(line)
         self._i["tool"].append(0 if tool is None else int(tool))
@@ -105,42 +132,98 @@ class AccountsBuilder:
         return len(self._i["segment"])
 
     def frame(self, *, release: bool = False) -> pd.DataFrame:
-        """The table. ``release`` empties the builder as it goes (the table is its one copy)."""
-        data = {}
-        for k in COLUMNS:
+        """The table. ``release`` empties the builder as it goes: each column is moved into the
+        table and its array dropped at once, so the rows are never held twice (the float columns
+        go into one block that the table uses as it is)."""
+        n = len(self)
+        floats = [k for k in COLUMNS if k in self._f]
+        block = np.empty((len(floats), n))
+        for j, k in enumerate(floats):
+            block[j] = np.frombuffer(self._f[k], dtype=np.float64) if n else block[j]
+            if release:
+                self._f[k] = array("d")
+        out = pd.DataFrame(block.T, columns=floats, copy=False)
+        del block
+        for loc, k in enumerate(COLUMNS):
             if k in self._f:
-                data[k] = np.frombuffer(self._f[k], dtype=np.float64)   # DataFrame copies once
-            elif k in self._i:
-                data[k] = np.frombuffer(self._i[k], dtype=np.int64)
+                continue
+            if k in self._i:
+                values = np.frombuffer(self._i[k], dtype=np.int64).copy()
+                if release:
+                    self._i[k] = array("q")
             elif k in self._b:
-                data[k] = np.frombuffer(self._b[k], dtype=np.int8).astype(bool)
+                values = np.frombuffer(self._b[k], dtype=np.int8).astype(bool)
+                if release:
+                    self._b[k] = array("b")
             else:
-                data[k] = pd.Series(self._s[k], dtype=object)
-        out = pd.DataFrame(data, columns=list(COLUMNS), copy=True)
-        del data
-        if release:
-            self.__init__()
+                values = self._s[k].array()
+                if release:
+                    self._s[k] = _StringColumn()
+            out.insert(loc, k, values)
         return out
 
 
-_SEGMENT_FIRST = ("line", "kind", "tool", "rapid_class", "replanned", "reason", "spindle_on",
-                  "t0_s")
+_SEGMENT_FIRST = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason",
+                  "spindle_on", "t0_s")
 _SEGMENT_MAX = ("duration_s", "peak_current_a", "peak_voltage_v", "saturated_s")
 
 
 def segment_table(accounts: pd.DataFrame) -> pd.DataFrame:
     """One row per (segment, version) summed over the axes (durations, peaks and saturated time
     are the largest over the axes, ``final_error_mm`` / ``max_error_mm`` the largest magnitude),
-    ordered by segment then version."""
+    ordered by segment then version.
+
+    The rows of one (segment, version) are usually consecutive (the pipeline adds them so): then
+    each column is reduced over its runs with numpy, without copying the table; otherwise pandas
+    groups them."""
     if accounts.empty:
         return pd.DataFrame(columns=["segment", "version", *_SEGMENT_FIRST,
                                      *(c for c in AXIS_VALUES)])
+    seg = accounts["segment"].to_numpy()
+    ver = accounts["version"].to_numpy()
+    change = np.empty(len(seg), dtype=bool)
+    change[0] = True
+    change[1:] = (seg[1:] != seg[:-1]) | (ver[1:] != ver[:-1])
+    starts = np.flatnonzero(change)
+    keys = pd.MultiIndex.from_arrays([seg[starts], ver[starts]])
+    if not keys.is_unique:
+        return _segment_table_grouped(accounts)
+    out = {"segment": seg[starts], "version": ver[starts]}
+    for c in _SEGMENT_FIRST:
+        if c in accounts.columns:
+            out[c] = accounts[c].to_numpy()[starts]
+    for c in AXIS_VALUES:
+        values = accounts[c].to_numpy()
+        if c == "final_error_mm":
+            out[c] = np.maximum.reduceat(np.abs(values), starts)
+        elif c in _SEGMENT_MAX or c.endswith("_error_mm"):
+            out[c] = np.maximum.reduceat(values, starts)
+        else:
+            out[c] = np.add.reduceat(values, starts)
+    table = pd.DataFrame(out)
+    order = np.lexsort((table["version"].to_numpy(), table["segment"].to_numpy()))
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.iloc[order].reset_index(drop=True)
+    return table
+
+
+def _segment_table_grouped(accounts: pd.DataFrame) -> pd.DataFrame:
+    """:func:`segment_table` for rows in any order (pandas groupby; copies the table)."""
     acc = accounts.assign(final_error_mm=accounts["final_error_mm"].abs())
     agg = {c: "first" for c in _SEGMENT_FIRST if c in acc.columns}
     for c in AXIS_VALUES:
         agg[c] = "max" if c in _SEGMENT_MAX or c.endswith("_error_mm") else "sum"
     out = acc.groupby(["segment", "version"], as_index=False, sort=True, dropna=False).agg(agg)
     return out.reset_index(drop=True)
+
+
+def segment_total_energy_j(machine, duration_s: float, axis_energy_j: float,
+                           spindle_on: bool) -> float:
+    """A segment's total energy: the axes' input energy plus stand-by (``machine.standby_power_w``)
+    and, while the spindle turns, spindle power over its duration — the terms :func:`summarize` sums
+    for the program."""
+    return (axis_energy_j + machine.standby_power_w * duration_s
+            + (machine.spindle_power_w * duration_s if spindle_on else 0.0))
 
 
 def _pair(values: dict) -> dict:
@@ -151,25 +234,60 @@ def _pct(o: float, r: float) -> float:
     return (o - r) / o * 100.0 if o else 0.0
 
 
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+def reason_group(code: str) -> str:
+    """The group a kept rapid counts in: its reason code (``planner.errors.Reason``; an empty or
+    unknown code is ``"rejected"``)."""
+    return reason_code(code).value
 
 
-def reason_group(reason: str) -> str:
-    """The reason a rapid was not replanned, with its numbers (heights, times, limits) replaced by
-    ``…``, so that a summary counts "traverse below clearance Z=… < … mm" once, not once per
-    height. The per-segment table keeps the full text."""
-    return _NUMBER.sub("…", reason)
+class ReasonGroups:
+    """The rapids kept as G00, counted by reason code, with the range of the numbers each was
+    judged by (heights, limits, times: ``PlannedSegment.reason_values``)."""
+
+    def __init__(self) -> None:
+        self._groups: "dict[str, list]" = {}     # code -> [count, value lo, hi, limit lo, hi]
+
+    def add(self, code: str, value: "float | None" = None, limit: "float | None" = None) -> None:
+        g = self._groups.setdefault(reason_group(code), [0, None, None, None, None])
+        g[0] += 1
+        for k, x in ((1, value), (3, limit)):
+            if x is not None:
+                g[k] = x if g[k] is None else min(g[k], x)
+                g[k + 1] = x if g[k + 1] is None else max(g[k + 1], x)
+
+    def counts(self) -> "dict[str, int]":
+        return {code: g[0] for code, g in self.groups_sorted()}
+
+    def groups_sorted(self) -> "list[tuple[str, list]]":
+        """(code, stats) with the groups the user can opt in first, then by count."""
+        return sorted(self._groups.items(), key=lambda kv: (not is_opt_in(kv[0]), -kv[1][0], kv[0]))
+
+    def table(self) -> "list[dict]":
+        """The groups as the summary carries them: ``code``, ``count``, ``text`` (one readable line
+        with the value range and the hint), ``hint``, ``opt_in``, ``value_range`` / ``limit_range``
+        ([min, max] or None)."""
+        out = []
+        for code, (n, vlo, vhi, llo, lhi) in self.groups_sorted():
+            value = None if vlo is None else (vlo, vhi)
+            limit = None if llo is None else (llo, lhi)
+            out.append({"code": code, "count": n, "text": describe_group(code, n, value, limit),
+                        "hint": reason_hint(code), "opt_in": is_opt_in(code),
+                        "value_range": list(value) if value else None,
+                        "limit_range": list(limit) if limit else None})
+        return out
 
 
 def summarize(accounts: pd.DataFrame, machine, *, file: str = "", rapids: "int | None" = None,
               replanned_rapids: "int | None" = None,
-              not_replanned: "dict[str, int] | None" = None) -> dict:
+              not_replanned: "ReasonGroups | None" = None,
+              segments: "pd.DataFrame | None" = None) -> dict:
     """The program totals, ``{"original": .., "replanned": ..}`` each (see the module docstring
     of ``energy.pipeline`` for the keys). Stand-by energy = ``machine.standby_power_w`` × cycle
     time; spindle energy = ``machine.spindle_power_w`` × the time the spindle turns. Rapid counts
     default to those in the table (``rapid_class`` not None); the pipeline passes its own, which
-    also count rapids of zero duration."""
-    seg = segment_table(accounts)
+    also count rapids of zero duration. ``segments``: :func:`segment_table` of ``accounts`` when
+    the caller has it already."""
+    seg = segment_table(accounts) if segments is None else segments
     out: dict = {}
     by_version = {v: seg[seg["version"] == v] for v in VERSIONS}
     cycle = {v: float(g["duration_s"].sum()) for v, g in by_version.items()}
@@ -197,9 +315,11 @@ def summarize(accounts: pd.DataFrame, machine, *, file: str = "", rapids: "int |
     out["replanned_rapids"] = (int((is_rapid & orig["replanned"].astype(bool)).sum())
                                if replanned_rapids is None else int(replanned_rapids))
     if not_replanned is None:
-        reasons = orig.loc[is_rapid & ~orig["replanned"].astype(bool), "reason"]
-        not_replanned = {str(k): int(n) for k, n in reasons.map(reason_group).value_counts().items()}
-    out["not_replanned"] = dict(not_replanned)
+        not_replanned = ReasonGroups()
+        for code in orig.loc[is_rapid & ~orig["replanned"].astype(bool), "reason_code"]:
+            not_replanned.add(code)
+    out["not_replanned"] = not_replanned.counts()
+    out["not_replanned_groups"] = not_replanned.table()
     cats: dict = {c: {v: 0.0 for v in VERSIONS} for c in CATEGORIES}
     for v, g in by_version.items():
         cat = g["kind"].map(CATEGORY_OF_KIND).where(g["rapid_class"].isna(), "rapids")

@@ -166,7 +166,11 @@ def test_segment_table_capped(result):
     body = page[page.index('id="segments"'):]
     assert "The full table of every segment is the CSV" in body
     assert body.count("<tr") - 1 == 5        # header + 5 rows
-    assert "has 42 segments" in body
+    assert "has 42 simulated segments" in body       # a summary without the counts
+    result.summary["segment_counts"] = {"segments": 45, "moves": 42, "rapid": 12, "feed": 30}
+    body = render_report(result, max_rows=5)
+    del result.summary["segment_counts"]
+    assert "has 42 moves (rapids, feeds, arcs) in 45 segments" in body
 
 
 def test_write_report_atomic(tmp_path, result):
@@ -333,3 +337,44 @@ def test_source_text_shown_escaped(tmp_path):
     for planned, _ in result.top_rapids:
         assert f"G0 X{planned.line} (<b>line {planned.line}</b> & more)" in text
     assert "G0 X42 (<b>line 42</b> & more)" in text         # the last segment's line
+
+
+def test_summary_lists_every_reason_group_opt_in_first_or_says_how_many_more():
+    from energy.accounts import ReasonGroups
+    g = ReasonGroups()
+    for _ in range(50):
+        g.add("single_axis")
+    g.add("retract_not_allowed", 2.0, 50.0)
+    for code in ("solve_failed", "current_limit", "no_saving"):
+        g.add(code)
+    summary = {"rapids": 60, "replanned_rapids": 6, "not_replanned": g.counts(),
+               "not_replanned_groups": g.table()}
+    text = format_summary(summary)
+    lines = [ln.strip() for ln in text.splitlines() if " x " in ln]
+    assert lines[0].startswith("1 x retract with other axes moving: Z 2.0 -> 50.0 mm")
+    assert "--allow-retract" in text and "allow_retract" not in text.replace("--allow-retract", "")
+    assert len(lines) == 5 and lines[1].startswith("50 x single-axis")
+    short = format_summary(summary, reasons=3)
+    assert "+ 3 more reason groups (3 rapids" in short
+    assert all(len(line) <= 80 for line in short.splitlines())
+
+
+def test_progress_eta_follows_the_recent_rate_not_the_slow_start():
+    """A slow first line (solver set-up, kernel compilation) must not put the ETA off by hours:
+    after it, 100 lines/s with 799 lines left is about 8 s, not the ~400 s of elapsed x left/done."""
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    now = [0.0]
+    out = Tty()
+    bar = ProgressBar(out, interval_s=0.0, window_s=5.0, clock=lambda: now[0])
+    bar(0, 1000)
+    now[0] = 100.0
+    bar(1, 1000)
+    for k in range(1, 21):
+        now[0] = 100.0 + k * 0.1
+        bar(1 + 10 * k, 1000)
+    assert bar.eta_s(now[0], 201, 1000) == pytest.approx(7.99, rel=0.05)
+    assert out.getvalue().rsplit("\r", 2)[-1].endswith("ETA 8 s\x1b[K")
