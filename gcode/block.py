@@ -5,10 +5,11 @@ What the hot loop (``gcode.line_shapes``) does not take comes here: any block th
 
 from __future__ import annotations
 
+from gcode import cutter_comp
 from gcode.blocks import Block
 from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLES,
                          CYCLE_RETURN, DISTANCE, FANUC_EVENT_G, FEED_MODE, G10, G15, G16, G17, G18,
-                         G19, G2, G20, G28, G28_1, G3, G30, G30_1, G4, G40, G41_1, G42_1, G43,
+                         G19, G2, G20, G28, G28_1, G3, G30, G30_1, G4, G40, G43,
                          G43_1, G43_2, G44, G49, G52, G53, G61, G61_1, G65, G7, G80, G90, G90_1,
                          G92, G92_1, G92_2, G92_3, G93, G94, G95, G98, G99, GROUP_NAMES, G_GROUPS,
                          LATHE_DIAMETER, MOTION, M_COOLANT, M_COOLANT_2, M_GROUPS, M_OVERRIDE,
@@ -87,6 +88,8 @@ class BlockExecution:
         if blk.assignments:
             self._assign(blk.assignments)
         self._run_block(blk, vals, gs, ms, wobj)
+        if self.comp is not None:
+            cutter_comp.after_block(self)
         self._refresh_fast_state()
 
     def _run_block(self, blk, vals, gs, ms, wobj) -> None:
@@ -200,6 +203,8 @@ class BlockExecution:
     def _execute_codes(self, vals: dict, wobj: dict, codes: tuple, motion, has_axes: bool) -> None:
         """Execute a checked block (:meth:`_check_block`) in LinuxCNC's order."""
         groups, mgroups, events_g, m_events, m_flow, _g65 = codes
+        if self.comp is not None:
+            cutter_comp.check_block(self, groups, mgroups)
         out = self.out
         line = self.line
         for code, w in events_g:
@@ -310,12 +315,14 @@ class BlockExecution:
                 if motion not in CYCLES:
                     self.cycle_il = None
                 if not events_g:
-                    self._move(motion, vals, wobj, g53, prev)
+                    (self._move if self.comp is None else self._comp_move)(motion, vals, wobj,
+                                                                           g53, prev)
         elif (has_axes or (self.motion == G2 or self.motion == G3)
               and not _ijk_free(vals, self.plane)) and not events_g:
             # (LinuxCNC 2.9 also repeats a modal arc for in-plane centre offsets alone, `J1`;
             # a modal cycle needs axis words)
-            self._move(self.motion, vals, wobj, g53, self.motion)
+            (self._move if self.comp is None else self._comp_move)(self.motion, vals, wobj, g53,
+                                                                   self.motion)
         # ---- 5. stops and program end, subprogram flow
         stop = mgroups.get(M_STOPPING)
         for code, w in m_flow:
@@ -447,19 +454,13 @@ class BlockExecution:
         self._update_offsets()
 
     def _cutter_comp(self, code: int, vals: dict) -> None:
-        self.cutter_comp = code
-        if code == G40:
-            return
-        d = vals.get("D")
-        number = int(d) if d is not None else self.tool_in_spindle
-        radius = self.settings.tool(number or 0).diameter_mm / 2 if number is not None else 0.0
-        if code in (G41_1, G42_1):
-            radius = (d or 0.0) * self.u / 2
-        if radius and self.settings.cutter_radius_warning:
-            self.out.append(Event(g_name(code), f"cutter radius compensation of {radius:g} mm "
-                                  "is not applied (path is the programmed one)", self.line))
+        cutter_comp.set_mode(self, code, vals)
+
+    def _comp_move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
+        cutter_comp.move(self, motion, vals, wobj, g53, prev)
 
     def _program_end(self, code: str) -> None:
+        cutter_comp.finish(self)
         self.out.append(ProgramEnd(code, tuple(self.pos), self.line))
         raise ProgramStop()
 

@@ -43,7 +43,8 @@ MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved
                "g28", "g30", "u", "inch", "absolute", "arc_absolute", "plane", "motion", "feed",
                "feed_mode", "retract_to_r", "diameter_mode", "cycle_r", "cycle_z", "cycle_p",
                "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
-               "tool_in_spindle", "cutter_comp", "warned_missing_feed", "params", "named")
+               "tool_in_spindle", "cutter_comp", "comp", "warned_missing_feed", "params",
+               "named")
 #: What the apply functions a hot-loop line is handed to can change besides the position, motion
 #: and feed (``HotPath._hot_call`` copies them, ``MachineState._rollback_move`` puts them back).
 MOVE_STATE = ("retract_to_r", "cycle_il", "warned_missing_feed")
@@ -105,6 +106,7 @@ class MachineState:
         self.tool_selected: "int | None" = None
         self.tool_in_spindle: "int | None" = None
         self.cutter_comp = G40
+        self.comp = None            # gcode.cutter_comp.CompPath while compensation is on
         self.warned_missing_feed = False
         # parameters
         self.params: dict[int, float] = {}
@@ -125,8 +127,9 @@ class MachineState:
     def _refresh_fast_state(self) -> None:
         # the hot path assumes units-per-minute feeds and radius X; it keeps the position also
         # as a tuple (pos_t), which the general path does not maintain
+        # (and no cutter compensation: it needs every move in gcode.cutter_comp)
         self.fast_state = (self.feed_mode == G94 and not self.diameter_mode
-                           and self.least_increment is None)
+                           and self.least_increment is None and self.comp is None)
         self.pos_t = None
 
     def _save(self) -> tuple:
@@ -140,7 +143,7 @@ class MachineState:
                 self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
                 self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
                 self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
-                self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+                self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
                 self.warned_missing_feed, self.params, self.named,
                 len(self.out))
 
@@ -152,7 +155,7 @@ class MachineState:
          self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
          self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
          self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
-         self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+         self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
          self.warned_missing_feed, self.params, self.named,
          mark) = saved
         del self.out[mark:]
