@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 
 from gcode.modal import CYCLES, G0, G1, G2, G3, G40, G41_1, G42, G42_1, G5, G5_1, g_name
-from gcode.motion import PLANE_AXES, Arc, Feed, Rapid
+from gcode.motion import PLANE_AXES, Arc, Event, Feed, Rapid
 from gcode.segment_build import new_arc, new_feed, new_rapid
 
 #: Angle tolerance for telling convex, straight-on and concave corners apart (LinuxCNC
@@ -437,15 +437,15 @@ def set_mode(st, code: int, vals: dict) -> None:
         st._refresh_fast_state()
         return
     if st.cutter_comp != G40:
-        raise st._err("Cannot turn cutter radius comp on when already on")
+        raise st._err("Cannot turn cutter radius comp on when on", _col(st, "G"))
     if st.plane not in ("xy", "zx"):
-        raise st._err("Cutter radius compensation allowed only in XY or XZ plane (G17 or G18)",
-                      hint="select G17 or G18 before G41/G42")
+        raise st._err("Cutter radius compensation allowed only in XY, XZ planes",
+                      _col(st, "G"), hint="select G17 or G18 before G41/G42")
     d = vals.get("D")
     col = next((w.col for w in st.block.words if w.letter == "D"), 0) if st.block else 0
     if code in (G41_1, G42_1):
         if d is None:
-            raise st._err(f"{g_name(code)} with no D word",
+            raise st._err(f"{g_name(code)} with no D word", _col(st, "G"),
                           hint=f"{g_name(code)} D<tool diameter>")
         radius = d * st.u / 2.0
     else:
@@ -457,9 +457,13 @@ def set_mode(st, code: int, vals: dict) -> None:
                 raise st._err(f"{g_name(code)} requires D word to be a whole number", col)
             if number < 0:
                 raise st._err("Negative D word tool radius index used", col)
-            if number and number not in st.settings.tools:
-                raise st._err(f"{g_name(code)} D{number}: tool {number} is not in the tool "
-                              "table", col, hint="give the tool diameters with --tool-table FILE "
+            if number and number not in st.settings.tools and not st.settings.tools:
+                # no tool table at all: the programmed path, said once per G41/G42
+                st.out.append(Event(g_name(code), f"cutter radius compensation with D{number} "
+                                    "not applied: no tool table gives its diameter (use "
+                                    "--tool-table FILE)", st.line))
+            elif number and number not in st.settings.tools:
+                raise st._err(f"Requested tool {number} not found in the tool table", col, hint="give the tool diameters with --tool-table FILE "
                                                  "(LinuxCNC format: T<n> P<n> D<diameter>)")
         radius = st.settings.tool(number).diameter_mm / 2.0
     st.cutter_comp = code
@@ -486,12 +490,21 @@ def _run(st, fn, *args):
     try:
         return fn(*args)
     except CompError as exc:
-        raise st._err(str(exc)) from None
+        raise st._err(str(exc), _col(st, "G")) from None
+
+
+def _col(st, letter: str) -> int:
+    """Column of the block's first ``letter`` word (else of its first word; 0 if none)."""
+    words = st.block.words if st.block is not None else ()
+    for w in words:
+        if w.letter == letter:
+            return w.col
+    return words[0].col if words else 0
 
 
 #: What LinuxCNC refuses while compensation is on, by modal code.
 REFUSED = {"coord": "Cannot change coordinate systems with cutter radius compensation on",
-           "offsets": "Cannot change axis offsets with cutter radius compensation",
+           "offsets": "Cannot change axis offsets with cutter radius comp",
            "g28": "Cannot use G28 or G30 with cutter radius comp",
            "g53": "Cannot use G53 with cutter radius comp",
            "tool": "Cannot change tools with cutter radius compensation on",
@@ -502,14 +515,10 @@ def move(st, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
     """A motion block while ``st.comp`` is active: the move as programmed (``st._move``),
     then compensated."""
     comp = st.comp
-    if g53:
-        raise st._err(REFUSED["g53"])
     if comp.exit_from is not None:
-        if motion not in (G0, G1):
+        if motion in (G2, G3):
             raise st._err("The move just after exiting cutter compensation mode must be "
-                          "straight, not an arc" if motion in (G2, G3) else
-                          f"{g_name(motion)} just after exiting cutter compensation: the exit "
-                          "move must be a G0 or G1")
+                          "straight, not an arc", _col(st, "G"))
         mark = len(st.out)
         st._move(motion, vals, wobj, g53, prev)
         out = st.out
@@ -525,14 +534,17 @@ def move(st, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
         st.comp = None
         st._refresh_fast_state()
         return
+    if g53:
+        raise st._err(REFUSED["g53"], _col(st, "G"))
     if motion in CYCLES:
-        raise st._err("Cannot use canned cycles with cutter radius compensation")
+        raise st._err("Cannot use canned cycles with cutter compensation on", _col(st, "G"))
     if motion in (G5, G5_1):
-        raise st._err("Cannot convert spline with cutter radius compensation")
+        raise st._err("Cannot convert spline with cutter radius compensation", _col(st, "G"))
     if motion not in (G0, G1, G2, G3):
-        raise st._err(f"{g_name(motion)} with cutter radius compensation is not supported")
+        raise st._err(f"{g_name(motion)} with cutter radius compensation is not supported",
+                      _col(st, "G"))
     if motion in (G2, G3) and st.plane != comp.plane:
-        raise st._err(REFUSED["plane"])
+        raise st._err(REFUSED["plane"], _col(st, "G"))
     prog_start = tuple(st.pos)
     comp = comp.copy()
     _absorb(st, comp)
@@ -561,17 +573,17 @@ def check_block(st, groups: dict, mgroups: dict) -> None:
         return
     g0 = groups.get(NON_MODAL)
     if g0 in (G28, G30):
-        raise st._err(REFUSED["g28"])
+        raise st._err(REFUSED["g28"], _col(st, "G"))
     if g0 in (G92, G92_1, G92_2, G92_3, G52):
-        raise st._err(REFUSED["offsets"])
+        raise st._err(REFUSED["offsets"], _col(st, "G"))
     ws = groups.get(COORD_SYSTEM)
     if ws is not None and ws / 10 != _system_code(st):
-        raise st._err(REFUSED["coord"])
+        raise st._err(REFUSED["coord"], _col(st, "G"))
     pl = groups.get(PLANE)
     if pl is not None and {170: "xy", 180: "zx", 190: "yz"}.get(pl) != comp.plane:
-        raise st._err(REFUSED["plane"])
+        raise st._err(REFUSED["plane"], _col(st, "G"))
     if mgroups.get(M_TOOL_CHANGE) == 6:
-        raise st._err(REFUSED["tool"])
+        raise st._err(REFUSED["tool"], _col(st, "M"))
 
 
 def _system_code(st) -> float:

@@ -64,7 +64,6 @@ class Settings:
     subprogram_dir: "Path | None" = None
     g28_position: Pose = ORIGIN
     g30_position: Pose = ORIGIN
-    cutter_radius_warning: bool = True
     block_delete: bool = False
 
     def work_offset(self, system: int) -> Pose:

@@ -363,11 +363,13 @@ def test_tool_length_offset_from_the_tool_table(tmp_path):
     agree_with_rs274(text, tmp_path, tool_table=tbl, settings=Settings(tools=tools))
 
 
-def test_cutter_compensation_accepted_with_a_warning_for_a_nonzero_radius():
-    segs = run("G21 G0 X0 Y0\nG41 D1 G1 X10 F100\nG40\nM2\n",
+def test_cutter_compensation_entry_move_ends_one_radius_left_of_its_end():
+    # LinuxCNC's entry move: to the programmed end plus one radius perpendicular to the move
+    segs = run("G21 G0 X0 Y0\nG41 D1 G1 X10 F100\nG40\nG1 X20\nM2\n",
                settings=Settings(tools={1: Tool(1, diameter_mm=6.0)}))
-    assert any(isinstance(s, Event) and s.code == "G41" and "3 mm" in s.detail for s in segs)
-    assert our_moves(segs)[1].end[0] == 10
+    ms = our_moves(segs)
+    assert ms[1].end[:2] == pytest.approx((10, 3)) and ms[2].start[:2] == pytest.approx((10, 3))
+    assert ms[2].end[:2] == pytest.approx((20, 0))
 
 
 # ----------------------------------------------------------------------------- modal rules
