@@ -35,6 +35,7 @@ import numpy as np
 
 from gcode.motion import AXES, PLANE_AXES, Arc, Dwell, Feed, Rapid, ToolChange
 from planner.errors import MachineError
+from planner.machine_file import presets_with_axis
 from planner.inverse_dynamics import axis_trajectories, standing_trajectory, torque_constant_n_m_a
 from planner.machine import Axis, Machine
 from planner.trajectory import AxisTrajectory
@@ -169,8 +170,12 @@ def _axes_of(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[st
         e = float(end_mm.get(name, s))
         if name not in machine.axes:
             if abs(e - s) > _EPS_MM:
+                having = presets_with_axis(name)
                 raise MachineError(f"{what} moves axis {name} ({s:g} -> {e:g}), which this machine "
-                                   f"does not have (axes: {', '.join(machine.axes)})",
+                                   f"does not have (axes: {', '.join(machine.axes)}); "
+                                   + (f"presets with axis {name}: {', '.join(having)}" if having
+                                      else f"no preset has axis {name}: describe the machine in "
+                                           "a TOML file (see `offcut machines`)"),
                                    source=machine.source or machine.name)
             continue
         out.append((machine.axes[name], s, e))

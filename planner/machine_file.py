@@ -201,8 +201,36 @@ def _build_axis(name: str, table: Any, source: str) -> Axis:
     return axis
 
 
+def _with_base(data: dict, source: str, seen: tuple = ()) -> dict:
+    """``data`` over the preset its ``base = "NAME"`` names (tables merged key by key, so a
+    machine can be a preset plus an axis); without ``base``, ``data`` itself."""
+    if "base" not in data:
+        return data
+    base = data["base"]
+    if not isinstance(base, str) or not preset_path(base).exists():
+        names = ", ".join(n for n, _ in list_presets())
+        raise MachineError(f"{base!r} is not a preset; expected one of {names}", field="base",
+                           source=source)
+    if base in seen:
+        raise MachineError(f"presets based on each other: {' -> '.join(seen + (base,))}",
+                           field="base", source=source)
+    with preset_path(base).open("rb") as fh:
+        merged = _with_base(tomllib.load(fh), base, seen + (base,))
+
+    def over(low: dict, high: dict) -> dict:
+        out = dict(low)
+        for key, value in high.items():
+            out[key] = over(out[key], value) if isinstance(value, dict) and isinstance(
+                out.get(key), dict) else value
+        return out
+    merged = over(merged, {k: v for k, v in data.items() if k != "base"})
+    return merged
+
+
 def machine_from_dict(data: dict, *, name: str, source: str) -> Machine:
-    """Build and validate a :class:`Machine` from parsed TOML (``name`` is the fallback name)."""
+    """Build and validate a :class:`Machine` from parsed TOML (``name`` is the fallback name;
+    ``base = "PRESET"`` starts from a preset)."""
+    data = _with_base(data, source)
     values = _read_table(data, _MACHINE_FIELDS, "", source, skip=("axes",))
     axes_table = data.get("axes")
     if not isinstance(axes_table, dict) or not axes_table:
@@ -230,6 +258,20 @@ def list_presets() -> "list[tuple[str, str]]":
         except (OSError, tomllib.TOMLDecodeError) as exc:
             description = f"(unreadable: {exc})"
         out.append((path.stem, description))
+    return out
+
+
+def presets_with_axis(axis: str) -> "list[str]":
+    """The names of the presets that have ``axis`` (``"a"``), sorted."""
+    out = []
+    for path in sorted(PRESETS_DIR.glob("*.toml")):
+        try:
+            with path.open("rb") as fh:
+                data = _with_base(tomllib.load(fh), path.stem)
+        except (OSError, tomllib.TOMLDecodeError, MachineError):
+            continue
+        if axis in (data.get("axes") or {}):
+            out.append(path.stem)
     return out
 
 
