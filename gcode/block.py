@@ -5,7 +5,6 @@ What the hot loop (``gcode.line_shapes``) does not take comes here: any block th
 
 from __future__ import annotations
 
-from gcode import cutter_comp
 from gcode.blocks import Block
 from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLES,
                          CYCLE_RETURN, DISTANCE, FANUC_EVENT_G, FEED_MODE, G10, G15, G16, G17, G18,
@@ -28,6 +27,12 @@ def _ijk_free(vals: dict, plane: str) -> bool:
     return la not in vals and lb not in vals
 
 
+
+
+def _comp():
+    """gcode.cutter_comp, imported on a program's first G41/G42 (the others never load it)."""
+    from gcode import cutter_comp
+    return cutter_comp
 
 
 class BlockExecution:
@@ -89,7 +94,7 @@ class BlockExecution:
             self._assign(blk.assignments)
         self._run_block(blk, vals, gs, ms, wobj)
         if self.comp is not None:
-            cutter_comp.after_block(self)
+            _comp().after_block(self)
         self._refresh_fast_state()
 
     def _run_block(self, blk, vals, gs, ms, wobj) -> None:
@@ -204,7 +209,7 @@ class BlockExecution:
         """Execute a checked block (:meth:`_check_block`) in LinuxCNC's order."""
         groups, mgroups, events_g, m_events, m_flow, _g65 = codes
         if self.comp is not None:
-            cutter_comp.check_block(self, groups, mgroups)
+            _comp().check_block(self, groups, mgroups)
         out = self.out
         line = self.line
         for code, w in events_g:
@@ -454,13 +459,20 @@ class BlockExecution:
         self._update_offsets()
 
     def _cutter_comp(self, code: int, vals: dict) -> None:
-        cutter_comp.set_mode(self, code, vals)
+        if code == G40 and self.comp is None:
+            self.cutter_comp = G40          # (nothing to end: the module is not loaded)
+            return
+        _comp().set_mode(self, code, vals)
 
     def _comp_move(self, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
-        cutter_comp.move(self, motion, vals, wobj, g53, prev)
+        _comp().move(self, motion, vals, wobj, g53, prev)
+
+    def _program_end_comp(self) -> None:
+        _comp().finish(self)
 
     def _program_end(self, code: str) -> None:
-        cutter_comp.finish(self)
+        if self.comp is not None:
+            self._program_end_comp()
         self.out.append(ProgramEnd(code, tuple(self.pos), self.line))
         raise ProgramStop()
 

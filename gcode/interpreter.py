@@ -57,7 +57,7 @@ from __future__ import annotations
 import os
 from typing import Iterator
 
-from gcode import cutter_comp, dialects
+from gcode import dialects
 from gcode.block import BlockExecution
 from gcode.blocks import Binary, Block, Param, Unary
 from gcode.control import ControlFlow
@@ -163,10 +163,11 @@ class Interpreter(HotPath, BlockExecution, Motion, ControlFlow, MachineState):
                     self._record(GCodeError(
                         "file ended inside a subprogram called here (no endsub/M99)",
                         file=name, line=frame.call_line))
-                try:
-                    cutter_comp.finish(self)
-                except GCodeError as exc:
-                    self._record(exc)
+                if self.comp is not None:
+                    try:
+                        self._program_end_comp()
+                    except GCodeError as exc:
+                        self._record(exc)
                 out.append(ProgramEnd("EOF", tuple(self.pos), self.line))
                 ended = True
             else:
