@@ -30,8 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_dialect_option(p)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument("--tool-table", metavar="F", type=Path,
-                   help="LinuxCNC .tbl tool table (lengths in mm) for G43 tool length offsets "
-                        "(default: all tools have zero length)")
+                   help="LinuxCNC .tbl tool table (mm) for G43 tool length offsets and the "
+                        "G41/G42 cutter diameters (default: all tools have zero length, "
+                        "compensation is not applied)")
     p.set_defaults(func=run)
     return p
 
