@@ -1,8 +1,8 @@
 """One rapid as an OT/OE set (thesis 2.4, 5.4): ``plan_rapid(machine, start_mm, end_mm)``.
 
 Every moving axis's own minimum time is computed by the solver of its motor kind
-(``planner.dc_ot`` / ``planner.dc_oe`` for DC, ``planner.pmsm_ocp`` for PMSM, same three
-functions). The axis that needs the most steps moves optimal-time (OT); every other moving axis
+(``planner.solver.solver_for``: ``planner.dc_solver`` for DC, ``planner.pmsm_ocp`` for PMSM, one
+interface, ``planner.solver.MotorSolver``). The axis that needs the most steps moves optimal-time (OT); every other moving axis
 moves optimal-energy (OE) over the same number of steps; still axes stand (holding current against
 gravity) on the same grid. All trajectories start at ``t = 0`` and share one grid of
 ``machine.sample_time_s``.
@@ -14,6 +14,8 @@ readable reason, and ``planner.replan`` keeps the conventional G00:
 * current and voltage within the motor's limits at every sample (DC: ``|i| ≤ I_max``,
   ``|v| ≤ V_max``; PMSM: current vector ``≤ I_max``, voltage vector ``≤ 2/3·V_dc``, the SVPWM
   hexagon's corner — the solver enforces its own tighter polygon), within a relative 1e-6;
+* speed and acceleration (per step, as the trajectories record it) within the axis's configured
+  ``rapid_mm_min`` / ``accel_mm_s2`` at every sample, where the machine file sets them;
 * every axis moves monotonically, so the tool path stays inside the box of the end points;
 * never slower than the machine's G00 (``planner.conventional.rapid_trajectories``). Two
   exceptions, stated in the check text, both a G00 reference that no drive can execute: a
@@ -30,74 +32,51 @@ is the mirror image of the forward one.
 
 from __future__ import annotations
 
-import math
+import threading
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from typing import Mapping
 
 import numpy as np
 
+from planner.errors import PlanRejected
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
+from planner.solver import MotorSolver, solver_for
 from planner.trajectory import AxisTrajectory
+
+__all__ = ["PlanRejected", "plan_rapid", "check_plan", "clear_cache", "solutions_by_solver",
+           "copper_loss_of", "path_deviation_mm"]
 
 END_TOL_MM = 1e-6
 LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
-ESTIMATE_MARGIN = 0.02      # relative: exact search for axes within 2 % (+3 steps) of the slowest
-                            # estimate, or a solver's own ESTIMATE_REL_ERROR when larger
-
-
-class PlanRejected(Exception):
-    """A planned rapid failed a safety check (or could not be solved); ``reason`` says why."""
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
+MAX_PLAN_STEPS = 600_000   # 60 s at 10 kHz: ~40 MB of trajectory per axis
+ESTIMATE_SLACK_STEPS = 3    # exact search for axes within the solvers' ESTIMATE_REL_ERROR and
+                            # this many steps of the slowest estimate
 
 
 # ---------------------------------------------------------------------------------------------
-# Dispatch and cache
+# Cache (shared by threads: every access under one lock; the solves run outside it)
 # ---------------------------------------------------------------------------------------------
-
-class _DCSolver:
-    """The DC solver module's three functions under one name (mirrors planner.pmsm_ocp)."""
-
-    @staticmethod
-    def min_steps(axis, distance_rad, Ts):
-        from planner import dc_ot
-        return dc_ot.min_steps(axis, distance_rad, Ts)
-
-    @staticmethod
-    def solve_ot(axis, distance_rad, Ts):
-        from planner import dc_ot
-        return dc_ot.solve_ot(axis, distance_rad, Ts)
-
-    @staticmethod
-    def solve_oe(axis, distance_rad, n_steps, Ts):
-        from planner import dc_oe
-        return dc_oe.solve_oe(axis, distance_rad, n_steps, Ts)
-
-
-def solver_for(axis: Axis):
-    kind = axis.motor.kind
-    if kind == "dc":
-        return _DCSolver
-    if kind == "pmsm":
-        from planner import pmsm_ocp
-        return pmsm_ocp
-    raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}")
-
 
 _steps_cache: "OrderedDict[tuple, int]" = OrderedDict()
 _solution_cache: "OrderedDict[tuple, AxisSolution]" = OrderedDict()
+_cache_lock = threading.Lock()
 
 
 def clear_cache() -> None:
-    _steps_cache.clear()
-    _solution_cache.clear()
+    with _cache_lock:
+        _steps_cache.clear()
+        _solution_cache.clear()
+
+
+def solutions_by_solver() -> "Counter[str]":
+    """How many cached axis solutions each solver produced (the benchmarks report it)."""
+    with _cache_lock:
+        return Counter(sol.solver for sol in _solution_cache.values())
 
 
 def _symmetric(axis: Axis) -> bool:
@@ -112,31 +91,30 @@ def _key(axis: Axis, distance_rad: float, Ts: float, *rest) -> "tuple[tuple, flo
     return (axis, float(Ts), round(abs(distance_rad), 9), canon) + rest, (sgn if canon > 0 else 1.0)
 
 
+def _lookup(cache: OrderedDict, key):
+    with _cache_lock:
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+        return hit
+
+
 def _remember(cache: OrderedDict, key, value):
-    cache[key] = value
-    cache.move_to_end(key)
-    while len(cache) > CACHE_SIZE:
-        cache.popitem(last=False)
+    with _cache_lock:
+        cache[key] = value
+        cache.move_to_end(key)
+        while len(cache) > CACHE_SIZE:
+            cache.popitem(last=False)
 
 
-def _min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    key, _ = _key(axis, distance_rad, Ts)
-    hit = _steps_cache.get(key)
+def _min_steps(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float) -> int:
+    key, _ = _key(axis, distance_rad, Ts, solver)
+    hit = _lookup(_steps_cache, key)
     if hit is None:
         canon_d = abs(distance_rad) * key[3]
-        hit = int(solver_for(axis).min_steps(axis, canon_d, Ts))
+        hit = int(solver.min_steps(axis, canon_d, Ts))
         _remember(_steps_cache, key, hit)
     return hit
-
-
-def _estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
-    """A solver's cheap estimate of min_steps, when it has one (else the exact value)."""
-    solver = solver_for(axis)
-    if axis.motor.kind == "dc":
-        from planner import dc_ot
-        return dc_ot.estimate_steps(axis, distance_rad, Ts)
-    est = getattr(solver, "estimate_steps", None)
-    return int(est(axis, distance_rad, Ts)) if est else _min_steps(axis, distance_rad, Ts)
 
 
 def _mirror(traj: AxisTrajectory, sgn: float) -> AxisTrajectory:
@@ -150,15 +128,14 @@ def _mirror(traj: AxisTrajectory, sgn: float) -> AxisTrajectory:
                           voltage_d_v=None if traj.voltage_d_v is None else traj.voltage_d_v.copy())
 
 
-def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: int
-              ) -> "tuple[AxisSolution, bool]":
+def _solution(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float, role: str,
+              n_steps: int) -> "tuple[AxisSolution, bool]":
     """(solution for this move with angles from 0, cache hit?)."""
-    key, sgn = _key(axis, distance_rad, Ts, role, n_steps if role == "OE" else None)
-    sol = _solution_cache.get(key)
+    key, sgn = _key(axis, distance_rad, Ts, solver, role, n_steps if role == "OE" else None)
+    sol = _lookup(_solution_cache, key)
     hit = sol is not None
     if sol is None:
         canon_d = abs(distance_rad) * key[3]
-        solver = solver_for(axis)
         try:
             if role == "OT":
                 sol = solver.solve_ot(axis, canon_d, Ts)
@@ -169,8 +146,6 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
         except Exception as exc:          # a solver failure keeps the conventional G00
             raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}") from exc
         _remember(_solution_cache, key, sol)
-    else:
-        _solution_cache.move_to_end(key)
     traj = _mirror(sol.trajectory, sgn)
     return AxisSolution(role=sol.role, n_steps=sol.n_steps, trajectory=traj,
                         copper_loss_j=sol.copper_loss_j, solver=sol.solver + ("+cache" if hit else ""),
@@ -277,6 +252,27 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
             raise PlanRejected(f"axis {name} voltage {v[k]:.4f} V exceeds {V:g} V at "
                                f"t = {tr.t_s[k]:.4f} s")
     checks.append("current and voltage within limits at every sample")
+    configured = False
+    for name, tr in plan.trajectories.items():
+        axis = machine.axes[name]
+        if axis.rapid_mm_min is not None:
+            configured = True
+            v_max = axis.rapid_mm_min / 60.0
+            v = np.abs(tr.speed_mm_s)
+            if v.max() > v_max * (1 + LIMIT_RTOL) + 1e-9:
+                k = int(v.argmax())
+                raise PlanRejected(f"axis {name} speed {v[k]:.4f} mm/s exceeds its configured "
+                                   f"{v_max:g} mm/s at t = {tr.t_s[k]:.4f} s")
+        if axis.accel_mm_s2 is not None:
+            configured = True
+            a = np.abs(tr.alpha_rad_s2) / axis.rad_per_mm
+            if a.max() > axis.accel_mm_s2 * (1 + LIMIT_RTOL) + 1e-9:
+                k = int(a.argmax())
+                raise PlanRejected(f"axis {name} acceleration {a[k]:.4f} mm/s² exceeds its "
+                                   f"configured {axis.accel_mm_s2:g} mm/s² at t = "
+                                   f"{tr.t_s[k]:.4f} s")
+    if configured:
+        checks.append("speed and acceleration within the configured axis limits at every sample")
     for name, tr in plan.trajectories.items():
         d = end[name] - start[name]
         steps = np.diff(tr.position_mm)
@@ -313,17 +309,17 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
 # plan_rapid
 # ---------------------------------------------------------------------------------------------
 
-def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float]
-               ) -> RapidPlan:
+def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float], *,
+               solvers: "Mapping[str, MotorSolver] | None" = None) -> RapidPlan:
     """Replan one rapid from ``start_mm`` to ``end_mm`` (lower-case axis name -> mm; an axis in
-    only one of them, or in neither, does not move) as an OT/OE set. Raises PlanRejected."""
+    only one of them, or in neither, does not move) as an OT/OE set. Raises PlanRejected.
+    ``solvers`` (motor kind -> solver) replaces the registry's solver of a kind."""
     from planner.conventional import rapid_trajectories
     from planner.inverse_dynamics import standing_trajectory
 
     t0 = time.perf_counter()
     Ts = machine.sample_time_s
-    conv_T, conv = rapid_trajectories(machine, start_mm, end_mm)
-    names = [n for n in machine.axes if n in start_mm or n in end_mm or n in conv]
+    names = [n for n in machine.axes if n in start_mm or n in end_mm]
     start = {n: float(start_mm.get(n, end_mm.get(n, 0.0))) for n in names}
     end = {n: float(end_mm.get(n, start[n])) for n in names}
     moving = [n for n in names if abs(end[n] - start[n]) > _EPS_MM]
@@ -332,27 +328,33 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
         raise PlanRejected("nothing moves")
     dist = {n: (end[n] - start[n]) * machine.axes[n].rad_per_mm for n in moving}
     try:
-        # exact minimum-time searches only for the axes that may be the slowest: the estimate is
-        # within a step or two of the exact N (tests), so a margin of ESTIMATE_MARGIN is safe; an
-        # axis left out that were slower could not reach in N steps and its OE solve would fail
-        est = {n: _estimate_steps(machine.axes[n], dist[n], Ts) for n in moving}
+        # exact minimum-time searches only for the axes that may be the slowest: an axis left out
+        # that were slower could not reach in N steps, and its OE solve would fail
+        solver = {n: solver_for(machine.axes[n], solvers) for n in moving}
+        est = {n: int(solver[n].estimate_steps(machine.axes[n], dist[n], Ts)) for n in moving}
         top = max(est.values())
-        margin = max([ESTIMATE_MARGIN] + [getattr(solver_for(machine.axes[n]),
-                                                  "ESTIMATE_REL_ERROR", 0.0) for n in moving])
-        steps = {n: _min_steps(machine.axes[n], dist[n], Ts) for n in moving
-                 if est[n] >= top * (1.0 - margin) - 3}
+        if top > MAX_PLAN_STEPS:
+            # a typo like X10000000 must not cost minutes and gigabytes: refuse before sampling
+            slow = max(est, key=est.get)
+            raise PlanRejected(f"axis {slow} needs about {top * Ts:.4g} s for this rapid, more "
+                               f"than the {MAX_PLAN_STEPS * Ts:g} s ({MAX_PLAN_STEPS} steps) a "
+                               f"replanned rapid may take; check the move's length")
+        margin = max(solver[n].ESTIMATE_REL_ERROR for n in moving)
+        steps = {n: _min_steps(solver[n], machine.axes[n], dist[n], Ts) for n in moving
+                 if est[n] >= top * (1.0 - margin) - ESTIMATE_SLACK_STEPS}
     except PlanRejected:
         raise
     except Exception as exc:
         raise PlanRejected(f"minimum-time search failed: {exc}") from exc
+    conv_T, conv = rapid_trajectories(machine, start_mm, end_mm)
     ot = max(steps, key=lambda n: (steps[n], abs(dist[n])))
     N = steps[ot]
-    sols = {ot: _solution(machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
+    sols = {ot: _solution(solver[ot], machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
     if sols[ot].n_steps != N:
         raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}")
     for n in moving:
         if n != ot:
-            sols[n] = _solution(machine.axes[n], dist[n], Ts, "OE", N)[0]
+            sols[n] = _solution(solver[n], machine.axes[n], dist[n], Ts, "OE", N)[0]
     trajs: "dict[str, AxisTrajectory]" = {}
     copper: "dict[str, float]" = {}
     for n in names:
