@@ -30,9 +30,12 @@ from __future__ import annotations
 
 import math
 
-from gcode.modal import CYCLES, G0, G1, G2, G3, G40, G41_1, G42, G42_1, G5, G5_1, g_name
+from gcode.modal import (COORD_SYSTEM, CYCLES, G0, G1, G2, G3, G5, G5_1, G28, G30, G40, G41_1, G42,
+                         G42_1, G52, G92, G92_1, G92_2, G92_3, M_TOOL_CHANGE, NON_MODAL, PLANE,
+                         g_name)
 from gcode.motion import PLANE_AXES, Arc, Event, Feed, Rapid
 from gcode.segment_build import new_arc, new_feed, new_rapid
+from gcode.settings import WORK_SYSTEMS
 
 #: Angle tolerance for telling convex, straight-on and concave corners apart (LinuxCNC
 #: ``TOLERANCE_CONCAVE_CORNER``), radians.
@@ -40,6 +43,8 @@ SMALL_RAD = 0.05
 #: LinuxCNC ``TOLERANCE_EQUAL``: below this |cos| the entry arc's centre is undefined.
 TOLERANCE_EQUAL = 0.0001
 HALF_PI = math.pi / 2
+#: The axis normal to each plane compensation works in (its travel stays off the corner arcs).
+PLANE_NORMAL_OF = {"xy": 2, "zx": 1}
 TWO_PI = 2 * math.pi
 
 #: The message of LinuxCNC's NCE_TOOL_RADIUS_NOT_LESS_THAN_ARC_RADIUS_WITH_COMP.
@@ -416,9 +421,6 @@ class CompPath:
             self.exit_from = self.emitted
 
 
-PLANE_NORMAL_OF = {"xy": 2, "zx": 1}
-
-
 # --------------------------------------------------------------------------------- hooks
 # Called by the interpreter (gcode.block, gcode.moves) only while ``st.comp`` is not None,
 # except :func:`set_mode`, called for every G40/G41/G42.
@@ -566,8 +568,6 @@ def move(st, motion: int, vals: dict, wobj: dict, g53: bool, prev) -> None:
 
 def check_block(st, groups: dict, mgroups: dict) -> None:
     """Refuse, before anything runs, what LinuxCNC refuses while compensation is on."""
-    from gcode.modal import (COORD_SYSTEM, G28, G30, G52, G92, G92_1, G92_2, G92_3,
-                             M_TOOL_CHANGE, NON_MODAL, PLANE)
     comp = st.comp
     if comp.exit_from is not None:
         return
@@ -587,7 +587,6 @@ def check_block(st, groups: dict, mgroups: dict) -> None:
 
 
 def _system_code(st) -> float:
-    from gcode.settings import WORK_SYSTEMS
     for code, number in WORK_SYSTEMS.items():
         if number == st.system:
             return code

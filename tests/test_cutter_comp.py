@@ -19,7 +19,7 @@ import pytest
 from gcode import GCodeError, GCodeErrors, Settings, Source, interpret
 from gcode.cutter_comp import find_turn
 from gcode.motion import Arc
-from gcode.settings import load_tool_table
+from gcode.settings import Tool, load_tool_table
 from tests.rs274 import compare, have_rs274, our_moves, parse_canon, run_rs274
 
 needs_rs274 = pytest.mark.skipif(not have_rs274(), reason="LinuxCNC rs274 not installed")
@@ -241,7 +241,7 @@ def test_malformed_compensation_never_crashes():
               "G1 X10", "G1 Y10", "G1 X0 Y0", "G2 X5 Y5 R3", "G3 X0 Y0 I-2", "G2 X1 Y1 R0.1",
               "G0 Z5", "G1 Z-1", "G18", "G17", "G19", "G91", "G90", "G81 X1 Y1 Z-1 R1",
               "G80", "M6 T2", "G92 X0", "G2 X10 Z0 R6", "G20", "G21", "G43 H1", "M3 S100"]
-    tools = {1: load_tool_table_entry(1, 6.0), 2: load_tool_table_entry(2, 2.0)}
+    tools = {1: Tool(1, diameter_mm=6.0), 2: Tool(2, diameter_mm=2.0)}
     for _ in range(400):
         body = "\n".join(" ".join(rng.sample(pieces, rng.randint(1, 2)))
                          for _ in range(rng.randint(2, 8)))
@@ -251,11 +251,6 @@ def test_malformed_compensation_never_crashes():
                            errors="collect"))
         except (GCodeError, GCodeErrors):
             pass
-
-
-def load_tool_table_entry(number: int, diameter_mm: float):
-    from gcode.settings import Tool
-    return Tool(number, diameter_mm=diameter_mm)
 
 
 # ------------------------------------------------------------------------------ corpus
