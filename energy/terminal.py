@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
+import textwrap
 import time
 from typing import TextIO
 
@@ -112,14 +113,34 @@ def _pair(summary: dict, key: str) -> "tuple[float, float] | None":
     return float(value.get("original", math.nan)), float(value.get("replanned", math.nan))
 
 
-def top_reasons(not_replanned: "dict[str, int] | None", n: int = 3) -> "list[tuple[str, int]]":
-    """The ``n`` most frequent reasons rapids were not replanned, most frequent first."""
+def top_reasons(not_replanned: "dict[str, int] | None", n: "int | None" = 3
+                ) -> "list[tuple[str, int]]":
+    """The ``n`` (None: all) most frequent reasons rapids were not replanned, most frequent first."""
     items = sorted((not_replanned or {}).items(), key=lambda kv: (-kv[1], kv[0]))
-    return items[:n]
+    return items if n is None else items[:n]
 
 
-def format_summary(summary: dict, *, reasons: int = 3) -> str:
-    """The summary table as plain text (no colour; fits 80 columns)."""
+def reason_lines(summary: dict, limit: int) -> "list[str]":
+    """The reason groups of the rapids kept as G00 (opt-in ones first, ``energy.accounts``' order),
+    one line each, at most ``limit`` then "+ N more"."""
+    groups = summary.get("not_replanned_groups")
+    if groups is None:
+        groups = [{"count": n, "text": c} for c, n in top_reasons(summary.get("not_replanned"), None)]
+    shown = groups if len(groups) <= limit else groups[:max(limit - 1, 0)]
+    lines = []
+    for g in shown:
+        lines.extend(textwrap.wrap(str(g["text"]), 79, initial_indent=f"    {g['count']:>6} x ",
+                                   subsequent_indent=" " * 13, break_on_hyphens=False))
+    rest = groups[len(shown):]
+    if rest:
+        lines.append(f"    + {len(rest)} more reason group{'s' if len(rest) != 1 else ''} "
+                     f"({sum(g['count'] for g in rest)} rapids; all in --json and --report)")
+    return lines
+
+
+def format_summary(summary: dict, *, reasons: int = 8) -> str:
+    """The summary table as plain text (no colour; fits 80 columns). ``reasons``: at most that many
+    reason groups."""
     lines = []
     head = summary.get("file") or ""
     machine = summary.get("machine") or ""
@@ -150,20 +171,26 @@ def format_summary(summary: dict, *, reasons: int = 3) -> str:
     if rapids is not None:
         done = summary.get("replanned_rapids", 0)
         lines.append(f"  Rapids: {rapids}, replanned: {done}, not replanned: {rapids - done}")
-        for reason, count in top_reasons(summary.get("not_replanned"), reasons):
-            lines.append(f"    {count:>6} x {reason}")
+        lines.extend(reason_lines(summary, reasons))
+    for warning in summary.get("warnings") or ():
+        lines.extend(textwrap.wrap(f"Warning: {warning}", 79, initial_indent="  ",
+                                   subsequent_indent="    "))
     return "\n".join(lines) + "\n"
 
 
 class ProgressBar:
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal.
 
-    Call it as ``bar(done_lines, total_lines)``; it redraws at most every ``interval_s`` and
-    ``close()`` clears the line. On a pipe or a file it does nothing at all, so logs stay clean.
+    Call it as ``bar(done_lines, total_lines)``; it redraws at most every
+    ``interval_s`` and ``close()`` clears the line. On a pipe or a file it does nothing at all, so
+    logs stay clean. The ETA is the work left at the rate of the last ``window_s`` of work, not
+    since the start: the first seconds (solver set-up, kernel compilation, the first OT/OE solves)
+    are far slower than the rest and would put the estimate off by hours.
     """
 
     def __init__(self, stream: "TextIO | None" = None, *, label: str = "audit",
-                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None):
+                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None,
+                 window_s: float = 20.0, clock=time.monotonic):
         self.stream = stream if stream is not None else sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -172,23 +199,36 @@ class ProgressBar:
         self.label = label
         self.interval_s = interval_s
         self.width = width
+        self.window_s = window_s
+        self._clock = clock
         self._last = -math.inf
-        self._start = time.monotonic()
+        self._history: "list[tuple[float, int]]" = []    # (time, done) over the rate window
         self._drawn = False
+
+    def eta_s(self, now: float, done: int, total: int) -> "float | None":
+        """Seconds left at the recent rate (None until there is a rate)."""
+        hist = self._history
+        while len(hist) > 2 and now - hist[0][0] > self.window_s:
+            hist.pop(0)
+        t0, d0 = hist[0]
+        if now <= t0 or done <= d0:
+            return None
+        return (total - done) * (now - t0) / (done - d0)
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
             return
-        now = time.monotonic()
+        now = self._clock()
+        if not self._history or done > self._history[-1][1]:
+            self._history.append((now, done))
         if now - self._last < self.interval_s and done < total:
             return
         self._last = now
         frac = min(1.0, done / total) if total else 0.0
         filled = int(round(frac * self.width))
-        elapsed = now - self._start
         eta = ""
-        if 0 < frac < 1:
-            left = elapsed * (1 - frac) / frac
+        left = self.eta_s(now, done, total) if 0 < frac < 1 else None
+        if left is not None:
             eta = f" ETA {left:.0f} s" if left < 60 else f" ETA {format_duration(left)}"
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
                           f"{frac * 100:5.1f} % line {done}/{total}{eta}\x1b[K")

@@ -70,5 +70,7 @@ def test_corpus_4th_axis_program_audits_and_its_a_rapids_are_replanned(corpus, t
 def test_a_machine_without_the_axis_names_the_presets_that_have_it(corpus, tmp_path):
     with pytest.raises(MachineError) as info:
         audit(_program(corpus, tmp_path), "vmc-yaskawa-sgmsh", keep_top=0)
-    text = str(info.value)
-    assert "moves axis a" in text and "does not have" in text and PRESET in text
+    err = info.value
+    assert "moves axis A" in str(err) and "does not have" in str(err)
+    assert (err.line, err.col) == (14, 8)            # the A word of `G0 X40 A90`
+    assert PRESET in err.hint
