@@ -452,8 +452,9 @@ def located_error(exc: MachineError, machine: Machine, label: str, seg, source) 
 def _axis_hint(axis: str) -> str:
     """What to do about a machine without ``axis``: the presets that have it, by name."""
     having = presets_with_axis(axis)
-    pick = (f"presets with an {axis.upper()} axis: {', '.join(having)} (--machine NAME)" if having
-            else f"no preset has an {axis.upper()} axis")
+    pick = (f"presets with an {axis.upper()} axis: {', '.join(having)} (--machine NAME; "
+            "`offcut machines` lists them all)" if having
+            else f"no preset has an {axis.upper()} axis (`offcut machines` lists them)")
     return (f"{pick}; or add an [axes.{axis}] table to the machine file (`base = \"PRESET\"` "
             "starts from a preset)")
 
