@@ -54,6 +54,7 @@ from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
 from gcode.errors import GCodeError
 from planner.errors import MachineError
 from planner.inverse_dynamics import standing_still
+from planner.machine_file import presets_with_axis
 from planner.machine import Axis, Machine
 from planner.plan import PlannedSegment
 
@@ -448,8 +449,17 @@ def located_error(exc: MachineError, machine: Machine, label: str, seg, source) 
         f"{seg.kind} moves axis {exc.axis.upper()}, which machine {where} does not have "
         f"(axes: {', '.join(a.upper() for a in machine.axes)})", file=label, line=seg.line,
         col=col, source_line=text,
-        hint=f"pick a machine with an {exc.axis.upper()} axis with --machine (`offcut machines` "
-             f"lists the presets), or add an [axes.{exc.axis}] table to the machine file")
+        hint=_axis_hint(exc.axis))
+
+
+def _axis_hint(axis: str) -> str:
+    """What to do about a machine without ``axis``: the presets that have it, by name."""
+    having = presets_with_axis(axis)
+    pick = (f"presets with an {axis.upper()} axis: {', '.join(having)} (--machine NAME; "
+            "`offcut machines` lists them all)" if having
+            else f"no preset has an {axis.upper()} axis (`offcut machines` lists them)")
+    return (f"{pick}; or add an [axes.{axis}] table to the machine file (`base = \"PRESET\"` "
+            "starts from a preset)")
 
 
 def plan_loss_j(machine: Machine, spindle_on: bool, duration_s: "dict[str, float]",

@@ -163,6 +163,11 @@ class Interpreter(HotPath, BlockExecution, Motion, ControlFlow, MachineState):
                     self._record(GCodeError(
                         "file ended inside a subprogram called here (no endsub/M99)",
                         file=name, line=frame.call_line))
+                if self.comp is not None:
+                    try:
+                        self._program_end_comp()
+                    except GCodeError as exc:
+                        self._record(exc)
                 out.append(ProgramEnd("EOF", tuple(self.pos), self.line))
                 ended = True
             else:
