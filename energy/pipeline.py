@@ -49,6 +49,7 @@ from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_accou
                              segment_table, segment_total_energy_j, summarize)
 from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
+from energy.travel import TravelCheck
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
 from gcode.errors import GCodeError
@@ -162,8 +163,9 @@ class _DialectTap:
     ``"dialect"`` and detail ``"<name> (<why>)"``) and the constructs it did not simulate
     (:mod:`energy.not_simulated`)."""
 
-    def __init__(self, motion: Iterable, dialect: str):
+    def __init__(self, motion: Iterable, dialect: str, travel: "TravelCheck | None" = None):
         self._motion = motion
+        self.travel = travel
         self.dialect = dialect
         self.reason = ""
         self.not_simulated = NotSimulatedTally()
@@ -173,6 +175,8 @@ class _DialectTap:
     def __iter__(self):
         for seg in self._motion:
             self.not_simulated.observe(seg)
+            if self.travel is not None:
+                self.travel.observe(seg)
             self.last_line = max(self.last_line, getattr(seg, "line", 0))
             self.last = seg
             if seg.kind == "event" and seg.code.lower() == "dialect":
@@ -203,7 +207,7 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     plant = sim_opts.plant or machine
     dt = machine.sample_time_s
     motion, label = _motion_of(path_or_source, dialect)
-    tap = _DialectTap(motion, dialect)
+    tap = _DialectTap(motion, dialect, TravelCheck(machine))
     total_lines = 0
     if progress is not None and isinstance(path_or_source, (str, os.PathLike)):
         total_lines = _count_lines(Path(path_or_source))
@@ -229,6 +233,7 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     summary["not_simulated"], summary["not_simulated_lines_pct"] = tap.not_simulated.summary(lines)
     summary["warnings"] = [w for w in (warning_text(summary["not_simulated"],
                                                     summary["not_simulated_lines_pct"]),) if w]
+    summary["warnings"] += tap.travel.warnings()
     summary["dialect_reason"] = tap.reason
     counts = segment_counts(rec.kind for rec in run.records)
     summary["segments"] = counts["segments"]
