@@ -179,6 +179,12 @@ class _SphereTemplate:
         return out.tobytes()
 
 
+STOCK_REMOVAL_SCHEMA = {
+    "type": "object",
+    "properties": {"segment": {"type": "integer"}, "line": {"type": "integer"},
+                   "removed_mm3": {"type": "number"}, "mrr_mm3_s": {"type": "number"},
+                   "air": {"type": "boolean"}},
+}
 SEGMENT_SCHEMA = {
     "title": "offcut.Segment",
     "description": "One canonical segment of the program, original and replanned.",
@@ -342,7 +348,8 @@ class McapLogger:
 
     @staticmethod
     def _schemas_encoding(schema: str) -> str:
-        return "jsonschema" if schema in ("offcut.Segment", "offcut.Summary") else "protobuf"
+        return ("jsonschema" if schema in ("offcut.Segment", "offcut.Summary", "offcut.StockRemoval")
+                else "protobuf")
 
     def _stream(self, version: str, name: str, topic: str, schema: str) -> _Stream:
         stream = self._streams.get((version, name))
@@ -569,6 +576,44 @@ class McapLogger:
         return update.SerializeToString()
 
     # -------------------------------------------------------------------------------------
+    def add_stock(self, stock: Any, t0_s: "Mapping[int, float]", duration_s: "Mapping[int, float]"
+                  ) -> None:
+        """The stock model's figures (``energy.stock.StockResult``): ``/stock`` — the final height
+        field as a ``foxglove.Grid`` (frame ``machine``, metres, one FLOAT32 ``height`` per cell) —
+        and ``/stock/removal`` — per move that cut or cut air, its removed volume, removal rate and
+        air flag (JSON), stamped at the move's start in the original program (``t0_s``)."""
+        if stock is None or not stock.modelled or stock.field_mm is None:
+            return
+        from foxglove_schemas_protobuf.Grid_pb2 import Grid
+        from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+        if "foxglove.Grid" not in self._schemas:
+            self._schemas["foxglove.Grid"] = self._writer.register_schema(
+                "foxglove.Grid", "protobuf", _file_descriptor_set(Grid))
+            self._schemas["offcut.StockRemoval"] = self._writer.register_schema(
+                "offcut.StockRemoval", "jsonschema", json.dumps(STOCK_REMOVAL_SCHEMA).encode())
+        h = np.ascontiguousarray(stock.field_mm, dtype=np.float32) / np.float32(1000.0)
+        ny, nx = h.shape
+        x0, y0 = stock.box.x0, stock.box.y0
+        grid = Grid(frame_id="machine", column_count=nx, row_stride=4 * nx, cell_stride=4,
+                    data=h.tobytes())
+        grid.timestamp.FromNanoseconds(self._end_ns)
+        grid.cell_size.x = grid.cell_size.y = stock.resolution_mm / 1000.0
+        grid.pose.position.x, grid.pose.position.y = x0 / 1000.0, y0 / 1000.0
+        grid.pose.orientation.w = 1.0
+        grid.fields.add(name="height", offset=0, type=PackedElementField.FLOAT32)
+        self._writer.add_message(self._channel("/stock", "foxglove.Grid"), self._end_ns,
+                                 grid.SerializeToString())
+        channel = self._writer.register_channel(topic="/stock/removal", message_encoding="json",
+                                                schema_id=self._schemas["offcut.StockRemoval"])
+        for index, line, removed, air in zip(stock.index, stock.line, stock.removed_mm3, stock.air):
+            if removed <= 0.0 and not air:
+                continue
+            d = duration_s.get(index, 0.0)
+            stamp = int(round(t0_s.get(index, 0.0) * 1e9))
+            self._writer.add_message(channel, stamp, json.dumps(
+                {"segment": int(index), "line": int(line), "removed_mm3": float(removed),
+                 "mrr_mm3_s": float(removed / d) if d > 0 else 0.0, "air": bool(air)}).encode())
+
     def close(self, summary: "Mapping[str, Any] | None" = None) -> Path:
         """Flush the pending samples and segments, write the tool-path scene and the summary, and
         rename the finished file to ``path``."""

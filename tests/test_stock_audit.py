@@ -136,3 +136,30 @@ def test_optimize_annotate_marks_the_air_lines(tmp_path):
     assert [m.split("(")[0].strip() for m in marked] == ["G1 Z-2 F300", "G1 X30"]
     moves = lambda p: [(s.kind, s.line) for s in interpret(str(p)) if s.kind in ("rapid", "feed")]
     assert len(moves(out)) == len(moves(prog))
+
+
+def test_mcap_log_carries_the_stock_grid_and_the_removal(tmp_path, capsys):
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+    from energy.cli import main
+    import numpy as np
+    prog = tmp_path / "slot.ngc"
+    prog.write_text(SLOT_TWICE)
+    log = tmp_path / "a.mcap"
+    assert main(["audit", str(prog), "--stock", "0,0,-10,40,30,0", "--log", str(log), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    with open(log, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        grids = [decoded for _, _, _, decoded in reader.iter_decoded_messages(topics=["/stock"])]
+    with open(log, "rb") as fh:
+        removal = [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(
+            topics=["/stock/removal"])]
+    assert len(grids) == 1
+    g = grids[0]
+    h = np.frombuffer(g.data, dtype=np.float32).reshape(-1, g.column_count) * 1000.0
+    assert h.shape == (120, 160)
+    removed_mm3 = float(np.sum(0.0 - h)) * 0.25 * 0.25      # stock top at Z0
+    assert removed_mm3 == pytest.approx(summary["stock"]["volume_removed_mm3"], rel=1e-5)
+    assert sum(r["removed_mm3"] for r in removal) == pytest.approx(
+        summary["stock"]["volume_removed_mm3"])
+    assert sorted(r["line"] for r in removal if r["air"]) == [11, 12]

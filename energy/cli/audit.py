@@ -188,6 +188,11 @@ def run(args) -> int:
         raise
     bar.close()
     if logger is not None:
+        if result.stock is not None:
+            table = result.segment_table
+            orig = table[table["version"] == "original"]
+            logger.add_stock(result.stock, dict(zip(orig["segment"], orig["t0_s"])),
+                             dict(zip(orig["segment"], orig["duration_s"])))
         logger.close(result.summary)
     if args.csv is not None:
         write_csv(result, args.csv)
