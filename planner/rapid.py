@@ -25,7 +25,9 @@ readable reason, and ``planner.replan`` keeps the conventional G00:
 
 Solutions are cached by (axis, |distance| rounded to 1e-9 rad, direction when the axis is not
 symmetric, N, role): programs repeat the same move lengths, and a backward move of a symmetric axis
-is the mirror image of the forward one.
+is the mirror image of the forward one. A move is solved for its key's rounded distance, so a
+cached answer does not depend on which move solved it first; ``planner.plan_cache`` keeps them on
+disk across processes when enabled.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from typing import Mapping
 
 import numpy as np
 
+from planner import plan_cache
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
 from planner.trajectory import AxisTrajectory
@@ -123,8 +126,11 @@ def _min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     key, _ = _key(axis, distance_rad, Ts)
     hit = _steps_cache.get(key)
     if hit is None:
-        canon_d = abs(distance_rad) * key[3]
-        hit = int(solver_for(axis).min_steps(axis, canon_d, Ts))
+        hit = plan_cache.lookup(key)                  # the on-disk store, when enabled
+        if hit is None:
+            canon_d = key[2] * key[3]  # the key's own distance: a cached value depends on its key only
+            hit = int(solver_for(axis).min_steps(axis, canon_d, Ts))
+            plan_cache.store(key, hit)
         _remember(_steps_cache, key, hit)
     return hit
 
@@ -155,9 +161,13 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
     """(solution for this move with angles from 0, cache hit?)."""
     key, sgn = _key(axis, distance_rad, Ts, role, n_steps if role == "OE" else None)
     sol = _solution_cache.get(key)
+    if sol is None:
+        sol = plan_cache.lookup(key)                  # the on-disk store, when enabled
+        if sol is not None:
+            _remember(_solution_cache, key, sol)
     hit = sol is not None
     if sol is None:
-        canon_d = abs(distance_rad) * key[3]
+        canon_d = key[2] * key[3]
         solver = solver_for(axis)
         try:
             if role == "OT":
@@ -168,6 +178,7 @@ def _solution(axis: Axis, distance_rad: float, Ts: float, role: str, n_steps: in
             raise
         except Exception as exc:          # a solver failure keeps the conventional G00
             raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}") from exc
+        plan_cache.store(key, sol)
         _remember(_solution_cache, key, sol)
     else:
         _solution_cache.move_to_end(key)
