@@ -158,18 +158,21 @@ def format_summary(summary: dict, *, reasons: int = 3) -> str:
 class ProgressBar:
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal.
 
-    Call it as ``bar(done_lines, total_lines)``; it redraws at most every ``interval_s`` and
+    Call it as ``bar(done, total)`` (lines of a program, or programs of a library: ``unit``); it
+    redraws at most every ``interval_s`` and
     ``close()`` clears the line. On a pipe or a file it does nothing at all, so logs stay clean.
     """
 
     def __init__(self, stream: "TextIO | None" = None, *, label: str = "audit",
-                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None):
+                 interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None,
+                 unit: str = "line"):
         self.stream = stream if stream is not None else sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
             enabled = bool(isatty and isatty())
         self.enabled = enabled
         self.label = label
+        self.unit = unit
         self.interval_s = interval_s
         self.width = width
         self._last = -math.inf
@@ -191,7 +194,7 @@ class ProgressBar:
             left = elapsed * (1 - frac) / frac
             eta = f" ETA {left:.0f} s" if left < 60 else f" ETA {format_duration(left)}"
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{frac * 100:5.1f} % line {done}/{total}{eta}\x1b[K")
+                          f"{frac * 100:5.1f} % {self.unit} {done}/{total}{eta}\x1b[K")
         self.stream.flush()
         self._drawn = True
 

@@ -1,4 +1,5 @@
 """``offcut audit FILE``: run the whole pipeline on one program and report its time and energy.
+Several programs, folders or machines audit a library (``energy.cli.audit_fleet``).
 
 Parses, classifies and replans the rapids, simulates the drives for the original and the replanned
 program (:func:`energy.pipeline.audit`), prints a summary table (or ``--json``), and optionally
@@ -24,10 +25,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Run the whole pipeline on FILE (parse, classify the rapids, replan the eligible "
                     "ones, simulate the axis drives for the original and the replanned program) "
                     "and print the cycle time, the energy by kind and the savings.")
-    p.add_argument("file", metavar="FILE", help="NC program (G-code)")
-    p.add_argument("--machine", "-m", metavar="M", default=None,
+    p.add_argument("files", metavar="FILE_OR_DIR", nargs="+",
+                   help="NC program (G-code); several programs or folders audit a library "
+                        "(see the library options)")
+    p.add_argument("--machine", "-m", metavar="M", action="append", default=None,
                    help="machine preset name or TOML file (default: the package default, "
-                        "thesis-dc; `offcut machines` lists the presets)")
+                        "thesis-dc; `offcut machines` lists the presets); repeat it to audit "
+                        "every program on every machine")
     add_dialect_option(p)
     p.add_argument("--json", action="store_true",
                    help="print the summary as one JSON object (energies in J, times in s)")
@@ -44,6 +48,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--top", metavar="N", type=int, default=10,
                    help="rapids with the largest saving shown with plots in the report "
                         "(default: %(default)s)")
+    from energy.cli.audit_fleet import add_fleet_options
+    add_fleet_options(p)
     p.set_defaults(func=run)
     return p
 
@@ -124,11 +130,19 @@ def summary_json(summary: dict) -> str:
 
 
 def run(args) -> int:
+    from energy.cli.audit_fleet import is_library_run, run_library
+    if is_library_run(args):
+        return run_library(args)
+    return run_one(args)
+
+
+def run_one(args) -> int:
+    """One program on one machine."""
     from energy.pipeline import audit
     from energy.terminal import ProgressBar, format_summary
     from planner import DEFAULT_MACHINE, load_machine
 
-    source = input_program(args.file)
+    source = input_program(args.files[0])
     for path, option in ((args.csv, "--csv"), (args.report, "--report"), (args.log, "--log")):
         check_output_path(path, option, source)
     outs = [p.resolve() for p in (args.csv, args.report, args.log) if p is not None]
@@ -137,7 +151,7 @@ def run(args) -> int:
     if args.top < 0:
         raise UsageError(f"--top {args.top}: must be >= 0")
 
-    machine = load_machine(args.machine or DEFAULT_MACHINE)
+    machine = load_machine(args.machine[0] if args.machine else DEFAULT_MACHINE)
     options = replan_options(args)
     logger = open_logger(args.log, args.log_rate)
     bar = ProgressBar(sys.stderr, label=f"audit {source.name}")
