@@ -15,7 +15,8 @@ then fails it with ``KilledWorker``, which becomes that program's error row. A
 ``ProcessPoolExecutor`` whose worker dies breaks as a whole (every pending future fails), and
 retrying would be a task queue of our own.
 
-Each task returns only its summary row, its rapids' rows and (with ``reports``) its HTML report;
+As many tasks are sent to the cluster as it has worker threads (:func:`run_on_client`). Each task
+returns only its summary row, its rapids' rows and (with ``reports``) its HTML report;
 the parent streams the rapids and reports to disk as they arrive (``energy.fleet_tables``), so it
 holds summaries only. Workers share the on-disk plan cache (``planner.plan_cache``). Results do not
 depend on the number of workers or the order tasks run in: each DC axis move is solved for its
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import fnmatch
 import hashlib
+import itertools
 import os
 import re
 import time
@@ -231,7 +233,8 @@ def local_cluster(jobs: int):
     time(s)."""
     distributed = _require_distributed(f"--jobs {jobs}")
     import dask
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                          "distributed.scheduler.worker-saturation": 1.0}):
         return distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                         host="127.0.0.1", dashboard_address=None,
                                         memory_limit=0, silence_logs=40)
@@ -242,18 +245,27 @@ def run_in_process(tasks: Sequence[AuditTask]) -> Iterator[AuditOutcome]:
         yield run_task(task)
 
 
-def run_on_client(client, tasks: Sequence[AuditTask]) -> Iterator[AuditOutcome]:
-    """The tasks on a Dask cluster, outcomes in the order they finish; a task the cluster gave up
-    on (its workers died) becomes an error row."""
+def run_on_client(client, tasks: Sequence[AuditTask], function: Callable = run_task
+                  ) -> Iterator[AuditOutcome]:
+    """The tasks on a Dask cluster (``function`` of each, :func:`run_task`), outcomes in the order
+    they finish; a task the cluster gave up on (its workers died) becomes an error row.
+
+    As many tasks are in the cluster as it has worker threads, the next one sent as one finishes:
+    a worker then holds only the program it audits, so a worker that dies takes no other program's
+    attempt with it (and the scheduler holds no more than that)."""
     from distributed import as_completed
-    if not tasks:
-        return
     token = uuid.uuid4().hex[:8]
-    futures = client.map(run_task, list(tasks), pure=False,
-                         key=[f"offcut-audit-{token}-{t.index}" for t in tasks])
-    task_of = {f.key: t for f, t in zip(futures, tasks)}
-    queue = as_completed(futures)
-    del futures                       # the queue holds each future until it is done
+    waiting = iter(tasks)
+    task_of: "dict[str, AuditTask]" = {}
+    queue = as_completed()
+
+    def send(n: int) -> None:
+        for task in itertools.islice(waiting, max(n, 0)):
+            fut = client.submit(function, task, pure=False, key=f"offcut-audit-{token}-{task.index}")
+            task_of[fut.key] = task
+            queue.add(fut)
+
+    send(_slots(client))
     for fut in queue:
         task = task_of.pop(fut.key)
         try:
@@ -261,7 +273,14 @@ def run_on_client(client, tasks: Sequence[AuditTask]) -> Iterator[AuditOutcome]:
         except Exception as exc:          # KilledWorker, a lost scheduler connection, ...
             outcome = failed_outcome(task, _cluster_failure(task, exc))
         fut.release()                 # the cluster forgets the result: the parent has it
+        del fut
+        send(_slots(client) - len(task_of))
         yield outcome
+
+
+def _slots(client) -> int:
+    """Worker threads of the cluster now (at least 1: tasks wait for a worker to join)."""
+    return max(1, sum(client.nthreads().values()))
 
 
 def _cluster_failure(task: AuditTask, exc: BaseException) -> str:
