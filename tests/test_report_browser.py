@@ -112,3 +112,59 @@ def test_cli_report_in_browser(browser, tmp_path):
     n_plots = browser.open(out.as_uri(), expression="document.querySelectorAll("
                            "'#top-rapids article svg').length")["value"]
     assert n_plots == 4 * summary["replanned_rapids"]   # position, speed, current, voltage
+
+
+def test_fleet_page_in_browser(browser, tmp_path, monkeypatch):
+    """``fleet.html`` of a small library: no console/CSP error; every figure shown is the one
+    computed here from programs.parquet / rapids.parquet; every link opens a per-program report
+    that shows that program's ``audit --json`` figures."""
+    pytest.importorskip("planner.replan")
+    pytest.importorskip("pyarrow")
+    import pandas as pd
+    from energy.fleet import audit_many
+    from test_fleet import program_text, single_audit_json
+    monkeypatch.setenv("OFFCUT_CACHE_DIR", str(tmp_path / "cache"))
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "a.ngc").write_text(program_text(0))
+    (lib / "b<i>.ngc").write_text(program_text(11))        # a name that needs escaping
+    (lib / "bad.ngc").write_text("G0 X1\nG1 X2 F-5\nM2\n")
+    out = tmp_path / "out"
+    audit_many([lib], jobs=1, fleet_dir=out, reports=True)
+    frame = pd.read_parquet(out / "programs.parquet")
+    rapids = pd.read_parquet(out / "rapids.parquet")
+    ok = frame[frame["status"] == "ok"]
+    e_o, e_r = ok["total_energy_j_original"].sum(), ok["total_energy_j_replanned"].sum()
+    hits, misses = frame["plan_cache_hits"].sum(), frame["plan_cache_misses"].sum()
+    expected = {"ok": len(ok), "total_kwh.original": e_o / 3.6e6,
+                "savings_pct": (e_o - e_r) / e_o * 100, "replanned_rapids": int(rapids.replanned.sum()),
+                "plan_cache.hit_rate_pct": hits / (hits + misses) * 100,
+                "by_machine.thesis-dc.total_energy_j.original": e_o,
+                "by_machine.thesis-dc.total_energy_j.replanned": e_r,
+                "by_machine.thesis-dc.mean_kwh_per_part.original": ok["total_kwh_original"].mean(),
+                "by_machine.thesis-dc.saving_j": e_o - e_r,
+                "by_machine.thesis-dc.savings_pct": (e_o - e_r) / e_o * 100}
+    for cls, g in rapids.groupby("class"):
+        expected[f"rapid_classes.{cls}.count"] = len(g)
+        expected[f"rapid_classes.{cls}.replanned"] = int(g["replanned"].sum())
+    for i, row in ok.iterrows():
+        for col in ("total_kwh_original", "total_kwh_replanned", "savings_pct"):
+            expected[f"programs.{i}.{col}"] = row[col]
+        expected[f"programs.{i}.saving_j"] = (row["total_energy_j_original"]
+                                              - row["total_energy_j_replanned"])
+    page = browser.open((out / "fleet.html").as_uri(), expression=SHOWN)
+    assert page["errors"] == []
+    shown = json.loads(page["value"])
+    assert set(shown) == set(expected)
+    for key, text in shown.items():
+        value, half = shown_value(text, key)
+        assert abs(value - expected[key]) <= half * 1.0001 + 1e-12, (key, text, expected[key])
+    text = browser.open((out / "fleet.html").as_uri())["value"]
+    assert "b<i>.ngc" in text and "bad.ngc:2" in text            # shown as text; the failure
+    links = browser.open((out / "fleet.html").as_uri(), expression=
+                         "Array.from(document.querySelectorAll('a[href]')).map(a => a.href)")["value"]
+    assert len(set(links)) == 2 and len(links) == 4             # two rankings, two programs
+    for link in set(links):
+        report = browser.open(link, expression=SHOWN)
+        name = "a.ngc" if "a.thesis-dc" in link else "b<i>.ngc"
+        check_page(report, single_audit_json(lib / name))
