@@ -33,6 +33,7 @@ import hashlib
 import itertools
 import os
 import re
+import sys
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -118,6 +119,7 @@ class AuditTask:
     replan_options: object = None
     report: bool = False
     plan_cache: "str | None" = None
+    size_bytes: int = 0               # the file's size: the largest programs are sent first
 
 
 @dataclass
@@ -155,21 +157,47 @@ def failed_outcome(task: AuditTask, message: str, facts: "dict | None" = None) -
     return AuditOutcome(task.index, base_row(task, "error", message, facts or {}))
 
 
+def _heap_for_large_arrays() -> None:
+    """Undo a ``MALLOC_TRIM_THRESHOLD_`` in the environment (Dask's nanny sets 64 KiB so workers
+    give memory back): a fixed trim threshold also fixes glibc's mmap threshold at 128 KiB, so
+    every simulation batch's arrays are mapped and unmapped afresh, page faults and all — the
+    audit runs ~2.5x slower. Large fixed thresholds keep such arrays on the heap."""
+    global _heap_fixed
+    if _heap_fixed or not os.environ.get("MALLOC_TRIM_THRESHOLD_") or not sys.platform.startswith("linux"):
+        return
+    _heap_fixed = True
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None)
+        libc.mallopt(-3, 32 << 20)       # M_MMAP_THRESHOLD: its largest value, 32 MiB
+        libc.mallopt(-1, 64 << 20)       # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):    # not glibc
+        pass
+
+
+_heap_fixed = False
+
+
 def run_task(task: AuditTask) -> AuditOutcome:
     """Audit one program on one machine (in a worker). A user's mistake or an internal failure
     becomes an error row with its message; only the process dying loses the task."""
     from energy.fleet_tables import base_row, flatten_summary, rapid_columns
     from energy.pipeline import audit
     from gcode.errors import GCodeError
-    from planner import plan_cache
+    from planner import conventional, plan_cache
     from planner.errors import MachineError
 
+    # conventional profiles are cached by their geometry rounded to 1e-9 mm, the first move of a
+    # key making the profile: a fresh cache per program keeps its figures independent of which
+    # programs this process audited before (the plan cache's values depend on their key alone)
+    conventional.clear_cache()
+    _heap_for_large_arrays()
     if task.plan_cache:
         plan_cache.enable(task.plan_cache)
     else:
         plan_cache.disable()
     before = plan_cache.stats()
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         facts = file_facts(task.path)
     except OSError as exc:
@@ -194,6 +222,7 @@ def run_task(task: AuditTask) -> AuditOutcome:
     row["plan_cache_hits"] = after["hits"] - before["hits"]
     row["plan_cache_misses"] = after["misses"] - before["misses"]
     row["wall_s"] = time.perf_counter() - t0
+    row["cpu_s"] = time.process_time() - cpu0
     return AuditOutcome(task.index, row, rapid_columns(task, result.segments), html)
 
 
@@ -234,7 +263,10 @@ def local_cluster(jobs: int):
     distributed = _require_distributed(f"--jobs {jobs}")
     import dask
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                          "distributed.scheduler.worker-saturation": 1.0}):
+                          "distributed.scheduler.worker-saturation": 1.0,
+                          # the statistical profiler samples the task's stack every 10 ms and
+                          # takes the GIL from it: it slows the pure-Python interpreter down
+                          "distributed.worker.profile.enabled": False}):
         return distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                         host="127.0.0.1", dashboard_address=None,
                                         memory_limit=0, silence_logs=40)
@@ -250,12 +282,15 @@ def run_on_client(client, tasks: Sequence[AuditTask], function: Callable = run_t
     """The tasks on a Dask cluster (``function`` of each, :func:`run_task`), outcomes in the order
     they finish; a task the cluster gave up on (its workers died) becomes an error row.
 
-    As many tasks are in the cluster as it has worker threads, the next one sent as one finishes:
+    As many tasks are in the cluster as it has worker threads, the next one (largest program
+    first) sent as one finishes:
     a worker then holds only the program it audits, so a worker that dies takes no other program's
     attempt with it (and the scheduler holds no more than that)."""
     from distributed import as_completed
     token = uuid.uuid4().hex[:8]
-    waiting = iter(tasks)
+    # longest first (program size as the guess): the last audits to start are short ones, so the
+    # workers finish close together
+    waiting = iter(sorted(tasks, key=lambda t: (-t.size_bytes, t.index)))
     task_of: "dict[str, AuditTask]" = {}
     queue = as_completed()
 
@@ -336,8 +371,16 @@ def make_tasks(programs: Sequence[Path], machines: Sequence, *, dialect: str = "
         cache = str(store.default_path())
     elif plan_cache:
         cache = str(plan_cache)
-    return [AuditTask(i, str(path), machine, dialect, replan_options, reports, cache)
+    sizes = {p: _size(p) for p in programs}
+    return [AuditTask(i, str(path), machine, dialect, replan_options, reports, cache, sizes[path])
             for i, (path, machine) in enumerate((p, m) for p in programs for m in loaded)]
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def audit_many(paths: Iterable["str | os.PathLike"], machines: "Sequence | None" = None, *,

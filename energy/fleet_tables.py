@@ -4,7 +4,8 @@
 ``audit --json`` summary figures flattened with ``_`` (``cycle_time_s_original``,
 ``total_energy_j_replanned``, ``energy_by_category_j_rapids_original``, ..., ``savings_pct``), the
 variable-keyed ``not_replanned`` and ``by_tool`` as JSON text, and the task's plan-cache look-ups
-(``plan_cache_hits``, ``plan_cache_misses``) and ``wall_s``. An error row has NaN figures.
+(``plan_cache_hits``, ``plan_cache_misses``), ``wall_s`` and ``cpu_s`` (the worker's time on it).
+An error row has NaN figures.
 
 ``rapids.parquet``: one row per rapid (``RAPID_SCHEMA``): program, machine, segment, line, class,
 eligible, replanned, reason (full text), ``reason_code`` (the planner's stable code when it gives
@@ -34,7 +35,7 @@ BASE_COLUMNS = ("file", "machine", "status", "error", "lines", "bytes", "sha256"
 #: Summary keys whose sub-keys vary from program to program: kept as JSON text.
 JSON_KEYS = ("not_replanned", "by_tool")
 _NOT_FIGURES = ("file", "machine")
-TAIL_COLUMNS = ("plan_cache_hits", "plan_cache_misses", "wall_s")
+TAIL_COLUMNS = ("plan_cache_hits", "plan_cache_misses", "wall_s", "cpu_s")
 OUTPUTS = ("programs.parquet", "programs.csv", "rapids.parquet", "fleet.html")
 
 

@@ -36,7 +36,7 @@ from test_audit_cli import SMALL_PROGRAM
 pytest.importorskip("pyarrow")
 
 #: Figures that are not results (time taken, cache look-ups): excluded from identity checks.
-NOT_RESULTS = ("wall_s", "plan_cache_hits", "plan_cache_misses")
+NOT_RESULTS = ("wall_s", "cpu_s", "plan_cache_hits", "plan_cache_misses")
 
 
 def program_text(dx: float) -> str:

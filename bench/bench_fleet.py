@@ -1,0 +1,116 @@
+"""Library audit: ``--jobs 2`` against ``--jobs 1``, and a warm plan cache against a cold one.
+
+    python bench/bench_fleet.py [--max-bytes N] [--machine M] [FOLDER]
+
+Audits the programs of FOLDER (default: the real-program corpus, ``../shared/corpus``, 40
+programs) three times, each a fresh ``offcut audit FOLDER --fleet`` process: ``--jobs 1`` with an
+empty plan cache (the baseline), ``--jobs 2`` with another empty plan cache, and ``--jobs 1`` again
+on the first run's cache (warm). Prints wall and CPU time (the process and its workers) of each,
+the speed-ups against the baseline, whether the three programs tables are identical (every figure
+but the timings and cache counts), and, from the per-program CPU times, the speed-up two workers
+would reach on an idle machine (the largest program alone bounds it).
+``--max-bytes`` keeps the programs up to that size (a quicker run).
+
+Timings are wall-clock on whatever else the machine runs: on a shared machine compare the CPU
+times and the ideal figure, and say how loaded it was (the load average is printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+NOT_RESULTS = ("wall_s", "cpu_s", "plan_cache_hits", "plan_cache_misses")
+
+
+def run(folder: Path, out: Path, cache: Path, jobs: int, machine: str) -> "tuple[float, float]":
+    """(wall s, CPU s of the process and its children) of one ``offcut audit --fleet`` run."""
+    env = dict(os.environ, OFFCUT_CACHE_DIR=str(cache))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", "import sys; from energy.cli import main; "
+                           "sys.exit(main(sys.argv[1:]))", "audit", str(folder), "--machine",
+                           machine, "--jobs", str(jobs), "--fleet", str(out)],
+                          cwd=ROOT, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode not in (0, 1):
+        sys.exit(f"offcut audit failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def ideal_makespan(times: "list[float]", workers: int = 2) -> float:
+    """The busiest worker's time when the tasks are handed out largest first."""
+    loads = [0.0] * workers
+    for t in sorted(times, reverse=True):
+        loads[loads.index(min(loads))] += t
+    return max(loads)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folder", nargs="?", type=Path, default=ROOT.parent / "shared" / "corpus")
+    ap.add_argument("--max-bytes", type=int, default=None)
+    ap.add_argument("--machine", default="thesis-dc")
+    args = ap.parse_args()
+    import pandas as pd
+    from energy.fleet import discover
+
+    programs = discover([args.folder])
+    work = Path(tempfile.mkdtemp(prefix="offcut-bench-fleet-"))
+    try:
+        folder = args.folder
+        if args.max_bytes is not None:
+            folder = work / "lib"
+            folder.mkdir()
+            programs = [p for p in programs if p.stat().st_size <= args.max_bytes]
+            for p in programs:
+                os.symlink(p.resolve(), folder / p.name)
+        size = sum(p.stat().st_size for p in programs)
+        print(f"{len(programs)} programs, {size / 1e6:.2f} MB, machine {args.machine}; "
+              f"load average before: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        runs = {}
+        for name, jobs, cache in (("jobs 1, cold cache", 1, "c1"), ("jobs 2, cold cache", 2, "c2"),
+                                  ("jobs 1, warm cache", 1, "c1")):
+            wall, cpu = run(folder, work / name.replace(" ", "_").replace(",", ""), work / cache,
+                            jobs, args.machine)
+            runs[name] = (wall, cpu, work / name.replace(" ", "_").replace(",", ""))
+            print(f"  {name:20s} wall {wall:8.1f} s   CPU {cpu:8.1f} s   "
+                  f"(load average {os.getloadavg()[0]:.1f})")
+        tables = {n: pd.read_parquet(out / "programs.parquet") for n, (_, _, out) in runs.items()}
+        base = tables["jobs 1, cold cache"]
+        same = all(t.drop(columns=list(NOT_RESULTS)).equals(base.drop(columns=list(NOT_RESULTS)))
+                   for t in tables.values())
+        w1, c1, _ = runs["jobs 1, cold cache"]
+        w2, c2, _ = runs["jobs 2, cold cache"]
+        w3, c3, _ = runs["jobs 1, warm cache"]
+        warm = tables["jobs 1, warm cache"]
+        hits, misses = warm["plan_cache_hits"].sum(), warm["plan_cache_misses"].sum()
+        cold_solves = base["plan_cache_misses"].sum()
+        print(f"  identical programs tables (all figures): {'yes' if same else 'NO'}")
+        print(f"  --jobs 2 over --jobs 1: {w1 / w2:.2f}x wall; CPU ratio {c2 / c1:.2f} "
+              f"(the second worker's start-up and the cluster's overhead)")
+        serial = c1 - base["cpu_s"].sum()                 # start-up, reading, writing
+        makespan = ideal_makespan(list(tables["jobs 2, cold cache"]["cpu_s"].dropna()))
+        print(f"  ideal on an idle 2-core machine: {c1 / (serial + makespan):.2f}x (the baseline's "
+              f"CPU {c1:.1f} s over its serial part {serial:.1f} s + the largest-first schedule of "
+              f"the --jobs 2 run's per-program CPU times on 2 workers {makespan:.1f} s)")
+        print(f"  warm cache over cold: {w1 / w3:.2f}x wall, {c1 / c3:.2f}x CPU; warm run read "
+              f"{hits} plans, solved {misses} (the cold run solved {cold_solves})")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
