@@ -273,8 +273,11 @@ def local_cluster(jobs: int):
 
 
 def run_in_process(tasks: Sequence[AuditTask]) -> Iterator[AuditOutcome]:
-    for task in tasks:
-        yield run_task(task)
+    """The tasks one after the other in this process, which keeps the plan cache it had."""
+    from planner import plan_cache
+    with plan_cache.kept():
+        for task in tasks:
+            yield run_task(task)
 
 
 def run_on_client(client, tasks: Sequence[AuditTask], function: Callable = run_task

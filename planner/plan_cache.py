@@ -20,6 +20,7 @@ the planner then just solves.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import io
@@ -29,7 +30,7 @@ import os
 import sqlite3
 import threading
 from pathlib import Path
-from typing import Callable
+from typing import Iterator
 
 import numpy as np
 
@@ -108,6 +109,19 @@ def disable() -> None:
 
 def enabled() -> bool:
     return _store is not None
+
+
+@contextlib.contextmanager
+def kept() -> Iterator[None]:
+    """Restores, on exit, the store this process used on entry (or none)."""
+    before = _store.path if _store is not None else None
+    try:
+        yield
+    finally:
+        if before is None:
+            disable()
+        else:
+            enable(before)
 
 
 def stats() -> "dict[str, int]":

@@ -352,3 +352,23 @@ def test_dask_scheduler_and_worker_processes(reference, tmp_path):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(10)
+
+
+def test_terminal_progress_and_json_lines(library, monkeypatch, capsys):
+    """On a terminal: the run's bar counts programs; a failure is its own line; --json prints one
+    object per audit. The process's plan cache is as it was before the run."""
+    from planner import plan_cache
+    plan_cache.disable()
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    err = Tty()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["audit", str(library), "--jobs", "1", "--json"]) == 1
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [r["status"] for r in rows] == ["ok", "error", "ok", "ok"]
+    assert rows[1]["total_energy_j_original"] is None
+    text = err.getvalue()
+    assert "programs 4/4" in text and "bad.tap:3:1: unknown G code G12.7" in text
+    assert not plan_cache.enabled()
