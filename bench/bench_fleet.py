@@ -4,8 +4,8 @@
 
 Audits the programs of FOLDER (default: the real-program corpus, ``../shared/corpus``, 40
 programs) three times, each a fresh ``offcut audit FOLDER --fleet`` process: ``--jobs 1`` with an
-empty plan cache (the baseline), ``--jobs 2`` with another empty plan cache, and ``--jobs 1`` again
-on the first run's cache (warm). Prints wall and CPU time (the process and its workers) of each,
+empty plan cache (the baseline), ``--jobs 2`` with an empty plan cache again, and ``--jobs 1``
+again on the baseline's plan cache (warm). Prints wall and CPU time (the process and its workers) of each,
 the speed-ups against the baseline, whether the three programs tables are identical (every figure
 but the timings and cache counts), and, from the per-program CPU times, the speed-up two workers
 would reach on an idle machine (the largest program alone bounds it).
@@ -80,12 +80,28 @@ def main() -> None:
         size = sum(p.stat().st_size for p in programs)
         print(f"{len(programs)} programs, {size / 1e6:.2f} MB, machine {args.machine}; "
               f"load average before: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        # one cache folder: the compiled PMSM NLPs (planner.nlp_compile) are built by an untimed
+        # first run; the plan store is emptied before each cold run and the baseline's put back
+        # for the warm one
+        cache = work / "cache"
+        store = cache / "plans-v1.sqlite"
+        prime = work / "prime"
+        prime.mkdir()
+        os.symlink(min(programs, key=lambda p: p.stat().st_size).resolve(), prime / "p.ngc")
+        run(prime, work / "prime-out", cache, 1, args.machine)
         runs = {}
-        for name, jobs, cache in (("jobs 1, cold cache", 1, "c1"), ("jobs 2, cold cache", 2, "c2"),
-                                  ("jobs 1, warm cache", 1, "c1")):
-            wall, cpu = run(folder, work / name.replace(" ", "_").replace(",", ""), work / cache,
-                            jobs, args.machine)
-            runs[name] = (wall, cpu, work / name.replace(" ", "_").replace(",", ""))
+        for name, jobs in (("jobs 1, cold cache", 1), ("jobs 2, cold cache", 2),
+                           ("jobs 1, warm cache", 1)):
+            if name.endswith("cold cache"):
+                for f in cache.glob("plans-v1.sqlite*"):
+                    f.unlink()
+            else:
+                shutil.copy(work / "baseline.sqlite", store)
+            out = work / name.replace(" ", "_").replace(",", "")
+            wall, cpu = run(folder, out, cache, jobs, args.machine)
+            if name == "jobs 1, cold cache":
+                shutil.copy(store, work / "baseline.sqlite")
+            runs[name] = (wall, cpu, out)
             print(f"  {name:20s} wall {wall:8.1f} s   CPU {cpu:8.1f} s   "
                   f"(load average {os.getloadavg()[0]:.1f})")
         tables = {n: pd.read_parquet(out / "programs.parquet") for n, (_, _, out) in runs.items()}

@@ -158,12 +158,13 @@ def failed_outcome(task: AuditTask, message: str, facts: "dict | None" = None) -
 
 
 def _heap_for_large_arrays() -> None:
-    """Undo a ``MALLOC_TRIM_THRESHOLD_`` in the environment (Dask's nanny sets 64 KiB so workers
+    """In a Dask worker, undo the ``MALLOC_TRIM_THRESHOLD_`` its nanny sets (64 KiB, so workers
     give memory back): a fixed trim threshold also fixes glibc's mmap threshold at 128 KiB, so
     every simulation batch's arrays are mapped and unmapped afresh, page faults and all — the
     audit runs ~2.5x slower. Large fixed thresholds keep such arrays on the heap."""
     global _heap_fixed
-    if _heap_fixed or not os.environ.get("MALLOC_TRIM_THRESHOLD_") or not sys.platform.startswith("linux"):
+    if (_heap_fixed or not os.environ.get("MALLOC_TRIM_THRESHOLD_")
+            or not sys.platform.startswith("linux") or not _in_dask_worker()):
         return
     _heap_fixed = True
     try:
@@ -176,6 +177,16 @@ def _heap_for_large_arrays() -> None:
 
 
 _heap_fixed = False
+
+
+def _in_dask_worker() -> bool:
+    if "distributed" not in sys.modules:
+        return False
+    try:
+        sys.modules["distributed"].get_worker()
+    except ValueError:
+        return False
+    return True
 
 
 def run_task(task: AuditTask) -> AuditOutcome:

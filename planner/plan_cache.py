@@ -139,12 +139,14 @@ _code_digest: "str | None" = None
 
 
 def _code_version() -> str:
-    """Digest of the planner package's source: solvers, models, checks."""
+    """Digest of the planner package's source (solvers, models, checks; not this store's code,
+    whose format is in ``FILE_NAME``)."""
     global _code_digest
     if _code_digest is None:
         h = hashlib.sha256()
         for path in sorted(Path(__file__).parent.glob("*.py")):
-            h.update(path.name.encode() + b"\0" + path.read_bytes())
+            if path.name != Path(__file__).name:
+                h.update(path.name.encode() + b"\0" + path.read_bytes())
         _code_digest = h.hexdigest()[:16]
     return _code_digest
 
