@@ -29,6 +29,7 @@ import logging
 import os
 import sqlite3
 import threading
+import types
 from pathlib import Path
 from typing import Iterator
 
@@ -162,11 +163,19 @@ def _axis_fingerprint(axis) -> str:
     return fp
 
 
+def _part(value) -> str:
+    """A key part as text: a solver module by its name (another solver object by its repr, which
+    may name its address: such a solver's answers are kept for its process only)."""
+    if isinstance(value, types.ModuleType):
+        return value.__name__
+    return repr(value)
+
+
 def _digest(key: tuple) -> str:
     """``key`` is ``planner.rapid``'s in-memory key: (axis, Ts, rounded |distance|, direction,
-    [role, horizon])."""
+    solver, [role, horizon])."""
     axis, rest = key[0], key[1:]
-    text = json.dumps([_code_version(), _axis_fingerprint(axis), [repr(v) for v in rest]])
+    text = json.dumps([_code_version(), _axis_fingerprint(axis), [_part(v) for v in rest]])
     return hashlib.sha256(text.encode()).hexdigest()
 
 

@@ -196,9 +196,10 @@ def test_reports_and_page_written(in_process_run):
 def test_second_run_solves_nothing(library, tmp_path, monkeypatch):
     """A warm plan cache: not one solver call in a new run (the in-memory caches cleared, as in a
     new process), and the same figures."""
-    from planner import dc_oe, dc_ot, rapid
+    from planner import dc_solver, rapid
     calls = []
-    for module, name in ((dc_ot, "min_steps"), (dc_ot, "solve_ot"), (dc_oe, "solve_oe")):
+    for module, name in ((dc_solver, "min_steps"), (dc_solver, "solve_ot"),
+                         (dc_solver, "solve_oe")):
         real = getattr(module, name)
         monkeypatch.setattr(module, name,
                             lambda *a, _r=real, _n=name, **k: calls.append(_n) or _r(*a, **k))

@@ -31,10 +31,11 @@ def store(tmp_path):
 
 @pytest.fixture
 def solver_calls(monkeypatch):
-    """Counts the DC solvers' entry points that planner.rapid calls."""
-    from planner import dc_oe, dc_ot
+    """Counts the DC solver's entry points that planner.rapid calls."""
+    from planner import dc_solver
     calls = {"min_steps": 0, "solve_ot": 0, "solve_oe": 0}
-    for module, name in ((dc_ot, "min_steps"), (dc_ot, "solve_ot"), (dc_oe, "solve_oe")):
+    for module, name in ((dc_solver, "min_steps"), (dc_solver, "solve_ot"),
+                         (dc_solver, "solve_oe")):
         real = getattr(module, name)
 
         def counted(*a, _real=real, _name=name, **k):
@@ -65,6 +66,22 @@ def test_warm_store_solves_nothing_and_gives_the_same_plans(store, solver_calls)
     assert plan_cache.stats()["hits"] == plan_cache.stats()["misses"]
     for a, b in zip(first, second):
         _same_plan(a, b)
+
+
+def _plan_in_child(path: str) -> None:
+    plan_cache.enable(path)
+    rapid.plan_rapid(load_machine("thesis-dc"), START, MOVES[0])
+
+
+def test_another_process_reads_what_one_solved(store, solver_calls):
+    ctx = multiprocessing.get_context("spawn")
+    child = ctx.Process(target=_plan_in_child, args=(str(store),))
+    child.start()
+    child.join(300)
+    assert child.exitcode == 0
+    rapid.plan_rapid(load_machine("thesis-dc"), START, MOVES[0])
+    assert sum(solver_calls.values()) == 0
+    assert plan_cache.stats()["hits"] >= 2 and plan_cache.stats()["misses"] == 0
 
 
 def test_without_store_the_planner_solves_as_before(solver_calls):
