@@ -3,7 +3,8 @@
 ``programs.parquet`` / ``programs.csv``: one row per program × machine — ``BASE_COLUMNS``, then the
 ``audit --json`` summary figures flattened with ``_`` (``cycle_time_s_original``,
 ``total_energy_j_replanned``, ``energy_by_category_j_rapids_original``, ..., ``savings_pct``), the
-variable-keyed ``not_replanned`` and ``by_tool`` as JSON text, and the task's plan-cache look-ups
+variable-keyed ``not_replanned`` and ``by_tool`` and the lists (``not_replanned_groups``) as JSON
+text, and the task's plan-cache look-ups
 (``plan_cache_hits``, ``plan_cache_misses``), ``wall_s`` and ``cpu_s`` (the worker's time on it).
 An error row has NaN figures.
 
@@ -32,7 +33,7 @@ from typing import Sequence
 import pandas as pd
 
 BASE_COLUMNS = ("file", "machine", "status", "error", "lines", "bytes", "sha256")
-#: Summary keys whose sub-keys vary from program to program: kept as JSON text.
+#: Summary keys whose sub-keys vary from program to program: kept as JSON text (so are lists).
 JSON_KEYS = ("not_replanned", "by_tool")
 _NOT_FIGURES = ("file", "machine")
 TAIL_COLUMNS = ("plan_cache_hits", "plan_cache_misses", "wall_s", "cpu_s")
@@ -71,6 +72,8 @@ def flatten_summary(summary: dict) -> dict:
         if isinstance(value, dict):
             for k, v in value.items():
                 walk(f"{prefix}_{k}", v)
+        elif isinstance(value, (list, tuple)):
+            out[prefix] = json.dumps(jsonable(value), sort_keys=True)
         else:
             out[prefix] = value
 

@@ -64,7 +64,7 @@ def _segment_column(df: pd.DataFrame) -> str:
     raise KeyError("accounts table has no segment index column")
 
 
-META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason")
+META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason")
 
 
 def wide_segment_table(table: pd.DataFrame) -> pd.DataFrame:
@@ -201,16 +201,21 @@ def _tool_section(summary: dict) -> str:
 
 
 def _reasons_section(summary: dict) -> str:
-    reasons = top_reasons(summary.get("not_replanned"), n=50)
+    groups = summary.get("not_replanned_groups")
+    if groups is None:      # a summary without the grouped table: codes and counts only
+        groups = [{"code": c, "count": n, "text": c} for c, n in
+                  top_reasons(summary.get("not_replanned"), n=None)]
     rapids = summary.get("rapids", 0)
     done = summary.get("replanned_rapids", 0)
     head = (f"<p>{_e(done)} of {_e(rapids)} rapids were replanned. Every rapid that was not keeps "
-            f"its original G00; the reasons:</p>")
-    if not reasons:
+            f"its original G00; the reasons (the ones you can opt in first):</p>")
+    if not groups:
         return f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<p>none</p></section>"
-    rows = "".join(f"<tr><td class=\"num\">{_e(c)}</td><td>{_e(r)}</td></tr>" for r, c in reasons)
+    rows = "".join(f"<tr><td class=\"num\">{_e(g['count'])}</td><td><code>{_e(g['code'])}</code>"
+                   f"</td><td>{_e(g['text'])}</td></tr>" for g in groups)
     return (f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<table><thead><tr>"
-            f"<th>Count</th><th>Reason</th></tr></thead><tbody>{rows}</tbody></table></section>")
+            f"<th>Count</th><th>Code</th><th>Reason</th></tr></thead><tbody>{rows}</tbody></table>"
+            f"</section>")
 
 
 # ----------------------------------------------------------------------------------- top rapids
@@ -322,17 +327,21 @@ def _missing(v) -> bool:
     return v is None or (isinstance(v, float) and math.isnan(v))
 
 
-def shown_segments(wide: pd.DataFrame, max_rows: int) -> "tuple[list, str]":
+def shown_segments(wide: pd.DataFrame, max_rows: int, counts: "dict | None" = None
+                   ) -> "tuple[list, str]":
     """The segment indices the page lists and the note saying what was left out: every segment
-    up to ``max_rows``, else the rapids only (the first ``max_rows`` of them)."""
+    up to ``max_rows``, else the rapids only (the first ``max_rows`` of them). ``counts``: the
+    summary's ``segment_counts`` (what the program has, named as in the JSON)."""
     indices = list(wide.index)
     if len(indices) <= max_rows:
         return indices, ""
+    has = (f"{counts['moves']:,} moves (rapids, feeds, arcs) in {counts['segments']:,} segments"
+           if counts else f"{len(indices):,} simulated segments")
     rclass = wide["rapid_class"] if "rapid_class" in wide else pd.Series(None, index=wide.index)
     kind = wide["kind"] if "kind" in wide else pd.Series("", index=wide.index)
     rapid_idx = list(wide.index[rclass.notna().to_numpy() | (kind == "rapid").to_numpy()])
     shown = rapid_idx[:max_rows]
-    note = (f"<p class=\"note\">This program has {len(indices):,} segments; the page lists the "
+    note = (f"<p class=\"note\">This program has {has}; the page lists the "
             f"{len(shown):,} rapid segments{' (first ones)' if len(rapid_idx) > max_rows else ''}"
             f" only — feeds and arcs move identically in both versions. The full table of every "
             f"segment is the CSV (<code>offcut audit FILE --csv OUT.csv</code>).</p>")
@@ -468,6 +477,7 @@ table.segments td{white-space:nowrap}table.segments td.why{white-space:normal;mi
 td.why{color:var(--muted);max-width:360px}
 td.code{font:11px ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;white-space:pre;color:#444}
 .note{background:#fff8c5;border:1px solid #d4a72c;padding:6px 10px;border-radius:6px}
+.warning{background:#ffebe9;border:1px solid #cf222e;padding:6px 10px;border-radius:6px}
 p.machine{color:var(--muted);font-size:12px;max-width:1000px}
 a{color:#0969da}
 footer{color:var(--muted);font-size:12px;padding:16px 32px;border-top:1px solid var(--line)}
@@ -582,7 +592,9 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
                   segment_table: "pd.DataFrame | None" = None) -> str:
     """The report page for ``result`` (an ``AuditResult``) as HTML text."""
     summary = result.summary
-    table = segment_table if segment_table is not None else segment_table_of(result.accounts)
+    table = segment_table if segment_table is not None else getattr(result, "segment_table", None)
+    if table is None:
+        table = segment_table_of(result.accounts)
     wide = wide_segment_table(table)
     tops = list(getattr(result, "top_rapids", None) or [])
     seg_energy = {}
@@ -592,7 +604,7 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
                 v = float(wide.at[planned.index, f"input_energy_j_{version}"])
                 if math.isfinite(v):
                     seg_energy[(version, int(planned.index))] = v
-    indices, note = shown_segments(wide, max_rows)
+    indices, note = shown_segments(wide, max_rows, summary.get("segment_counts"))
     wanted = [p.line for p, _ in tops]
     if "line" in wide.columns:
         wanted += [int(v) for v in wide.loc[indices, "line"].tolist() if not _missing(v)]
@@ -614,6 +626,8 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         + (f" · dialect {_e(dialect)}" if dialect else "")
         + f" · {_e(generated)} · offcut {_e(_offcut_version())}</p></header><main>",
         _cards(summary),
+        "".join(f"<p class=\"warning\" role=\"alert\"><b>Warning:</b> {_e(w)}</p>"
+                for w in summary.get("warnings") or ()),
         "<section id=\"summary\"><h2>Summary</h2>"
         "<p>The same program moved two ways on the same simulated machine: <b>original</b> — every "
         "G00 as the control executes it today; <b>replanned</b> — each eligible multi-axis rapid "

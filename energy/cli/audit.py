@@ -121,7 +121,9 @@ def open_logger(path: "Path | None", rate_hz: float):
 def write_csv(result, path: Path) -> None:
     from energy.accounts import segment_table
     from gcode.atomic_file import atomic_output
-    table = segment_table(result.accounts)
+    table = getattr(result, "segment_table", None)
+    if table is None:
+        table = segment_table(result.accounts)
     if getattr(result, "stock", None) is not None and result.stock.modelled:
         from energy.stock.audit import per_segment
         table = table.merge(per_segment(result.stock), on="segment", how="left")
