@@ -89,6 +89,7 @@ class SegmentRecord:
     energy_original_j: float = 0.0       # axis input energy, J
     energy_replanned_j: float = 0.0
     replanned: bool = False
+    reason_code: str = ""                # planner.errors.Reason of a rapid kept as G00
 
     @property
     def saving_j(self) -> float:
@@ -408,7 +409,7 @@ class _Run:
             roles=dict(ps.plan.roles) if ps.plan is not None else _NO_ROLES,
             duration_original_s=durations["original"], duration_replanned_s=durations["replanned"],
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
-            replanned=ps.plan is not None))
+            replanned=ps.plan is not None, reason_code=code))
         if self.keep_top > 0 and ps.plan is not None and all(sims[v] for v in VERSIONS):
             saving = energies["original"] - energies["replanned"]
             if len(self.top) < self.keep_top or saving > self.top[0][0]:

@@ -181,7 +181,8 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
 class ProgressBar:
     """A one-line progress bar on ``stream`` (stderr), drawn only when it is a terminal.
 
-    Call it as ``bar(done_lines, total_lines)``; it redraws at most every
+    Call it as ``bar(done, total)`` (lines of a program, or programs of a library: ``unit``); it
+    redraws at most every
     ``interval_s`` and ``close()`` clears the line. On a pipe or a file it does nothing at all, so
     logs stay clean. The ETA is the work left at the rate of the last ``window_s`` of work, not
     since the start: the first seconds (solver set-up, kernel compilation, the first OT/OE solves)
@@ -190,13 +191,14 @@ class ProgressBar:
 
     def __init__(self, stream: "TextIO | None" = None, *, label: str = "audit",
                  interval_s: float = 0.1, width: int = 30, enabled: "bool | None" = None,
-                 window_s: float = 20.0, clock=time.monotonic):
+                 window_s: float = 20.0, clock=time.monotonic, unit: str = "line"):
         self.stream = stream if stream is not None else sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
             enabled = bool(isatty and isatty())
         self.enabled = enabled
         self.label = label
+        self.unit = unit
         self.interval_s = interval_s
         self.width = width
         self.window_s = window_s
@@ -231,7 +233,7 @@ class ProgressBar:
         if left is not None:
             eta = f" ETA {left:.0f} s" if left < 60 else f" ETA {format_duration(left)}"
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{frac * 100:5.1f} % line {done}/{total}{eta}\x1b[K")
+                          f"{frac * 100:5.1f} % {self.unit} {done}/{total}{eta}\x1b[K")
         self.stream.flush()
         self._drawn = True
 
