@@ -379,21 +379,21 @@ class ControlFlow:
         return self._subprogram_file(subprogram_files.oword_file_names(label),
                                      f"unknown subroutine o<{label}>")
 
-    def _subprogram_file(self, names: list, what: str) -> LineReader:
+    def _subprogram_file(self, names: list, what: str, word: str = "") -> LineReader:
         """The reader of the file holding a subprogram (``gcode.subprogram_files``), read once
-        per run."""
+        per run; ``word`` (e.g. ``"M98"``) is where an error's column points."""
         from gcode.source import Source
         try:
             path = subprogram_files.find(self.folders, names, what)
         except subprogram_files.SubprogramNotFound as exc:
             raise self._err(str(exc), hint="subprogram files are read from the program's folder "
-                                           "and --subroutine-path DIR") from None
+                                           "and --subroutine-path DIR", word=word) from None
         reader = self.sub_readers.get(path)
         if reader is None:
             try:
                 source = Source.from_path(path)
             except OSError as exc:
-                raise self._err(f"cannot read {path}: {exc.strerror or exc}") from None
+                raise self._err(f"cannot read {path}: {exc.strerror or exc}", word=word) from None
             reader = self.sub_readers[path] = LineReader(source, self.parse, self.dialect)
         return reader
 
@@ -404,7 +404,7 @@ class ControlFlow:
         if start is not None:
             return self.reader, start + 1
         reader = self._subprogram_file(subprogram_files.program_file_names(number),
-                                       f"{code}: unknown program O{number}")
+                                       f"{code}: unknown program O{number}", word=code)
         start = reader.program_line(number)
         return reader, 1 if start is None else start + 1
 

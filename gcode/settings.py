@@ -69,7 +69,6 @@ class Settings:
     subroutine_path: "tuple[Path, ...]" = ()
     g28_position: Pose = ORIGIN
     g30_position: Pose = ORIGIN
-    cutter_radius_warning: bool = True
     block_delete: bool = False
 
     def work_offset(self, system: int) -> Pose:

@@ -43,8 +43,8 @@ MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved
                "g28", "g30", "u", "inch", "absolute", "arc_absolute", "plane", "motion", "feed",
                "feed_mode", "retract_to_r", "diameter_mode", "cycle_r", "cycle_z", "cycle_p",
                "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
-               "tool_in_spindle", "cutter_comp", "warned_missing_feed", "params", "named",
-               "rotations", "rot", "probed", "thread_setup")
+               "tool_in_spindle", "cutter_comp", "comp", "warned_missing_feed", "params",
+               "named", "rotations", "rot", "probed", "thread_setup")
 #: What the apply functions a hot-loop line is handed to can change besides the position, motion
 #: and feed (``HotPath._hot_call`` copies them, ``MachineState._rollback_move`` puts them back).
 MOVE_STATE = ("retract_to_r", "cycle_il", "warned_missing_feed")
@@ -107,6 +107,7 @@ class MachineState:
         self.tool_selected: "int | None" = None
         self.tool_in_spindle: "int | None" = None
         self.cutter_comp = G40
+        self.comp = None            # gcode.cutter_comp.CompPath while compensation is on
         self.warned_missing_feed = False
         self.probed = False
         self.thread_setup = fanuc_threading.ThreadSetup()   # Fanuc G76 first block
@@ -131,8 +132,10 @@ class MachineState:
     def _refresh_fast_state(self) -> None:
         # the hot path assumes units-per-minute feeds, radius X and no coordinate rotation; it
         # keeps the position also as a tuple (pos_t), which the general path does not maintain
+        # (and no cutter compensation: it needs every move in gcode.cutter_comp)
         self.fast_state = (self.feed_mode == G94 and not self.diameter_mode
-                           and self.least_increment is None and not self.rot)
+                           and self.least_increment is None and not self.rot
+                           and self.comp is None)
         self.pos_t = None
 
     def _save(self) -> tuple:
@@ -146,7 +149,7 @@ class MachineState:
                 self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
                 self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
                 self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
-                self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+                self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
                 self.warned_missing_feed, self.params, self.named,
                 self.rotations, self.rot, self.probed, self.thread_setup,
                 len(self.out))
@@ -159,7 +162,7 @@ class MachineState:
          self.absolute, self.arc_absolute, self.plane, self.motion, self.feed,
          self.feed_mode, self.retract_to_r, self.diameter_mode, self.cycle_r, self.cycle_z,
          self.cycle_p, self.cycle_q, self.cycle_il, self.spindle_dir, self.speed, self.mist,
-         self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp,
+         self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
          self.warned_missing_feed, self.params, self.named,
          self.rotations, self.rot, self.probed, self.thread_setup,
          mark) = saved
@@ -182,10 +185,17 @@ class MachineState:
         if not self.collect:
             raise exc
 
-    def _err(self, message: str, col: int = 0, hint: "str | None" = None) -> GCodeError:
+    def _err(self, message: str, col: int = 0, hint: "str | None" = None,
+             word: str = "") -> GCodeError:
+        """The error at this line; ``word`` (e.g. ``"M98"``) puts the column on that word, and
+        without a column it points at the block's first character."""
         blk = self.block
+        text = blk.text if blk is not None else self.text
+        if not col and text:
+            at = text.upper().find(word.upper()) if word else -1
+            col = at + 1 if at >= 0 else len(text) - len(text.lstrip()) + 1
         return GCodeError(message, file=self.reader.source.name, line=self.line, col=col,
-                          source_line=blk.text if blk is not None else self.text, hint=hint)
+                          source_line=text, hint=hint)
 
 
     # ------------------------------------------------------------------------------ helpers

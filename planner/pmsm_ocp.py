@@ -1,7 +1,11 @@
 """OT and OE moves of a PMSM axis: the NLP (6.42) solved with CasADi/IPOPT over the whole move.
 
 Same interface as the DC solver modules, so ``planner.rapid.plan_rapid`` dispatches on
-``axis.motor.kind``: :func:`min_steps`, :func:`solve_ot`, :func:`solve_oe`.
+``axis.motor.kind``: :func:`min_steps`, :func:`estimate_steps`, :func:`solve_ot`, :func:`solve_oe`.
+These answer from the verified fast paths of :mod:`planner.pmsm_fast` (a phase-plane OT, the
+i_d = 0 QP for OE) where those apply and fall back to the NLP otherwise; ``nlp_min_steps``,
+``nlp_solve_ot`` and ``nlp_solve_oe`` are the NLP alone (the fast paths' oracle in tests and
+benchmarks). The rest of this docstring describes the NLP.
 
 Method (why it is not the thesis's forward Euler at Ts = 1e-4 s over every step):
 
@@ -51,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import nlp_compile
-from planner.errors import PlanRejected
+from planner.errors import PlanRejected, Reason
 from planner.machine import Axis
 from planner.plan import AxisSolution
 from planner.pmsm_estimate import ot_time_estimate_s
@@ -422,7 +426,7 @@ def intervals_for(p: PMSMParams, theta_e: float, T_s: float) -> int:
         if 2 * M > MAX_INTERVALS:
             raise PlanRejected(f"PMSM move of {theta_e:.0f} rad (electrical) in about {T_s:.2f} s "
                                f"is longer than the planner's grid resolves "
-                               f"({MAX_INTERVALS} intervals)")
+                               f"({MAX_INTERVALS} intervals)", Reason.GRID_TOO_COARSE)
         M *= 2
     return M
 
@@ -526,7 +530,8 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
         sol, stats = _ipopt(prob, kind, z0, lam, par, lbx, ubx, lbg, ubg)
     if not stats.get("success", False):
         raise _Infeasible(f"PMSM {'OT' if free_time else 'fixed-time'} NLP did not converge "
-                           f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)")
+                           f"({stats.get('return_status', '?')}) for {theta_e:.4g} rad (electrical)",
+                           Reason.SOLVE_FAILED)
     z = np.asarray(sol["x"]).ravel()
     m = M // PHASES
     if free_time:
@@ -671,15 +676,18 @@ def _check(p: PMSMParams, theta_e: float, X: np.ndarray, vd, vq, i_hold: float) 
     ci = float(np.max(np.hypot(X[:, 0], X[:, 1]) - p.I_max_a, initial=0.0))
     if ci > CURRENT_TOL_REL * p.I_max_a:
         raise PlanRejected(f"PMSM re-simulation exceeds the current limit by {ci:.3g} A "
-                           f"(I_max {p.I_max_a:g} A)")
+                           f"(I_max {p.I_max_a:g} A)", Reason.CURRENT_LIMIT,
+                           value=p.I_max_a + ci, limit=p.I_max_a)
     cv = float(np.max(np.hypot(vd, vq) - p.V_max_v, initial=0.0))
     if cv > VOLTAGE_TOL_REL * p.V_max_v:
-        raise PlanRejected(f"PMSM input exceeds the voltage limit by {cv:.3g} V")
+        raise PlanRejected(f"PMSM input exceeds the voltage limit by {cv:.3g} V", Reason.VOLTAGE_LIMIT,
+                           value=p.V_max_v + cv, limit=p.V_max_v)
     err = abs(X[-1, 3] - theta_e)
     if err > max(END_TOL_REL * theta_e, END_TOL_ABS_E_RAD):
-        raise PlanRejected(f"PMSM re-simulation ends {err:.3g} rad (electrical) off target")
+        raise PlanRejected(f"PMSM re-simulation ends {err:.3g} rad (electrical) off target",
+                           Reason.OFF_TARGET)
     if abs(X[-1, 2]) > max(1e-2 * p.base_speed_e, 1.0) or abs(X[-1, 1] - i_hold) > 0.05 * p.I_max_a:
-        raise PlanRejected("PMSM re-simulation does not end at rest")
+        raise PlanRejected("PMSM re-simulation does not end at rest", Reason.OFF_TARGET)
 
 
 def _trajectory(axis: Axis, p: PMSMParams, fine: _Fine, direction: float, Ts: float,
@@ -757,7 +765,60 @@ def estimate_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
 
 def min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
     """Smallest number of steps of Ts in which the axis goes rest to rest over the signed
-    mechanical shaft angle ``distance_rad`` (the OT horizon), within the limits of its mode."""
+    mechanical shaft angle ``distance_rad`` (the OT horizon), within the limits of its mode: the
+    verified fast move of :mod:`planner.pmsm_fast` where there is one, else the NLP."""
+    from planner import pmsm_fast
+    fast = pmsm_fast.ot_move(axis, distance_rad, Ts)
+    return fast.n_steps if fast is not None else nlp_min_steps(axis, distance_rad, Ts)
+
+
+def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
+    """Optimal-time move: the verified fast move where there is one, else the NLP."""
+    from planner import pmsm_fast
+    t0 = time.perf_counter()
+    fast = pmsm_fast.ot_move(axis, distance_rad, Ts)
+    if fast is None:
+        return nlp_solve_ot(axis, distance_rad, Ts)
+    return _fast_solution(axis, distance_rad, Ts, fast, "OT", t0)
+
+
+def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
+    """Optimal-energy (minimum copper loss) move over ``distance_rad`` in exactly ``n_steps``·Ts:
+    the i_d = 0 QP optimum (:mod:`planner.pmsm_fast`) where no voltage limit is active, else the
+    NLP. Raises PlanRejected when the move is infeasible in that time."""
+    from planner import pmsm_fast
+    t0 = time.perf_counter()
+    p = params_of(axis)
+    theta_e = abs(distance_rad) * p.pole_pairs
+    if theta_e > 0.0 and not _too_short(p, theta_e, n_steps, Ts):
+        fast = pmsm_fast.oe_move(axis, distance_rad, n_steps, Ts)
+        if fast is not None:
+            return _fast_solution(axis, distance_rad, Ts, fast, "OE", t0)
+    return nlp_solve_oe(axis, distance_rad, n_steps, Ts)
+
+
+def _fast_solution(axis: Axis, distance_rad: float, Ts: float, move, role: str, t0: float
+                   ) -> AxisSolution:
+    p = params_of(axis)
+    fine = _Fine(move.n_steps, move.X, move.v_d, move.v_q, 0.0)
+    direction = 1.0 if distance_rad >= 0 else -1.0
+    traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
+    return AxisSolution(role, move.n_steps, traj, _copper_loss_j(p, move.X, Ts), move.solver,
+                        time.perf_counter() - t0)
+
+
+def _too_short(p: PMSMParams, theta_e: float, n_steps: int, Ts: float) -> bool:
+    """A lower bound of the OT time (full-current acceleration, no speed limit, no load): below it
+    every solver is infeasible, and IPOPT takes long to prove that."""
+    return n_steps * Ts < 2.0 * math.sqrt(theta_e / (p.accel_per_a_e * p.I_max_a))
+
+
+# ----------------------------------------------------------------------------------------------
+# The NLP's answers (the oracle of the fast path, and its fallback)
+
+
+def nlp_min_steps(axis: Axis, distance_rad: float, Ts: float) -> int:
+    """The OT horizon from the NLP."""
     return _ot_fine(axis, distance_rad, Ts)[0]
 
 
@@ -784,8 +845,8 @@ def _ot_fine(axis: Axis, distance_rad: float, Ts: float) -> "tuple[int, _Fine | 
     return n, fine, time.perf_counter() - t0
 
 
-def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
-    """Optimal-time move (with the copper-loss optimum at that minimal N, as TOMPC's last step)."""
+def nlp_solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
+    """Optimal-time move by the NLP."""
     t0 = time.perf_counter()
     n, fine, _ = _ot_fine(axis, distance_rad, Ts)
     if fine is None:
@@ -797,20 +858,18 @@ def solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
                         time.perf_counter() - t0)
 
 
-def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
-    """Optimal-energy (minimum copper loss) move over ``distance_rad`` in exactly ``n_steps``·Ts.
-    Raises PlanRejected when the NLP fails or the move is infeasible in that time."""
+def nlp_solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSolution:
+    """Optimal-energy (minimum copper loss) move by the NLP over ``distance_rad`` in exactly
+    ``n_steps``·Ts. Raises PlanRejected when the NLP fails or the move is infeasible in that time."""
     t0 = time.perf_counter()
     p = params_of(axis)
     theta_e = abs(distance_rad) * p.pole_pairs
     if theta_e == 0.0:
         return _still(axis, Ts, n_steps, "OE")
     direction = 1.0 if distance_rad >= 0 else -1.0
-    # a lower bound of the OT time (full-current acceleration, no speed limit, no load):
-    # below it the NLP is infeasible, and IPOPT takes long to prove that
-    if n_steps * Ts < 2.0 * math.sqrt(theta_e / (p.accel_per_a_e * p.I_max_a)):
+    if _too_short(p, theta_e, n_steps, Ts):
         raise PlanRejected(f"PMSM OE: {n_steps} steps of {Ts:g} s are shorter than the fastest "
-                           f"possible move over {abs(distance_rad):.4g} rad")
+                           f"possible move over {abs(distance_rad):.4g} rad", Reason.SOLVE_FAILED)
     fine = _fixed(p, theta_e, direction, n_steps, Ts)
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
     return AxisSolution("OE", n_steps, traj, _copper_loss_j(p, fine.X, Ts), "ipopt",

@@ -27,7 +27,9 @@ readable reason, and ``planner.replan`` keeps the conventional G00:
 
 Solutions are cached by (axis, |distance| rounded to 1e-9 rad, direction when the axis is not
 symmetric, N, role): programs repeat the same move lengths, and a backward move of a symmetric axis
-is the mirror image of the forward one.
+is the mirror image of the forward one. A move is solved for its key's rounded distance, so a
+cached answer does not depend on which move solved it first; ``planner.plan_cache`` keeps them on
+disk across processes when enabled.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ from typing import Mapping
 
 import numpy as np
 
-from planner.errors import PlanRejected
+from planner import plan_cache
+from planner.errors import PlanRejected, Reason
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
 from planner.solver import MotorSolver, solver_for
@@ -53,6 +56,8 @@ LIMIT_RTOL = 1e-6
 MONOTONE_TOL_MM = 1e-6       # sub-micron: rounding in blended/re-simulated profiles
 _EPS_MM = 1e-9
 CACHE_SIZE = 512
+CACHE_BYTES = 48 << 20      # the solution cache's trajectories: a bound on memory, whatever the
+                            # move lengths (512 two-second moves at 10 kHz would be ~600 MB)
 MAX_PLAN_STEPS = 600_000   # 60 s at 10 kHz: ~40 MB of trajectory per axis
 ESTIMATE_SLACK_STEPS = 3    # exact search for axes within the solvers' ESTIMATE_REL_ERROR and
                             # this many steps of the slowest estimate
@@ -71,6 +76,7 @@ def clear_cache() -> None:
     with _cache_lock:
         _steps_cache.clear()
         _solution_cache.clear()
+        _cache_bytes[0] = 0
 
 
 def solutions_by_solver() -> "Counter[str]":
@@ -99,20 +105,41 @@ def _lookup(cache: OrderedDict, key):
         return hit
 
 
+def _solution_bytes(sol: AxisSolution) -> int:
+    tr = sol.trajectory
+    return sum(a.nbytes for a in (tr.t_s, tr.theta_rad, tr.omega_rad_s, tr.alpha_rad_s2,
+                                  tr.current_a, tr.voltage_v, tr.position_mm, tr.speed_mm_s,
+                                  tr.current_d_a, tr.voltage_d_v) if a is not None)
+
+
+_cache_bytes = [0]      # the solution cache's trajectory bytes (under _cache_lock)
+
+
 def _remember(cache: OrderedDict, key, value):
+    solutions = cache is _solution_cache
     with _cache_lock:
+        if solutions:
+            old = cache.get(key)
+            _cache_bytes[0] += _solution_bytes(value) - (_solution_bytes(old) if old is not None
+                                                         else 0)
         cache[key] = value
         cache.move_to_end(key)
-        while len(cache) > CACHE_SIZE:
-            cache.popitem(last=False)
+        while len(cache) > CACHE_SIZE or (solutions and len(cache) > 1
+                                          and _cache_bytes[0] > CACHE_BYTES):
+            _, dropped = cache.popitem(last=False)
+            if solutions:
+                _cache_bytes[0] -= _solution_bytes(dropped)
 
 
 def _min_steps(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float) -> int:
     key, _ = _key(axis, distance_rad, Ts, solver)
     hit = _lookup(_steps_cache, key)
     if hit is None:
-        canon_d = abs(distance_rad) * key[3]
-        hit = int(solver.min_steps(axis, canon_d, Ts))
+        hit = plan_cache.lookup(key)                  # the on-disk store, when enabled
+        if hit is None:
+            canon_d = key[2] * key[3]  # the key's own distance: a cached value depends on its key only
+            hit = int(solver.min_steps(axis, canon_d, Ts))
+            plan_cache.store(key, hit)
         _remember(_steps_cache, key, hit)
     return hit
 
@@ -133,9 +160,13 @@ def _solution(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float, r
     """(solution for this move with angles from 0, cache hit?)."""
     key, sgn = _key(axis, distance_rad, Ts, solver, role, n_steps if role == "OE" else None)
     sol = _lookup(_solution_cache, key)
+    if sol is None:
+        sol = plan_cache.lookup(key)                  # the on-disk store, when enabled
+        if sol is not None:
+            _remember(_solution_cache, key, sol)
     hit = sol is not None
     if sol is None:
-        canon_d = abs(distance_rad) * key[3]
+        canon_d = key[2] * key[3]
         try:
             if role == "OT":
                 sol = solver.solve_ot(axis, canon_d, Ts)
@@ -144,7 +175,9 @@ def _solution(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float, r
         except PlanRejected:
             raise
         except Exception as exc:          # a solver failure keeps the conventional G00
-            raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}") from exc
+            raise PlanRejected(f"axis {axis.name}: {role} solve failed: {exc}",
+                               Reason.SOLVE_FAILED) from exc
+        plan_cache.store(key, sol)
         _remember(_solution_cache, key, sol)
     traj = _mirror(sol.trajectory, sgn)
     return AxisSolution(role=sol.role, n_steps=sol.n_steps, trajectory=traj,
@@ -225,7 +258,8 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
     start, end = plan.start_mm, plan.end_mm
     n = {len(tr.t_s) for tr in plan.trajectories.values()}
     if len(n) != 1:
-        raise PlanRejected(f"axes are on different time grids ({sorted(n)} samples)")
+        raise PlanRejected(f"axes are on different time grids ({sorted(n)} samples)",
+                           Reason.SOLVE_FAILED)
     checks.append("one time grid")
     worst_end = 0.0
     for name, tr in plan.trajectories.items():
@@ -233,9 +267,10 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         worst_end = max(worst_end, err)
         if not err <= END_TOL_MM:
             raise PlanRejected(f"axis {name} ends at {tr.position_mm[-1]:.6f} mm, not on its "
-                               f"target {end[name]:.6f} mm")
+                               f"target {end[name]:.6f} mm", Reason.OFF_TARGET)
         if abs(tr.speed_mm_s[-1]) > 1e-6:
-            raise PlanRejected(f"axis {name} does not end at rest ({tr.speed_mm_s[-1]:.3g} mm/s)")
+            raise PlanRejected(f"axis {name} does not end at rest ({tr.speed_mm_s[-1]:.3g} mm/s)",
+                               Reason.OFF_TARGET)
         tr.position_mm[-1] = end[name]
         tr.theta_rad[-1] = end[name] * machine.axes[name].rad_per_mm
     checks.append(f"ends on target (worst {worst_end:.1e} mm before snapping)")
@@ -246,11 +281,13 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         if i.max() > I * (1 + LIMIT_RTOL) + 1e-9:
             k = int(i.argmax())
             raise PlanRejected(f"axis {name} current {i[k]:.4f} A exceeds {I:g} A at "
-                               f"t = {tr.t_s[k]:.4f} s")
+                               f"t = {tr.t_s[k]:.4f} s", Reason.CURRENT_LIMIT, value=float(i[k]),
+                               limit=I)
         if v.max() > V * (1 + LIMIT_RTOL) + 1e-9:
             k = int(v.argmax())
             raise PlanRejected(f"axis {name} voltage {v[k]:.4f} V exceeds {V:g} V at "
-                               f"t = {tr.t_s[k]:.4f} s")
+                               f"t = {tr.t_s[k]:.4f} s", Reason.VOLTAGE_LIMIT, value=float(v[k]),
+                               limit=V)
     checks.append("current and voltage within limits at every sample")
     configured = False
     for name, tr in plan.trajectories.items():
@@ -262,7 +299,8 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
             if v.max() > v_max * (1 + LIMIT_RTOL) + 1e-9:
                 k = int(v.argmax())
                 raise PlanRejected(f"axis {name} speed {v[k]:.4f} mm/s exceeds its configured "
-                                   f"{v_max:g} mm/s at t = {tr.t_s[k]:.4f} s")
+                                   f"{v_max:g} mm/s at t = {tr.t_s[k]:.4f} s",
+                                   Reason.AXIS_LIMIT)
         if axis.accel_mm_s2 is not None:
             configured = True
             a = np.abs(tr.alpha_rad_s2) / axis.rad_per_mm
@@ -270,7 +308,7 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
                 k = int(a.argmax())
                 raise PlanRejected(f"axis {name} acceleration {a[k]:.4f} mm/s² exceeds its "
                                    f"configured {axis.accel_mm_s2:g} mm/s² at t = "
-                                   f"{tr.t_s[k]:.4f} s")
+                                   f"{tr.t_s[k]:.4f} s", Reason.AXIS_LIMIT)
     if configured:
         checks.append("speed and acceleration within the configured axis limits at every sample")
     for name, tr in plan.trajectories.items():
@@ -278,12 +316,12 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         steps = np.diff(tr.position_mm)
         if abs(d) <= _EPS_MM:
             if np.max(np.abs(tr.position_mm - start[name])) > MONOTONE_TOL_MM:
-                raise PlanRejected(f"still axis {name} moves")
+                raise PlanRejected(f"still axis {name} moves", Reason.NOT_MONOTONE)
             continue
         back = -(np.sign(d) * steps).min() if len(steps) else 0.0
         if back > MONOTONE_TOL_MM:
             raise PlanRejected(f"axis {name} reverses by {back:.2e} mm: the path would leave the "
-                               f"box of the end points")
+                               f"box of the end points", Reason.NOT_MONOTONE, value=float(back))
     checks.append("monotone motion: path inside the end-point box")
     if plan.duration_s <= plan.conventional_duration_s + 1e-12:
         checks.append(f"duration {plan.duration_s:.4f} s <= G00 {plan.conventional_duration_s:.4f} s")
@@ -297,7 +335,8 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
                    f"than any zero-order-hold drive can move")
         if not why:
             raise PlanRejected(f"slower than G00: {plan.duration_s:.4f} s > "
-                               f"{plan.conventional_duration_s:.4f} s")
+                               f"{plan.conventional_duration_s:.4f} s", Reason.SLOWER_THAN_G00,
+                               value=(plan.duration_s - plan.conventional_duration_s) * 1e3)
         checks.append(f"duration {plan.duration_s:.4f} s > G00 reference "
                       f"{plan.conventional_duration_s:.4f} s, but that reference cannot be followed "
                       f"({why}); OT is the minimum time within the limits, so no executable G00 is "
@@ -325,7 +364,7 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
     moving = [n for n in names if abs(end[n] - start[n]) > _EPS_MM]
     roles = {n: "still" for n in machine.axes}
     if not moving:
-        raise PlanRejected("nothing moves")
+        raise PlanRejected("nothing moves", Reason.ZERO_LENGTH)
     dist = {n: (end[n] - start[n]) * machine.axes[n].rad_per_mm for n in moving}
     try:
         # exact minimum-time searches only for the axes that may be the slowest: an axis left out
@@ -338,20 +377,22 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
             slow = max(est, key=est.get)
             raise PlanRejected(f"axis {slow} needs about {top * Ts:.4g} s for this rapid, more "
                                f"than the {MAX_PLAN_STEPS * Ts:g} s ({MAX_PLAN_STEPS} steps) a "
-                               f"replanned rapid may take; check the move's length")
+                               f"replanned rapid may take; check the move's length",
+                               Reason.TOO_LONG)
         margin = max(solver[n].ESTIMATE_REL_ERROR for n in moving)
         steps = {n: _min_steps(solver[n], machine.axes[n], dist[n], Ts) for n in moving
                  if est[n] >= top * (1.0 - margin) - ESTIMATE_SLACK_STEPS}
     except PlanRejected:
         raise
     except Exception as exc:
-        raise PlanRejected(f"minimum-time search failed: {exc}") from exc
+        raise PlanRejected(f"minimum-time search failed: {exc}", Reason.SOLVE_FAILED) from exc
     conv_T, conv = rapid_trajectories(machine, start_mm, end_mm)
     ot = max(steps, key=lambda n: (steps[n], abs(dist[n])))
     N = steps[ot]
     sols = {ot: _solution(solver[ot], machine.axes[ot], dist[ot], Ts, "OT", N)[0]}
     if sols[ot].n_steps != N:
-        raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}")
+        raise PlanRejected(f"axis {ot}: OT solution has {sols[ot].n_steps} steps, expected {N}",
+                           Reason.SOLVE_FAILED)
     for n in moving:
         if n != ot:
             sols[n] = _solution(solver[n], machine.axes[n], dist[n], Ts, "OE", N)[0]
@@ -363,7 +404,8 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
             roles[n] = sols[n].role
             tr = sols[n].trajectory
             if len(tr.t_s) != N + 1:
-                raise PlanRejected(f"axis {n}: {len(tr.t_s)} samples, expected {N + 1}")
+                raise PlanRejected(f"axis {n}: {len(tr.t_s)} samples, expected {N + 1}",
+                                   Reason.SOLVE_FAILED)
             off_rad = start[n] * axis.rad_per_mm
             tr.theta_rad = tr.theta_rad + off_rad
             tr.position_mm = tr.position_mm + start[n]

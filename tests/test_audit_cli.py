@@ -83,8 +83,9 @@ def test_summary_table(program, fake, capsys):
         assert label in out
     s = result.summary
     assert f"Rapids: {s['rapids']}, replanned: {s['replanned_rapids']}" in out
-    reason = next(iter(s["not_replanned"]))
-    assert reason in out
+    flat = " ".join(out.split())
+    for group in s["not_replanned_groups"]:
+        assert f"{group['count']} x {group['text']}" in flat
 
 
 def test_csv_is_the_segment_table(program, fake, tmp_path, capsys):
@@ -222,6 +223,32 @@ def test_log_written(program, fake, tmp_path, capsys):
     assert msgs and msgs[-1]["total_energy_j"] == result.summary["total_energy_j"]
 
 
+@pytest.mark.parametrize("value, rates", [("full", (None, None)), ("50", (50.0, 1000.0)),
+                                          ("5000", (5000.0, 5000.0))])
+def test_log_rate_reaches_the_logger(program, fake, tmp_path, monkeypatch, capsys, value, rates):
+    """--log-rate HZ: every channel but the replanned rapids (1 kHz, or HZ if higher); full: all."""
+    import energy.mcap_log
+    seen = []
+    real = energy.mcap_log.McapLogger
+
+    def logger(path, **kw):
+        seen.append((kw["rate_hz"], kw["rapid_rate_hz"]))
+        return real(path, **kw)
+    monkeypatch.setattr(energy.mcap_log, "McapLogger", logger)
+    assert main(["audit", str(program), "--log", str(tmp_path / "a.mcap"),
+                 "--log-rate", value]) == 0
+    assert seen == [rates]
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "fast", "inf"])
+def test_bad_log_rate(program, fake, tmp_path, capsys, value):
+    with pytest.raises(SystemExit) as exc:
+        main(["audit", str(program), "--log", str(tmp_path / "a.mcap"), "--log-rate", value])
+    assert exc.value.code == 2
+    assert "--log-rate" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [program]
+
+
 def test_failed_run_drops_the_log(program, tmp_path, monkeypatch, capsys):
     pytest.importorskip("energy.mcap_log")
     from gcode.errors import GCodeError
@@ -244,3 +271,67 @@ def test_program_without_motion(tmp_path, capsys):
     assert s["rapids"] == 0 and s["total_energy_j"] == {"original": 0.0, "replanned": 0.0}
     assert "No rapid was replanned" in (tmp_path / "e.html").read_text(encoding="utf-8")
     assert (tmp_path / "e.csv").read_text().startswith("segment,version")
+
+
+LATHE = """%
+O1000 (HAAS LATHE)
+G20 G40 G99
+T101
+G50 S2000
+G96 S900 M03
+G00 X1.2 Z0.1
+G71 P10 Q20 U0.02 W0.005 D0.05 F0.01
+N10 G00 X0.5
+G01 Z-0.5 F0.005
+X0.8 Z-0.8
+N20 X1.2
+G70 P10 Q20
+G00 X2.0 Z1.0
+G97 S500
+G75 X0.8 Z-1.0 P0.05 F0.002
+G00 X2.0 Z1.0
+M30
+%
+"""
+
+
+def test_what_was_not_simulated_is_named_with_its_share_of_the_lines(tmp_path, capsys):
+    import re
+    path = tmp_path / "lathe.nc"
+    path.write_text(LATHE)
+    report = tmp_path / "r.html"
+    assert main(["audit", str(path), "--json", "--report", str(report)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    codes = {r["code"]: r["lines"] for r in s["not_simulated"]}
+    assert {"G70", "G71", "G75", "G96"} <= set(codes)
+    text_lines = LATHE.split("\n")       # the file's lines, as an editor numbers them
+    cycle_lines = [ln for ln in text_lines if re.search(r"\bG(7[0-6]|50|96)\b", ln)]
+    assert sum(codes.values()) == len(cycle_lines)
+    assert s["not_simulated_lines_pct"] == pytest.approx(100 * len(cycle_lines) / len(text_lines))
+    assert "lathe roughing cycle G71" in s["warnings"][0]
+    assert "Warning:" in report.read_text() and "G71" in report.read_text()
+    assert main(["audit", str(path)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "Warning: not simulated (" in out and "G75 on 1 line: lathe grooving cycle" in out
+
+
+def test_a_milling_program_has_no_warning(capsys):
+    from tests.conftest import SAMPLES as SAMPLES_DIR
+    assert main(["audit", str(SAMPLES_DIR / "pocket_adaptive.ngc"), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["not_simulated"] == [] and s["warnings"] == []
+
+
+@pytest.mark.parametrize("text, line, word, words", [
+    ("G21\nG0 X1 A5\nM2\n", 2, "A5", ("[axes.a]", "--machine", "offcut machines")),
+    ("G21\nO<nowhere> call\nM2\n", 2, "O<nowhere>", ("unknown subroutine",)),
+    ("G21\nN10 G0 X1\nN20 M98 P1234\nM30\n", 3, "M98", ("O1234 not found",)),
+])
+def test_errors_carry_file_line_col_and_say_what_to_do(tmp_path, capsys, text, line, word, words):
+    path = tmp_path / "p.ngc"
+    path.write_text(text)
+    assert main(["audit", str(path)]) == 2
+    err = capsys.readouterr().err
+    col = text.split("\n")[line - 1].index(word) + 1
+    assert err.startswith(f"{path}:{line}:{col}: "), err
+    assert "Traceback" not in err and all(w in err for w in words), err

@@ -112,3 +112,20 @@ def test_templated_lines_equal_the_general_formatters(corpus):
            Feed(q, p, math.nan, 6, "g38.2"), Feed(p, q, math.inf, 7, "g76", True),
            Arc(p, q, q, "zx", True, 2, 50.0, 8), Arc(q, p, p, "xy", False, 1, 12.5, 9, True),
            FeedRate(0.1, 10), FeedRate(math.nan, 11)])
+
+
+def test_a_closed_pipe_ends_quietly_and_python_m_works(tmp_path):
+    """``offcut motion FILE | head`` (here: ``python -m energy.cli``, read one line, close)."""
+    import subprocess
+    import sys
+    path = tmp_path / "long.ngc"
+    path.write_text("G21 G90\n" + "".join(f"G1 X{k % 50} Y{k % 7} F600\n" for k in range(20000)))
+    proc = subprocess.Popen([sys.executable, "-m", "energy.cli", "motion", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert first.strip()
+    assert "Broken pipe" not in err and "Traceback" not in err, err
+    assert proc.returncode == 141

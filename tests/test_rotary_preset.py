@@ -1,5 +1,6 @@
-"""The 4th-axis preset: vmc-yaskawa-sgmsh plus a rotary A table; A rapids are classified like
-linear ones; a machine without the axis names the presets that have it."""
+"""The 4th-axis preset (vmc-yaskawa-sgmsh-4axis, built on vmc-yaskawa-sgmsh with ``base =``):
+A rapids are classified like linear ones; a machine without the axis names the presets that have
+it (the corpus-free counterpart of tests/test_rotary_axes.py)."""
 
 from __future__ import annotations
 
@@ -10,17 +11,16 @@ from planner.classify import classify_move
 from planner.errors import MachineError
 from planner.machine_file import presets_with_axis
 
+PRESET = "vmc-yaskawa-sgmsh-4axis"
 
-def test_the_4th_axis_preset_is_the_3_axis_mill_plus_a():
+
+def test_the_4th_axis_preset_drives_a_with_the_x_motor_and_is_the_only_one_with_a():
     base = load_machine("vmc-yaskawa-sgmsh")
-    four = load_machine("vmc-yaskawa-sgmsh-4th")
-    assert list(four.axes) == ["x", "y", "z", "a"]
-    for name in "xyz":
-        assert four.axes[name] == base.axes[name]
+    four = load_machine(PRESET)
     a = four.axes["a"]
     assert a.mm_per_rev == 4.0                        # 360 deg / 90:1 worm, deg per motor rev
     assert a.motor == base.axes["x"].motor            # the same SGMSH-10A as X
-    assert presets_with_axis("a") == ["vmc-yaskawa-sgmsh-4th"]
+    assert presets_with_axis("a") == [PRESET]         # the preset's A comes from its own file
     assert presets_with_axis("b") == []
 
 
@@ -33,5 +33,8 @@ def test_a_machine_without_the_axis_names_the_presets_that_have_it(tmp_path):
     from energy.pipeline import audit
     prog = tmp_path / "p.ngc"
     prog.write_text("G21 G90 G0 Z10\nG0 X10 A45\nG1 X20 A90 F500\nM2\n")
-    with pytest.raises(MachineError, match="presets with axis a: vmc-yaskawa-sgmsh-4th"):
+    with pytest.raises(MachineError) as info:
         audit(str(prog), "thesis-dc")
+    err = info.value
+    assert (err.line, err.col) == (2, 8)              # the A word of `G0 X10 A45`
+    assert "moves axis A" in str(err) and f"presets with an A axis: {PRESET}" in err.hint

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from pathlib import Path
 
@@ -22,6 +23,15 @@ COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
 
 class UsageError(Exception):
     """A command-line mistake found after argparse (a refused output path, conflicting options)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (schedulers, CI, ``timeout``), raised where the program is, so every output's
+    clean-up runs as for Ctrl-C: temporaries removed, nothing half-written left."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
 
 
 #: ``--dialect`` choices of every command: ``auto`` (guessed from the program) and the names
@@ -50,8 +60,9 @@ def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "") -> 
                              "for more (LinuxCNC's SUBROUTINE_PATH)")
     parser.add_argument("--tool-table", metavar="FILE", type=Path,
                         help="LinuxCNC .tbl tool table (lengths and diameters in mm) for G43 tool "
-                             "length offsets and the stock model's cutter diameters (default: "
-                             "every tool has zero length)")
+                             "length offsets, the G41/G42 cutter diameters and the stock model's "
+                             "cutters (default: every tool has zero length, cutter compensation "
+                             "is not applied)")
 
 
 def interpreter_settings(args) -> "Settings":
@@ -108,6 +119,17 @@ def main(argv: "list[str] | None" = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:              # not the main thread (an embedding program): its own handling
+        return _run(args)
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args) -> int:
+    try:
         return int(args.func(args) or 0)
     except (GCodeError, UsageError, StockError) as exc:
         if args.debug:
@@ -115,11 +137,18 @@ def main(argv: "list[str] | None" = None) -> int:
         print(f"offcut: {exc}" if isinstance(exc, (UsageError, StockError)) else str(exc),
               file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (``offcut motion FILE | head``): end quietly, as a pipe should
+        _silence_stdout()
+        return 141
     except OSError as exc:
         if args.debug:
             raise
         print(f"offcut: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("offcut: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("offcut: interrupted", file=sys.stderr)
         return 130
@@ -130,6 +159,16 @@ def main(argv: "list[str] | None" = None) -> int:
             raise
         print(str(exc), file=sys.stderr)
         return 2
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -1,0 +1,510 @@
+"""Time-optimal PMSM moves by a phase-plane (switching-curve) construction, field weakening included.
+
+A rest-to-rest OT move of one axis is an acceleration as hard as the limits allow, a switch, and a
+braking as hard as they allow (thesis 4.1, 7.3). For the PMSM the largest acceleration depends on
+the speed: below base speed full current with i_d = 0, above it the current moves along the
+polygon (6.37) towards i_d,min while the voltage rides the hexagon (6.36) (field weakening, 6.2).
+
+* **Quasi-steady boundary.** At each electrical speed ω the steady voltage is affine in the current,
+  v = R i + ω L [[0, -1], [1, 0]] i + [0, ω λ], so the hardest accelerating (braking) current is a
+  two-variable LP over the polygon and the hexagon's rows; it is tabulated once per axis.
+* **Construction at Ts.** A per-step controller drives the real model (6.14): with ω frozen over
+  the step the current obeys dz/dt = (-R/L - jω) z + (u - jωλ)/L (z = i_d + j i_q), whose exact
+  zero-order-hold map is z⁺ = α + β u (ω taken at mid-step); the voltage u held over the step is the point of the hexagon,
+  with z⁺ inside the polygon, whose z⁺ comes closest to the boundary current at the next speed
+  (a projection onto a convex polygon of ten half-planes). The current therefore rises, reverses
+  and falls as fast as the voltage allows and otherwise tracks the boundary. States are integrated
+  by the same RK4 as :func:`planner.pmsm_model.simulate_zoh`.
+* **Switch and landing.** The acceleration from rest is the same for every distance (cached per
+  axis and direction). From its state at a switch instant s (fractional: the step's input blends
+  the accelerating and braking voltages) the braking runs until a look-ahead says that ramping the
+  current to the holding current now still leaves ω >= 0 at the end of the ramp and one step later
+  would not; that ramp lands the axis at rest. The landing angle grows with s, so a bisection on s
+  puts it on the target.
+
+The result is checked like the NLP's (``planner.pmsm_ocp``): re-simulated from rest, current inside
+the circle at every sample, voltage inside the hexagon, ω >= 0, on target at rest. The NLP is the
+oracle in tests and benchmarks (the OT times agree within ~0.2 %) and the fallback when the
+construction fails (circle limits, no field weakening with i_d ≡ 0 are not built here).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from planner.pmsm_model import (PMSMParams, _f, _param_vector, current_polygon, holding_current_a,
+                                njit, voltage_hexagon)
+
+CURRENT_MARGIN_REL = 5e-4     # the controller keeps the predicted current this far inside the
+                              # polygon (the frozen-ω prediction is off by ~1e-5 of I_max)
+SUBSTEPS = 4                  # RK4 steps per Ts, as planner.pmsm_ocp.FINE_SUBSTEPS
+N_SPEED = 4000                # boundary table points
+MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
+LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
+ROOT_ITER = 40
+LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
+
+
+# ----------------------------------------------------------------------------------------------
+# Small geometry in numba
+
+
+@njit(cache=True)
+def _feasible(G, g, u, tol):
+    for r in range(G.shape[0]):
+        if G[r, 0] * u[0] + G[r, 1] * u[1] > g[r] + tol:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _vertex(G, g, r, s, tol):
+    """Where rows r and s of G x <= g meet, and whether that point is feasible."""
+    det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
+    if abs(det) < 1e-14:
+        return 0.0, 0.0, False
+    x = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
+                  (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
+    return x[0], x[1], _feasible(G, g, x, tol)
+
+
+@njit(cache=True)
+def _project(G, g, p0, p1):
+    """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
+    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    u = np.array([p0, p1])
+    if _feasible(G, g, u, tol):
+        return p0, p1, True
+    best = np.inf
+    b0, b1 = p0, p1
+    m = G.shape[0]
+    for r in range(m):
+        n2 = G[r, 0] ** 2 + G[r, 1] ** 2
+        t = (G[r, 0] * p0 + G[r, 1] * p1 - g[r]) / n2
+        c = np.array([p0 - t * G[r, 0], p1 - t * G[r, 1]])
+        if _feasible(G, g, c, tol):
+            d = (c[0] - p0) ** 2 + (c[1] - p1) ** 2
+            if d < best:
+                best, b0, b1 = d, c[0], c[1]
+    for r in range(m):
+        for s in range(r + 1, m):
+            x0, x1, ok = _vertex(G, g, r, s, tol)
+            if ok:
+                d = (x0 - p0) ** 2 + (x1 - p1) ** 2
+                if d < best:
+                    best, b0, b1 = d, x0, x1
+    return b0, b1, best < np.inf
+
+
+@njit(cache=True)
+def _lp_max(G, g, c0, c1):
+    """max c·x over {G x <= g} (2-D, bounded) by its vertices: (x0, x1, ok)."""
+    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    best = -np.inf
+    b0 = b1 = 0.0
+    m = G.shape[0]
+    for r in range(m):
+        for s in range(r + 1, m):
+            x0, x1, ok = _vertex(G, g, r, s, tol)
+            if ok:
+                v = c0 * x0 + c1 * x1
+                if v > best:
+                    best, b0, b1 = v, x0, x1
+    return b0, b1, best > -np.inf
+
+
+# ----------------------------------------------------------------------------------------------
+# The boundary table
+
+
+@njit(cache=True)
+def _boundary(Ai, bi, Av, bv, pv, w_grid, braking):
+    """Per speed: the current (i_d, i_q) of the largest (braking: most negative) i_q within the
+    polygon whose steady voltage lies in the hexagon; ties go to the i_d nearest 0. (Braking
+    above ω_idmin the NLP goes beyond it, using the L di/dt of a growing current; capping there
+    costs ~0.5 % of OT time on the notional machine's 100 rad, < 0.2 % on the lab and the mill.
+    A cap at a lower speed's boundary let the rotation term drag i_d out of the polygon.)"""
+    R, L, lam = pv[0], pv[1], pv[2]
+    n = w_grid.shape[0]
+    out = np.zeros((n, 2))
+    G = np.zeros((Ai.shape[0] + Av.shape[0], 2))
+    g = np.zeros(G.shape[0])
+    sgn = -1.0 if braking else 1.0
+    for k in range(n):
+        w = w_grid[k]
+        for r in range(Ai.shape[0]):
+            G[r, 0], G[r, 1], g[r] = Ai[r, 0], Ai[r, 1], bi[r]
+        for r in range(Av.shape[0]):
+            # v_d = R i_d - w L i_q, v_q = w L i_d + R i_q + w lam
+            q = Ai.shape[0] + r
+            G[q, 0] = Av[r, 0] * R + Av[r, 1] * w * L
+            G[q, 1] = -Av[r, 0] * w * L + Av[r, 1] * R
+            g[q] = bv[r] - Av[r, 1] * w * lam
+        x0, x1, ok = _lp_max(G, g, 1e-6, sgn)
+        if ok:
+            out[k, 0], out[k, 1] = x0, x1
+        elif k > 0:
+            out[k, 0], out[k, 1] = out[k - 1, 0], out[k - 1, 1]
+    return out
+
+
+@dataclass(frozen=True)
+class _Axis:
+    """What the construction needs of one axis and direction."""
+    pv: np.ndarray            # planner.pmsm_model._param_vector
+    Ai: np.ndarray
+    bi: np.ndarray            # polygon, shrunk by CURRENT_MARGIN_REL
+    Av: np.ndarray
+    bv: np.ndarray
+    w_grid: np.ndarray        # electrical rad/s
+    acc: np.ndarray           # (n, 2) boundary currents accelerating
+    brk: np.ndarray           # (n, 2) braking
+    i_hold: float
+    a_brake: float            # electrical rad/s² of braking at full current, at rest
+    ramp_s: float             # L·I/V: the current's reversal scale
+    settle_a: float           # the landing ramp is done within this many A of the holding current
+
+
+@lru_cache(maxsize=32)
+def axis_data(p: PMSMParams, direction: float) -> _Axis:
+    Ai, bi = current_polygon(p)
+    Av, bv = voltage_hexagon(p)
+    bi = bi.copy()
+    # shrink towards the origin (rows with a zero bound, i_d <= 0, stay)
+    bi -= CURRENT_MARGIN_REL * p.I_max_a * np.hypot(Ai[:, 0], Ai[:, 1]) * (bi > 0)
+    pv = _param_vector(p, direction)
+    # the top speed: where even the field-weakening boundary leaves no accelerating torque; at
+    # most V/(λ - L|i_d,min|)-ish, bounded generously
+    w_hi = 1.2 * p.V_max_v / max(p.lambda_v_s_rad + p.L_h * p.id_min_a, 0.05 * p.lambda_v_s_rad)
+    w_grid = np.linspace(0.0, w_hi, N_SPEED)
+    acc = _boundary(Ai, bi, Av, bv, pv, w_grid, False)
+    brk = _boundary(Ai, bi, Av, bv, pv, w_grid, True)
+    a_brake = p.accel_per_a_e * p.I_max_a
+    return _Axis(pv, Ai, bi, Av, bv, w_grid, acc, brk, holding_current_a(p, direction), a_brake,
+                 p.L_h * p.I_max_a / p.V_max_v, 1e-4 * p.I_max_a)
+
+
+# ----------------------------------------------------------------------------------------------
+# The per-step controller and integrator
+
+
+@njit(cache=True)
+def _rk4(x, vd, vq, pv, Ts, S):
+    h = Ts / S
+    for _ in range(S):
+        k1 = _f(x, vd, vq, pv, False)
+        k2 = _f(x + 0.5 * h * k1, vd, vq, pv, False)
+        k3 = _f(x + 0.5 * h * k2, vd, vq, pv, False)
+        k4 = _f(x + h * k3, vd, vq, pv, False)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@njit(cache=True)
+def _interp(w_grid, tab, w):
+    dw = w_grid[1] - w_grid[0]
+    f = max(w, 0.0) / dw
+    k = int(f)
+    if k >= w_grid.shape[0] - 1:
+        return tab[-1, 0], tab[-1, 1]
+    a = f - k
+    return (tab[k, 0] + a * (tab[k + 1, 0] - tab[k, 0]),
+            tab[k, 1] + a * (tab[k + 1, 1] - tab[k, 1]))
+
+
+@njit(cache=True)
+def _rows(x, pv, Ai, bi, Av, bv, Ts):
+    """The held voltages u allowed at state x as rows G u <= g (hexagon; next current, by the
+    frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β."""
+    R, L, lam = pv[0], pv[1], pv[2]
+    # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
+    # hard at speed
+    w = x[2] + 0.5 * Ts * _f(x, 0.0, 0.0, pv, False)[2]
+    s = complex(-R / L, -w)
+    E = np.exp(s * Ts)
+    z = complex(x[0], x[1])
+    beta = (E - 1.0) / (s * L)
+    alpha = E * z - beta * complex(0.0, w * lam)
+    br, bim = beta.real, beta.imag
+    m1, m2 = Av.shape[0], Ai.shape[0]
+    G = np.zeros((m1 + m2 + 2, 2))
+    g = np.zeros(m1 + m2 + 2)
+    for r in range(m1):
+        G[r, 0], G[r, 1], g[r] = Av[r, 0], Av[r, 1], bv[r]
+    for r in range(m2):
+        # Ai (alpha + B u) <= bi with B = [[br, -bim], [bim, br]]
+        G[m1 + r, 0] = Ai[r, 0] * br + Ai[r, 1] * bim
+        G[m1 + r, 1] = -Ai[r, 0] * bim + Ai[r, 1] * br
+        g[m1 + r] = bi[r] - Ai[r, 0] * alpha.real - Ai[r, 1] * alpha.imag
+    return G, g, alpha, beta
+
+
+@njit(cache=True)
+def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
+    """The held voltage (v_d, v_q) whose next current comes nearest (zr0, zr1); ok False when
+    no input keeps the polygon."""
+    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
+    ustar = (complex(zr0, zr1) - alpha) / beta
+    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+
+
+@njit(cache=True)
+def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
+    """The held voltage that moves i_q hardest in the direction ``q_sign``, but not beyond the
+    boundary current ``q_ref`` (beyond it the voltage cannot hold the current: at speed the
+    rotation term drags i_d out of the polygon), with the next i_d at most ``d_ref`` (field
+    weakening as the boundary asks). When no input does that, the one nearest the boundary."""
+    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
+    br, bim = beta.real, beta.imag
+    m = G.shape[0] - 2
+    # i_d⁺ = α_r + br u_d - bim u_q <= d_ref;  q_sign·i_q⁺ <= q_sign·q_ref,
+    # i_q⁺ = α_i + bim u_d + br u_q
+    G[m, 0], G[m, 1], g[m] = br, -bim, d_ref - alpha.real
+    G[m + 1, 0], G[m + 1, 1] = q_sign * bim, q_sign * br
+    g[m + 1] = q_sign * (q_ref - alpha.imag)
+    eps = 1e-6                      # tie-break: the next i_d near d_ref
+    u0, u1, ok = _lp_max(G, g, q_sign * bim + eps * br, q_sign * br - eps * bim)
+    if ok:
+        return u0, u1, True
+    ustar = (complex(d_ref, q_ref) - alpha) / beta
+    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+
+
+@njit(cache=True)
+def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s):
+    """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok. The
+    reference is the boundary at the speed ``lead_s`` seconds ahead (the current needs voltage to move
+    along the boundary, which is spare only before the boundary is reached)."""
+    X = np.empty((n + 1, 4))
+    U = np.empty((n, 2))
+    X[0] = x0
+    x = x0.copy()
+    for k in range(n):
+        r0, r1 = _interp(w_grid, acc, x[2] + lead_s * max(pv[3] * x[1] - pv[4] * x[2], 0.0))
+        u0, u1, ok = _control_hard(x, r0, r1, 1.0, pv, Ai, bi, Av, bv, Ts)
+        if not ok:
+            return X[:k + 1], U[:k], False
+        U[k, 0], U[k, 1] = u0, u1
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        X[k + 1] = x
+    return X, U, True
+
+
+@njit(cache=True)
+def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
+    """ω when the current, driven to (0, i_hold) as fast as the voltage allows from x, gets
+    there (within ``tol`` A); and the steps it took. -inf if ω went negative first."""
+    for k in range(max_steps):
+        if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
+            return x[2], k
+        u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        if x[2] < 0.0:
+            return -np.inf, k + 1
+    return x[2], max_steps
+
+
+@njit(cache=True)
+def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
+    """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
+    (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
+    X = np.empty((max_steps + 1, 4))
+    U = np.empty((max_steps, 2))
+    X[0] = x0
+    x = x0.copy()
+    k = 0
+    ramp = False
+    ramp_len = 400
+    while k < max_steps:
+        if not ramp and x[2] <= w_land:
+            # would ramping one braking step later still land with ω >= 0?
+            r0, r1 = _interp(w_grid, brk, x[2])
+            b0, b1, okb = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
+            if not okb:
+                return X[:k + 1], U[:k], False
+            xn = _rk4(x, b0, b1, pv, Ts, S)
+            wl, _ = _ramp_end_speed(xn, i_hold, pv, Ai, bi, Av, bv, Ts, S, ramp_len, tol)
+            if wl < 0.0 or xn[2] < 0.0:
+                ramp = True
+        if ramp:
+            if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
+                return X[:k + 1], U[:k], True
+            u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
+        else:
+            r0, r1 = _interp(w_grid, brk, x[2])
+            u0, u1, ok = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
+        if not ok:
+            return X[:k + 1], U[:k], False
+        U[k, 0], U[k, 1] = u0, u1
+        x = _rk4(x, u0, u1, pv, Ts, S)
+        X[k + 1] = x
+        k += 1
+        if x[2] < 0.0:
+            return X[:k + 1], U[:k], False
+    return X[:k + 1], U[:k], False
+
+
+# ----------------------------------------------------------------------------------------------
+# Driver
+
+
+class _Profile:
+    """The hardest acceleration from rest of one axis and direction, extended on demand."""
+
+    def __init__(self, ax: _Axis, Ts: float):
+        self.ax, self.Ts = ax, Ts
+        self.X = np.array([[0.0, ax.i_hold, 0.0, 0.0]])
+        self.U = np.zeros((0, 2))
+
+    def upto(self, n: int) -> bool:
+        if len(self.U) >= n:
+            return True
+        if n * self.Ts > MAX_PROFILE_S:
+            return False
+        ax = self.ax
+        more = max(n - len(self.U), len(self.U), 256)
+        X, U, ok = _accelerate(self.X[-1].copy(), more, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv,
+                               ax.w_grid, ax.acc, self.Ts, SUBSTEPS, LEAD_ACC_S)
+        self.X = np.vstack([self.X, X[1:]])
+        self.U = np.vstack([self.U, U])
+        return ok and len(self.U) >= n
+
+
+_PROFILES: "dict[tuple, _Profile]" = {}
+
+
+def _profile(p: PMSMParams, direction: float, Ts: float) -> _Profile:
+    key = (p, direction, float(Ts))
+    if key not in _PROFILES:
+        _PROFILES[key] = _Profile(axis_data(p, direction), float(Ts))
+    return _PROFILES[key]
+
+
+@dataclass
+class PhaseMove:
+    n_steps: int
+    X: np.ndarray             # (N+1, 4) states at k·Ts, solver frame
+    U: np.ndarray             # (N, 2) held voltages (v_d, v_q)
+
+
+def _landing(prof: _Profile, s: float, max_steps: int):
+    """Switch at the (fractional) step s: (states, inputs, ok) of the whole move."""
+    ax, Ts = prof.ax, prof.Ts
+    a = int(math.floor(s))
+    f = s - a
+    if not prof.upto(a + 1):
+        return None
+    x = prof.X[a].copy()
+    r0, r1 = _interp(ax.w_grid, ax.brk, x[2])
+    b0, b1, ok = _control_hard(x, r0, r1, -1.0, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, Ts)
+    if not ok:
+        return None
+    u = f * prof.U[a] + (1.0 - f) * np.array([b0, b1])     # s = a: brake from step a on
+    x1 = _rk4(x, u[0], u[1], ax.pv, Ts, SUBSTEPS)
+    w_land = LAND_SPEED_FACTOR * ax.a_brake * max(ax.ramp_s, Ts) + 2.0 * ax.a_brake * Ts
+    Xb, Ub, ok = _brake_and_land(x1, ax.pv, ax.Ai, ax.bi, ax.Av, ax.bv, ax.w_grid, ax.brk,
+                                 ax.i_hold, w_land, Ts, SUBSTEPS, max_steps, ax.settle_a)
+    if not ok:
+        return None
+    X = np.vstack([prof.X[:a + 1], Xb])
+    U = np.vstack([prof.U[:a], u[None, :], Ub])
+    return X, U
+
+
+def _braking_distance(ax: _Axis) -> np.ndarray:
+    """Quasi-steady angle (electrical rad) to brake from each table speed to rest along the
+    braking boundary: the switch's first guess."""
+    R, L, lam, kq, bj, pj, ts, tg, eps = ax.pv
+    w = ax.w_grid
+    a_dn = kq * np.maximum(-ax.brk[:, 1], 0.0) + bj * w + pj * (ts * w / (w + eps) + tg)
+    f = w / np.maximum(a_dn, 1e-9)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(w))])
+
+
+def _first_guess(prof: _Profile, theta_e: float) -> "int | None":
+    """The profile step from which braking along the boundary ends nearest ``theta_e``."""
+    ax = prof.ax
+    D = _braking_distance(ax)
+    n = max(len(prof.U), 256)
+    while True:
+        ok = prof.upto(n)
+        reach = prof.X[:, 3] + np.interp(prof.X[:, 2], ax.w_grid, D)
+        k = int(np.searchsorted(reach, theta_e))
+        if k < len(reach):
+            return k
+        if not ok:
+            return None
+        n *= 2
+
+
+def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "PhaseMove | None":
+    """The constructed OT move over ``theta_e`` (electrical rad) or None."""
+    if not p.field_weakening or p.constraints != "polygon":
+        return None
+    prof = _profile(p, direction, Ts)
+    a0 = _first_guess(prof, theta_e)
+    if a0 is None:
+        return None
+    max_steps = 4 * a0 + 2000
+    memo: dict = {}
+
+    def g(s):
+        if s not in memo:
+            out = _landing(prof, s, max_steps)
+            memo[s] = (None, None) if out is None else (out[0][-1, 3] - theta_e, out)
+        return memo[s]
+
+    # bracket the switch around the first guess, then regula falsi (Illinois)
+    step = max(4.0, 0.01 * a0)
+    lo = hi = float(a0)
+    g_lo, _ = g(lo)
+    if g_lo is None:
+        return None
+    if g_lo < 0:
+        g_hi = g_lo
+        while g_hi < 0:
+            lo, g_lo = hi, g_hi
+            hi += step
+            step *= 2
+            g_hi, _ = g(hi)
+            if g_hi is None:
+                return None
+    else:
+        g_hi = g_lo
+        while g_lo >= 0:
+            if lo == 0.0:
+                return None             # shorter than the shortest landing: the NLP
+            hi, g_hi = lo, g_lo
+            lo = max(0.0, lo - step)
+            step *= 2
+            g_lo, _ = g(lo)
+            if g_lo is None:
+                return None
+    side = 0
+    tol = 1e-9 * max(theta_e, 1.0)
+    for _ in range(ROOT_ITER):
+        if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
+            break
+        mid = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        g_mid, _ = g(mid)
+        if g_mid is None:
+            return None
+        if g_mid >= 0:
+            hi, g_hi = mid, g_mid
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo = mid, g_mid
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+    X, U = min((v[1] for v in memo.values() if v[1] is not None),
+               key=lambda o: abs(o[0][-1, 3] - theta_e))
+    return PhaseMove(len(U), X, U)
