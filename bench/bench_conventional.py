@@ -5,7 +5,8 @@
 Interprets PROGRAM once (the 150k-line corpus raster by default), then runs
 :func:`planner.controller.conventional_stream` over the same segments twice on the same machine,
 once with ``[controller] kind = "exact-stop"`` and once with ``"linuxcnc"`` (everything else equal),
-and prints segments/s of each, the ratio, and the cycle time each gives. ``--segments N`` stops
+and prints segments/s of each (process CPU time: the machine may be shared), the ratio, and
+the cycle time each gives. ``--segments N`` stops
 after the first N segments (0: all).
 """
 
@@ -31,13 +32,13 @@ DEFAULT = ROOT.parent / "shared" / "corpus" / "raster3d_mb31_150k.nc"
 
 def run(machine, segments) -> "tuple[float, float, int]":
     conventional.clear_cache()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     total = 0.0
     count = 0
     for _, duration, _, _, _ in conventional_stream(machine, segments):
         total += duration
         count += 1
-    return time.perf_counter() - t0, total, count
+    return time.process_time() - t0, total, count
 
 
 def main() -> int:
@@ -55,9 +56,9 @@ def main() -> int:
         m = dataclasses.replace(base, controller=dataclasses.replace(base.controller, kind=kind))
         wall, cycle, count = run(m, segs)
         rows.append((kind, wall, cycle, count))
-        print(f"  {kind:10s}: {wall:8.2f} s wall, {count / wall:10.0f} segments/s, "
+        print(f"  {kind:10s}: {wall:8.2f} s CPU, {count / wall:10.0f} segments/s (CPU), "
               f"cycle time {cycle:10.2f} s")
-    print(f"  linuxcnc / exact-stop wall time: {rows[1][1] / rows[0][1]:.2f}")
+    print(f"  linuxcnc / exact-stop CPU time: {rows[1][1] / rows[0][1]:.2f}")
     return 0
 
 

@@ -58,6 +58,7 @@ import numpy as np
 from gcode.motion import AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
 from planner.conventional import (_axes_of, _moving_axes, _with_standing, arc_geometry,
                                   machine_axis_limits, path_limits, segment_trajectories)
+from planner.controller_kernels import ARC, BLEND, LINE, sample_pieces
 from planner.errors import MachineError
 from planner.machine import Machine
 from planner.trajectory import AxisTrajectory
@@ -145,28 +146,46 @@ class _Prim:
 
 # --- limits ---------------------------------------------------------------------------------------
 
+_TABLES: "dict[int, tuple]" = {}
+
+
+def _axis_table(machine: Machine) -> "tuple":
+    """``machine_axis_limits`` of every axis of :data:`AXES` (``None`` where the machine has no
+    such axis), computed once per machine: every move looks them up."""
+    hit = _TABLES.get(id(machine))
+    if hit is not None and hit[0] is machine:
+        return hit[1]
+    if len(_TABLES) > 16:
+        _TABLES.clear()
+    table = tuple(machine_axis_limits(machine, machine.axes[name]) if name in machine.axes else None
+                  for name in AXES)
+    _TABLES[id(machine)] = (machine, table)
+    return table
+
+
 def _line_limits(machine: Machine, u: np.ndarray, feed_mm_s: float, what: str
                  ) -> "tuple[float, float]":
     v, a = path_limits(machine, feed_mm_s)
-    for k, name in enumerate(AXES):
-        if abs(u[k]) <= 1e-12:
+    table = _axis_table(machine)
+    for k, uk in enumerate(u.tolist()):
+        if abs(uk) <= 1e-12:
             continue
-        axis = machine.axes.get(name)
-        if axis is None:
-            raise MachineError(f"{what} moves axis {name}, which this machine does not have "
+        lim = table[k]
+        if lim is None:
+            raise MachineError(f"{what} moves axis {AXES[k]}, which this machine does not have "
                                f"(axes: {', '.join(machine.axes)})", source=machine.source or machine.name)
-        lim = machine_axis_limits(machine, axis)
-        v = min(v, lim.speed_mm_s / abs(u[k]))
-        a = min(a, lim.accel_mm_s2 / abs(u[k]))
+        v = min(v, lim.speed_mm_s / abs(uk))
+        a = min(a, lim.accel_mm_s2 / abs(uk))
     return v, a
 
 
 def _plane_accel(machine: Machine, names) -> float:
     a = math.inf
+    table = _axis_table(machine)
     for name in names:
-        axis = machine.axes.get(name)
-        if axis is not None:
-            a = min(a, machine_axis_limits(machine, axis).accel_mm_s2)
+        lim = table[AXES.index(name)]
+        if lim is not None:
+            a = min(a, lim.accel_mm_s2)
     return a
 
 
@@ -438,6 +457,10 @@ class _Lookahead:
         self.planned: "list[_Prim]" = []        # planned, still needed for sampling
         self.segs: "dict[int, _Pending]" = {}
         self.order: "list[int]" = []            # segment numbers not yet emitted
+        self.open: "list[_Pending]" = []        # moving segments not yet closed
+        # (axis, row in AXES) of the machine's axes, and the rows of the axes it does not have
+        self.rows = [(machine.axes[name], k) for k, name in enumerate(AXES) if name in machine.axes]
+        self.absent = [k for k, name in enumerate(AXES) if name not in machine.axes]
         self.count = 0
         self.t = 0.0                            # end time of the last planned primitive (s)
         self.k = 0                              # the last emitted sample (global grid index)
@@ -465,7 +488,8 @@ class _Lookahead:
                 raise MachineError(f"line {seg.line}: arc with feed {seg.feed_mm_min:g} mm/min",
                                    source=self.m.source or self.m.name)
             self._close_previous()
-            self.segs[n] = _Pending(seg, True)
+            pend = self.segs[n] = _Pending(seg, True)
+            self.open.append(pend)
             self.order.append(n)
             self._add_move(seg, n)
         else:
@@ -724,10 +748,9 @@ class _Lookahead:
 
     def _close_previous(self) -> None:
         """The last move segment has its successor (or a stop): its end is decided."""
-        for n in reversed(self.order):
-            pend = self.segs[n]
-            if pend.moving:
-                pend.closed = True
+        for pend in self.open:
+            pend.closed = True
+        self.open.clear()
 
     def _end_time(self, n: int) -> "float | None":
         """When segment ``n``'s last owned path piece ends, once that piece is planned."""
@@ -779,20 +802,21 @@ class _Lookahead:
             pos, vel, acc = pos.copy(), vel.copy(), acc.copy()
             _, pos[:, 0], vel[:, 0], acc[:, 0] = self.edge
         self.edge = (k1, pos[:, -1].copy(), vel[:, -1].copy(), acc[:, -1].copy())
-        start = dict(zip(AXES, pos[:, 0]))
-        end = dict(zip(AXES, pos[:, -1]))
-        axes = _axes_of(self.m, start, end, f"the move at line {seg.line}")
-        still = (np.ptp(pos, axis=1) <= _EPS) & (np.abs(vel).max(axis=1) <= _EPS)
-        moving = [(a, s0, e) for a, s0, e in axes if not still[AXES.index(a.name)]]
+        if any(abs(pos[k, -1] - pos[k, 0]) > _EPS for k in self.absent):
+            _axes_of(self.m, dict(zip(AXES, pos[:, 0])), dict(zip(AXES, pos[:, -1])),
+                     f"the move at line {seg.line}")        # raises: names the axis
+        first, last = pos[:, 0].tolist(), pos[:, -1].tolist()
+        axes = [(axis, first[k], last[k]) for axis, k in self.rows]
+        rows = [k for _, k in self.rows]
+        sub, vsub = pos[rows], vel[rows]
+        still = ((sub.max(axis=1) - sub.min(axis=1)) <= _EPS) & (np.abs(vsub).max(axis=1) <= _EPS)
+        moving = [ax for ax, st in zip(axes, still.tolist()) if not st]
         n = k1 - k0
         if not moving:
             return _with_standing(axes, {}, Ts, n)
-        idx = [AXES.index(a.name) for a, _, _ in moving]
+        idx = [k for (_, k), st in zip(self.rows, still.tolist()) if not st]
         moved = _moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
         return _with_standing(axes, moved, Ts, n)
-
-
-_LINE, _BLEND, _ARC = 0, 1, 2
 
 
 def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
@@ -805,66 +829,30 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
     acc = np.zeros_like(pos)
     if not prims:
         return pos, vel, acc
-    t0 = np.array([p.t0 for p in prims])
-    ta = np.array([p.ta for p in prims])
-    tc = np.array([p.tc for p in prims])
-    td = np.array([p.td for p in prims])
-    v0 = np.array([p.v_start for p in prims])
-    a = np.array([p.accel for p in prims])
-    vpk = np.array([p.vpk for p in prims])
-    length = np.array([p.length for p in prims])
-    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(prims) - 1)
-    tau_raw = t - t0[k]
-    dur = ta[k] + tc[k] + td[k]
-    tau = np.clip(tau_raw, 0.0, dur)
-    after = tau_raw > dur
-    ak, v0k, vpkk, tak, tck = a[k], v0[k], vpk[k], ta[k], tc[k]
-    s_a = v0k * tak + 0.5 * ak * tak * tak
-    x_dec = tau - tak - tck
-    in_acc = tau < tak
-    in_dec = ~in_acc & (x_dec > 0.0)
-    s = np.where(in_acc, v0k * tau + 0.5 * ak * tau * tau,
-                 np.where(in_dec, s_a + vpkk * (tck + x_dec) - 0.5 * ak * x_dec * x_dec,
-                          s_a + vpkk * (tau - tak)))
-    v = np.where(in_acc, v0k + ak * tau, np.where(in_dec, vpkk - ak * x_dec, vpkk))
-    at = np.where(in_acc, ak, np.where(in_dec, -ak, 0.0))
-    np.clip(s, 0.0, length[k], out=s)
-    v[after] = np.array([p.v_end for p in prims])[k[after]]
-    at[after] = 0.0
-    kind = np.array([_LINE if p.kind == "line" else _BLEND if p.kind == "blend" else _ARC
-                     for p in prims])[k]
+    P = len(prims)
+    cols = np.empty((9, P))
+    cols.T[:] = [(p.t0, p.ta, p.tc, p.td, p.v_start, p.accel, p.vpk, p.length, p.v_end)
+                 for p in prims]
+    kind = np.array([LINE if p.kind == "line" else BLEND if p.kind == "blend" else ARC
+                     for p in prims], dtype=np.int64)
     zero6 = np.zeros(len(AXES))
     p0 = np.array([p.p0 if p.p0 is not None else zero6 for p in prims])
-    line = kind == _LINE
-    if line.any():
-        u = np.array([p.u if p.u is not None else zero6 for p in prims])
-        kl = k[line]
-        pos[:, line] = (p0[kl] + u[kl] * s[line, None]).T
-        d1 = u[kl].T
-        vel[:, line] = d1 * v[line]
-        acc[:, line] = d1 * at[line]
-    blend = kind == _BLEND
-    if blend.any():
-        e1 = np.array([p.e1 if p.e1 is not None else zero6 for p in prims])
-        e2 = np.array([p.e2 if p.e2 is not None else zero6 for p in prims])
-        radius = np.array([max(p.radius, 1e-300) for p in prims])
-        kb = k[blend]
-        phi = s[blend] / radius[kb]
-        c, sn = np.cos(phi), np.sin(phi)
-        radial = e1[kb] * c[:, None] + e2[kb] * sn[:, None]
-        pos[:, blend] = (p0[kb] + radius[kb, None] * radial).T
-        d1 = (-e1[kb] * sn[:, None] + e2[kb] * c[:, None]).T
-        d2 = (-radial / radius[kb, None]).T
-        vb = v[blend]
-        vel[:, blend] = d1 * vb
-        acc[:, blend] = d2 * (vb * vb) + d1 * at[blend]
-    for j in np.unique(k[kind == _ARC]):
-        sel = k == j
-        P, d1, d2 = prims[j].arc.eval(s[sel])
-        vj = v[sel]
-        pos[:, sel] = P
-        vel[:, sel] = d1 * vj
-        acc[:, sel] = d2 * (vj * vj) + d1 * at[sel]
+    u = np.array([p.u if p.u is not None else zero6 for p in prims])
+    e1 = np.array([p.e1 if p.e1 is not None else zero6 for p in prims])
+    e2 = np.array([p.e2 if p.e2 is not None else zero6 for p in prims])
+    radius = np.array([max(p.radius, 1e-300) for p in prims])
+    k = np.clip(np.searchsorted(cols[0], t, side="right") - 1, 0, P - 1)
+    s, v, at = np.empty(n), np.empty(n), np.empty(n)
+    sample_pieces(t, k, *cols, kind, p0, u, e1, e2, radius, pos, vel, acc, s, v, at)
+    arcs = kind[k] == ARC
+    if arcs.any():
+        for j in np.unique(k[arcs]):
+            sel = k == j
+            P_, d1, d2 = prims[j].arc.eval(s[sel])
+            vj = v[sel]
+            pos[:, sel] = P_
+            vel[:, sel] = d1 * vj
+            acc[:, sel] = d2 * (vj * vj) + d1 * at[sel]
     return pos, vel, acc
 
 
