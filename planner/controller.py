@@ -844,15 +844,19 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
     k = np.clip(np.searchsorted(cols[0], t, side="right") - 1, 0, P - 1)
     s, v, at = np.empty(n), np.empty(n), np.empty(n)
     sample_pieces(t, k, *cols, kind, p0, u, e1, e2, radius, pos, vel, acc, s, v, at)
-    arcs = kind[k] == ARC
-    if arcs.any():
-        for j in np.unique(k[arcs]):
-            sel = k == j
-            P_, d1, d2 = prims[j].arc.eval(s[sel])
-            vj = v[sel]
-            pos[:, sel] = P_
-            vel[:, sel] = d1 * vj
-            acc[:, sel] = d2 * (vj * vj) + d1 * at[sel]
+    arcs = np.flatnonzero(kind == ARC)
+    if arcs.size:
+        # t increases, so each piece's samples are one run of k
+        lo = np.searchsorted(k, arcs, side="left").tolist()
+        hi = np.searchsorted(k, arcs, side="right").tolist()
+        for j, a, b in zip(arcs.tolist(), lo, hi):
+            if a == b:
+                continue
+            P_, d1, d2 = prims[j].arc.eval(s[a:b])
+            vj = v[a:b]
+            pos[:, a:b] = P_
+            vel[:, a:b] = d1 * vj
+            acc[:, a:b] = d2 * (vj * vj) + d1 * at[a:b]
     return pos, vel, acc
 
 
