@@ -56,8 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcode.motion import AXES, Arc, Dwell, Event, Feed, Rapid, ToolChange
-from planner.conventional import (_axes_of, _moving_axes, _with_standing, arc_geometry,
-                                  machine_axis_limits, path_limits, segment_trajectories)
+from planner.conventional import (arc_geometry, axes_of, machine_axis_limits, moving_axes,
+                                  path_limits, segment_trajectories, with_standing)
 from planner.controller_kernels import ARC, BLEND, LINE, sample_pieces
 from planner.errors import MachineError
 from planner.machine import Machine
@@ -195,7 +195,7 @@ def _arc_prim(machine: Machine, seg: Arc, index: int, grbl: bool = False) -> "_P
     geom = arc_geometry(seg)
     if geom is None:
         return None
-    _axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
+    axes_of(machine, dict(zip(AXES, seg.start)), dict(zip(AXES, seg.end)),
              f"the arc at line {seg.line}")
     i, j, length = geom.i, geom.j, geom.length_mm
     v, a_path = path_limits(machine, seg.feed_mm_min / 60.0)
@@ -803,8 +803,8 @@ class _Lookahead:
             _, pos[:, 0], vel[:, 0], acc[:, 0] = self.edge
         self.edge = (k1, pos[:, -1].copy(), vel[:, -1].copy(), acc[:, -1].copy())
         if any(abs(pos[k, -1] - pos[k, 0]) > _EPS for k in self.absent):
-            _axes_of(self.m, dict(zip(AXES, pos[:, 0])), dict(zip(AXES, pos[:, -1])),
-                     f"the move at line {seg.line}")        # raises: names the axis
+            axes_of(self.m, dict(zip(AXES, pos[:, 0])), dict(zip(AXES, pos[:, -1])),
+                    f"the move at line {seg.line}")        # raises: names the axis
         first, last = pos[:, 0].tolist(), pos[:, -1].tolist()
         axes = [(axis, first[k], last[k]) for axis, k in self.rows]
         rows = [k for _, k in self.rows]
@@ -813,10 +813,10 @@ class _Lookahead:
         moving = [ax for ax, st in zip(axes, still.tolist()) if not st]
         n = k1 - k0
         if not moving:
-            return _with_standing(axes, {}, Ts, n)
+            return with_standing(axes, {}, Ts, n)
         idx = [k for (_, k), st in zip(self.rows, still.tolist()) if not st]
-        moved = _moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
-        return _with_standing(axes, moved, Ts, n)
+        moved = moving_axes(moving, Ts, pos[idx] - pos[idx, :1], vel[idx], acc[idx])
+        return with_standing(axes, moved, Ts, n)
 
 
 def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
