@@ -33,8 +33,8 @@ PRESETS = ("vmc-yaskawa-sgmsh", "thesis-pmsm-lab")
 
 def clear_all() -> None:
     clear_cache()
-    for c in (pmsm_fast._OT, pmsm_fast._OE, pmsm_ocp._OT_CACHE, pmsm_ocp._FINE_CACHE):
-        c.clear()
+    pmsm_fast.clear_caches()
+    pmsm_ocp.clear_solution_caches()
 
 
 def rapids(machine, n: int, travel_mm: float, rng) -> "list[tuple[dict, dict]]":

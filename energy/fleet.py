@@ -42,6 +42,8 @@ from typing import Callable, Iterable, Iterator, Sequence
 
 import pandas as pd
 
+from energy.fleet_errors import FleetUsageError  # noqa: F401  (raised here, caught by the CLI)
+
 #: Suffixes searched in folders (case-insensitive); files without a suffix are taken when they look
 #: like G-code (:func:`looks_like_gcode`).
 PROGRAM_SUFFIXES = (".nc", ".ngc", ".tap", ".gcode", ".cnc", ".txt")
@@ -50,9 +52,6 @@ _GCODE_LINE = re.compile(rb"^\s*(?:%|[oO]\d+|(?:[nN]\d+\s*)?[gGmM]\d)", re.MULTI
 #: How many times a task whose worker died is given to a worker again (clusters started here).
 ALLOWED_FAILURES = 1
 
-
-class FleetUsageError(ValueError):
-    """A request that cannot run (no programs found, ``jobs`` < 1, Dask not installed)."""
 
 
 # ------------------------------------------------------------------------------------- discovery

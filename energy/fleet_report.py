@@ -16,7 +16,7 @@ import math
 
 import pandas as pd
 
-from energy.report_html import CSP, CSS, _e, _json_for_script, _num_cell, _offcut_version, jsonable
+from energy.report_html import CSP, CSS, esc, json_for_script, num_cell, offcut_version, jsonable
 from energy.svg_plot import paired_bar_chart
 from energy.terminal import format_duration, format_energy, format_kwh
 
@@ -49,9 +49,9 @@ def _cards(summary: dict) -> str:
     out = []
     for k, v, s, key, value in cards:
         attr = f' data-value="{value!r}"' if isinstance(value, (int, float)) else ""
-        out.append(f"<div class=\"card\"><div class=\"k\">{_e(k)}</div>"
-                   f"<div class=\"v\" data-key=\"{_e(key)}\"{attr}>{_e(v)}</div>"
-                   f"<div class=\"s\">{_e(s)}</div></div>")
+        out.append(f"<div class=\"card\"><div class=\"k\">{esc(k)}</div>"
+                   f"<div class=\"v\" data-key=\"{esc(key)}\"{attr}>{esc(v)}</div>"
+                   f"<div class=\"s\">{esc(s)}</div></div>")
     return "<div class=\"cards\">" + "".join(out) + "</div>"
 
 
@@ -63,13 +63,13 @@ def _machines_section(summary: dict) -> str:
         e, k = m["total_energy_j"], m["mean_kwh_per_part"]
         key = f"by_machine.{name}"
         rows.append(
-            f"<tr><th scope=\"row\">{_e(name)}</th><td class=\"num\">{_e(m['programs'])}</td>"
-            f"<td class=\"num\">{_e(m['failed'])}</td>"
-            f"{_num_cell(e['original'], format_energy(e['original']), key + '.total_energy_j.original')}"
-            f"{_num_cell(e['replanned'], format_energy(e['replanned']), key + '.total_energy_j.replanned')}"
-            f"{_num_cell(k['original'], format_kwh(k['original']), key + '.mean_kwh_per_part.original')}"
-            f"{_num_cell(m['saving_j'], format_energy(m['saving_j']), key + '.saving_j')}"
-            f"{_num_cell(m['savings_pct'], _pct(m['savings_pct']), key + '.savings_pct')}</tr>")
+            f"<tr><th scope=\"row\">{esc(name)}</th><td class=\"num\">{esc(m['programs'])}</td>"
+            f"<td class=\"num\">{esc(m['failed'])}</td>"
+            f"{num_cell(e['original'], format_energy(e['original']), key + '.total_energy_j.original')}"
+            f"{num_cell(e['replanned'], format_energy(e['replanned']), key + '.total_energy_j.replanned')}"
+            f"{num_cell(k['original'], format_kwh(k['original']), key + '.mean_kwh_per_part.original')}"
+            f"{num_cell(m['saving_j'], format_energy(m['saving_j']), key + '.saving_j')}"
+            f"{num_cell(m['savings_pct'], _pct(m['savings_pct']), key + '.savings_pct')}</tr>")
         bars.append((name, e["original"], e["replanned"]))
     chart = paired_bar_chart(bars, value_format=format_energy, title="Energy of the library")
     return ("<section id=\"machines\"><h2>Machines, by the energy of the library</h2>"
@@ -84,18 +84,18 @@ def _program_rows(ok: pd.DataFrame, links: "dict[int, str]") -> str:
     rows = []
     for index, r in ok.iterrows():
         link = links.get(int(index))
-        name = (f"<a href=\"{_e(link)}\">{_e(r['file'])}</a>" if link else _e(r["file"]))
+        name = (f"<a href=\"{esc(link)}\">{esc(r['file'])}</a>" if link else esc(r["file"]))
         ko, kr = float(r["total_kwh_original"]), float(r["total_kwh_replanned"])
         saving = float(r["total_energy_j_original"] - r["total_energy_j_replanned"])
         key = f"programs.{int(index)}"
         rows.append(
-            f"<tr><td class=\"prog\">{name}</td><td>{_e(r['machine'])}</td>"
-            f"{_num_cell(ko, format_kwh(ko), key + '.total_kwh_original')}"
-            f"{_num_cell(kr, format_kwh(kr), key + '.total_kwh_replanned')}"
-            f"{_num_cell(saving, format_energy(saving), key + '.saving_j')}"
-            f"{_num_cell(float(r['savings_pct']), _pct(float(r['savings_pct'])), key + '.savings_pct')}"
-            f"<td class=\"num\">{_e(format_duration(float(r['cycle_time_s_original'])))}</td>"
-            f"<td class=\"num\">{_e(int(r['replanned_rapids']))} / {_e(int(r['rapids']))}</td>"
+            f"<tr><td class=\"prog\">{name}</td><td>{esc(r['machine'])}</td>"
+            f"{num_cell(ko, format_kwh(ko), key + '.total_kwh_original')}"
+            f"{num_cell(kr, format_kwh(kr), key + '.total_kwh_replanned')}"
+            f"{num_cell(saving, format_energy(saving), key + '.saving_j')}"
+            f"{num_cell(float(r['savings_pct']), _pct(float(r['savings_pct'])), key + '.savings_pct')}"
+            f"<td class=\"num\">{esc(format_duration(float(r['cycle_time_s_original'])))}</td>"
+            f"<td class=\"num\">{esc(int(r['replanned_rapids']))} / {esc(int(r['rapids']))}</td>"
             "</tr>")
     return "".join(rows)
 
@@ -131,15 +131,15 @@ def _rapids_section(summary: dict) -> str:
     for c, v in classes.items():
         share = f"{v['count'] / total * 100:.1f} %" if total else ""
         class_rows.append(
-            f"<tr><th scope=\"row\">{_e(c)}</th>"
-            f"<td class=\"num\" data-key=\"rapid_classes.{_e(c)}.count\" "
-            f"data-value=\"{v['count']}\">{_e(v['count'])}</td>"
-            f"<td class=\"num\" data-key=\"rapid_classes.{_e(c)}.replanned\" "
-            f"data-value=\"{v['replanned']}\">{_e(v['replanned'])}</td>"
-            f"<td class=\"num\">{_e(share)}</td></tr>")
+            f"<tr><th scope=\"row\">{esc(c)}</th>"
+            f"<td class=\"num\" data-key=\"rapid_classes.{esc(c)}.count\" "
+            f"data-value=\"{v['count']}\">{esc(v['count'])}</td>"
+            f"<td class=\"num\" data-key=\"rapid_classes.{esc(c)}.replanned\" "
+            f"data-value=\"{v['replanned']}\">{esc(v['replanned'])}</td>"
+            f"<td class=\"num\">{esc(share)}</td></tr>")
     class_rows = "".join(class_rows)
     reason_rows = "".join(
-        f"<tr><td class=\"num\">{_e(n)}</td><td>{_e(code)}</td></tr>" for code, n in reasons.items())
+        f"<tr><td class=\"num\">{esc(n)}</td><td>{esc(code)}</td></tr>" for code, n in reasons.items())
     return ("<section id=\"rapids\"><h2>Rapids</h2><div class=\"two\"><div><h3>By class</h3>"
             "<table><thead><tr><th>Class</th><th>Rapids</th><th>Replanned</th><th>Share</th>"
             "</tr></thead><tbody>" + (class_rows or "<tr><td colspan=4>none</td></tr>") +
@@ -153,8 +153,8 @@ def _failures_section(frame: pd.DataFrame) -> str:
     bad = frame[frame["status"] != "ok"]
     if bad.empty:
         return ""
-    rows = "".join(f"<tr><td class=\"prog\">{_e(r['file'])}</td><td>{_e(r['machine'])}</td>"
-                   f"<td><pre class=\"src\">{_e(r['error'])}</pre></td></tr>"
+    rows = "".join(f"<tr><td class=\"prog\">{esc(r['file'])}</td><td>{esc(r['machine'])}</td>"
+                   f"<td><pre class=\"src\">{esc(r['error'])}</pre></td></tr>"
                    for _, r in bad.iterrows())
     return (f"<section id=\"failures\"><h2>Programs that could not be audited ({len(bad)})</h2>"
             "<table><thead><tr><th>Program</th><th>Machine</th><th>Error</th></tr></thead>"
@@ -173,15 +173,15 @@ def render_fleet_report(frame: pd.DataFrame, summary: dict, links: "dict[int, st
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">",
         f"<meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\">",
         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">",
-        f"<meta name=\"generator\" content=\"offcut {_e(_offcut_version())}\">",
-        f"<title>{_e(title)}</title><style>{CSS}td.prog{{word-break:break-all;max-width:420px}}"
+        f"<meta name=\"generator\" content=\"offcut {esc(offcut_version())}\">",
+        f"<title>{esc(title)}</title><style>{CSS}td.prog{{word-break:break-all;max-width:420px}}"
         "</style></head><body>",
-        f"<header><h1>{_e(title)}</h1><p>machines {_e(', '.join(summary['machines']))} · "
-        f"{_e(generated)} · offcut {_e(_offcut_version())}</p></header><main>",
+        f"<header><h1>{esc(title)}</h1><p>machines {esc(', '.join(summary['machines']))} · "
+        f"{esc(generated)} · offcut {esc(offcut_version())}</p></header><main>",
         _cards(summary), _machines_section(summary), _programs_section(frame, links),
         _rapids_section(summary), _failures_section(frame),
         "</main><footer>Generated by offcut from closed-loop simulations of the axis drives; the "
         "figures are model estimates, not measurements. Energy per part includes stand-by and "
         "spindle energy.</footer>",
-        "<script type=\"application/json\" id=\"offcut-fleet\">" + _json_for_script(shown) +
+        "<script type=\"application/json\" id=\"offcut-fleet\">" + json_for_script(shown) +
         "</script></body></html>\n"])

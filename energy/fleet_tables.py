@@ -207,7 +207,7 @@ def report_names(tasks) -> "dict[int, str]":
 
 def check_out_dir(out_dir: "str | os.PathLike") -> Path:
     """The fleet folder, created when missing; refused when it is a file or not writable."""
-    from energy.fleet import FleetUsageError
+    from energy.fleet_errors import FleetUsageError
     folder = Path(out_dir)
     if folder.exists() and not folder.is_dir():
         raise FleetUsageError(f"--fleet {folder}: is a file, not a folder")

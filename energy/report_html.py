@@ -43,11 +43,11 @@ PLOT_QUANTITIES = (("position_mm", "Position", "mm"), ("speed_mm_s", "Speed", "m
                    ("current_a", "Current", "A"), ("voltage_v", "Voltage", "V"))
 
 
-def _e(text: object) -> str:
+def esc(text: object) -> str:
     return html.escape("" if text is None else str(text), quote=True)
 
 
-def _offcut_version() -> str:
+def offcut_version() -> str:
     try:
         from importlib.metadata import version
         return version("offcut")
@@ -92,11 +92,11 @@ def _pair(summary: dict, key: str) -> "tuple[float, float]":
     return float(v.get("original", math.nan)), float(v.get("replanned", math.nan))
 
 
-def _num_cell(value: float, text: str, key: str = "") -> str:
-    attrs = f' data-key="{_e(key)}"' if key else ""
+def num_cell(value: float, text: str, key: str = "") -> str:
+    attrs = f' data-key="{esc(key)}"' if key else ""
     if value is not None and isinstance(value, (int, float)) and math.isfinite(value):
         attrs += f' data-value="{value!r}"'
-    return f'<td class="num"{attrs}>{_e(text)}</td>'
+    return f'<td class="num"{attrs}>{esc(text)}</td>'
 
 
 def _change_cell(original: float, replanned: float) -> str:
@@ -106,7 +106,7 @@ def _change_cell(original: float, replanned: float) -> str:
         cls += " better"
     elif text and text.startswith("+"):
         cls += " worse"
-    return f'<td class="{cls}">{_e(text)}</td>'
+    return f'<td class="{cls}">{esc(text)}</td>'
 
 
 def _summary_table(summary: dict) -> str:
@@ -116,9 +116,9 @@ def _summary_table(summary: dict) -> str:
             continue
         o, r = _pair(summary, key)
         f = FORMATTERS[kind]
-        rows.append(f"<tr><th scope=\"row\">{_e(label)}</th>{_num_cell(o, f(o), key + '.original')}"
-                    f"{_num_cell(r, f(r), key + '.replanned')}"
-                    f"{_num_cell(difference(o, r), f(difference(o, r)))}"
+        rows.append(f"<tr><th scope=\"row\">{esc(label)}</th>{num_cell(o, f(o), key + '.original')}"
+                    f"{num_cell(r, f(r), key + '.replanned')}"
+                    f"{num_cell(difference(o, r), f(difference(o, r)))}"
                     f"{_change_cell(o, r)}</tr>")
     return ("<table class=\"summary\"><thead><tr><th></th><th>Original</th><th>Replanned</th>"
             "<th>Difference</th><th>Change</th></tr></thead><tbody>" + "".join(rows) +
@@ -135,11 +135,11 @@ def _category_section(summary: dict) -> str:
         o, r = float(v.get("original", math.nan)), float(v.get("replanned", math.nan))
         label = CATEGORY_LABELS.get(name, name)
         share = f"{o / total_o * 100:.1f} %" if total_o else ""
-        rows.append(f"<tr><th scope=\"row\">{_e(label)}</th>"
-                    f"{_num_cell(o, format_energy(o), 'energy_by_category_j.' + name + '.original')}"
-                    f"{_num_cell(r, format_energy(r), 'energy_by_category_j.' + name + '.replanned')}"
-                    f"{_num_cell(difference(o, r), format_energy(difference(o, r)))}{_change_cell(o, r)}"
-                    f"<td class=\"num\">{_e(share)}</td></tr>")
+        rows.append(f"<tr><th scope=\"row\">{esc(label)}</th>"
+                    f"{num_cell(o, format_energy(o), 'energy_by_category_j.' + name + '.original')}"
+                    f"{num_cell(r, format_energy(r), 'energy_by_category_j.' + name + '.replanned')}"
+                    f"{num_cell(difference(o, r), format_energy(difference(o, r)))}{_change_cell(o, r)}"
+                    f"<td class=\"num\">{esc(share)}</td></tr>")
         bars_all.append((label, o, r))
         if name in ("rapids", "feeds", "arcs"):
             bars_axis.append((label, o, r))
@@ -184,11 +184,11 @@ def _tool_section(summary: dict) -> str:
         if has_axis:
             a = entry.get("axis_energy_j") or {}
             ao, ar = float(a.get("original", math.nan)), float(a.get("replanned", math.nan))
-            axis = (f"{_num_cell(ao, format_energy(ao))}{_num_cell(ar, format_energy(ar))}"
+            axis = (f"{num_cell(ao, format_energy(ao))}{num_cell(ar, format_energy(ar))}"
                     f"{_change_cell(ao, ar)}")
-        rows.append(f"<tr><th scope=\"row\">{_e(name)}</th>"
-                    f"{_num_cell(to, format_duration(to))}{_num_cell(tr, format_duration(tr))}"
-                    f"{axis}{_num_cell(eo, format_energy(eo))}{_num_cell(er, format_energy(er))}"
+        rows.append(f"<tr><th scope=\"row\">{esc(name)}</th>"
+                    f"{num_cell(to, format_duration(to))}{num_cell(tr, format_duration(tr))}"
+                    f"{axis}{num_cell(eo, format_energy(eo))}{num_cell(er, format_energy(er))}"
                     f"{_change_cell(eo, er)}</tr>")
     head_axis = ("<th>Axis energy, original</th><th>Axis energy, replanned</th><th>Change</th>"
                  if has_axis else "")
@@ -207,12 +207,12 @@ def _reasons_section(summary: dict) -> str:
                   top_reasons(summary.get("not_replanned"), n=None)]
     rapids = summary.get("rapids", 0)
     done = summary.get("replanned_rapids", 0)
-    head = (f"<p>{_e(done)} of {_e(rapids)} rapids were replanned. Every rapid that was not keeps "
+    head = (f"<p>{esc(done)} of {esc(rapids)} rapids were replanned. Every rapid that was not keeps "
             f"its original G00; the reasons (the ones you can opt in first):</p>")
     if not groups:
         return f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<p>none</p></section>"
-    rows = "".join(f"<tr><td class=\"num\">{_e(g['count'])}</td><td><code>{_e(g['code'])}</code>"
-                   f"</td><td>{_e(g['text'])}</td></tr>" for g in groups)
+    rows = "".join(f"<tr><td class=\"num\">{esc(g['count'])}</td><td><code>{esc(g['code'])}</code>"
+                   f"</td><td>{esc(g['text'])}</td></tr>" for g in groups)
     return (f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<table><thead><tr>"
             f"<th>Count</th><th>Code</th><th>Reason</th></tr></thead><tbody>{rows}</tbody></table>"
             f"</section>")
@@ -261,7 +261,7 @@ def _rapid_figures(planned, sims_by_version: dict) -> str:
         panels.append(line_chart(series, title=title, y_label=unit))
     legend = " ".join(
         f"<span class=\"ax\"><span class=\"ln\" style=\"border-color:{AXIS_COLOURS.get(a, '#555')}\">"
-        f"</span>{_e(a.upper())} <small>{_e(roles.get(a, ''))}</small></span>" for a in axes)
+        f"</span>{esc(a.upper())} <small>{esc(roles.get(a, ''))}</small></span>" for a in axes)
     legend += (" <span class=\"ax\"><span class=\"ln dashed\"></span>original G00</span>"
                " <span class=\"ax\"><span class=\"ln\"></span>replanned</span>")
     return f"<div class=\"legend\">{legend}</div><div class=\"panels\">{''.join(panels)}</div>"
@@ -289,9 +289,9 @@ def _top_rapids_section(result, seg_energy: "dict[tuple[str, int], float]",
         pct = f"{saving / eo * 100:.1f} %" if eo else ""
         index_rows.append(
             f"<tr><td class=\"num\"><a href=\"#rapid-{rank}\">#{rank}</a></td>"
-            f"<td class=\"num\">{_e(planned.line)}</td><td>{_e(planned.rapid_class or '')}</td>"
-            f"{_num_cell(eo, format_energy(eo))}{_num_cell(er, format_energy(er))}"
-            f"{_num_cell(saving, format_energy(saving))}<td class=\"num\">{_e(pct)}</td></tr>")
+            f"<td class=\"num\">{esc(planned.line)}</td><td>{esc(planned.rapid_class or '')}</td>"
+            f"{num_cell(eo, format_energy(eo))}{num_cell(er, format_energy(er))}"
+            f"{num_cell(saving, format_energy(saving))}<td class=\"num\">{esc(pct)}</td></tr>")
     out.append("<table class=\"topindex\"><thead><tr><th>Rank</th><th>Line</th><th>Class</th>"
                "<th>Axis energy, original</th><th>Axis energy, replanned</th><th>Saving</th>"
                "<th>Saving %</th></tr></thead><tbody>" + "".join(index_rows) +
@@ -305,13 +305,13 @@ def _top_rapids_section(result, seg_energy: "dict[tuple[str, int], float]",
                           if r != "still")
         pct = f" ({saving / eo * 100:.1f} %)" if eo else ""
         out.append(
-            f"<article class=\"rapid\" id=\"rapid-{rank}\"><h3>#{rank} · line {_e(planned.line)}"
-            f" · {_e(planned.rapid_class or '')}</h3>"
-            + (f"<pre class=\"src\">{_e(src)}</pre>" if src is not None else "") +
-            f"<p class=\"facts\">time {_e(format_duration(to))} → {_e(format_duration(tr))}"
-            f" · axis energy {_e(format_energy(eo))} → {_e(format_energy(er))}"
-            f" · saving <b>{_e(format_energy(saving))}{_e(pct)}</b>"
-            + (f" · {_e(roles)}" if roles else "") + "</p>"
+            f"<article class=\"rapid\" id=\"rapid-{rank}\"><h3>#{rank} · line {esc(planned.line)}"
+            f" · {esc(planned.rapid_class or '')}</h3>"
+            + (f"<pre class=\"src\">{esc(src)}</pre>" if src is not None else "") +
+            f"<p class=\"facts\">time {esc(format_duration(to))} → {esc(format_duration(tr))}"
+            f" · axis energy {esc(format_energy(eo))} → {esc(format_energy(er))}"
+            f" · saving <b>{esc(format_energy(saving))}{esc(pct)}</b>"
+            + (f" · {esc(roles)}" if roles else "") + "</p>"
             + _rapid_figures(planned, sims) + "</article>")
     out.append("</section>")
     return "".join(out)
@@ -374,15 +374,15 @@ def _segments_section(result, wide: pd.DataFrame, indices: list, note: str,
         saving = w["saving_j"]
         cls = " class=\"hl\"" if replanned else ""
         rows.append(
-            f"<tr{cls}><td class=\"num\">{_e(int(i))}</td><td class=\"num\">{_e(line)}</td>"
-            f"<td>{_e(kind)}</td><td>{_e(rclass)}</td><td>{_e(tool_text)}</td>"
-            f"{_num_cell(w['duration_s_original'], _fmt_s(w['duration_s_original']))}"
-            f"{_num_cell(w['duration_s_replanned'], _fmt_s(w['duration_s_replanned']))}"
-            f"{_num_cell(w['input_energy_j_original'], _fmt_j(w['input_energy_j_original']))}"
-            f"{_num_cell(w['input_energy_j_replanned'], _fmt_j(w['input_energy_j_replanned']))}"
-            f"{_num_cell(saving, _fmt_j(saving) if abs(saving) >= 5e-4 else '')}"
-            f"<td class=\"why\">{_e(status)}</td>"
-            f"<td class=\"code\">{_e(_clip(source_lines.get(line, '')))}</td></tr>")
+            f"<tr{cls}><td class=\"num\">{esc(int(i))}</td><td class=\"num\">{esc(line)}</td>"
+            f"<td>{esc(kind)}</td><td>{esc(rclass)}</td><td>{esc(tool_text)}</td>"
+            f"{num_cell(w['duration_s_original'], _fmt_s(w['duration_s_original']))}"
+            f"{num_cell(w['duration_s_replanned'], _fmt_s(w['duration_s_replanned']))}"
+            f"{num_cell(w['input_energy_j_original'], _fmt_j(w['input_energy_j_original']))}"
+            f"{num_cell(w['input_energy_j_replanned'], _fmt_j(w['input_energy_j_replanned']))}"
+            f"{num_cell(saving, _fmt_j(saving) if abs(saving) >= 5e-4 else '')}"
+            f"<td class=\"why\">{esc(status)}</td>"
+            f"<td class=\"code\">{esc(_clip(source_lines.get(line, '')))}</td></tr>")
     return ("<section id=\"segments\"><h2>Every segment</h2>" + note +
             "<p>Axis energy is the net electrical input of all axis drives (∫ v·i dt, regeneration "
             "counted); stand-by and spindle energy are not in this table.</p>"
@@ -511,9 +511,9 @@ def _cards(summary: dict) -> str:
     out = []
     for cls, k, v, s, key, value in cards:
         attr = f' data-value="{value!r}"' if isinstance(value, (int, float)) else ""
-        out.append(f"<div class=\"card {cls}\"><div class=\"k\">{_e(k)}</div>"
-                   f"<div class=\"v\" data-key=\"{_e(key)}\"{attr}>{_e(v)}</div>"
-                   f"<div class=\"s\">{_e(s)}</div></div>")
+        out.append(f"<div class=\"card {cls}\"><div class=\"k\">{esc(k)}</div>"
+                   f"<div class=\"v\" data-key=\"{esc(key)}\"{attr}>{esc(v)}</div>"
+                   f"<div class=\"s\">{esc(s)}</div></div>")
     return "<div class=\"cards\">" + "".join(out) + "</div>"
 
 
@@ -527,7 +527,7 @@ def _slower_note(result) -> str:
         return ""
     extra = sum(r.duration_replanned_s - r.duration_original_s for r in slower)
     return (f"<p class=\"note\">{len(slower)} replanned rapid{'s' if len(slower) != 1 else ''} "
-            f"take{'' if len(slower) != 1 else 's'} {_e(format_duration(extra))} longer in total "
+            f"take{'' if len(slower) != 1 else 's'} {esc(format_duration(extra))} longer in total "
             f"than the original G00 reference: that reference asks for more voltage or current "
             f"than the drive has, so the machine cannot follow it either; the replanned move "
             f"takes the drive's true minimum time.</p>")
@@ -548,12 +548,12 @@ def _machine_note(machine, name: str, description: str) -> str:
     if axes:
         facts.append("axes " + ", ".join(f"{a.upper()} ({getattr(ax.motor, 'kind', '?')})"
                                          for a, ax in axes.items()))
-    return (f"<p class=\"machine\"><b>Machine {_e(name)}</b>"
-            + (f": {_e(description)}" if description else "")
-            + (f" <span>({_e('; '.join(facts))})</span>" if facts else "") + "</p>")
+    return (f"<p class=\"machine\"><b>Machine {esc(name)}</b>"
+            + (f": {esc(description)}" if description else "")
+            + (f" <span>({esc('; '.join(facts))})</span>" if facts else "") + "</p>")
 
 
-def _json_for_script(obj) -> str:
+def json_for_script(obj) -> str:
     text = json.dumps(obj, default=_json_default, allow_nan=False, sort_keys=False)
     # inside <script> only "</" can end the element; escape it (and <!-- for old parsers)
     return text.replace("</", "<\\/").replace("<!--", "<\\!--")
@@ -620,13 +620,13 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">",
         f"<meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\">",
         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">",
-        f"<meta name=\"generator\" content=\"offcut {_e(_offcut_version())}\">",
-        f"<title>{_e(title)}</title><style>{CSS}</style></head><body>",
-        f"<header><h1>{_e(title)}</h1><p>machine <b>{_e(machine_name)}</b>"
-        + (f" · dialect {_e(dialect)}" if dialect else "")
-        + f" · {_e(generated)} · offcut {_e(_offcut_version())}</p></header><main>",
+        f"<meta name=\"generator\" content=\"offcut {esc(offcut_version())}\">",
+        f"<title>{esc(title)}</title><style>{CSS}</style></head><body>",
+        f"<header><h1>{esc(title)}</h1><p>machine <b>{esc(machine_name)}</b>"
+        + (f" · dialect {esc(dialect)}" if dialect else "")
+        + f" · {esc(generated)} · offcut {esc(offcut_version())}</p></header><main>",
         _cards(summary),
-        "".join(f"<p class=\"warning\" role=\"alert\"><b>Warning:</b> {_e(w)}</p>"
+        "".join(f"<p class=\"warning\" role=\"alert\"><b>Warning:</b> {esc(w)}</p>"
                 for w in summary.get("warnings") or ()),
         "<section id=\"summary\"><h2>Summary</h2>"
         "<p>The same program moved two ways on the same simulated machine: <b>original</b> — every "
@@ -645,7 +645,7 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         "</main><footer>Generated by offcut from a closed-loop simulation of the axis drives at the "
         "machine's control period; the figures are model estimates, not measurements.</footer>",
         "<script type=\"application/json\" id=\"offcut-summary\">"
-        + _json_for_script(jsonable(summary)) + "</script>",
+        + json_for_script(jsonable(summary)) + "</script>",
         "</body></html>\n",
     ]
     return "".join(parts)

@@ -12,7 +12,7 @@ Check of a constructed move (held d and q voltages): re-simulated from rest by
 :func:`planner.pmsm_model.simulate_zoh` (an integration independent of the construction's own),
 the same states within ``CONSISTENCY_REL``; current inside the circle at every sample and inside
 the polygon within the NLP's margin; voltages inside the hexagon (6.36); ω >= 0; on target at rest (the NLP's checks,
-``planner.pmsm_ocp._check``). Results are cached per axis, |distance| (1e-9 rad), direction, Ts
+``planner.pmsm_check.check_resimulation``). Results are cached per axis, |distance| (1e-9 rad), direction, Ts
 (and N for OE): CAM programs repeat their moves.
 """
 
@@ -24,6 +24,7 @@ import numpy as np
 
 from planner.machine import Axis
 from planner.pmsm_linear import VerifiedMove, linear_move
+from planner.pmsm_check import CURRENT_MARGIN_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation
 from planner.pmsm_model import (PMSMParams, current_violation, holding_current_a, params_of,
                                 simulate_zoh, voltage_violation)
 
@@ -34,6 +35,12 @@ ENABLED = True                  # False: every answer from the NLP (benchmarks' 
 
 _OT: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
 _OE: "OrderedDict[tuple, VerifiedMove | None]" = OrderedDict()
+
+
+def clear_caches() -> None:
+    """Forget the verified fast moves."""
+    _OT.clear()
+    _OE.clear()
 
 
 def _remember(cache: OrderedDict, key, value):
@@ -79,12 +86,11 @@ def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, 
                 Ts: float) -> "VerifiedMove | None":
     """The constructed move (states X (N+1, 4), held voltages U (N, 2)) if it passes the checks
     of the module docstring, with the re-simulated states; else None."""
-    from planner import pmsm_ocp
-    from planner.rapid import PlanRejected
+    from planner.errors import PlanRejected
     if len(U) == 0:
         return None
     i_hold = holding_current_a(p, direction)
-    Xs = simulate_zoh(p, [0.0, i_hold, 0.0, 0.0], U[:, 0], U[:, 1], Ts, pmsm_ocp.FINE_SUBSTEPS,
+    Xs = simulate_zoh(p, [0.0, i_hold, 0.0, 0.0], U[:, 0], U[:, 1], Ts, FINE_SUBSTEPS,
                       direction)
     scale = np.array([p.I_max_a, p.I_max_a, max(p.base_speed_e, 1.0), max(theta_e, 1.0)])
     if not np.all(np.abs(Xs - X) <= CONSISTENCY_REL * scale):
@@ -93,12 +99,12 @@ def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, 
     vq = np.append(U[:, 1], U[-1, 1])
     # the polygon within the NLP's own margin (its re-simulation leaves it by as much between
     # checkpoints); the circle, the physical limit, strictly (_check)
-    if (current_violation(p, Xs[:, 0], Xs[:, 1]).max() > pmsm_ocp.CURRENT_MARGIN_REL * p.I_max_a
+    if (current_violation(p, Xs[:, 0], Xs[:, 1]).max() > CURRENT_MARGIN_REL * p.I_max_a
             or voltage_violation(p, vd, vq).max() > LIMIT_TOL_REL * p.V_max_v
             or Xs[:, 2].min() < -1e-9 * scale[2]):
         return None
     try:
-        pmsm_ocp._check(p, theta_e, Xs, vd, vq, i_hold)
+        check_resimulation(p, theta_e, Xs, vd, vq, i_hold)
     except PlanRejected:
         return None
     return VerifiedMove(len(U), Xs, vd, vq, "phase-plane")

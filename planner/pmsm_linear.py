@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from planner.machine import Axis, DCMotor
+from planner.pmsm_check import CURRENT_MARGIN_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation
 from planner.pmsm_model import PMSMParams, holding_current_a, simulate_zoh, voltage_hexagon
 
 C_SCALE = math.sqrt(1.5)        # i' = c i_q: makes the torque and back-emf constants equal
@@ -103,7 +104,6 @@ def _simulate(axis: Axis, p: PMSMParams, direction: float, v_box: float, theta_m
 
 
 def _fine_substeps() -> int:
-    from planner.pmsm_ocp import FINE_SUBSTEPS
     return FINE_SUBSTEPS
 
 
@@ -131,8 +131,7 @@ def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts:
 
 def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts: float,
                  n_steps: "int | None") -> "VerifiedMove | None":
-    from planner import pmsm_ocp
-    from planner.rapid import PlanRejected
+    from planner.errors import PlanRejected
     theta_m = theta_e / p.pole_pairs
     V = p.V_max_v
     i_hold = holding_current_a(p, direction)
@@ -141,7 +140,7 @@ def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts
         n, X, vd, vq, name = _simulate(axis, p, direction, v_box, theta_m, n_steps, Ts)
     except (RuntimeError, ValueError, PlanRejected):
         return None
-    if voltage_excess(p, vd, vq) > pmsm_ocp.VOLTAGE_TOL_REL * V:
+    if voltage_excess(p, vd, vq) > VOLTAGE_TOL_REL * V:
         return None
     # OE: the i_d = 0 optimum is the full problem's where no voltage row is active; where the
     # box is (the current's first and last steps), the speed must be too low for field weakening
@@ -153,7 +152,7 @@ def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts
     if X[:, 2].min() < -OMEGA_TOL_REL * max(p.base_speed_e, 1.0):
         return None
     try:
-        pmsm_ocp._check(p, theta_e, X, vd, vq, i_hold)
+        check_resimulation(p, theta_e, X, vd, vq, i_hold)
     except PlanRejected:
         return None
     if n_steps is None and p.field_weakening and not ot_certified(p, float(X[:, 2].max())):

@@ -177,7 +177,7 @@ def simulate_zoh(p: PMSMParams, x0, v_d, v_q, Ts: float, substeps: int = 4,
     v_q = np.asarray(v_q, float)
     return _simulate(np.asarray(x0, float), v_d, v_d, v_q, v_q,
                      np.full(len(v_d), float(Ts)), int(substeps),
-                     _param_vector(p, direction), bool(decouple_d))
+                     param_vector(p, direction), bool(decouple_d))
 
 
 def simulate_foh(p: PMSMParams, x0, v_d, v_q, Ts, substeps: int = 4,
@@ -188,10 +188,10 @@ def simulate_foh(p: PMSMParams, x0, v_d, v_q, Ts, substeps: int = 4,
     v_q = np.asarray(v_q, float)
     return _simulate(np.asarray(x0, float), v_d[:-1], v_d[1:], v_q[:-1], v_q[1:],
                      np.broadcast_to(np.asarray(Ts, float), (len(v_d) - 1,)).copy(),
-                     int(substeps), _param_vector(p, direction), bool(decouple_d))
+                     int(substeps), param_vector(p, direction), bool(decouple_d))
 
 
-def _param_vector(p: PMSMParams, direction: float) -> np.ndarray:
+def param_vector(p: PMSMParams, direction: float) -> np.ndarray:
     return np.array([p.R_ohm, p.L_h, p.lambda_v_s_rad, p.accel_per_a_e,
                      p.B_n_m_s_rad / p.J_kg_m2, p.pole_pairs / p.J_kg_m2,
                      p.static_torque_n_m, direction * p.gravity_torque_n_m, COULOMB_EPS_E_RAD_S])
@@ -206,7 +206,7 @@ except ImportError:                     # pragma: no cover - numba is a runtime 
 
 
 @njit_cached()
-def _f(x, vd, vq, pv, decouple):
+def state_derivative(x, vd, vq, pv, decouple):
     R, L, lam, kq, bj, pj, ts, tg, eps = pv
     i_d, i_q, w = x[0], x[1], x[2]
     if decouple:
@@ -237,10 +237,10 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
             q0 = vq_a[k] + (vq_b[k] - vq_a[k]) * f0
             qm = vq_a[k] + (vq_b[k] - vq_a[k]) * fm
             q1 = vq_a[k] + (vq_b[k] - vq_a[k]) * f1
-            k1 = _f(x, d0, q0, pv, decouple)
-            k2 = _f(x + 0.5 * h * k1, dm, qm, pv, decouple)
-            k3 = _f(x + 0.5 * h * k2, dm, qm, pv, decouple)
-            k4 = _f(x + h * k3, d1, q1, pv, decouple)
+            k1 = state_derivative(x, d0, q0, pv, decouple)
+            k2 = state_derivative(x + 0.5 * h * k1, dm, qm, pv, decouple)
+            k3 = state_derivative(x + 0.5 * h * k2, dm, qm, pv, decouple)
+            k4 = state_derivative(x + h * k3, d1, q1, pv, decouple)
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         X[k + 1] = x
     return X

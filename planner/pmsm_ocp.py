@@ -58,6 +58,8 @@ from planner import nlp_compile
 from planner.errors import PlanRejected, Reason
 from planner.machine import Axis
 from planner.plan import AxisSolution
+from planner.pmsm_check import (CURRENT_MARGIN_REL, CURRENT_TOL_REL, END_TOL_ABS_E_RAD,  # noqa: F401
+                                 END_TOL_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation)
 from planner.pmsm_estimate import ot_time_estimate_s
 from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon,
                                 holding_current_a, params_of, simulate_foh, voltage_hexagon,
@@ -77,13 +79,6 @@ GRADE_RATIO = 1.6               # ... by this ratio each
 PHASES = 1                      # 1: one end-graded grid; 2: accelerating + decelerating phases
 RK4_SUBSTEPS = 6                # RK4 steps inside an interval
 CHECK_EVERY = 1                 # current limits at every CHECK_EVERY-th substep (and the end)
-FINE_SUBSTEPS = 4               # RK4 steps per Ts in the re-simulation
-CURRENT_MARGIN_REL = 2e-3       # the NLP keeps |i| this far inside the limits: between its
-                                # checkpoints and from RK4 error the true current bulges ~1e-3
-CURRENT_TOL_REL = 1e-6          # re-simulated |i| <= I_max (1 + this), as planner.rapid checks
-VOLTAGE_TOL_REL = 1e-6
-END_TOL_REL = 2e-3              # end-angle error of the re-simulation, fraction of the distance
-END_TOL_ABS_E_RAD = 0.02        # ... or this many electrical rad, whichever is larger
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
     # tol 1e-7 took 10-20 % more iterations for T* 3e-5 shorter (one step of 2712 on the lab)
@@ -659,7 +654,7 @@ def _resimulate(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, 
                          FINE_SUBSTEPS, direction, decouple_d=not p.field_weakening)
     if not p.field_weakening:
         vd_all = -X_all[:, 2] * p.L_h * X_all[:, 1]
-    _check(p, theta_e, X_all, vd_all, vq_all, i_hold)
+    check_resimulation(p, theta_e, X_all, vd_all, vq_all, i_hold)
     nA = len(tA)
     idx = np.minimum(np.searchsorted(tA, t_fine - 1e-12), nA - 1)    # robust to float noise
     if len(tB):
@@ -668,32 +663,10 @@ def _resimulate(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, 
     return X_all[keep], vd_all[keep], vq_all[keep]
 
 
-def _check(p: PMSMParams, theta_e: float, X: np.ndarray, vd, vq, i_hold: float) -> None:
-    """Re-simulation checks against the *physical* limits, the circles |i| <= I_max (6.16) and
-    |v| <= V_dc/√3 (6.19): the polygon/hexagon of the NLP lie inside them, and between the NLP's
-    checkpoints the re-simulated current may leave the polygon by a hair (e.g. i_d = +0.05 A while
-    |i| stays well inside the circle). End on target at rest."""
-    ci = float(np.max(np.hypot(X[:, 0], X[:, 1]) - p.I_max_a, initial=0.0))
-    if ci > CURRENT_TOL_REL * p.I_max_a:
-        raise PlanRejected(f"PMSM re-simulation exceeds the current limit by {ci:.3g} A "
-                           f"(I_max {p.I_max_a:g} A)", Reason.CURRENT_LIMIT,
-                           value=p.I_max_a + ci, limit=p.I_max_a)
-    cv = float(np.max(np.hypot(vd, vq) - p.V_max_v, initial=0.0))
-    if cv > VOLTAGE_TOL_REL * p.V_max_v:
-        raise PlanRejected(f"PMSM input exceeds the voltage limit by {cv:.3g} V", Reason.VOLTAGE_LIMIT,
-                           value=p.V_max_v + cv, limit=p.V_max_v)
-    err = abs(X[-1, 3] - theta_e)
-    if err > max(END_TOL_REL * theta_e, END_TOL_ABS_E_RAD):
-        raise PlanRejected(f"PMSM re-simulation ends {err:.3g} rad (electrical) off target",
-                           Reason.OFF_TARGET)
-    if abs(X[-1, 2]) > max(1e-2 * p.base_speed_e, 1.0) or abs(X[-1, 1] - i_hold) > 0.05 * p.I_max_a:
-        raise PlanRejected("PMSM re-simulation does not end at rest", Reason.OFF_TARGET)
-
-
 def _trajectory(axis: Axis, p: PMSMParams, fine: _Fine, direction: float, Ts: float,
                 theta0_rad: float = 0.0) -> AxisTrajectory:
     """Solver frame (electrical, positive) -> axis frame (mechanical, signed, mm). The small
-    end-angle error of the re-simulation (bounded by ``_check``) is spread smoothly over the move
+    end-angle error of the re-simulation (bounded by ``check_resimulation``) is spread smoothly over the move
     so the trajectory ends exactly on target."""
     X = fine.X
     n = fine.n_steps

@@ -36,7 +36,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.pmsm_model import (PMSMParams, _f, _param_vector, current_polygon, holding_current_a,
+from planner.pmsm_model import (PMSMParams, state_derivative, param_vector, current_polygon, holding_current_a,
                                 njit, voltage_hexagon)
 
 CURRENT_MARGIN_REL = 5e-4     # the controller keeps the predicted current this far inside the
@@ -155,7 +155,7 @@ def _boundary(Ai, bi, Av, bv, pv, w_grid, braking):
 @dataclass(frozen=True)
 class _Axis:
     """What the construction needs of one axis and direction."""
-    pv: np.ndarray            # planner.pmsm_model._param_vector
+    pv: np.ndarray            # planner.pmsm_model.param_vector
     Ai: np.ndarray
     bi: np.ndarray            # polygon, shrunk by CURRENT_MARGIN_REL
     Av: np.ndarray
@@ -176,7 +176,7 @@ def axis_data(p: PMSMParams, direction: float) -> _Axis:
     bi = bi.copy()
     # shrink towards the origin (rows with a zero bound, i_d <= 0, stay)
     bi -= CURRENT_MARGIN_REL * p.I_max_a * np.hypot(Ai[:, 0], Ai[:, 1]) * (bi > 0)
-    pv = _param_vector(p, direction)
+    pv = param_vector(p, direction)
     # the top speed: where even the field-weakening boundary leaves no accelerating torque; at
     # most V/(λ - L|i_d,min|)-ish, bounded generously
     w_hi = 1.2 * p.V_max_v / max(p.lambda_v_s_rad + p.L_h * p.id_min_a, 0.05 * p.lambda_v_s_rad)
@@ -196,10 +196,10 @@ def axis_data(p: PMSMParams, direction: float) -> _Axis:
 def _rk4(x, vd, vq, pv, Ts, S):
     h = Ts / S
     for _ in range(S):
-        k1 = _f(x, vd, vq, pv, False)
-        k2 = _f(x + 0.5 * h * k1, vd, vq, pv, False)
-        k3 = _f(x + 0.5 * h * k2, vd, vq, pv, False)
-        k4 = _f(x + h * k3, vd, vq, pv, False)
+        k1 = state_derivative(x, vd, vq, pv, False)
+        k2 = state_derivative(x + 0.5 * h * k1, vd, vq, pv, False)
+        k3 = state_derivative(x + 0.5 * h * k2, vd, vq, pv, False)
+        k4 = state_derivative(x + h * k3, vd, vq, pv, False)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
 
@@ -223,7 +223,7 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
     R, L, lam = pv[0], pv[1], pv[2]
     # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
     # hard at speed
-    w = x[2] + 0.5 * Ts * _f(x, 0.0, 0.0, pv, False)[2]
+    w = x[2] + 0.5 * Ts * state_derivative(x, 0.0, 0.0, pv, False)[2]
     s = complex(-R / L, -w)
     E = np.exp(s * Ts)
     z = complex(x[0], x[1])

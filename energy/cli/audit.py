@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from energy.cli import UsageError, add_dialect_option, input_program
+from energy.cli.replan_flags import add_replan_options, replan_options  # noqa: F401 (shared)
 from energy.cli.stock_options import add_stock_options, stock_options
 
 
@@ -96,37 +97,6 @@ def add_log_rate_option(parser: argparse.ArgumentParser) -> None:
                              "(default: %(default)g)")
 
 
-def add_replan_options(parser: argparse.ArgumentParser, title: str) -> None:
-    """The replanning opt-ins (read back by :func:`replan_options`), shared by audit and optimize."""
-    g = parser.add_argument_group(title)
-    g.add_argument("--allow-retract", action="store_true",
-                   help="also replan retracts (Z rises while other axes move)")
-    g.add_argument("--allow-approach", action="store_true",
-                   help="also replan approaches (Z falls while other axes move)")
-    g.add_argument("--fast-feed", metavar="MM_PER_MIN", type=float, default=None,
-                   help="treat G1 moves at or above this feed (mm/min) as rapids")
-    g.add_argument("--clearance", metavar="MM", type=float, default=None,
-                   help="Z (machine coordinates, mm) at or above which traverses are safe "
-                        "(default: from the machine file, else from the program's retracts)")
-
-
-def replan_options(args):
-    """The planner's ReplanOptions from the opt-in flags (None when none is given)."""
-    values = dict(allow_retract=args.allow_retract, allow_approach=args.allow_approach,
-                  fast_feed_mm_min=args.fast_feed, clearance_mm=args.clearance)
-    if args.fast_feed is not None and not args.fast_feed > 0:
-        raise UsageError(f"--fast-feed {args.fast_feed:g}: must be a positive feed in mm/min")
-    if not any(v not in (None, False) for v in values.values()):
-        return None   # the planner's defaults
-    try:
-        # the submodule path, not the package's lazy attribute: ``planner.replan`` names both
-        # a module and a function, and the module wins once imported
-        from planner.replan import ReplanOptions
-    except ImportError as exc:
-        raise UsageError(f"replanning options are not available in this build ({exc})") from None
-    return ReplanOptions(**values)
-
-
 def open_logger(path: "Path | None", rate_hz: "float | None", source: Path):
     """The MCAP logger when ``--log`` is given (``/segments`` carry ``source``'s line texts)."""
     if path is None:
@@ -202,7 +172,7 @@ def run_one(args) -> int:
         raise
     bar.close()
     if logger is not None:
-        if result.stock is not None:
+        if getattr(result, "stock", None) is not None:
             table = result.segment_table
             orig = table[table["version"] == "original"]
             logger.add_stock(result.stock, dict(zip(orig["segment"], orig["t0_s"])),

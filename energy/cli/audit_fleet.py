@@ -85,7 +85,7 @@ class _Progress:
 
 
 def run_library(args) -> int:
-    from energy.cli.audit import replan_options
+    from energy.cli.replan_flags import replan_options
     from energy.fleet import FleetUsageError, audit_many
 
     _check(args)

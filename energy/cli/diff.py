@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from energy.cli import UsageError, add_dialect_option
-from energy.cli.audit import replan_options
+from energy.cli.replan_flags import replan_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
