@@ -1,5 +1,5 @@
 """What the audit did not simulate: the constructs the interpreter accepts but reports as events
-instead of motion (Fanuc/Haas lathe cycles G70-G76, G68 rotation, G51 scaling, ...) and G96
+instead of motion (Fanuc/Haas lathe cycles G71-G75, G68 rotation, G51 scaling, ...) and G96
 constant surface speed, taken as a spindle speed in rpm. The summary warns about them with their
 share of the program's lines, so a figure is never silently short of what the machine does.
 

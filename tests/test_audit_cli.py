@@ -303,9 +303,10 @@ def test_what_was_not_simulated_is_named_with_its_share_of_the_lines(tmp_path, c
     assert main(["audit", str(path), "--json", "--report", str(report)]) == 0
     s = json.loads(capsys.readouterr().out)
     codes = {r["code"]: r["lines"] for r in s["not_simulated"]}
-    assert {"G70", "G71", "G75", "G96"} <= set(codes)
+    assert {"G71", "G75", "G96"} <= set(codes)
+    assert "G70" not in codes             # the finishing cycle runs its shape (gcode.block)
     text_lines = LATHE.split("\n")       # the file's lines, as an editor numbers them
-    cycle_lines = [ln for ln in text_lines if re.search(r"\bG(7[0-6]|50|96)\b", ln)]
+    cycle_lines = [ln for ln in text_lines if re.search(r"\bG(7[1-5]|50|96)\b", ln)]
     assert sum(codes.values()) == len(cycle_lines)
     assert s["not_simulated_lines_pct"] == pytest.approx(100 * len(cycle_lines) / len(text_lines))
     assert "lathe roughing cycle G71" in s["warnings"][0]
@@ -325,7 +326,8 @@ def test_a_milling_program_has_no_warning(capsys):
 @pytest.mark.parametrize("text, line, word, words", [
     ("G21\nG0 X1 A5\nM2\n", 2, "A5", ("[axes.a]", "--machine", "offcut machines")),
     ("G21\nO<nowhere> call\nM2\n", 2, "O<nowhere>", ("unknown subroutine",)),
-    ("G21\nN10 G0 X1\nN20 M98 P1234\nM30\n", 3, "M98", ("O1234 not found",)),
+    ("G21\nN10 G0 X1\nN20 M98 P1234\nM30\n", 3, "M98",
+     ("unknown program O1234", "--subroutine-path")),
 ])
 def test_errors_carry_file_line_col_and_say_what_to_do(tmp_path, capsys, text, line, word, words):
     path = tmp_path / "p.ngc"
@@ -335,3 +337,39 @@ def test_errors_carry_file_line_col_and_say_what_to_do(tmp_path, capsys, text, l
     col = text.split("\n")[line - 1].index(word) + 1
     assert err.startswith(f"{path}:{line}:{col}: "), err
     assert "Traceback" not in err and all(w in err for w in words), err
+
+
+COMP = """G21 G90 G17
+T1 M6
+S1000 M3
+G0 X-20 Y-20 Z5
+G1 Z-1 F300
+G41 D1 G1 X0 Y0
+G1 X50
+G1 Y30
+G1 X0
+G1 Y0
+G40 G1 X-20 Y-20
+G0 Z20
+M30
+"""
+
+
+def test_one_tool_table_gives_cutter_compensation_and_the_stock_its_diameter(tmp_path, capsys):
+    """``--tool-table`` is one option: the interpreter offsets the G41 path by the table's radius
+    (the entry move ends on the 5 mm normal to the first side, an arc rounds the entry corner)
+    and the stock model cuts with the table's 10 mm cutter."""
+    path, table = tmp_path / "comp.ngc", tmp_path / "tools.tbl"
+    path.write_text(COMP)
+    table.write_text("T1 P1 D10.0 Z0 ;10 mm end mill\n")
+    assert main(["audit", str(path), "--tool-table", str(table), "--stock", "auto",
+                 "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["segment_counts"]["arc"] == 1              # the program itself has no arc
+    assert "tool table T1" in s["stock"]["tools"]["T1"] and "10 mm" in s["stock"]["tools"]["T1"]
+    assert main(["motion", str(path), "--tool-table", str(table)]) == 0
+    out = capsys.readouterr().out
+    assert "X45.0000 Y5.0000" in out and "not applied" not in out
+    assert main(["audit", str(path), "--stock", "auto", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert "arc" not in s["segment_counts"] and "default" in s["stock"]["tools"]["T1"]
