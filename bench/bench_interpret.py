@@ -4,8 +4,8 @@
     .venv/bin/python bench/bench_interpret.py 200000     # other sizes
     .venv/bin/python bench/bench_interpret.py ../shared/corpus/raster3d_mb31_150k.nc   # a real one
 
-For each size a CAM-style program is generated (``bench/gen_program.py N OUT`` when helper A's
-generator is there, else the small generator below: feeds, IJK and R arcs, rapids, G81/G83 cycles
+For each size a CAM-style program is generated (``bench/gen_program.py N OUT`` when that script is
+there, else the small generator below: feeds, IJK and R arcs, rapids, G81/G83 cycles
 with modal X/Y lines, comments, N numbers, tool changes; rs274 accepts it). Each contender runs in
 its own process, so peak memory (ru_maxrss: everything, the interpreter included) is its own:
 

@@ -16,8 +16,8 @@ from gcode.interpreter import interpret, read_motion
 
 
 def __getattr__(name):
-    # the parser side (helper A's modules) is imported lazily so that a broken or missing parser
-    # module does not break ``import gcode`` for code that only needs the contracts
+    # the parser side (lark and its grammar) loads on first use: code that only needs the
+    # contracts (motion, errors, settings) does not pay for it
     if name == "Source":
         from gcode.source import Source
         return Source

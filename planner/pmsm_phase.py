@@ -36,8 +36,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.pmsm_model import (PMSMParams, state_derivative, param_vector, current_polygon, holding_current_a,
-                                njit, voltage_hexagon)
+from planner.compiled import njit_cached
+from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
+                                state_derivative, voltage_hexagon)
 
 CURRENT_MARGIN_REL = 5e-4     # the controller keeps the predicted current this far inside the
                               # polygon (the frozen-ω prediction is off by ~1e-5 of I_max)
@@ -53,7 +54,7 @@ LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this fa
 # Small geometry in numba
 
 
-@njit(cache=True)
+@njit_cached()
 def _feasible(G, g, u, tol):
     for r in range(G.shape[0]):
         if G[r, 0] * u[0] + G[r, 1] * u[1] > g[r] + tol:
@@ -61,7 +62,7 @@ def _feasible(G, g, u, tol):
     return True
 
 
-@njit(cache=True)
+@njit_cached()
 def _vertex(G, g, r, s, tol):
     """Where rows r and s of G x <= g meet, and whether that point is feasible."""
     det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
@@ -72,7 +73,7 @@ def _vertex(G, g, r, s, tol):
     return x[0], x[1], _feasible(G, g, x, tol)
 
 
-@njit(cache=True)
+@njit_cached()
 def _project(G, g, p0, p1):
     """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
     tol = 1e-9 * (1.0 + np.max(np.abs(g)))
@@ -100,7 +101,7 @@ def _project(G, g, p0, p1):
     return b0, b1, best < np.inf
 
 
-@njit(cache=True)
+@njit_cached()
 def _lp_max(G, g, c0, c1):
     """max c·x over {G x <= g} (2-D, bounded) by its vertices: (x0, x1, ok)."""
     tol = 1e-9 * (1.0 + np.max(np.abs(g)))
@@ -121,7 +122,7 @@ def _lp_max(G, g, c0, c1):
 # The boundary table
 
 
-@njit(cache=True)
+@njit_cached()
 def _boundary(Ai, bi, Av, bv, pv, w_grid, braking):
     """Per speed: the current (i_d, i_q) of the largest (braking: most negative) i_q within the
     polygon whose steady voltage lies in the hexagon; ties go to the i_d nearest 0. (Braking
@@ -192,7 +193,7 @@ def axis_data(p: PMSMParams, direction: float) -> _Axis:
 # The per-step controller and integrator
 
 
-@njit(cache=True)
+@njit_cached()
 def _rk4(x, vd, vq, pv, Ts, S):
     h = Ts / S
     for _ in range(S):
@@ -204,7 +205,7 @@ def _rk4(x, vd, vq, pv, Ts, S):
     return x
 
 
-@njit(cache=True)
+@njit_cached()
 def _interp(w_grid, tab, w):
     dw = w_grid[1] - w_grid[0]
     f = max(w, 0.0) / dw
@@ -216,7 +217,7 @@ def _interp(w_grid, tab, w):
             tab[k, 1] + a * (tab[k + 1, 1] - tab[k, 1]))
 
 
-@njit(cache=True)
+@njit_cached()
 def _rows(x, pv, Ai, bi, Av, bv, Ts):
     """The held voltages u allowed at state x as rows G u <= g (hexagon; next current, by the
     frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β."""
@@ -243,7 +244,7 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
     return G, g, alpha, beta
 
 
-@njit(cache=True)
+@njit_cached()
 def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
     """The held voltage (v_d, v_q) whose next current comes nearest (zr0, zr1); ok False when
     no input keeps the polygon."""
@@ -252,7 +253,7 @@ def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
     return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
 
 
-@njit(cache=True)
+@njit_cached()
 def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
     """The held voltage that moves i_q hardest in the direction ``q_sign``, but not beyond the
     boundary current ``q_ref`` (beyond it the voltage cannot hold the current: at speed the
@@ -274,7 +275,7 @@ def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
     return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
 
 
-@njit(cache=True)
+@njit_cached()
 def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s):
     """n steps of the hardest acceleration from x0: states (n+1, 4), inputs (n, 2), ok. The
     reference is the boundary at the speed ``lead_s`` seconds ahead (the current needs voltage to move
@@ -294,7 +295,7 @@ def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s):
     return X, U, True
 
 
-@njit(cache=True)
+@njit_cached()
 def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
     """ω when the current, driven to (0, i_hold) as fast as the voltage allows from x, gets
     there (within ``tol`` A); and the steps it took. -inf if ω went negative first."""
@@ -308,7 +309,7 @@ def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
     return x[2], max_steps
 
 
-@njit(cache=True)
+@njit_cached()
 def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
     """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
     (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""

@@ -64,13 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"energy.cli.{name}")
-        except ModuleNotFoundError as exc:  # a command not built yet
-            if exc.name != f"energy.cli.{name}":
-                raise
-            continue
-        module.add_parser(sub)
+        importlib.import_module(f"energy.cli.{name}").add_parser(sub)
     return parser
 
 

@@ -101,11 +101,7 @@ def open_logger(path: "Path | None", rate_hz: "float | None", source: Path):
     """The MCAP logger when ``--log`` is given (``/segments`` carry ``source``'s line texts)."""
     if path is None:
         return None
-    try:
-        from energy.mcap_log import McapLogger
-    except ImportError as exc:
-        raise UsageError(f"--log: the MCAP log is not available in this build ({exc})") from None
-    from energy.mcap_log import DEFAULT_RAPID_RATE_HZ
+    from energy.mcap_log import DEFAULT_RAPID_RATE_HZ, McapLogger
     from gcode.source import Source
     rapid = None if rate_hz is None else max(rate_hz, DEFAULT_RAPID_RATE_HZ)
     return McapLogger(str(path), rate_hz=rate_hz, rapid_rate_hz=rapid,

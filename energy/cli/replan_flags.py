@@ -31,10 +31,7 @@ def replan_options(args):
         raise UsageError(f"--fast-feed {args.fast_feed:g}: must be a positive feed in mm/min")
     if not any(v not in (None, False) for v in values.values()):
         return None   # the planner's defaults
-    try:
-        # the submodule path, not the package's lazy attribute: ``planner.replan`` names both
-        # a module and a function, and the module wins once imported
-        from planner.replan import ReplanOptions
-    except ImportError as exc:
-        raise UsageError(f"replanning options are not available in this build ({exc})") from None
+    # the submodule path, not the package's lazy attribute: ``planner.replan`` names both a module
+    # and a function, and the module wins once imported
+    from planner.replan import ReplanOptions
     return ReplanOptions(**values)
