@@ -1,4 +1,4 @@
-"""Compiled sampling of planned path pieces (numba ``@njit(cache=True)``, as ``energy/kernels.py``).
+"""Compiled sampling of planned path pieces (numba, cached on disk where it can be: ``planner.compiled``).
 
 :func:`sample_pieces` evaluates the trapezoidal speed profile of each planned line or blend arc of
 :mod:`planner.controller` at the sample times, and the pose, velocity and acceleration there, with
@@ -12,12 +12,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from planner.compiled import njit_cached
 
 LINE, BLEND, ARC = 0, 1, 2
 
 
-@njit(cache=True)
+@njit_cached()
 def sample_pieces(t, k, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0, u, e1, e2, radius,
                   pos, vel, acc, s_out, v_out, at_out):  # pragma: no cover - compiled
     """Fill ``pos``/``vel``/``acc`` (6 × n) at times ``t`` (s) on piece ``k[i]`` of each sample, and

@@ -16,9 +16,11 @@ SCRIPT = """
 from numba.core import caching
 caching.CacheImpl._locator_classes = []          # numba finds no writable cache folder
 from energy import kernels
-from planner import dc_model, dc_riccati, pmsm_model
+from energy.stock import zmap
+from planner import controller_kernels, dc_model, dc_riccati, pmsm_model, pmsm_phase
 for f in (kernels.dc_kernel_batch, kernels.pmsm_kernel_batch, dc_model._simulate,
-          pmsm_model._simulate, dc_riccati._sweeps):
+          pmsm_model._simulate, dc_riccati._sweeps, controller_kernels.sample_pieces,
+          zmap.sweep_moves, pmsm_model.state_derivative):
     assert type(f._cache).__name__ == "NullCache", f
 print(kernels._clip(5.0, 0.0, 1.0), kernels._clip(-5.0, 0.0, 1.0))
 """

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from planner.compiled import njit_cached
 
 from energy.stock.errors import StockError
 
@@ -32,7 +32,7 @@ from energy.stock.errors import StockError
 EPS_MM = 1e-9
 
 
-@njit(cache=True, inline="always")
+@njit_cached(inline="always")
 def _profile(d, R, rc):
     """Height of the tool's surface above its tip at radial distance ``d`` (mm), ``d <= R``."""
     if rc <= 0.0:
@@ -45,7 +45,7 @@ def _profile(d, R, rc):
     return rc - math.sqrt(s if s > 0.0 else 0.0)
 
 
-@njit(cache=True)
+@njit_cached()
 def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
     ny, nx = h.shape
     reach = R
@@ -124,7 +124,7 @@ def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
                 h[i, j] = new
 
 
-@njit(cache=True)
+@njit_cached()
 def sweep(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, out):
     """Cut the straight tool-tip move A -> B into height field ``h`` (in place).
 
@@ -147,7 +147,7 @@ def sweep(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, out):
     return n
 
 
-@njit(cache=True)
+@njit_cached()
 def box_clearance(h, x0, y0, res, z_floor, xmin, xmax, ymin, ymax, z_bottom, reach):
     """Smallest ``z_bottom - h`` over the material cells within ``reach`` of the XY box (mm):
     how far a tool whose lowest point stays at or above ``z_bottom`` anywhere in the box clears the
@@ -227,7 +227,7 @@ class HeightField:
         return float(np.sum(self.h - self.box[2])) * self.res_mm * self.res_mm
 
 
-@njit(cache=True)
+@njit_cached()
 def sweep_polyline(h, x0, y0, res, z_floor, pts, R, rc, out):
     """:func:`sweep` along consecutive points ``pts`` (n × 3, mm). Returns pieces swept."""
     n = 0
@@ -237,7 +237,7 @@ def sweep_polyline(h, x0, y0, res, z_floor, pts, R, rc, out):
     return n
 
 
-@njit(cache=True)
+@njit_cached()
 def sweep_moves(h, x0, y0, res, z_floor, pts, first, radius, corner, margin, box_check, out):
     """Cut many moves in program order: move ``k`` runs along ``pts[first[k]:first[k + 1]]`` with
     a tool of ``radius[k]``, ``corner[k]``. ``out[k]`` receives ``[removed_mm3, clearance_mm,
