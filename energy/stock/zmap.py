@@ -45,6 +45,14 @@ def _profile(d, R, rc):
     return rc - math.sqrt(s if s > 0.0 else 0.0)
 
 
+@njit_cached(inline="always")
+def _cells(lo, hi, origin, res, n):
+    """First and last index of the cells whose centres lie in ``[lo, hi]`` (clipped to the grid)."""
+    first = int(math.floor((lo - origin) / res - 0.5)) + 1
+    last = int(math.floor((hi - origin) / res - 0.5))
+    return (first if first > 0 else 0), (last if last < n - 1 else n - 1)
+
+
 @njit_cached()
 def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
     ny, nx = h.shape
@@ -56,12 +64,7 @@ def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
     zlow = az if az < bz else bz
     ylo = (ay if ay < by else by) - reach
     yhi = (ay if ay > by else by) + reach
-    i0 = int(math.floor((ylo - y0) / res - 0.5)) + 1
-    i1 = int(math.floor((yhi - y0) / res - 0.5))
-    if i0 < 0:
-        i0 = 0
-    if i1 > ny - 1:
-        i1 = ny - 1
+    i0, i1 = _cells(ylo, yhi, y0, res, ny)
     cell_area = res * res
     for i in range(i0, i1 + 1):
         yc = y0 + (i + 0.5) * res
@@ -85,12 +88,7 @@ def _piece(h, x0, y0, res, z_floor, ax, ay, az, bx, by, bz, R, rc, plunge, out):
             xb = bx
         xlo = (xa if xa < xb else xb) - reach
         xhi = (xa if xa > xb else xb) + reach
-        j0 = int(math.floor((xlo - x0) / res - 0.5)) + 1
-        j1 = int(math.floor((xhi - x0) / res - 0.5))
-        if j0 < 0:
-            j0 = 0
-        if j1 > nx - 1:
-            j1 = nx - 1
+        j0, j1 = _cells(xlo, xhi, x0, res, nx)
         for j in range(j0, j1 + 1):
             xc = x0 + (j + 0.5) * res
             if L2 > 0.0:
@@ -154,10 +152,8 @@ def box_clearance(h, x0, y0, res, z_floor, xmin, xmax, ymin, ymax, z_bottom, rea
     stock (``+inf`` when no material is there)."""
     ny, nx = h.shape
     best = np.inf
-    i0 = max(0, int(math.floor((ymin - reach - y0) / res - 0.5)) + 1)
-    i1 = min(ny - 1, int(math.floor((ymax + reach - y0) / res - 0.5)))
-    j0 = max(0, int(math.floor((xmin - reach - x0) / res - 0.5)) + 1)
-    j1 = min(nx - 1, int(math.floor((xmax + reach - x0) / res - 0.5)))
+    i0, i1 = _cells(ymin - reach, ymax + reach, y0, res, ny)
+    j0, j1 = _cells(xmin - reach, xmax + reach, x0, res, nx)
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             v = h[i, j]
