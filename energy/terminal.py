@@ -129,7 +129,10 @@ def reason_lines(summary: dict, limit: int) -> "list[str]":
     shown = groups if len(groups) <= limit else groups[:max(limit - 1, 0)]
     lines = []
     for g in shown:
-        lines.extend(textwrap.wrap(str(g["text"]), 79, initial_indent=f"    {g['count']:>6} x ",
+        n = g["count"]
+        # the count leads the line here, so the group text need not repeat it
+        text = str(g["text"]).replace(f", {n} rapid{'s' if n != 1 else ''}", "", 1)
+        lines.extend(textwrap.wrap(text, 79, initial_indent=f"    {n:>6} x ",
                                    subsequent_indent=" " * 13, break_on_hyphens=False))
     rest = groups[len(shown):]
     if rest:

@@ -85,7 +85,10 @@ def test_summary_table(program, fake, capsys):
     assert f"Rapids: {s['rapids']}, replanned: {s['replanned_rapids']}" in out
     flat = " ".join(out.split())
     for group in s["not_replanned_groups"]:
-        assert f"{group['count']} x {group['text']}" in flat
+        n = group["count"]
+        # the line leads with the count; the group text's own ", N rapids" is not repeated
+        text = group["text"].replace(f", {n} rapid{'s' if n != 1 else ''}", "", 1)
+        assert f"{n} x {text}" in flat and f"{n} x {group['text']}" not in flat
 
 
 def test_csv_is_the_segment_table(program, fake, tmp_path, capsys):
