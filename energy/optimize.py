@@ -16,10 +16,10 @@ Two output modes (``gcode.emit`` does the text work; this module decides what to
   Corners: the chord error takes half the tolerance; where a LinuxCNC program sets its own path
   mode, ``G64 P<half the tolerance>`` before the moves lets the controller blend their corners and
   the program's ``G61``/``G64 ...`` comes back after them. A controller in exact-stop mode stops at
-  every G01 corner, and so does offcut's own simulator (it models exact stop at each block, no
-  look-ahead): ``offcut diff`` of a program and its rewrite therefore shows *more* time and axis
-  energy for the rewritten rapids than the plan promises. The rewrite pays off only on a controller
-  that blends; ``annotate`` is the safe default.
+  every G01 corner, and so does offcut's simulation of a machine whose ``[controller]`` is
+  ``exact-stop`` (``thesis-dc``): there ``offcut diff`` of a program and its rewrite shows *more*
+  time and axis energy for the rewritten rapids than the plan promises, and the rewrite's own audit
+  says so. The rewrite pays off only on a controller that blends; ``annotate`` is the safe default.
 
   A rapid is only rewritten when that is certain to be safe; otherwise it stays as it is, and the
   annotation says why: the line must be a plain ``G0 X.. Y..`` (N word and comments allowed: other
