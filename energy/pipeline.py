@@ -6,6 +6,10 @@ and plant) from one segment to the next: ``"original"`` follows the conventional
 the machine moves the program today), ``"replanned"`` the OT/OE plans where a rapid was replanned
 and the conventional trajectories elsewhere. The same controller with the same gains moves both.
 
+A plan is kept only when its simulated total energy (axis + stand-by + spindle over its duration)
+is lower than the G00's (:func:`plan_loss_j`); otherwise the rapid keeps its G00 with the reason
+code ``no_saving``, in every output (the audit's figures, the annotations, ``optimize``).
+
 Streaming: segments are simulated in small batches (one kernel call per axis and version for up to
 ``BATCH_SAMPLES`` samples) and their arrays dropped once accounted, except for the ``keep_top``
 replanned rapids with the largest axis-energy saving, which are kept (copied) with both simulated
@@ -18,10 +22,15 @@ progress bar.
 ``axis_energy_noregen_j``, ``standby_energy_j``, ``spindle_energy_j``, ``spindle_time_s``,
 ``total_energy_j``, ``total_kwh`` — each ``{"original": .., "replanned": ..}`` —, ``savings_pct``
 (of the total energy), ``axis_savings_pct``, ``time_savings_pct``, ``rapids``, ``replanned_rapids``,
-``not_replanned`` ({reason: count}), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
+``not_replanned`` ({reason code: count}), ``not_replanned_groups`` (per code: count, readable text
+with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
-``machine``, ``file``, ``dialect``, ``segments``, ``samples_simulated``.
+``machine``, ``file``, ``dialect``, ``segments`` (every canonical segment, events included),
+``moves`` (rapids, feeds and arcs), ``segment_counts`` (both and per kind:
+``energy.segment_counts.segment_counts``), ``samples_simulated``, ``not_simulated`` (the
+constructs not simulated, per code: ``code``, ``what``, ``lines``), ``not_simulated_lines_pct``
+(their share of the program's lines), ``warnings`` (readable lines about all that).
 """
 
 from __future__ import annotations
@@ -29,15 +38,22 @@ from __future__ import annotations
 import heapq
 import itertools
 import os
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable
 
 import pandas as pd
 
-from energy.accounts import VERSIONS, AccountsBuilder, axis_account, reason_group, summarize
+from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, axis_account,
+                             segment_table, segment_total_energy_j, summarize)
+from energy.not_simulated import NotSimulatedTally, warning_text
+from energy.segment_counts import segment_counts
 from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
                              simulate_axis_batch, standing_trajectory)
+from gcode.errors import GCodeError
+from planner.errors import MachineError
+from planner.inverse_dynamics import standing_still
 from planner.machine import Axis, Machine
 from planner.plan import PlannedSegment
 
@@ -87,6 +103,7 @@ class AuditResult:
     summary: dict
     top_rapids: "list[tuple[PlannedSegment, dict[str, dict[str, SimulatedAxis]]]]" = \
         field(default_factory=list)
+    segment_table: "pd.DataFrame | None" = None     # energy.accounts.segment_table of accounts
     stock: "object | None" = None       # energy.stock.StockResult when a stock was given
 
 
@@ -141,15 +158,22 @@ def _motion_of(path_or_source, dialect: str):
 
 class _DialectTap:
     """Passes the motion through, noting the interpreter's dialect choice (an ``Event`` with code
-    ``"dialect"`` and detail ``"<name> (<why>)"``)."""
+    ``"dialect"`` and detail ``"<name> (<why>)"``) and the constructs it did not simulate
+    (:mod:`energy.not_simulated`)."""
 
     def __init__(self, motion: Iterable, dialect: str):
         self._motion = motion
         self.dialect = dialect
         self.reason = ""
+        self.not_simulated = NotSimulatedTally()
+        self.last_line = 0
+        self.last = None          # the segment handed on last (the one being planned)
 
     def __iter__(self):
         for seg in self._motion:
+            self.not_simulated.observe(seg)
+            self.last_line = max(self.last_line, getattr(seg, "line", 0))
+            self.last = seg
             if seg.kind == "event" and seg.code.lower() == "dialect":
                 name, _, why = seg.detail.partition(" (")
                 self.dialect, self.reason = name.strip(), why.rstrip(")")
@@ -184,30 +208,44 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
         total_lines = _count_lines(Path(path_or_source))
 
     run = _Run(machine, plant, sim_opts, on_segment, keep_top, progress, total_lines)
-    for ps in _replan(machine, tap, replan_options):
-        run.add(ps)
+    try:
+        for ps in _replan(machine, tap, replan_options):
+            run.add(ps)
+    except MachineError as exc:
+        if tap.last is None or exc.field:      # a bad machine file, not a program line
+            raise
+        raise located_error(exc, machine, label, tap.last, path_or_source) from None
     run.flush()
 
     accounts = run.builder.frame(release=True)
+    segments = segment_table(accounts)
     summary = summarize(accounts, machine, file=label, rapids=run.rapids,
-                        replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned)
+                        replanned_rapids=run.replanned_rapids, not_replanned=run.not_replanned,
+                        segments=segments)
     summary["dialect"] = tap.dialect
+    lines = total_lines or (_count_lines(Path(path_or_source))
+                            if isinstance(path_or_source, (str, os.PathLike)) else tap.last_line)
+    summary["not_simulated"], summary["not_simulated_lines_pct"] = tap.not_simulated.summary(lines)
+    summary["warnings"] = [w for w in (warning_text(summary["not_simulated"],
+                                                    summary["not_simulated_lines_pct"]),) if w]
     summary["dialect_reason"] = tap.reason
-    summary["segments"] = len(run.records)
+    counts = segment_counts(rec.kind for rec in run.records)
+    summary["segments"] = counts["segments"]
+    summary["moves"] = counts["moves"]
+    summary["segment_counts"] = counts
     summary["samples_simulated"] = run.samples
     if progress is not None:
         done = max(total_lines, run.last_line)
         progress(done, done)
     if stock_result is not None:
-        from energy.accounts import segment_table
         from energy.stock.audit import add_cutting_energy, stock_summary
-        block = stock_summary(stock_result, segment_table(accounts), machine, stock.material)
+        block = stock_summary(stock_result, segments, machine, stock.material)
         add_cutting_energy(summary, block)
         summary["stock"] = block
     top_rapids = [item[2] for item in sorted(run.top, key=lambda it: (-it[0], it[1]))]
     return AuditResult(path=label, machine=machine, dialect=tap.dialect, segments=run.records,
                        accounts=accounts, summary=summary, top_rapids=top_rapids,
-                       stock=stock_result)
+                       segment_table=segments, stock=stock_result)
 
 
 #: A batch of segments is simulated in one kernel call per axis and version once it holds this
@@ -236,7 +274,7 @@ class _Run:
         self.t_now = {v: 0.0 for v in VERSIONS}
         self.spindle_on = False
         self.rapids = self.replanned_rapids = 0
-        self.not_replanned: dict[str, int] = {}
+        self.not_replanned = ReasonGroups()
         self.samples = 0
         self.last_line = 0
         self._batch: list[PlannedSegment] = []
@@ -268,13 +306,15 @@ class _Run:
                 continue
             simulated.append(True)
             n_samples = max((tr.samples for tr in trajs.values()), default=0)
-            if n_samples == 0:
+            still = n_samples == 0          # a duration without motion: a stand-still
+            if still:
                 n_samples = int(round(duration / dt)) + 1
             for name, axis in machine.axes.items():
                 ref = trajs.get(name)
                 if ref is None:
                     pos = last.get(name, _start_mm(ps.segment, name))
-                    ref = standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis))
+                    ref = (standing_still(axis, dt, pos, n_samples - 1) if still else
+                           standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
                 if ref.samples:
                     last[name] = float(ref.position_mm[-1])
                 refs[name].append(ref)
@@ -294,9 +334,35 @@ class _Run:
         batch, self._batch, self._batch_samples = self._batch, [], 0
         if not batch:
             return
+        before = {name: st for name, st in self.states["replanned"].items()}
+        last_before = dict(self.last_mm["replanned"])
         sims = {v: self._simulate(batch, v) for v in VERSIONS}
+        # a plan that does not save total energy is refused and the batch's replanned version
+        # simulated again from the same state (each round only refuses: it ends)
+        while self._refuse_losers(batch, sims):
+            self.states["replanned"] = dict(before)
+            self.last_mm["replanned"] = dict(last_before)
+            sims["replanned"] = self._simulate(batch, "replanned")
         for k, ps in enumerate(batch):
             self._account(ps, {v: sims[v][k] for v in VERSIONS})
+
+    def _refuse_losers(self, batch: "list[PlannedSegment]", sims: dict) -> bool:
+        """Refuse (``no_saving``) every plan of the batch whose simulated total energy is not lower
+        than its G00's (:func:`plan_loss_j`); True if any was refused."""
+        spindle_on, refused = self.spindle_on, False
+        for k, ps in enumerate(batch):
+            if ps.segment.kind == "spindle":
+                spindle_on = ps.segment.direction != "off"
+            if ps.plan is None or sims["original"][k] is None or sims["replanned"][k] is None:
+                continue
+            loss_j = plan_loss_j(self.machine, spindle_on,
+                                 {v: self._version(ps, v)[1] for v in VERSIONS},
+                                 {v: sum(a.input_energy_j for a in sims[v][k].values())
+                                  for v in VERSIONS})
+            if loss_j is not None:
+                refuse_no_saving(ps, loss_j)
+                refused = True
+        return refused
 
     def _account(self, ps: PlannedSegment, sims: "dict[str, dict[str, SimulatedAxis] | None]"
                  ) -> None:
@@ -309,11 +375,11 @@ class _Run:
             if ps.plan is not None:
                 self.replanned_rapids += 1
             else:
-                reason = reason_group(ps.reason or "not replanned")
-                self.not_replanned[reason] = self.not_replanned.get(reason, 0) + 1
+                self.not_replanned.add(ps.reason_code, *ps.reason_values)
         durations = {v: self._version(ps, v)[1] for v in VERSIONS}
         energies = {v: 0.0 for v in VERSIONS}
-        reason = ps.reason if is_rapid and ps.plan is None else ""
+        kept = is_rapid and ps.plan is None
+        reason, code = (ps.reason, ps.reason_code) if kept else ("", "")
         for version in VERSIONS:
             axis_sims = sims[version]
             if axis_sims is None:
@@ -326,14 +392,14 @@ class _Run:
                                  kind=seg.kind, tool=ps.tool, rapid_class=ps.rapid_class,
                                  replanned=ps.plan is not None, reason=reason,
                                  spindle_on=self.spindle_on, t0_s=self.t_now[version],
-                                 values=values)
+                                 values=values, reason_code=code)
             if self.on_segment is not None:
                 self.on_segment(version, ps, self.t_now[version], axis_sims)
             self.t_now[version] += durations[version]
         self.records.append(SegmentRecord(
             index=ps.index, line=seg.line, kind=seg.kind, tool=ps.tool,
             rapid_class=ps.rapid_class, eligible=ps.eligible, reason=ps.reason,
-            roles=dict(ps.plan.roles) if ps.plan is not None else {},
+            roles=dict(ps.plan.roles) if ps.plan is not None else _NO_ROLES,
             duration_original_s=durations["original"], duration_replanned_s=durations["replanned"],
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
             replanned=ps.plan is not None))
@@ -350,6 +416,66 @@ class _Run:
         if self.progress is not None and seg.line != self.last_line:
             self.last_line = seg.line
             self.progress(seg.line, max(self.total_lines, seg.line))
+
+
+class ProgramMachineError(GCodeError, MachineError):
+    """A machine error that a program line caused, located like a G-code error (it is both: the
+    CLI prints it as a ``file:line:col`` error, ``offcut diff`` still knows it as a machine's)."""
+
+
+def located_error(exc: MachineError, machine: Machine, label: str, seg, source) -> Exception:
+    """A machine error that a program line caused (an axis the machine does not have, a feed it
+    cannot move) at the program's ``file:line:col`` (the column of the axis word, else the
+    block's start), with what the user can do about it."""
+    text = None
+    if isinstance(source, (str, os.PathLike)) or hasattr(source, "lines"):
+        from gcode.source import Source
+        try:
+            src = source if hasattr(source, "lines") else Source.from_path(source)
+            text = src.line_text(seg.line)
+        except (OSError, IndexError, KeyError, ValueError):
+            text = None
+    col = len(text) - len(text.lstrip()) + 1 if text else 0
+    if text and exc.axis:
+        found = re.search(rf"(?<![A-Za-z#<_]){exc.axis}\s*[-+.\d#\[]", text, re.I)
+        col = found.start() + 1 if found else col
+    where = machine.source or machine.name
+    if not exc.axis:
+        message = re.sub(r"^line \d+: ", "", exc.message)
+        return ProgramMachineError(f"{message} (machine {where})", file=label, line=seg.line, col=col,
+                          source_line=text)
+    return ProgramMachineError(
+        f"{seg.kind} moves axis {exc.axis.upper()}, which machine {where} does not have "
+        f"(axes: {', '.join(a.upper() for a in machine.axes)})", file=label, line=seg.line,
+        col=col, source_line=text,
+        hint=f"pick a machine with an {exc.axis.upper()} axis with --machine (`offcut machines` "
+             f"lists the presets), or add an [axes.{exc.axis}] table to the machine file")
+
+
+def plan_loss_j(machine: Machine, spindle_on: bool, duration_s: "dict[str, float]",
+                axis_energy_j: "dict[str, float]") -> "float | None":
+    """The one decision whether a rapid's plan is kept: ``None`` when its simulated total energy
+    (axis input + stand-by + spindle over its duration, :func:`energy.accounts.segment_total_energy_j`)
+    is lower than the G00's, else the energy it would cost more (J, >= 0). A slower plan is kept
+    only when it is cheaper in total. ``duration_s`` / ``axis_energy_j``: per version."""
+    total = {v: segment_total_energy_j(machine, duration_s[v], axis_energy_j[v], spindle_on)
+             for v in VERSIONS}
+    if total["replanned"] < total["original"]:
+        return None
+    return total["replanned"] - total["original"]
+
+
+def refuse_no_saving(ps: PlannedSegment, loss_j: float) -> None:
+    """Keep ``ps``'s G00: its plan costs ``loss_j`` more total energy than the G00."""
+    from planner.errors import PlanRejected, Reason
+    from planner.replan import refuse
+    dt_ms = (ps.plan.duration_s - ps.duration_s) * 1e3
+    refuse(ps, PlanRejected(f"the plan saves no energy: {loss_j:.4g} J more than the G00 in total "
+                            f"(axis, stand-by and spindle; {dt_ms:+.1f} ms)", Reason.NO_SAVING,
+                            value=loss_j))
+
+
+_NO_ROLES: "dict[str, str]" = {}     # shared by the records of segments that were not replanned
 
 
 def _start_mm(seg, axis_name: str) -> float:

@@ -458,7 +458,7 @@ class ControlFlow:
         else:
             start = self.reader.program_line(number)
             if start is None:
-                raise self._err(f"M98: program O{number} not found in this file")
+                raise self._err(f"M98: program O{number} not found in this file", word="M98")
             start += 1
         frame = Frame(self.reader, self.next_line, self.line, {}, {}, None,
                       repeats_left=repeats - 1, start_line=start, kind=f"m{code}")
@@ -471,7 +471,7 @@ class ControlFlow:
             raise self._err("G65 needs a P word (macro program number)")
         start = self.reader.program_line(int(p))
         if start is None:
-            raise self._err(f"G65: program O{int(p)} not found in this file")
+            raise self._err(f"G65: program O{int(p)} not found in this file", word="G65")
         repeats = int(vals.get("L", 1))
         saved = {n: self.params[n] for n in range(1, 34) if n in self.params}
         self._push(Frame(self.reader, self.next_line, self.line, saved, {}, None,

@@ -174,10 +174,17 @@ class MachineState:
         if not self.collect:
             raise exc
 
-    def _err(self, message: str, col: int = 0, hint: "str | None" = None) -> GCodeError:
+    def _err(self, message: str, col: int = 0, hint: "str | None" = None,
+             word: str = "") -> GCodeError:
+        """The error at this line; ``word`` (e.g. ``"M98"``) puts the column on that word, and
+        without a column it points at the block's first character."""
         blk = self.block
+        text = blk.text if blk is not None else self.text
+        if not col and text:
+            at = text.upper().find(word.upper()) if word else -1
+            col = at + 1 if at >= 0 else len(text) - len(text.lstrip()) + 1
         return GCodeError(message, file=self.reader.source.name, line=self.line, col=col,
-                          source_line=blk.text if blk is not None else self.text, hint=hint)
+                          source_line=text, hint=hint)
 
 
     # ------------------------------------------------------------------------------ helpers

@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 from typing import Mapping, Protocol, runtime_checkable
 
-from planner.errors import PlanRejected
+from planner.errors import PlanRejected, Reason
 from planner.machine import Axis
 from planner.plan import AxisSolution
 
@@ -51,5 +51,5 @@ def solver_for(axis: Axis, solvers: "Mapping[str, MotorSolver] | None" = None) -
         return solvers[kind]
     name = SOLVER_MODULES.get(kind)
     if name is None:
-        raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}")
+        raise PlanRejected(f"axis {axis.name}: no solver for motor kind {kind!r}", Reason.SOLVE_FAILED)
     return importlib.import_module(name)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from pathlib import Path
 
@@ -23,6 +24,15 @@ COMMANDS = ("audit", "optimize", "diff", "motion", "machines")
 
 class UsageError(Exception):
     """A command-line mistake found after argparse (a refused output path, conflicting options)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (schedulers, CI, ``timeout``), raised where the program is, so every output's
+    clean-up runs as for Ctrl-C: temporaries removed, nothing half-written left."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
 
 
 #: ``--dialect`` choices of every command: ``auto`` (guessed from the program) and the names
@@ -71,6 +81,17 @@ def main(argv: "list[str] | None" = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:              # not the main thread (an embedding program): its own handling
+        return _run(args)
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args) -> int:
+    try:
         return int(args.func(args) or 0)
     except (GCodeError, MachineError, UsageError, StockError) as exc:
         if args.debug:
@@ -78,14 +99,31 @@ def main(argv: "list[str] | None" = None) -> int:
         print(f"offcut: {exc}" if isinstance(exc, (UsageError, StockError)) else str(exc),
               file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (``offcut motion FILE | head``): end quietly, as a pipe should
+        _silence_stdout()
+        return 141
     except OSError as exc:
         if args.debug:
             raise
         print(f"offcut: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("offcut: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("offcut: interrupted", file=sys.stderr)
         return 130
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -1,0 +1,43 @@
+"""``planner.compiled.njit_cached``: numba's on-disk cache where one can be written; without any
+writable cache folder (a read-only install, no home) every compiled module still imports and its
+functions run, compiled in the process. numba's cache locators are emptied in a subprocess to make
+"nowhere to write" (numba itself refuses ``cache=True`` then)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SCRIPT = """
+from numba.core import caching
+caching.CacheImpl._locator_classes = []          # numba finds no writable cache folder
+from energy import kernels
+from planner import dc_model, dc_riccati, pmsm_model
+for f in (kernels.dc_kernel_batch, kernels.pmsm_kernel_batch, dc_model._simulate,
+          pmsm_model._simulate, dc_riccati._sweeps):
+    assert type(f._cache).__name__ == "NullCache", f
+print(kernels._clip(5.0, 0.0, 1.0), kernels._clip(-5.0, 0.0, 1.0))
+"""
+
+
+def test_compiled_modules_work_without_a_writable_cache(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1.0", "0.0"]
+    assert not (tmp_path / "cache").exists()                # nothing written
+
+
+def test_cache_is_used_where_writable(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    script = ("from energy import kernels; "
+              "print(type(kernels.dc_kernel_batch._cache).__name__)")
+    out = subprocess.run([sys.executable, "-c", script], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "FunctionCache"
