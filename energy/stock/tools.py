@@ -19,7 +19,7 @@ Comment styles read (the ones the real-program corpus shows):
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Iterable
 
@@ -197,7 +197,7 @@ class ToolResolver:
         while self.unnumbered and self.unnumbered[0].line <= line:
             c = self.unnumbered.pop(0)
             if number is not None and number not in self.numbered and number not in self.table:
-                self._assigned[number] = replace(c.tool, source=c.tool.source)
+                self._assigned[number] = c.tool
 
     def tool(self, number: "int | None", line: int) -> CuttingTool:
         if number is not None and number in self.table:
@@ -211,13 +211,13 @@ class ToolResolver:
             return self._assigned[number]
         if number is None:
             # No tool change yet: a description written before the first move is the tool.
-            lead = [c for c in self.unnumbered if c.line <= line] or list(self.numbered.values())[:1]
-            if lead:
-                t = lead[-1].tool if isinstance(lead[-1], ToolComment) else lead[-1]
-                return t
-        key = number
-        if key not in self._warned:
-            self._warned.add(key)
+            before = [c.tool for c in self.unnumbered if c.line <= line]
+            if before:
+                return before[-1]
+            if self.numbered:
+                return next(iter(self.numbered.values()))
+        if number not in self._warned:
+            self._warned.add(number)
             name = f"T{number}" if number is not None else "the tool (no T word)"
             self.warnings.append(
                 f"line {line}: no size known for {name}: assumed a {self.default.diameter_mm:g} mm "

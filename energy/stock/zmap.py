@@ -191,21 +191,6 @@ class HeightField:
     def z_floor(self) -> float:
         return self.box[2]
 
-    def sweep(self, a, b, radius_mm: float, corner_mm: float) -> "tuple[float, float, float, int]":
-        """Cut the tool-tip move ``a -> b`` (x, y, z mm): ``(removed_mm3, clearance_mm, lowest_mm,
-        pieces)``; clearance is ``+inf`` when the tool came nowhere near material."""
-        out = np.array([0.0, np.inf, np.inf])
-        n = sweep(self.h, self.box[0], self.box[1], self.res_mm, self.box[2],
-                  float(a[0]), float(a[1]), float(a[2]), float(b[0]), float(b[1]), float(b[2]),
-                  float(radius_mm), float(corner_mm), out)
-        return float(out[0]), float(out[1]), float(out[2]), int(n)
-
-    def sweep_points(self, pts: np.ndarray, out: np.ndarray, radius_mm: float, corner_mm: float) -> int:
-        """Cut along the rows of ``pts`` (n × 3 tool-tip points, mm), accumulating into ``out``
-        (``[removed_mm3, clearance_mm, lowest_mm]``, see :func:`sweep`); returns pieces swept."""
-        return int(sweep_polyline(self.h, self.box[0], self.box[1], self.res_mm, self.box[2], pts,
-                                  float(radius_mm), float(corner_mm), out))
-
     def sweep_moves(self, pts, first, radius, corner, margin, box_check) -> "tuple[np.ndarray, int]":
         """:func:`sweep_moves` on this field: ``(out, pieces)``, ``out`` of shape (moves, 4)."""
         out = np.empty((len(first) - 1, 4))
@@ -213,24 +198,9 @@ class HeightField:
                         radius, corner, margin, box_check, out)
         return out, int(n)
 
-    def box_clearance(self, xmin, xmax, ymin, ymax, z_bottom, reach) -> float:
-        return float(box_clearance(self.h, self.box[0], self.box[1], self.res_mm, self.box[2],
-                                   float(xmin), float(xmax), float(ymin), float(ymax),
-                                   float(z_bottom), float(reach)))
-
     def volume_mm3(self) -> float:
         """Material left (mm³)."""
         return float(np.sum(self.h - self.box[2])) * self.res_mm * self.res_mm
-
-
-@njit_cached()
-def sweep_polyline(h, x0, y0, res, z_floor, pts, R, rc, out):
-    """:func:`sweep` along consecutive points ``pts`` (n × 3, mm). Returns pieces swept."""
-    n = 0
-    for k in range(pts.shape[0] - 1):
-        n += sweep(h, x0, y0, res, z_floor, pts[k, 0], pts[k, 1], pts[k, 2],
-                   pts[k + 1, 0], pts[k + 1, 1], pts[k + 1, 2], R, rc, out)
-    return n
 
 
 @njit_cached()
