@@ -185,11 +185,6 @@ class HeightField:
         self.res_mm = float(res_mm)
         # The grid covers whole cells from (x0, y0); cells are material only inside the box.
         self.h = np.full((ny, nx), z1, dtype=np.float64)
-        self.initial_volume_mm3 = float(self.h.size) * res_mm * res_mm * (z1 - z0)
-
-    @property
-    def z_floor(self) -> float:
-        return self.box[2]
 
     def sweep_moves(self, pts, first, radius, corner, margin, box_check) -> "tuple[np.ndarray, int]":
         """:func:`sweep_moves` on this field: ``(out, pieces)``, ``out`` of shape (moves, 4)."""
@@ -197,10 +192,6 @@ class HeightField:
         n = sweep_moves(self.h, self.box[0], self.box[1], self.res_mm, self.box[2], pts, first,
                         radius, corner, margin, box_check, out)
         return out, int(n)
-
-    def volume_mm3(self) -> float:
-        """Material left (mm³)."""
-        return float(np.sum(self.h - self.box[2])) * self.res_mm * self.res_mm
 
 
 @njit_cached()
