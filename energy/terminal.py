@@ -13,6 +13,8 @@ import textwrap
 import time
 from typing import TextIO
 
+from planner.errors import describe_group
+
 J_PER_KWH = 3.6e6
 
 #: Rows of the summary table: (label, summary key, formatter name).
@@ -131,7 +133,8 @@ def reason_lines(summary: dict, limit: int) -> "list[str]":
     for g in shown:
         n = g["count"]
         # the count leads the line here, so the group text need not repeat it
-        text = str(g["text"]).replace(f", {n} rapid{'s' if n != 1 else ''}", "", 1)
+        text = (describe_group(g["code"], n, g.get("value_range"), g.get("limit_range"),
+                               with_count=False) if "code" in g else str(g["text"]))
         lines.extend(textwrap.wrap(text, 79, initial_indent=f"    {n:>6} x ",
                                    subsequent_indent=" " * 13, break_on_hyphens=False))
     rest = groups[len(shown):]

@@ -117,17 +117,18 @@ def _range(lo: "float | None", hi: "float | None") -> str:
 
 
 def describe_group(code: "Reason | str", count: int, value: "tuple | None" = None,
-                   limit: "tuple | None" = None) -> str:
+                   limit: "tuple | None" = None, *, with_count: bool = True) -> str:
     """One line for ``count`` rapids kept for ``code``: its title, the range of their values
     (``value`` / ``limit``: (min, max) or None), the count and the hint, e.g. "traverse below
     clearance: Z = 2.0-5.0 mm < 10.0 mm clearance, 18 rapids (lower the safe height with
-    --clearance MM)"."""
+    --clearance MM)". ``with_count=False`` leaves the count out (a line that leads with it)."""
     text = _TEXTS[reason_code(code)]
     out = text.title
     v = _range(*value) if value else ""
     if text.values and v:
         out += ": " + text.values.format(v=v, l=_range(*limit) if limit else "?")
-    out += f", {count} rapid{'s' if count != 1 else ''}"
+    if with_count:
+        out += f", {count} rapid{'s' if count != 1 else ''}"
     if text.hint:
         out += f" ({text.hint})"
     return out
