@@ -89,7 +89,7 @@ from planner.controller_kernels import ARC, BLEND, LINE, build_segments, sample_
 from planner.inverse_dynamics import torque_constant_n_m_a
 from planner.errors import MachineError
 from planner.machine import Machine
-from planner.trajectory import AxisTrajectory
+from planner.trajectory import BlockTrajectories, TrajectoryBlock
 
 _EPS = 1e-9
 _REST_MM_S = 1e-4              # slower than this at a segment's end counts as a stop
@@ -683,9 +683,6 @@ BATCH_SEGMENTS = 1024
 EVAL_SEGMENTS = 64
 #: the shortest run of straight moves worth a :func:`plan_lines` call
 MIN_BATCH = 32
-#: how many segment lengths (in samples) keep their ``t_s`` view, shared by the segments of that
-#: length (one array view fewer to make per segment)
-_T_VIEWS = 4096
 
 
 #: segments that end the motion queue (LinuxCNC's task waits for the motion to finish first)
@@ -734,9 +731,9 @@ class _Lookahead:
         self.t = 0.0                            # end time of the last planned primitive (s)
         self.k = 0                              # the last emitted sample (global grid index)
         self.edge: "tuple | None" = None        # (k, (3 × 6) pos, vel, acc) of the last emitted sample
+        self.patched: "np.ndarray | None" = None    # the edge the last _block started from
         self.no_edge = np.zeros((3, len(AXES)))
         self.t_grid = np.zeros(0)
-        self.t_views: "dict[int, np.ndarray]" = {}  # _times(m) of the segment lengths seen
         self.names = [axis.name for axis, _ in self.rows]
         self.pmsm = np.array([axis.motor.kind == "pmsm" for axis, _ in self.rows], dtype=bool)
         self.coef = _axis_constants(self.rows)
@@ -927,9 +924,6 @@ class _Lookahead:
             return p
         entries = [self.segs[n].seg for n in order] + segs[:taken]
         numbers = list(order) + seg_n[:taken].tolist()
-        emitted = [(seg, q[ck.Q_K0], q[ck.Q_K1], bool(q[ck.Q_REST0]), bool(q[ck.Q_REST1]))
-                   if q[ck.Q_MOVING] else (seg,)
-                   for seg, q in zip(entries, qi[:head].tolist())]
         pieces = [piece(j) for j in range(keep, n_prims)]
         self.planned = pieces[:n_planned - keep]
         self.planned_end = ends[keep:].tolist()
@@ -958,7 +952,7 @@ class _Lookahead:
         self.segs = segs_left
         self.order = numbers[head:]
         self.last_owner = last_owner
-        return taken, self._emit_batch(emitted, pf, pi, pv, n_planned)
+        return taken, self._emit_batch(entries[:head], qi[:head], pf, pi, pv, n_planned)
 
     def _piece(self, pf, pi, pv, j: int, p: "_Prim | None") -> _Prim:
         """Piece ``j`` of :func:`plan_lines`'s arrays as a :class:`_Prim` (``p``: the one it was
@@ -988,20 +982,24 @@ class _Lookahead:
             bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]))
         return p
 
-    def _emit_batch(self, emitted: list, pf, pi, pv, n_planned: int) -> Iterator:
-        """The items of what :func:`plan_lines` found final (``emitted``: ``(seg, k0, k1, rest0,
-        rest1)`` of a moving segment, ``(seg,)`` of a motionless one): the samples of every
-        :data:`EVAL_SEGMENTS` of them evaluated at once on the planned pieces (buffers that stay
-        in the cache), the segments' items built as :meth:`_emit` builds them, each stretch as it
-        is taken (its arrays are still in the cache)."""
+    def _emit_batch(self, entries: list, q: np.ndarray, pf, pi, pv, n_planned: int) -> Iterator:
+        """The items of what :func:`plan_lines` found final (``entries``: the segments, ``q`` their
+        rows of its queue): the samples of every :data:`EVAL_SEGMENTS` of them evaluated at once on
+        the planned pieces and built in one :meth:`_block` (buffers that stay in the cache), each
+        stretch as it is taken (its arrays are still in the cache)."""
         Ts = self.Ts
         t0s = pf[:n_planned, ck.F_T0]
         ends = pf[:n_planned, ck.F_END]
-        for c in range(0, len(emitted), EVAL_SEGMENTS):
-            chunk = emitted[c:c + EVAL_SEGMENTS]
-            sampled = [r for r in chunk if len(r) == 5 and r[2] > r[1]]
-            if sampled:
-                kA, kB = sampled[0][1], sampled[-1][2]
+        k0s, k1s = q[:, ck.Q_K0], q[:, ck.Q_K1]
+        sampled = (q[:, ck.Q_MOVING] != 0) & (k1s > k0s)
+        moving = q[:, ck.Q_MOVING].tolist()
+        k0l, k1l = k0s.tolist(), k1s.tolist()
+        rest0l, rest1l = (q[:, ck.Q_REST0] != 0).tolist(), (q[:, ck.Q_REST1] != 0).tolist()
+        for c in range(0, len(entries), EVAL_SEGMENTS):
+            e = min(c + EVAL_SEGMENTS, len(entries))
+            picked = np.flatnonzero(sampled[c:e]) + c
+            if picked.size:
+                kA, kB = k0l[picked[0]], k1l[picked[-1]]
                 lo = int(np.searchsorted(ends, kA * Ts - 1e-12, side="left"))
                 if 0 < lo < n_planned and t0s[lo] > kA * Ts:
                     lo -= 1                     # as _overlapping: at rest after a stop
@@ -1009,18 +1007,27 @@ class _Lookahead:
                 self.buf = (kA, *_evaluate_arrays(pf[lo:hi], pi[lo:hi], pv[lo:hi], kA,
                                                   kB - kA + 1, Ts, self.moving_rows,
                                                   self.absent_rows))
-            run: "list[tuple]" = []
-            for r in chunk:
-                if len(r) == 5:
-                    run.append(r)
+                block, moves_absent = self._block(k0s[picked], k1s[picked])
+            off = 0
+            j = 0
+            for i in range(c, e):
+                seg = entries[i]
+                if not moving[i]:
+                    # a motionless block (a feed word, a comment): no duration, the grid stays
+                    duration, trajs = segment_trajectories(self.m, seg)
+                    yield seg, duration, trajs, True, True
                     continue
-                if run:
-                    yield from self._build(run)
-                    run = []
-                duration, trajs = segment_trajectories(self.m, r[0])    # a motionless block
-                yield r[0], duration, trajs, True, True
-            if run:
-                yield from self._build(run)
+                k0, k1 = k0l[i], k1l[i]
+                if k1 == k0:
+                    yield seg, 0.0, {}, rest0l[i], rest1l[i]
+                    continue
+                if moves_absent[j]:
+                    self._absent_moves(seg, k0, k1, j)
+                m = k1 - k0 + 1
+                trajs = BlockTrajectories(block, off, m)
+                off += m
+                j += 1
+                yield seg, (k1 - k0) * Ts, trajs, rest0l[i], rest1l[i]
 
     def finish(self) -> Iterator:
         self._stop()
@@ -1434,41 +1441,18 @@ class _Lookahead:
         return self.t_grid[:samples]
 
     def _build(self, run: "list[tuple]") -> Iterator:
-        """Yield the items of ``run`` (consecutive segments, samples ``k0..k1`` of the global grid,
-        all within ``self.buf``): the trajectories of all of them in one kernel call
-        (:func:`planner.controller_kernels.build_segments`), each segment's arrays a read-only run
-        of the shared outputs."""
+        """Yield the items of ``run`` (consecutive segments ``(seg, k0, k1, rest0, rest1)``,
+        samples ``k0..k1`` of the global grid, all within ``self.buf``): the trajectories of all of
+        them in one :meth:`_block`."""
         sampled = [r for r in run if r[2] > r[1]]
         if not sampled:
             for seg, _, _, rest0, rest1 in run:
                 yield seg, 0.0, {}, rest0, rest1
             return
         Ts = self.Ts
-        b0, pos, vel, acc = self.buf
-        lo = np.fromiter((r[1] - b0 for r in sampled), dtype=np.int64, count=len(sampled))
-        hi = np.fromiter((r[2] - b0 for r in sampled), dtype=np.int64, count=len(sampled))
-        total = int((hi - lo).sum()) + len(sampled)
-        patch = self.edge is not None and self.edge[0] == sampled[0][1]
-        edge = self.edge[1] if patch else self.no_edge
-        n_axes = len(self.rows)
-        out = np.empty((8, n_axes, total))
-        still = np.zeros((len(sampled), n_axes), dtype=np.bool_)
-        moves_absent = np.zeros(len(sampled), dtype=np.bool_)
-        build_segments(pos, vel, acc, lo, hi, edge, patch, self.coef, Ts, _EPS, self.absent_rows,
-                       *out, still, moves_absent)
-        out.flags.writeable = False
-        theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
-        last = int(hi[-1])
-        self.edge = (sampled[-1][2], np.stack((pos[:, last], vel[:, last], acc[:, last])))
-        zeros = None
-        if self.pmsm.any():
-            zeros = np.zeros(total)
-            zeros.flags.writeable = False
-        # per axis: its name, PMSM or not, and its 1-D output rows (sliced per segment below)
-        rows = [(name, d, theta[q], omega[q], alpha[q], cur[q], volt[q], pos_mm[q], speed[q],
-                 volt_d[q]) for q, (name, d) in enumerate(zip(self.names, self.pmsm.tolist()))]
-        moves_absent = moves_absent.tolist()
-        t_views = self.t_views
+        k0s = np.fromiter((r[1] for r in sampled), dtype=np.int64, count=len(sampled))
+        k1s = np.fromiter((r[2] for r in sampled), dtype=np.int64, count=len(sampled))
+        block, moves_absent = self._block(k0s, k1s)
         off = 0
         j = 0
         for seg, k0, k1, rest0, rest1 in run:
@@ -1476,24 +1460,52 @@ class _Lookahead:
                 yield seg, 0.0, {}, rest0, rest1
                 continue
             if moves_absent[j]:
-                p_first = edge[0] if (j == 0 and patch) else pos[:, k0 - b0]
-                axes_of(self.m, dict(zip(AXES, p_first.tolist())),
-                        dict(zip(AXES, pos[:, k1 - b0].tolist())),
-                        f"the move at line {seg.line}")        # raises: names the axis
+                self._absent_moves(seg, k0, k1, j)
             m = k1 - k0 + 1
-            b = off + m
-            t = t_views.get(m)
-            if t is None:
-                t = self._times(m)
-                if len(t_views) < _T_VIEWS:
-                    t_views[m] = t
-            w = slice(off, b)
-            trajs = {name: AxisTrajectory(t, r0[w], r1[w], r2[w], r3[w], r4[w], r5[w], r6[w],
-                                          zeros[w] if d else None, r7[w] if d else None)
-                     for name, d, r0, r1, r2, r3, r4, r5, r6, r7 in rows}
-            off = b
+            trajs = BlockTrajectories(block, off, m)
+            off += m
             j += 1
             yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
+
+    def _block(self, k0s: np.ndarray, k1s: np.ndarray) -> "tuple[TrajectoryBlock, list]":
+        """The trajectories of consecutive segments on samples ``k0s[j]..k1s[j]`` of the global
+        grid (``k1s > k0s``, all within ``self.buf``) in one kernel call
+        (:func:`planner.controller_kernels.build_segments`), each segment's arrays a read-only run
+        of the shared outputs, and whether each moves an axis the machine has not."""
+        b0, pos, vel, acc = self.buf
+        lo = k0s - b0
+        hi = k1s - b0
+        samples = hi - lo + 1
+        total = int(samples.sum())
+        patch = self.edge is not None and self.edge[0] == int(k0s[0])
+        edge = self.edge[1] if patch else self.no_edge
+        self.patched = edge if patch else None
+        n_axes = len(self.rows)
+        out = np.empty((8, n_axes, total))
+        still = np.zeros((lo.size, n_axes), dtype=np.bool_)
+        moves_absent = np.zeros(lo.size, dtype=np.bool_)
+        build_segments(pos, vel, acc, lo, hi, edge, patch, self.coef, self.Ts, _EPS,
+                       self.absent_rows, *out, still, moves_absent)
+        out.flags.writeable = False
+        theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
+        last = int(hi[-1])
+        self.edge = (int(k1s[-1]), np.stack((pos[:, last], vel[:, last], acc[:, last])))
+        zeros = None
+        if self.pmsm.any():
+            zeros = np.zeros(total)
+            zeros.flags.writeable = False
+        # per axis: its name, PMSM or not, and its 1-D output rows (a run of them per segment)
+        rows = [(name, d, theta[q], omega[q], alpha[q], cur[q], volt[q], pos_mm[q], speed[q],
+                 volt_d[q]) for q, (name, d) in enumerate(zip(self.names, self.pmsm.tolist()))]
+        return TrajectoryBlock(rows, self._times(int(samples.max())), zeros), moves_absent.tolist()
+
+    def _absent_moves(self, seg, k0: int, k1: int, j: int) -> None:
+        """Raise for segment ``seg`` (the ``j``-th of the last :meth:`_block`, samples ``k0..k1``),
+        which moves an axis the machine has not: the error names the axis."""
+        b0, pos = self.buf[0], self.buf[1]
+        p_first = self.patched[0] if (j == 0 and self.patched is not None) else pos[:, k0 - b0]
+        axes_of(self.m, dict(zip(AXES, p_first.tolist())), dict(zip(AXES, pos[:, k1 - b0].tolist())),
+                f"the move at line {seg.line}")
 
 
 def _axis_constants(rows) -> np.ndarray:

@@ -17,6 +17,7 @@ For a PMSM axis, ``current_a`` / ``voltage_v`` are the q-axis (torque-producing)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,63 @@ class AxisTrajectory:
 
 _FIELDS = ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a", "voltage_v",
            "position_mm", "speed_mm_s", "current_d_a", "voltage_d_v")
+
+
+class TrajectoryBlock:
+    """The references of consecutive segments in one set of arrays (what the blended controllers
+    build for a stretch of the path at once, ``planner.controller``): ``rows[q]`` is one machine
+    axis, ``(name, pmsm, theta, omega, alpha, current, voltage, position, speed, voltage_d)``, its
+    1-D arrays over all the segments, each segment's samples one contiguous run of them; ``t_grid``
+    is ``t_s`` from 0 for the longest of them; ``zeros`` a row of zeros (a PMSM's ``current_d_a``)
+    or None. A segment's :class:`BlockTrajectories` builds its :class:`AxisTrajectory` objects only
+    when someone asks for them (most segments' arrays go to the simulator as runs of the block)."""
+
+    __slots__ = ("names", "rows", "t_grid", "zeros")
+
+    def __init__(self, rows: list, t_grid: np.ndarray, zeros: "np.ndarray | None"):
+        self.rows, self.t_grid, self.zeros = rows, t_grid, zeros
+        self.names = tuple(r[0] for r in rows)
+
+    def trajectories(self, off: int, samples: int) -> "dict[str, AxisTrajectory]":
+        """The :class:`AxisTrajectory` of every axis over the segment of ``samples`` samples from
+        column ``off`` (views)."""
+        t = self.t_grid[:samples]
+        w = slice(off, off + samples)
+        zeros = self.zeros
+        return {name: AxisTrajectory(t, r0[w], r1[w], r2[w], r3[w], r4[w], r5[w], r6[w],
+                                     zeros[w] if d else None, r7[w] if d else None)
+                for name, d, r0, r1, r2, r3, r4, r5, r6, r7 in self.rows}
+
+
+class BlockTrajectories(Mapping):
+    """``{axis: AxisTrajectory}`` of one segment of a :class:`TrajectoryBlock` (columns ``off`` ..
+    ``off + samples − 1``), the objects made on first access."""
+
+    __slots__ = ("block", "off", "samples", "_axes")
+
+    def __init__(self, block: TrajectoryBlock, off: int, samples: int):
+        self.block, self.off, self.samples, self._axes = block, off, samples, None
+
+    def _built(self) -> "dict[str, AxisTrajectory]":
+        axes = self._axes
+        if axes is None:
+            axes = self._axes = self.block.trajectories(self.off, self.samples)
+        return axes
+
+    def __getitem__(self, name: str) -> AxisTrajectory:
+        return self._built()[name]
+
+    def __iter__(self):
+        return iter(self.block.names)
+
+    def __len__(self) -> int:
+        return len(self.block.names)
+
+    def __contains__(self, name) -> bool:
+        return name in self.block.names
+
+    def __repr__(self) -> str:
+        return f"BlockTrajectories({list(self.block.names)}, samples={self.samples})"
 
 
 class _Steps:
