@@ -995,6 +995,7 @@ class _Lookahead:
         moving = q[:, ck.Q_MOVING].tolist()
         k0l, k1l = k0s.tolist(), k1s.tolist()
         rest0l, rest1l = (q[:, ck.Q_REST0] != 0).tolist(), (q[:, ck.Q_REST1] != 0).tolist()
+        columns = None
         for c in range(0, len(entries), EVAL_SEGMENTS):
             e = min(c + EVAL_SEGMENTS, len(entries))
             picked = np.flatnonzero(sampled[c:e]) + c
@@ -1004,9 +1005,10 @@ class _Lookahead:
                 if 0 < lo < n_planned and t0s[lo] > kA * Ts:
                     lo -= 1                     # as _overlapping: at rest after a stop
                 hi = max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1)
-                self.buf = (kA, *_evaluate_arrays(pf[lo:hi], pi[lo:hi], pv[lo:hi], kA,
-                                                  kB - kA + 1, Ts, self.moving_rows,
-                                                  self.absent_rows))
+                if columns is None:
+                    columns = _piece_columns(pf[:n_planned], pi[:n_planned], pv[:n_planned])
+                self.buf = (kA, *_evaluate_arrays(columns, lo, hi, kA, kB - kA + 1, Ts,
+                                                  self.moving_rows, self.absent_rows))
                 block, moves_absent = self._block(k0s[picked], k1s[picked])
             off = 0
             j = 0
@@ -1544,25 +1546,35 @@ def _limit_table(machine: Machine) -> np.ndarray:
     return lim
 
 
-def _evaluate_arrays(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray, k_first: int, n: int,
-                     Ts: float, rows: np.ndarray, others: np.ndarray
+#: the columns of a piece :func:`planner.controller_kernels.sample_grid` reads, in its order
+_SAMPLED_COLUMNS = (ck.F_T0, ck.F_TA, ck.F_TC, ck.F_TD, ck.F_VSTART, ck.F_ACC, ck.F_VPK, ck.F_LEN,
+                    ck.F_VEND)
+
+
+def _piece_columns(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray) -> tuple:
+    """The pieces of :func:`plan_lines`'s arrays as :func:`_evaluate_arrays` reads them: one
+    contiguous array per column (rows of a transposed copy, so that any run of pieces is a
+    contiguous slice of each), made once for all the stretches evaluated on them."""
+    pfT = np.ascontiguousarray(pf.T)
+    pvT = np.ascontiguousarray(pv.transpose(1, 0, 2))
+    return (*(pfT[c] for c in _SAMPLED_COLUMNS), np.ascontiguousarray(pi[:, ck.I_KIND]),
+            *(pvT[c] for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2)),
+            np.maximum(pfT[ck.F_RAD], 1e-300))
+
+
+def _evaluate_arrays(columns: tuple, lo: int, hi: int, k_first: int, n: int, Ts: float,
+                     rows: np.ndarray, others: np.ndarray
                      ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-    """:func:`_evaluate` of lines and blend arcs held in :func:`plan_lines`'s arrays at the ``n``
-    samples of the grid from ``k_first``, the pose rows ``rows`` evaluated (the rows ``others``,
-    which no piece moves, at rest: :func:`planner.controller_kernels.sample_grid`)."""
+    """:func:`_evaluate` of the lines and blend arcs ``lo..hi − 1`` of :func:`_piece_columns` at
+    the ``n`` samples of the grid from ``k_first``, the pose rows ``rows`` evaluated (the rows
+    ``others``, which no piece moves, at rest: :func:`planner.controller_kernels.sample_grid`)."""
     pos = np.empty((len(AXES), n))
     vel = np.empty_like(pos)
     acc = np.empty_like(pos)
-    vel[others] = 0.0
-    acc[others] = 0.0
-    cols = [np.ascontiguousarray(pf[:, c]) for c in (ck.F_T0, ck.F_TA, ck.F_TC, ck.F_TD,
-                                                     ck.F_VSTART, ck.F_ACC, ck.F_VPK, ck.F_LEN,
-                                                     ck.F_VEND)]
-    kind = np.ascontiguousarray(pi[:, ck.I_KIND])
-    p0, u, e1, e2 = (np.ascontiguousarray(pv[:, c]) for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2))
-    radius = np.maximum(pf[:, ck.F_RAD], 1e-300)
-    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, rows, others, pos, vel,
-                   acc)
+    if others.size:
+        vel[others] = 0.0
+        acc[others] = 0.0
+    ck.sample_grid(k_first, Ts, *(c[lo:hi] for c in columns), rows, others, pos, vel, acc)
     return pos, vel, acc
 
 
