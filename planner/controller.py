@@ -739,7 +739,7 @@ class _Lookahead:
         self.coef = _axis_constants(self.rows)
         self.absent_rows = np.array(self.absent, dtype=np.int64)
         self.moving_rows = np.array([k for _, k in self.rows], dtype=np.int64)
-        self.buf: "tuple | None" = None         # (k0, pos, vel, acc): evaluated samples from k0
+        self.buf: "tuple | None" = None         # (k0, 3 × 6 × n pos, vel, acc): samples from k0
         self.v = 0.0                            # speed there
         self.last: "tuple | None" = None        # (prim, "rapid"/"feed", mode, nominal length)
         self.cycle_line: "int | None" = None    # line of the canned-cycle block being fed
@@ -892,18 +892,18 @@ class _Lookahead:
                 si[ck.SI_TAIL_OWNER] = order.index(n_prev) if n_prev in self.segs else -1
         si[ck.SI_NPRIMS], si[ck.SI_NPLANNED], si[ck.SI_NQ] = n_init, n_planned0, nq0
         si[ck.SI_OPEN] = open_e
-        seg_type = np.empty(N, dtype=np.int64)
+        seg_type = np.full(N, ck.S_STILL, dtype=np.int64)
         seg_feed = np.zeros(N)
-        moves = [(k, seg) for k, seg in enumerate(segs) if type(seg) is Feed]
         seg_start = np.zeros((N, len(AXES)))
         seg_end = np.zeros((N, len(AXES)))
-        seg_type[:] = ck.S_STILL
-        if moves:
-            rows = [k for k, _ in moves]
-            seg_start[rows] = [seg.start for _, seg in moves]
-            seg_end[rows] = [seg.end for _, seg in moves]
-            for k, seg in moves:
-                seg_type[k], seg_feed[k] = ck.S_FEED, seg.feed_mm_min / 60.0
+        rows = [k for k, seg in enumerate(segs) if type(seg) is Feed]
+        if rows:
+            moves = [segs[k] for k in rows] if len(rows) < N else segs
+            seg_start[rows] = _poses([seg.start for seg in moves])
+            seg_end[rows] = _poses([seg.end for seg in moves])
+            seg_type[rows] = ck.S_FEED
+            seg_feed[rows] = np.fromiter([seg.feed_mm_min for seg in moves], dtype=float,
+                                         count=len(moves)) / 60.0
         seg_n = np.arange(self.count, self.count + N, dtype=np.int64)
         taken = int(ck.plan_lines(pf, pi, pv, qi, qf, sf, si, self.lim, seg_type, seg_start,
                                   seg_end, seg_feed, seg_n))
@@ -995,7 +995,6 @@ class _Lookahead:
         moving = q[:, ck.Q_MOVING].tolist()
         k0l, k1l = k0s.tolist(), k1s.tolist()
         rest0l, rest1l = (q[:, ck.Q_REST0] != 0).tolist(), (q[:, ck.Q_REST1] != 0).tolist()
-        columns = None
         for c in range(0, len(entries), EVAL_SEGMENTS):
             e = min(c + EVAL_SEGMENTS, len(entries))
             picked = np.flatnonzero(sampled[c:e]) + c
@@ -1005,10 +1004,9 @@ class _Lookahead:
                 if 0 < lo < n_planned and t0s[lo] > kA * Ts:
                     lo -= 1                     # as _overlapping: at rest after a stop
                 hi = max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1)
-                if columns is None:
-                    columns = _piece_columns(pf[:n_planned], pi[:n_planned], pv[:n_planned])
-                self.buf = (kA, *_evaluate_arrays(columns, lo, hi, kA, kB - kA + 1, Ts,
-                                                  self.moving_rows, self.absent_rows))
+                self.buf = (kA, _evaluate_arrays(pf[lo:hi], pi[lo:hi], pv[lo:hi], kA,
+                                                 kB - kA + 1, Ts, self.moving_rows,
+                                                 self.absent_rows))
                 block, moves_absent = self._block(k0s[picked], k1s[picked])
             off = 0
             j = 0
@@ -1425,15 +1423,15 @@ class _Lookahead:
 
     def _covered(self, k0: int, k1: int) -> bool:
         buf = self.buf
-        return buf is not None and buf[0] <= k0 and k1 <= buf[0] + buf[1].shape[1] - 1
+        return buf is not None and buf[0] <= k0 and k1 <= buf[0] + buf[1].shape[2] - 1
 
     def _evaluate_from(self, k0: int, k1: int) -> None:
         """Evaluate every sample from ``k0`` that the planned pieces decide, in one pass."""
         Ts = self.Ts
         k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9)) if self.planned_end else k1
         k_hi = max(k_last, k1)
-        self.buf = (k0, *_evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
-                                   np.arange(k0, k_hi + 1) * Ts))
+        self.buf = (k0, _evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
+                                  np.arange(k0, k_hi + 1) * Ts))
 
     def _times(self, samples: int) -> np.ndarray:
         """``t_s`` of a segment of ``samples`` samples (read-only, shared)."""
@@ -1474,7 +1472,7 @@ class _Lookahead:
         grid (``k1s > k0s``, all within ``self.buf``) in one kernel call
         (:func:`planner.controller_kernels.build_segments`), each segment's arrays a read-only run
         of the shared outputs, and whether each moves an axis the machine has not."""
-        b0, pos, vel, acc = self.buf
+        b0, pva = self.buf
         lo = k0s - b0
         hi = k1s - b0
         samples = hi - lo + 1
@@ -1484,14 +1482,12 @@ class _Lookahead:
         self.patched = edge if patch else None
         n_axes = len(self.rows)
         out = np.empty((8, n_axes, total))
-        still = np.zeros((lo.size, n_axes), dtype=np.bool_)
         moves_absent = np.zeros(lo.size, dtype=np.bool_)
-        build_segments(pos, vel, acc, lo, hi, edge, patch, self.coef, self.Ts, _EPS,
-                       self.absent_rows, *out, still, moves_absent)
+        build_segments(pva, lo, hi, edge, patch, self.coef, self.Ts, _EPS, self.absent_rows, out,
+                       moves_absent)
         out.flags.writeable = False
         theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
-        last = int(hi[-1])
-        self.edge = (int(k1s[-1]), np.stack((pos[:, last], vel[:, last], acc[:, last])))
+        self.edge = (int(k1s[-1]), pva[:, :, int(hi[-1])].copy())
         zeros = None
         if self.pmsm.any():
             zeros = np.zeros(total)
@@ -1504,10 +1500,17 @@ class _Lookahead:
     def _absent_moves(self, seg, k0: int, k1: int, j: int) -> None:
         """Raise for segment ``seg`` (the ``j``-th of the last :meth:`_block`, samples ``k0..k1``),
         which moves an axis the machine has not: the error names the axis."""
-        b0, pos = self.buf[0], self.buf[1]
+        b0, pos = self.buf[0], self.buf[1][0]
         p_first = self.patched[0] if (j == 0 and self.patched is not None) else pos[:, k0 - b0]
         axes_of(self.m, dict(zip(AXES, p_first.tolist())), dict(zip(AXES, pos[:, k1 - b0].tolist())),
                 f"the move at line {seg.line}")
+
+
+def _poses(poses: list) -> np.ndarray:
+    """``numpy.array(poses)`` of pose tuples (len(AXES) each), read as one flat run (numpy's
+    nested-list conversion costs a microsecond per pose)."""
+    return np.fromiter(itertools.chain.from_iterable(poses), dtype=float,
+                       count=len(AXES) * len(poses)).reshape(len(poses), len(AXES))
 
 
 def _axis_constants(rows) -> np.ndarray:
@@ -1546,49 +1549,27 @@ def _limit_table(machine: Machine) -> np.ndarray:
     return lim
 
 
-#: the columns of a piece :func:`planner.controller_kernels.sample_grid` reads, in its order
-_SAMPLED_COLUMNS = (ck.F_T0, ck.F_TA, ck.F_TC, ck.F_TD, ck.F_VSTART, ck.F_ACC, ck.F_VPK, ck.F_LEN,
-                    ck.F_VEND)
+def _evaluate_arrays(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray, k_first: int, n: int,
+                     Ts: float, rows: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """:func:`_evaluate` of lines and blend arcs held in :func:`plan_lines`'s arrays at the ``n``
+    samples of the grid from ``k_first`` (3 × 6 × n: pose, velocity, acceleration), the pose rows
+    ``rows`` evaluated (the rows ``others``, which no piece moves, at rest:
+    :func:`planner.controller_kernels.sample_grid`)."""
+    pva = np.empty((3, len(AXES), n))
+    ck.sample_grid(k_first, Ts, pf, pi, pv, rows, others, pva)
+    return pva
 
 
-def _piece_columns(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray) -> tuple:
-    """The pieces of :func:`plan_lines`'s arrays as :func:`_evaluate_arrays` reads them: one
-    contiguous array per column (rows of a transposed copy, so that any run of pieces is a
-    contiguous slice of each), made once for all the stretches evaluated on them."""
-    pfT = np.ascontiguousarray(pf.T)
-    pvT = np.ascontiguousarray(pv.transpose(1, 0, 2))
-    return (*(pfT[c] for c in _SAMPLED_COLUMNS), np.ascontiguousarray(pi[:, ck.I_KIND]),
-            *(pvT[c] for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2)),
-            np.maximum(pfT[ck.F_RAD], 1e-300))
-
-
-def _evaluate_arrays(columns: tuple, lo: int, hi: int, k_first: int, n: int, Ts: float,
-                     rows: np.ndarray, others: np.ndarray
-                     ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-    """:func:`_evaluate` of the lines and blend arcs ``lo..hi − 1`` of :func:`_piece_columns` at
-    the ``n`` samples of the grid from ``k_first``, the pose rows ``rows`` evaluated (the rows
-    ``others``, which no piece moves, at rest: :func:`planner.controller_kernels.sample_grid`)."""
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
-    if others.size:
-        vel[others] = 0.0
-        acc[others] = 0.0
-    ck.sample_grid(k_first, Ts, *(c[lo:hi] for c in columns), rows, others, pos, vel, acc)
-    return pos, vel, acc
-
-
-def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-    """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
+def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> np.ndarray:
+    """Pose, velocity and acceleration (3 × 6 × n) of the planned ``prims`` (in time order) at
     times ``t``. A time between two pieces (a stop rounded to the servo cycle) or past the last one
     is at rest on the end of the piece before it."""
     n = t.size
     if not prims:
-        return np.zeros((len(AXES), n)), np.zeros((len(AXES), n)), np.zeros((len(AXES), n))
+        return np.zeros((3, len(AXES), n))
     # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
+    pva = np.empty((3, len(AXES), n))
+    pos, vel, acc = pva
     P = len(prims)
     cols = np.empty((9, P))
     cols.T[:] = [(p.t0, p.ta, p.tc, p.td, p.v_start, p.accel, p.vpk, p.length, p.v_end)
@@ -1617,7 +1598,7 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
             pos[:, a:b] = P_
             vel[:, a:b] = d1 * vj
             acc[:, a:b] = d2 * (vj * vj) + d1 * at[a:b]
-    return pos, vel, acc
+    return pva
 
 
 def _rotary(p: _Prim) -> bool:

@@ -113,15 +113,15 @@ def _voltage(L, R, emf, pl, pmsm, di, i, w):  # pragma: no cover - compiled
 
 
 @njit_cached()
-def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, absent,
-                   theta, omega, alpha, cur, volt, pos_mm, speed, volt_d, still, moves_absent
+def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, moves_absent
                    ):  # pragma: no cover - compiled
     """The conventional reference of consecutive segments from one evaluated stretch of the path.
 
-    ``pos``/``vel``/``acc`` (6 × N: mm, mm/s, mm/s² of every pose row at the samples of the
-    stretch); segment ``j`` runs on samples ``lo[j]..hi[j]`` of it and gets its own ``hi − lo + 1``
-    output samples at columns ``off_j = Σ_{i<j} (hi_i − lo_i + 1)`` of the outputs (axes × total),
-    so every segment's arrays are one contiguous run. The first segment's first sample is
+    ``pva`` (3 × 6 × N: pose mm, velocity mm/s, acceleration mm/s² of every pose row at the
+    samples of the stretch); segment ``j`` runs on samples ``lo[j]..hi[j]`` of it and gets its own
+    ``hi − lo + 1`` output samples at columns ``off_j = Σ_{i<j} (hi_i − lo_i + 1)`` of the outputs
+    ``out`` (8 × axes × total: θ rad, ω rad/s, α rad/s², current A, voltage V, position mm, speed
+    mm/s, d-axis voltage V), so every segment's arrays are one contiguous run. The first segment's first sample is
     ``edge`` (3 × 6: pos, vel, acc of the previous segment's last sample) when ``patch_first``.
 
     Per machine axis (``coef`` rows, :data:`N_COEF` columns): still (range of position and largest
@@ -130,6 +130,9 @@ def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, abse
     one-sided at both ends of the segment), the position offset from the first sample and the
     last sample on the segment's own end. ``moves_absent[j]``: a pose row in ``absent`` (an axis
     the machine has not) moves in segment ``j``."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
+    theta, omega, alpha, cur, volt = out[0], out[1], out[2], out[3], out[4]
+    pos_mm, speed, volt_d = out[5], out[6], out[7]
     n_axes = coef.shape[0]
     off = 0
     inv2 = 0.5 / Ts
@@ -151,9 +154,7 @@ def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, abse
                 pmin = min(pmin, p)
                 pmax = max(pmax, p)
                 vmax = max(vmax, abs(vel[r, k]))
-            is_still = (pmax - pmin) <= eps and vmax <= eps
-            still[j, q] = is_still
-            if is_still:
+            if (pmax - pmin) <= eps and vmax <= eps:
                 th = first * coef[q, C_RAD_PER_MM]
                 for k in range(m):
                     c = off + k
@@ -790,31 +791,36 @@ def _line_line_blend(pf, pi, pv, prev, cur, b, tol_cur, tol_prev, prev_nominal, 
 
 
 @njit_cached()
-def sample_grid(k_first, Ts, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0, u, e1, e2,
-                radius, rows, others, pos, vel, acc):  # pragma: no cover - compiled
-    """:func:`sample_pieces` of lines and blend arcs on the grid ``(k_first + i)·Ts`` (as
-    ``numpy.arange(...) * Ts``; each sample on the last piece starting at or before it, found by
-    one merge of the two increasing sequences), the pose rows ``rows`` only: the rows ``others``
-    hold their (constant) position; their speed and acceleration are left as they are (zero:
-    what the pieces give an axis none of them moves)."""
+def sample_grid(k_first, Ts, pf, pi, pv, rows, others, pva):  # pragma: no cover - compiled
+    """:func:`sample_pieces` of lines and blend arcs (:func:`plan_lines`'s ``pf``/``pi``/``pv``
+    rows of them) on the grid ``(k_first + i)·Ts`` (as ``numpy.arange(...) * Ts``; each sample on
+    the last piece starting at or before it, found by one merge of the two increasing sequences)
+    into ``pva`` (3 × 6 × n: pose, velocity, acceleration), the pose rows ``rows`` evaluated: the
+    rows ``others`` hold their (constant) position at no speed (what the pieces give an axis none
+    of them moves)."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
     n = pos.shape[1]
-    P = t0.size
+    P = pf.shape[0]
     j = 0
     for i in range(n):
         x = float(k_first + i) * Ts
-        while j < P and t0[j] <= x:
+        while j < P and pf[j, F_T0] <= x:
             j += 1
         q = min(max(j - 1, 0), P - 1)
-        s, v, at = _profile_at(x - t0[q], ta[q], tc[q], td[q], v0[q], a[q], vpk[q], length[q],
-                               v_end[q])
+        s, v, at = _profile_at(x - pf[q, F_T0], pf[q, F_TA], pf[q, F_TC], pf[q, F_TD],
+                               pf[q, F_VSTART], pf[q, F_ACC], pf[q, F_VPK], pf[q, F_LEN],
+                               pf[q, F_VEND])
         for r in others:
-            pos[r, i] = p0[q, r]
-        if kind[q] == LINE:
+            pos[r, i] = pv[q, V_P0, r]
+            vel[r, i] = 0.0
+            acc[r, i] = 0.0
+        if pi[q, I_KIND] == LINE:
             for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _line_row(p0[q, r], u[q, r], s, v, at)
+                pos[r, i], vel[r, i], acc[r, i] = _line_row(pv[q, V_P0, r], pv[q, V_U, r], s, v,
+                                                            at)
         else:
-            R = radius[q]
+            R = max(pf[q, F_RAD], 1e-300)
             sn, c = sincos(s / R)
             for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _arc_row(p0[q, r], e1[q, r], e2[q, r], R, c, sn,
-                                                           v, at)
+                pos[r, i], vel[r, i], acc[r, i] = _arc_row(pv[q, V_P0, r], pv[q, V_E1, r],
+                                                           pv[q, V_E2, r], R, c, sn, v, at)
