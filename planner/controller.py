@@ -734,8 +734,8 @@ class _Lookahead:
         self.patched: "np.ndarray | None" = None    # the edge the last _block started from
         self.no_edge = np.zeros((3, len(AXES)))
         self.t_grid = np.zeros(0)
-        self.names = [axis.name for axis, _ in self.rows]
-        self.pmsm = np.array([axis.motor.kind == "pmsm" for axis, _ in self.rows], dtype=bool)
+        self.names = tuple(axis.name for axis, _ in self.rows)
+        self.pmsm = tuple(axis.motor.kind == "pmsm" for axis, _ in self.rows)
         self.coef = _axis_constants(self.rows)
         self.absent_rows = np.array(self.absent, dtype=np.int64)
         self.moving_rows = np.array([k for _, k in self.rows], dtype=np.int64)
@@ -899,8 +899,15 @@ class _Lookahead:
         rows = [k for k, seg in enumerate(segs) if type(seg) is Feed]
         if rows:
             moves = [segs[k] for k in rows] if len(rows) < N else segs
-            seg_start[rows] = _poses([seg.start for seg in moves])
-            seg_end[rows] = _poses([seg.end for seg in moves])
+            ends = _poses([seg.end for seg in moves])
+            seg_end[rows] = ends
+            # a move starts where the one before it ended: the interpreter hands on that pose
+            starts = np.empty_like(ends)
+            starts[1:] = ends[:-1]
+            fresh = [0] + [i for i, (a, b) in enumerate(zip(moves, moves[1:]), 1)
+                           if b.start is not a.end]
+            starts[fresh] = _poses([moves[i].start for i in fresh])
+            seg_start[rows] = starts
             seg_type[rows] = ck.S_FEED
             seg_feed[rows] = np.fromiter([seg.feed_mm_min for seg in moves], dtype=float,
                                          count=len(moves)) / 60.0
@@ -1010,16 +1017,15 @@ class _Lookahead:
                 block, moves_absent = self._block(k0s[picked], k1s[picked])
             off = 0
             j = 0
-            for i in range(c, e):
-                seg = entries[i]
-                if not moving[i]:
+            for seg, mv, k0, k1, rest0, rest1 in zip(entries[c:e], moving[c:e], k0l[c:e],
+                                                     k1l[c:e], rest0l[c:e], rest1l[c:e]):
+                if not mv:
                     # a motionless block (a feed word, a comment): no duration, the grid stays
                     duration, trajs = segment_trajectories(self.m, seg)
                     yield seg, duration, trajs, True, True
                     continue
-                k0, k1 = k0l[i], k1l[i]
                 if k1 == k0:
-                    yield seg, 0.0, {}, rest0l[i], rest1l[i]
+                    yield seg, 0.0, {}, rest0, rest1
                     continue
                 if moves_absent[j]:
                     self._absent_moves(seg, k0, k1, j)
@@ -1027,7 +1033,7 @@ class _Lookahead:
                 trajs = BlockTrajectories(block, off, m)
                 off += m
                 j += 1
-                yield seg, (k1 - k0) * Ts, trajs, rest0l[i], rest1l[i]
+                yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
 
     def finish(self) -> Iterator:
         self._stop()
@@ -1486,16 +1492,9 @@ class _Lookahead:
         build_segments(pva, lo, hi, edge, patch, self.coef, self.Ts, _EPS, self.absent_rows, out,
                        moves_absent)
         out.flags.writeable = False
-        theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
         self.edge = (int(k1s[-1]), pva[:, :, int(hi[-1])].copy())
-        zeros = None
-        if self.pmsm.any():
-            zeros = np.zeros(total)
-            zeros.flags.writeable = False
-        # per axis: its name, PMSM or not, and its 1-D output rows (a run of them per segment)
-        rows = [(name, d, theta[q], omega[q], alpha[q], cur[q], volt[q], pos_mm[q], speed[q],
-                 volt_d[q]) for q, (name, d) in enumerate(zip(self.names, self.pmsm.tolist()))]
-        return TrajectoryBlock(rows, self._times(int(samples.max())), zeros), moves_absent.tolist()
+        return (TrajectoryBlock(self.names, self.pmsm, out, self._times(int(samples.max()))),
+                moves_absent.tolist())
 
     def _absent_moves(self, seg, k0: int, k1: int, j: int) -> None:
         """Raise for segment ``seg`` (the ``j``-th of the last :meth:`_block`, samples ``k0..k1``),

@@ -67,29 +67,40 @@ _FIELDS = ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a", "volt
 
 
 class TrajectoryBlock:
-    """The references of consecutive segments in one set of arrays (what the blended controllers
-    build for a stretch of the path at once, ``planner.controller``): ``rows[q]`` is one machine
-    axis, ``(name, pmsm, theta, omega, alpha, current, voltage, position, speed, voltage_d)``, its
-    1-D arrays over all the segments, each segment's samples one contiguous run of them; ``t_grid``
-    is ``t_s`` from 0 for the longest of them; ``zeros`` a row of zeros (a PMSM's ``current_d_a``)
-    or None. A segment's :class:`BlockTrajectories` builds its :class:`AxisTrajectory` objects only
-    when someone asks for them (most segments' arrays go to the simulator as runs of the block)."""
+    """The references of consecutive segments in one array (what the blended controllers build for
+    a stretch of the path at once, ``planner.controller``): ``arrays`` is 8 × axes × samples (θ
+    rad, ω rad/s, α rad/s², current A, voltage V, position mm, speed mm/s, d-axis voltage V of
+    each axis of ``names``, ``pmsm`` saying which are PMSMs), each segment's samples one
+    contiguous run of its columns; ``t_grid`` is ``t_s`` from 0 for the longest of the segments.
+    A segment's :class:`BlockTrajectories` builds its :class:`AxisTrajectory` objects only when
+    someone asks for them."""
 
-    __slots__ = ("names", "rows", "t_grid", "zeros")
+    __slots__ = ("names", "pmsm", "arrays", "t_grid", "_rows")
 
-    def __init__(self, rows: list, t_grid: np.ndarray, zeros: "np.ndarray | None"):
-        self.rows, self.t_grid, self.zeros = rows, t_grid, zeros
-        self.names = tuple(r[0] for r in rows)
+    def __init__(self, names: tuple, pmsm: tuple, arrays: np.ndarray, t_grid: np.ndarray):
+        self.names, self.pmsm, self.arrays, self.t_grid = names, pmsm, arrays, t_grid
+        self._rows = None
+
+    def _axis_rows(self) -> list:
+        """Per axis: its name, PMSM or not, its 1-D rows of ``arrays`` and its ``current_d_a``
+        row (zeros; None for a DC axis)."""
+        if self._rows is None:
+            zeros = None
+            if any(self.pmsm):
+                zeros = np.zeros(self.arrays.shape[2])
+                zeros.flags.writeable = False
+            self._rows = [(name, d, *self.arrays[:, q], zeros if d else None)
+                          for q, (name, d) in enumerate(zip(self.names, self.pmsm))]
+        return self._rows
 
     def trajectories(self, off: int, samples: int) -> "dict[str, AxisTrajectory]":
         """The :class:`AxisTrajectory` of every axis over the segment of ``samples`` samples from
         column ``off`` (views)."""
         t = self.t_grid[:samples]
         w = slice(off, off + samples)
-        zeros = self.zeros
         return {name: AxisTrajectory(t, r0[w], r1[w], r2[w], r3[w], r4[w], r5[w], r6[w],
-                                     zeros[w] if d else None, r7[w] if d else None)
-                for name, d, r0, r1, r2, r3, r4, r5, r6, r7 in self.rows}
+                                     zd[w] if d else None, r7[w] if d else None)
+                for name, d, r0, r1, r2, r3, r4, r5, r6, r7, zd in self._axis_rows()}
 
 
 class BlockTrajectories(Mapping):
