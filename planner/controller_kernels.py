@@ -121,8 +121,8 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
     samples of the stretch); segment ``j`` runs on samples ``lo[j]..hi[j]`` of it and gets its own
     ``hi − lo + 1`` output samples at columns ``off_j = Σ_{i<j} (hi_i − lo_i + 1)`` of the outputs
     ``out`` (8 × axes × total: θ rad, ω rad/s, α rad/s², current A, voltage V, position mm, speed
-    mm/s, d-axis voltage V), so every segment's arrays are one contiguous run. The first segment's first sample is
-    ``edge`` (3 × 6: pos, vel, acc of the previous segment's last sample) when ``patch_first``.
+    mm/s, d-axis voltage V), so every segment's arrays are one contiguous run. The first segment's
+    first sample is ``edge`` (3 × 6: pos, vel, acc of the previous segment's last sample) when ``patch_first``.
 
     Per machine axis (``coef`` rows, :data:`N_COEF` columns): still (range of position and largest
     speed within ``eps``) it holds its first position with the holding current; moving, the
@@ -173,11 +173,15 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
             L, R, emf = coef[q, C_L], coef[q, C_R], coef[q, C_EMF]
             pl = coef[q, C_PL]
             pmsm = coef[q, C_PMSM] != 0.0
-            # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's)
+            mm_per_rad = coef[q, C_MM_PER_RAD]
+            a_first = edge[2, r] if (j == 0 and patch_first) else acc[r, a]
+            # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's);
+            # the two currents and the speed before it carried in locals
+            i_1 = i_2 = w_1 = 0.0
             for k in range(m):
                 c = off + k
                 if k == 0:
-                    p, v, ac = first, v_first, edge[2, r] if (j == 0 and patch_first) else acc[r, a]
+                    p, v, ac = first, v_first, a_first
                 else:
                     p, v, ac = pos[r, a + k], vel[r, a + k], acc[r, a + k]
                 if k == m - 1:
@@ -197,19 +201,18 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
                 if d == 0.0:
                     d = 1.0 if al > 0.0 else (-1.0 if al < 0.0 else 0.0)
                 torque += st * d
-                cur[q, c] = torque / kt
-                speed[q, c] = w * coef[q, C_MM_PER_RAD]
+                i = torque / kt
+                cur[q, c] = i
+                speed[q, c] = w * mm_per_rad
                 if k >= 1:
                     if k == 1:
-                        di = (cur[q, c] - cur[q, c - 1]) / Ts
+                        di = (i - i_1) / Ts
                     else:
-                        di = (cur[q, c] - cur[q, c - 2]) * inv2
-                    volt[q, c - 1], volt_d[q, c - 1] = _voltage(L, R, emf, pl, pmsm, di,
-                                                                cur[q, c - 1], omega[q, c - 1])
+                        di = (i - i_2) * inv2
+                    volt[q, c - 1], volt_d[q, c - 1] = _voltage(L, R, emf, pl, pmsm, di, i_1, w_1)
+                i_2, i_1, w_1 = i_1, i, w
             c = off + m - 1
-            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm,
-                                                (cur[q, c] - cur[q, c - 1]) / Ts, cur[q, c],
-                                                omega[q, c])
+            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, (i_1 - i_2) / Ts, i_1, w_1)
         off += m
 
 
@@ -801,26 +804,45 @@ def sample_grid(k_first, Ts, pf, pi, pv, rows, others, pva):  # pragma: no cover
     pos, vel, acc = pva[0], pva[1], pva[2]
     n = pos.shape[1]
     P = pf.shape[0]
+    n_rows, n_others = rows.size, others.size
+    for k in range(n_others):
+        vel[others[k], :] = 0.0
+        acc[others[k], :] = 0.0
+    # the piece's numbers in locals, read when the sample moves onto it (the stores into pva
+    # would otherwise make the compiler read them again at every sample)
+    p0, d1, d2, hold = np.empty(n_rows), np.empty(n_rows), np.empty(n_rows), np.empty(n_others)
+    t0 = ta = tc = td = v0 = a = vpk = length = v_end = R = 0.0
+    line = True
+    q = -1
     j = 0
     for i in range(n):
         x = float(k_first + i) * Ts
         while j < P and pf[j, F_T0] <= x:
             j += 1
-        q = min(max(j - 1, 0), P - 1)
-        s, v, at = _profile_at(x - pf[q, F_T0], pf[q, F_TA], pf[q, F_TC], pf[q, F_TD],
-                               pf[q, F_VSTART], pf[q, F_ACC], pf[q, F_VPK], pf[q, F_LEN],
-                               pf[q, F_VEND])
-        for r in others:
-            pos[r, i] = pv[q, V_P0, r]
-            vel[r, i] = 0.0
-            acc[r, i] = 0.0
-        if pi[q, I_KIND] == LINE:
-            for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _line_row(pv[q, V_P0, r], pv[q, V_U, r], s, v,
-                                                            at)
-        else:
+        qj = min(max(j - 1, 0), P - 1)
+        if qj != q:
+            q = qj
+            t0, ta, tc, td = pf[q, F_T0], pf[q, F_TA], pf[q, F_TC], pf[q, F_TD]
+            v0, a, vpk = pf[q, F_VSTART], pf[q, F_ACC], pf[q, F_VPK]
+            length, v_end = pf[q, F_LEN], pf[q, F_VEND]
+            line = pi[q, I_KIND] == LINE
             R = max(pf[q, F_RAD], 1e-300)
+            for k in range(n_rows):
+                r = rows[k]
+                p0[k] = pv[q, V_P0, r]
+                d1[k] = pv[q, V_U, r] if line else pv[q, V_E1, r]
+                d2[k] = 0.0 if line else pv[q, V_E2, r]
+            for k in range(n_others):
+                hold[k] = pv[q, V_P0, others[k]]
+        s, v, at = _profile_at(x - t0, ta, tc, td, v0, a, vpk, length, v_end)
+        for k in range(n_others):
+            pos[others[k], i] = hold[k]
+        if line:
+            for k in range(n_rows):
+                r = rows[k]
+                pos[r, i], vel[r, i], acc[r, i] = _line_row(p0[k], d1[k], s, v, at)
+        else:
             sn, c = sincos(s / R)
-            for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _arc_row(pv[q, V_P0, r], pv[q, V_E1, r],
-                                                           pv[q, V_E2, r], R, c, sn, v, at)
+            for k in range(n_rows):
+                r = rows[k]
+                pos[r, i], vel[r, i], acc[r, i] = _arc_row(p0[k], d1[k], d2[k], R, c, sn, v, at)
