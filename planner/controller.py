@@ -146,6 +146,9 @@ class _Prim:
     finalized: bool = False        # its length is final and its speed clamped to it
     lead_mm: float = 0.0           # a blend arc: the line remainder it took in (blendCheckConsume)
     halved: bool = False           # acceleration halved for a parabolic blend
+    parabolic: bool = False        # blends parabolically into the next piece: ends at rest, the
+    blend_vel: float = 0.0         # next starting from rest as it slows below ``blend_vel``
+    overlap: float = 0.0           # planned: how long it runs together with the next piece (s)
     split: tuple = None            # a programmed arc's limits (:func:`_arc_limits`)
     planned: bool = False          # its profile is final
     junction_vmax: float = 0.0     # cap on the exit speed from the junction
@@ -603,15 +606,11 @@ def _grbl_arc(machine: Machine, prim: _Prim, deviation_mm: float) -> None:
         prim.vmax = min(prim.vmax, math.sqrt(a_plane * deviation_mm * sin_half / (1.0 - sin_half)))
 
 
-def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
-    """The corner speed that gives a parabolic blend's timing (both moves at half their
-    acceleration, already halved in ``accel``).
-
-    LinuxCNC (``tpComputeBlendVelocity``, ``tpUpdateBlend``) runs ``prev`` to rest at its end and
-    starts ``cur`` from rest when ``prev`` has slowed to its blend speed ``v_b1``; while ``prev``
-    slows down ``cur``'s target rises in proportion up to its blend speed ``v_b2``. offcut passes
-    the corner instead: :func:`_equivalent_corner_speed` is the speed at which that takes as long.
-    """
+def _parabolic_speeds(prev: _Prim, cur: _Prim, tol: float
+                      ) -> "tuple[float, float, float, float]":
+    """``tpComputeBlendVelocity`` of a parabolic blend (both moves at half their acceleration,
+    already halved in ``accel``): ``(v1, v2, vb1, vb2)``, the speeds each move can reach (within
+    its length) and the blend speeds: ``prev`` slowing below ``vb1`` starts ``cur``."""
     a1, a2 = prev.accel, cur.accel
     v1 = min(math.sqrt(a1 * prev.length), prev.vmax)
     v2 = min(math.sqrt(a2 * cur.length), cur.vmax)
@@ -624,7 +623,26 @@ def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
         if math.cos(theta) > math.cos(math.pi / 2.0 - MIN_ARC_ANGLE_RAD):
             v_tol = 2.0 * math.sqrt(a1 * tol / math.cos(theta))
             vb1, vb2 = min(vb1, v_tol), min(vb2, v_tol)
-    return _equivalent_corner_speed(a1, a2, v1, v2, vb1, vb2)
+    return v1, v2, vb1, vb2
+
+
+def _overlap_within_limits(table, u1: np.ndarray, u2: np.ndarray, a1: float, a2: float,
+                           w: float, c: float) -> bool:
+    """Whether every axis stays within its speed limit (``table``: :func:`_axis_table`) while a
+    parabolic blend's first move (direction ``u1``) slows from ``w`` to rest at ``a1`` and the
+    second (``u2``) speeds up from rest at ``a2`` to at most ``c`` (mm/s, mm/s²): each alone keeps
+    its own, and the axis speed of the sum is piecewise linear in time, so only the instant the
+    second reaches ``c`` can break one (LinuxCNC's overlap runs over it at a nearly tangent
+    corner, offcut passes such a corner instead: :func:`_equivalent_corner_speed`)."""
+    t_star = c / a2 if a2 > 0.0 else math.inf
+    if w <= 0.0 or t_star >= w / a1:
+        return True
+    rest = w - a1 * t_star
+    for k, (d1, d2) in enumerate(zip(u1.tolist(), u2.tolist())):
+        lim = table[k]
+        if lim is not None and abs(rest * d1 + c * d2) > lim.speed_mm_s * (1.0 + 1e-12):
+            return False
+    return True
 
 
 def _equivalent_corner_speed(a1: float, a2: float, V: float, w: float, vb1: float, vb2: float
@@ -635,7 +653,8 @@ def _equivalent_corner_speed(a1: float, a2: float, V: float, w: float, vb1: floa
     stops (measured: the second's rising target does not hold it back). Against cruising, each
     side loses ``(V − x)²/(2·a1·V)`` and ``(w − x)²/(2·a2·w)``; the blend loses ``V/(2·a1) +
     w/(2·a2) − vb1/a1``. Where the blend is faster than any pass at ``min(V, w)`` (a nearly
-    tangent corner, whose overlap exceeds the feed), that is the speed."""
+    tangent corner, whose overlap exceeds the feed), that is the speed. The pass offcut runs where
+    drawing the overlap would take an axis past its speed limit (:func:`_overlap_within_limits`)."""
     if vb1 <= 0.0 or vb2 <= 0.0 or V <= 0.0 or w <= 0.0:
         return 0.0
     qa = 1.0 / (2.0 * a1 * V) + 1.0 / (2.0 * a2 * w)
@@ -854,8 +873,10 @@ class _Lookahead:
             r[ck.F_OWN_S] = p.length
             r[ck.F_END] = p.t0 + _dur(p) if p.planned else 0.0
             r[ck.F_KINK], r[ck.F_AMAX], r[ck.F_LEAD] = p.kink, p.a_max, p.lead_mm
+            r[ck.F_BV], r[ck.F_OVER] = p.blend_vel, p.overlap
             pi[j] = (LINE if p.kind == "line" else BLEND, p.stop_after, p.tangent_in, p.halved,
-                     p.planned, p.owners[-1][0] if p.owners else -1, -1, p.finalized)
+                     p.planned, p.owners[-1][0] if p.owners else -1, -1, p.finalized,
+                     p.parabolic)
             for c, vec in ((ck.V_P0, p.p0), (ck.V_U, p.u), (ck.V_E1, p.e1), (ck.V_E2, p.e2)):
                 if vec is not None:
                     pv[j, c] = vec
@@ -980,12 +1001,13 @@ class _Lookahead:
             p.owners = [(n, min(s, p.length)) for n, s in p.owners]
         p.vmax, p.accel, p.v_end, p.v_start, p.junction_vmax = (
             r[ck.F_VMAX], r[ck.F_ACC], r[ck.F_VEND], r[ck.F_VSTART], r[ck.F_JV])
-        p.kink, p.lead_mm = r[ck.F_KINK], r[ck.F_LEAD]
+        p.kink, p.lead_mm, p.blend_vel, p.overlap = (r[ck.F_KINK], r[ck.F_LEAD], r[ck.F_BV],
+                                                     r[ck.F_OVER])
         p.t0, p.ta, p.tc, p.td, p.vpk = (r[ck.F_T0], r[ck.F_TA], r[ck.F_TC], r[ck.F_TD],
                                          r[ck.F_VPK])
-        p.stop_after, p.tangent_in, p.halved, p.planned, p.finalized = (
+        p.stop_after, p.tangent_in, p.halved, p.planned, p.finalized, p.parabolic = (
             bool(flags[ck.I_STOP]), bool(flags[ck.I_TAN]), bool(flags[ck.I_HALF]),
-            bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]))
+            bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]), bool(flags[ck.I_PARA]))
         return p
 
     def _emit_batch(self, emitted: list, pf, pi, pv, n_planned: int) -> Iterator:
@@ -1214,7 +1236,17 @@ class _Lookahead:
             # of it redone, :func:`_arc_limits`)
             _halve(prev)
             _halve(prim)
-            prev.junction_vmax = _parabolic_speed(prev, prim, tol)
+            v1, v2, vb1, vb2 = _parabolic_speeds(prev, prim, tol)
+            if vb1 > 0.0 and vb2 > 0.0 and _overlap_within_limits(
+                    _axis_table(self.m), t1, t2, prev.accel, prim.accel, vb1, prim.vmax):
+                # drawn as LinuxCNC runs it (tpDoParabolicBlending): prev runs to rest at its
+                # end, prim starts from rest as prev slows below vb1, the two moves overlap
+                prev.parabolic = True
+                prev.blend_vel = vb1
+                prev.junction_vmax = 0.0
+            else:
+                prev.junction_vmax = _equivalent_corner_speed(prev.accel, prim.accel, v1, v2,
+                                                              vb1, vb2)
             self.prims.append(prim)
         self._plan(final=False)
 
@@ -1293,6 +1325,11 @@ class _Lookahead:
             self._profile(p)
             p.planned = True
             self.planned_end.append(p.t0 + _dur(p))
+            if p.parabolic:
+                # the next move starts as this one slows below its blend speed (on its final
+                # deceleration: at once if it never runs faster)
+                p.overlap = min(p.blend_vel / p.accel, p.td) if p.accel > 0.0 else 0.0
+                self.t -= p.overlap
             if p.stop_after:
                 # LinuxCNC starts the move after a stop on the next servo cycle
                 self.t = math.ceil(self.t / SERVO_PERIOD_S - 1e-9) * SERVO_PERIOD_S
@@ -1343,7 +1380,7 @@ class _Lookahead:
                 # at a stop the last sample is on or after it (at rest, on the end point)
                 k1 = int(math.ceil(t_end / Ts - 1e-9)) if rest1 else int(round(t_end / Ts))
                 k1 = max(k1, k0)
-                if self.prims and self.planned_end and k1 * Ts > self.planned_end[-1] + 1e-12:
+                if self.prims and self.planned_end and k1 * Ts > self._horizon():
                     break                  # its last sample needs the pieces after it
                 self.last_owner.pop(n, None)
                 if k1 > k0 and not self._covered(k0, k1):
@@ -1400,13 +1437,26 @@ class _Lookahead:
             out.append(p)
         return out
 
+    def _horizon(self) -> float:
+        """The time up to which the planned pieces decide the samples while pieces wait to be
+        planned: the last planned one's end, or, if it blends parabolically into the next,
+        (just before) the next one's start, :attr:`t`."""
+        if self.planned[-1].parabolic:
+            return self.t - 1e-12
+        return self.planned_end[-1] + 1e-12
+
     def _speed_at(self, t: float) -> float:
+        """The path speed at ``t`` (in a parabolic blend's overlap: the sum of both moves')."""
         k = bisect.bisect_left(self.planned_end, t - 1e-12)     # the first of _overlapping(t, t)
+        v = 0.0
         if k < len(self.planned):
             p = self.planned[k]
             if p.t0 <= t + 1e-12:
-                return _speed(p, t - p.t0)
-        return 0.0
+                v = _speed(p, t - p.t0)
+                if p.parabolic and k + 1 < len(self.planned) and self.planned[k + 1].t0 <= t:
+                    nxt = self.planned[k + 1]
+                    v += _speed(nxt, t - nxt.t0)
+        return v
 
     def _drop_planned(self) -> None:
         keep = bisect.bisect_left(self.planned_end, self.k * self.Ts - 2 * self.Ts)
@@ -1421,7 +1471,12 @@ class _Lookahead:
     def _evaluate_from(self, k0: int, k1: int) -> None:
         """Evaluate every sample from ``k0`` that the planned pieces decide, in one pass."""
         Ts = self.Ts
-        k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9)) if self.planned_end else k1
+        if not self.planned_end:
+            k_last = k1
+        elif self.prims and self.planned[-1].parabolic:
+            k_last = int(math.ceil(self.t / Ts - 1e-9)) - 1      # before the next piece starts
+        else:
+            k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9))
         k_hi = max(k_last, k1)
         self.buf = (k0, *_evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
                                    np.arange(k0, k_hi + 1) * Ts))
@@ -1549,22 +1604,21 @@ def _evaluate_arrays(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray, k_first: in
     kind = np.ascontiguousarray(pi[:, ck.I_KIND])
     p0, u, e1, e2 = (np.ascontiguousarray(pv[:, c]) for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2))
     radius = np.maximum(pf[:, ck.F_RAD], 1e-300)
-    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, rows, others, pos, vel,
-                   acc)
+    over = np.ascontiguousarray(pf[:, ck.F_OVER])
+    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, over, rows, others, pos,
+                   vel, acc)
     return pos, vel, acc
 
 
 def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
     """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
-    times ``t``. A time between two pieces (a stop rounded to the servo cycle) or past the last one
-    is at rest on the end of the piece before it."""
+    times ``t`` (increasing). A time between two pieces (a stop rounded to the servo cycle) or past
+    the last one is at rest on the end of the piece before it; in a parabolic blend's overlap the
+    machine is where both moves' progress takes it (LinuxCNC adds each cycle's displacement of
+    both)."""
     n = t.size
     if not prims:
         return np.zeros((len(AXES), n)), np.zeros((len(AXES), n)), np.zeros((len(AXES), n))
-    # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
     P = len(prims)
     cols = np.empty((9, P))
     cols.T[:] = [(p.t0, p.ta, p.tc, p.td, p.v_start, p.accel, p.vpk, p.length, p.v_end)
@@ -1577,7 +1631,32 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
     e1 = np.array([p.e1 if p.e1 is not None else zero6 for p in prims])
     e2 = np.array([p.e2 if p.e2 is not None else zero6 for p in prims])
     radius = np.array([max(p.radius, 1e-300) for p in prims])
+    pieces = (prims, cols, kind, p0, u, e1, e2, radius)
     k = np.clip(np.searchsorted(cols[0], t, side="right") - 1, 0, P - 1)
+    pos, vel, acc = _sample(pieces, t, k)
+    for j, p in enumerate(prims[:-1]):
+        if not p.parabolic:
+            continue
+        # the overlap: from the next piece's start (whose samples those are) to this one's end
+        a, b = np.searchsorted(t, (prims[j + 1].t0, p.t0 + _dur(p)), side="left").tolist()
+        if a < b:
+            pj, vj, aj = _sample(pieces, t[a:b], np.full(b - a, j))
+            pos[:, a:b] += pj - p.end_point()[:, None]
+            vel[:, a:b] += vj
+            acc[:, a:b] += aj
+    return pos, vel, acc
+
+
+def _sample(pieces: tuple, t: np.ndarray, k: np.ndarray
+            ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+    """Pose, velocity and acceleration (6 × n each) at times ``t`` (increasing), each on piece
+    ``k[i]`` of ``pieces`` (:func:`_evaluate`'s pieces and their columns)."""
+    prims, cols, kind, p0, u, e1, e2, radius = pieces
+    n = t.size
+    # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
+    pos = np.empty((len(AXES), n))
+    vel = np.empty_like(pos)
+    acc = np.empty_like(pos)
     s, v, at = np.empty(n), np.empty(n), np.empty(n)
     sample_pieces(t, k, *cols, kind, p0, u, e1, e2, radius, pos, vel, acc, s, v, at)
     arcs = np.flatnonzero(kind == ARC)

@@ -222,14 +222,16 @@ def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, abse
 
 fma = fma_intrinsic()
 
-#: float columns of a piece (``pf``)
+#: float columns of a piece (``pf``); ``F_BV``, ``F_OVER``: a parabolic blend's blend speed and
+#: (planned) overlap with the next piece
 (F_LEN, F_VMAX, F_ACC, F_VEND, F_VSTART, F_JV, F_T0, F_TA, F_TC, F_TD, F_VPK, F_RAD, F_OWN_S,
- F_END, F_KINK, F_AMAX, F_LEAD) = range(17)
-N_PF = 17
+ F_END, F_KINK, F_AMAX, F_LEAD, F_BV, F_OVER) = range(19)
+N_PF = 19
 #: integer columns of a piece (``pi``): kind, stop after, joined tangentially, halved, planned,
-#: owner segment number (a line's; a blend's first), a blend's second owner, finalized
-I_KIND, I_STOP, I_TAN, I_HALF, I_PLANNED, I_SEG, I_SEG2, I_FIN = range(8)
-N_PI = 8
+#: owner segment number (a line's; a blend's first), a blend's second owner, finalized, blends
+#: parabolically into the next piece
+I_KIND, I_STOP, I_TAN, I_HALF, I_PLANNED, I_SEG, I_SEG2, I_FIN, I_PARA = range(9)
+N_PI = 9
 #: vectors of a piece (``pv[j, V_*]``)
 V_P0, V_U, V_E1, V_E2 = range(4)
 #: integer columns of a queued segment (``qi``), its float (``qf``): s_end on its last piece
@@ -325,8 +327,9 @@ def _time_at(pf, j, s):  # pragma: no cover - compiled
 
 
 @njit_cached()
-def _speed_at(pf, n_planned, t):  # pragma: no cover - compiled
-    """``_Lookahead._speed_at``: the first planned piece ending at or after ``t``."""
+def _speed_at(pf, pi, n_planned, t):  # pragma: no cover - compiled
+    """``_Lookahead._speed_at``: the first planned piece ending at or after ``t`` (and the next,
+    in a parabolic blend's overlap)."""
     lo, hi = 0, n_planned
     x = t - 1e-12
     while lo < hi:
@@ -335,9 +338,12 @@ def _speed_at(pf, n_planned, t):  # pragma: no cover - compiled
             lo = mid + 1
         else:
             hi = mid
+    v = 0.0
     if lo < n_planned and pf[lo, F_T0] <= t + 1e-12:
-        return _speed_of(pf, lo, t - pf[lo, F_T0])
-    return 0.0
+        v = _speed_of(pf, lo, t - pf[lo, F_T0])
+        if pi[lo, I_PARA] != 0 and lo + 1 < n_planned and pf[lo + 1, F_T0] <= t:
+            v += _speed_of(pf, lo + 1, t - pf[lo + 1, F_T0])
+    return v
 
 
 @njit_cached()
@@ -406,6 +412,10 @@ def _plan(pf, pi, sf, si, limit):  # pragma: no cover - compiled
             sf[SF_T] += ta + tc + td
         pi[j, I_PLANNED] = 1
         pf[j, F_END] = pf[j, F_T0] + (pf[j, F_TA] + pf[j, F_TC] + pf[j, F_TD])
+        if pi[j, I_PARA] != 0:
+            pf[j, F_OVER] = min(pf[j, F_BV] / pf[j, F_ACC], pf[j, F_TD]) if pf[j, F_ACC] > 0.0 \
+                else 0.0
+            sf[SF_T] -= pf[j, F_OVER]
         if pi[j, I_STOP] != 0:
             sf[SF_T] = math.ceil(sf[SF_T] / _SERVO - 1e-9) * _SERVO
         v = v_end
@@ -431,16 +441,20 @@ def _emit(pf, pi, qi, qf, sf, si):  # pragma: no cover - compiled
             else:
                 t_end = _time_at(pf, p, qf[e])
             n_planned = si[SI_NPLANNED]
-            rest0 = _speed_at(pf, n_planned, k * Ts) <= _REST
-            rest1 = _speed_at(pf, n_planned, t_end) <= _REST
+            rest0 = _speed_at(pf, pi, n_planned, k * Ts) <= _REST
+            rest1 = _speed_at(pf, pi, n_planned, t_end) <= _REST
             if rest1:
                 k1 = int(math.ceil(t_end / Ts - 1e-9))
             else:
                 k1 = int(np.rint(t_end / Ts))
             k1 = max(k1, k)
-            if si[SI_NPRIMS] > n_planned and n_planned > 0 \
-                    and k1 * Ts > pf[n_planned - 1, F_END] + 1e-12:
-                return
+            if si[SI_NPRIMS] > n_planned and n_planned > 0:
+                # _Lookahead._horizon
+                if pi[n_planned - 1, I_PARA] != 0:
+                    if k1 * Ts > sf[SF_T] - 1e-12:
+                        return
+                elif k1 * Ts > pf[n_planned - 1, F_END] + 1e-12:
+                    return
             qi[e, Q_K0], qi[e, Q_K1] = k, k1
             qi[e, Q_REST0], qi[e, Q_REST1] = rest0, rest1
             si[SI_K] = k1
@@ -669,8 +683,16 @@ def _join(pf, pi, pv, qi, qf, sf, si, lim, limit, p0, u, length, v_lim, a_lim, k
             pf[prev, F_ACC] *= 0.5
         pi[j, I_HALF] = 1
         pf[j, F_ACC] *= 0.5
-        pf[prev, F_JV] = _parabolic_speed(pf[prev, F_ACC], pf[j, F_ACC], pf[prev, F_LEN],
-                                          pf[j, F_LEN], prev_vmax, cur_vmax, dot, tol)
+        a1, a2 = pf[prev, F_ACC], pf[j, F_ACC]
+        v1, v2, vb1, vb2 = _parabolic_speeds(a1, a2, pf[prev, F_LEN], pf[j, F_LEN], prev_vmax,
+                                             cur_vmax, dot, tol)
+        if vb1 > 0.0 and vb2 > 0.0 and _overlap_within_limits(lim, u1, u, a1, a2, vb1,
+                                                               pf[j, F_VMAX]):
+            pi[prev, I_PARA] = 1
+            pf[prev, F_BV] = vb1
+            pf[prev, F_JV] = 0.0
+        else:
+            pf[prev, F_JV] = _equivalent_corner_speed(a1, a2, v1, v2, vb1, vb2)
     _plan(pf, pi, sf, si, limit)
 
 
@@ -698,8 +720,8 @@ def _parabolic_estimate(pf, prev, cur, u1, u2, tol):  # pragma: no cover - compi
 
 
 @njit_cached()
-def _parabolic_speed(a1, a2, L1, L2, vmax1, vmax2, dot, tol):  # pragma: no cover - compiled
-    """``planner.controller._parabolic_speed`` of two lines (``dot``: of their directions)."""
+def _parabolic_speeds(a1, a2, L1, L2, vmax1, vmax2, dot, tol):  # pragma: no cover - compiled
+    """``planner.controller._parabolic_speeds`` of two lines (``dot``: of their directions)."""
     v1 = min(math.sqrt(a1 * L1), vmax1)
     v2 = min(math.sqrt(a2 * L2), vmax2)
     t_reach = min(L1 / v1, L2 / v2)
@@ -710,8 +732,26 @@ def _parabolic_speed(a1, a2, L1, L2, vmax1, vmax2, dot, tol):  # pragma: no cove
         if math.cos(theta) > math.cos(math.pi / 2.0 - _MIN_ARC):
             v_tol = 2.0 * math.sqrt(a1 * tol / math.cos(theta))
             vb1, vb2 = min(vb1, v_tol), min(vb2, v_tol)
-    # _equivalent_corner_speed
-    V, w = v1, v2
+    return v1, v2, vb1, vb2
+
+
+@njit_cached()
+def _overlap_within_limits(lim, u1, u2, a1, a2, w, c):  # pragma: no cover - compiled
+    """``planner.controller._overlap_within_limits`` (the axes' speed limits in ``lim``)."""
+    t_star = c / a2 if a2 > 0.0 else math.inf
+    if w <= 0.0 or t_star >= w / a1:
+        return True
+    rest = w - a1 * t_star
+    for k in range(6):
+        if lim[L_HAS + k] != 0.0 and \
+                abs(rest * u1[k] + c * u2[k]) > lim[L_SPEED + k] * (1.0 + 1e-12):
+            return False
+    return True
+
+
+@njit_cached()
+def _equivalent_corner_speed(a1, a2, V, w, vb1, vb2):  # pragma: no cover - compiled
+    """``planner.controller._equivalent_corner_speed``."""
     if vb1 <= 0.0 or vb2 <= 0.0 or V <= 0.0 or w <= 0.0:
         return 0.0
     qa = 1.0 / (2.0 * a1 * V) + 1.0 / (2.0 * a2 * w)
@@ -791,12 +831,14 @@ def _line_line_blend(pf, pi, pv, prev, cur, b, tol_cur, tol_prev, prev_nominal, 
 
 @njit_cached()
 def sample_grid(k_first, Ts, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0, u, e1, e2,
-                radius, rows, others, pos, vel, acc):  # pragma: no cover - compiled
+                radius, over, rows, others, pos, vel, acc):  # pragma: no cover - compiled
     """:func:`sample_pieces` of lines and blend arcs on the grid ``(k_first + i)·Ts`` (as
     ``numpy.arange(...) * Ts``; each sample on the last piece starting at or before it, found by
     one merge of the two increasing sequences), the pose rows ``rows`` only: the rows ``others``
     hold their (constant) position; their speed and acceleration are left as they are (zero:
-    what the pieces give an axis none of them moves)."""
+    what the pieces give an axis none of them moves). A line that blends parabolically into the
+    next piece (``over`` > 0) adds its own progress to that piece's samples until it ends
+    (``planner.controller._evaluate``)."""
     n = pos.shape[1]
     P = t0.size
     j = 0
@@ -818,3 +860,13 @@ def sample_grid(k_first, Ts, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0
             for r in rows:
                 pos[r, i], vel[r, i], acc[r, i] = _arc_row(p0[q, r], e1[q, r], e2[q, r], R, c, sn,
                                                            v, at)
+        b = q - 1
+        if b >= 0 and over[b] > 0.0 and t0[q] <= x and x < t0[b] + (ta[b] + tc[b] + td[b]):
+            # (only a line blends parabolically here: a blend arc is tangent to both sides)
+            s, v, at = _profile_at(x - t0[b], ta[b], tc[b], td[b], v0[b], a[b], vpk[b],
+                                   length[b], v_end[b])
+            for r in rows:
+                dp, dv, da = _line_row(p0[b, r], u[b, r], s, v, at)
+                pos[r, i] += dp - (p0[b, r] + u[b, r] * length[b])
+                vel[r, i] += dv
+                acc[r, i] += da

@@ -145,6 +145,27 @@ def test_batched_mixed_program_is_the_python_plan(machine, batched, monkeypatch)
     assert assert_same_stream(m, _interpret(_mixed_program()), monkeypatch) > batched
 
 
+def test_batched_rotary_lines_blend_parabolically_as_the_python_plan(monkeypatch):
+    # LinuxCNC draws no blend arc where a rotary axis moves: every corner of these X/Y/A lines is
+    # a parabolic blend, the two moves overlapping (the compiled planner and sampler draw it too)
+    from planner import controller
+    m = linuxcnc("vmc-yaskawa-sgmsh-4axis")
+    rng = np.random.default_rng(3)
+    lines, x, a = ["G21 G90 G64", "G0 X0 Y0 Z0 A0", "G1 F3000"], 0.0, 0.0
+    for k in range(120):
+        x += float(rng.uniform(0.5, 5.0))
+        a += float(rng.uniform(-20.0, 20.0)) * (k % 3 != 0)
+        lines.append(f"G1 X{x:.3f} Y{(k % 7) * 0.5:.3f} A{a:.3f}")
+    segs = _interpret("\n".join(lines) + "\nM2\n")
+    drawn = []
+    check = controller._overlap_within_limits
+    monkeypatch.setattr(controller, "_overlap_within_limits",
+                        lambda *args: drawn.append(check(*args)) or drawn[-1])
+    list(conventional_stream(m, segs, batched=False))
+    assert len(drawn) > 100 and all(drawn)
+    assert assert_same_stream(m, segs, monkeypatch) > 100
+
+
 def test_batched_move_of_a_missing_axis_is_reported_as_before():
     from planner.errors import MachineError
     text = "G21 G90 G64\n" + "".join(f"G1 X{k} F600\n" for k in range(1, 20)) + "G1 A5\nM2\n"

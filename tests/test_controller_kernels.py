@@ -32,13 +32,32 @@ _LINE, _BLEND, _ARC = 0, 1, 2
 def _evaluate_numpy(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
     """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
     times ``t``. A time between two pieces (a stop rounded to the servo cycle) or past the last one
-    is at rest on the end of the piece before it."""
+    is at rest on the end of the piece before it. In a parabolic blend's overlap (from the next
+    piece's start to the end of the one blending into it) the displacement of both is added."""
+    if not prims:
+        z = np.zeros((len(AXES), t.size))
+        return z, z.copy(), z.copy()
+    t0 = np.array([p.t0 for p in prims])
+    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(prims) - 1)
+    pos, vel, acc = _on_pieces(prims, t, k)
+    for j, p in enumerate(prims[:-1]):
+        end = p.t0 + p.ta + p.tc + p.td
+        sel = (t >= prims[j + 1].t0) & (t < end)
+        if p.parabolic and sel.any():
+            pj, vj, aj = _on_pieces(prims, t[sel], np.full(int(sel.sum()), j))
+            corner = _on_pieces(prims, np.array([end + 1.0]), np.array([j]))[0]
+            pos[:, sel] += pj - corner
+            vel[:, sel] += vj
+            acc[:, sel] += aj
+    return pos, vel, acc
+
+
+def _on_pieces(prims, t, k):
+    """Pose, velocity and acceleration (6 × n each) at times ``t``, each on piece ``k[i]``."""
     n = t.size
     pos = np.zeros((len(AXES), n))
     vel = np.zeros_like(pos)
     acc = np.zeros_like(pos)
-    if not prims:
-        return pos, vel, acc
     t0 = np.array([p.t0 for p in prims])
     ta = np.array([p.ta for p in prims])
     tc = np.array([p.tc for p in prims])
@@ -47,7 +66,6 @@ def _evaluate_numpy(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, n
     a = np.array([p.accel for p in prims])
     vpk = np.array([p.vpk for p in prims])
     length = np.array([p.length for p in prims])
-    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(prims) - 1)
     tau_raw = t - t0[k]
     dur = ta[k] + tc[k] + td[k]
     tau = np.clip(tau_raw, 0.0, dur)

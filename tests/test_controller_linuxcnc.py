@@ -55,17 +55,6 @@ CASES = {            # program: G64 P tolerance it runs with (None: no P)
     "g10_tools": None,
     "arc_end": None,
 }
-#: where LinuxCNC cannot draw a blend arc (a corner between a circle and a helix, not in one plane)
-#: it blends parabolically: both moves overlap and the path cuts the corner (0.86 mm in helix.ngc);
-#: offcut gives the corner the same time but passes through the vertex
-PARABOLIC_PATH = pytest.mark.xfail(strict=True, reason="parabolic blend path not drawn")
-
-
-def _cases(xfail_parabolic_path: bool = False):
-    return [pytest.param(n, marks=PARABOLIC_PATH) if n == "helix" and xfail_parabolic_path else n
-            for n in CASES]
-
-
 def _linuxcnc_available() -> bool:
     return HARNESS.exists() and (shutil.which("milltask") is not None
                                  or Path("/usr/bin/linuxcnc").exists())
@@ -134,7 +123,7 @@ def _densify(path: np.ndarray, step_mm: float = 0.002) -> np.ndarray:
     return np.vstack([np.interp(fine, s, row) for row in path])
 
 
-@pytest.mark.parametrize("name", _cases())
+@pytest.mark.parametrize("name", CASES)
 def test_cycle_time_within_2_percent(machine, linuxcnc_runs, name):
     summary, _ = linuxcnc_runs[name]
     _, _, _, _, total = _offcut(machine, name)
@@ -142,7 +131,7 @@ def test_cycle_time_within_2_percent(machine, linuxcnc_runs, name):
     assert total == pytest.approx(lcnc, rel=0.02), f"{name}: offcut {total:.3f} s, LinuxCNC {lcnc:.3f} s"
 
 
-@pytest.mark.parametrize("name", _cases(xfail_parabolic_path=True))
+@pytest.mark.parametrize("name", CASES)
 def test_path_within_tolerance_of_linuxcnc(machine, linuxcnc_runs, name):
     from scipy.spatial import cKDTree
     _, data = linuxcnc_runs[name]
@@ -159,7 +148,7 @@ def test_path_within_tolerance_of_linuxcnc(machine, linuxcnc_runs, name):
     assert back.max() <= tol + 0.001 + 1e-5
 
 
-@pytest.mark.parametrize("name", _cases())
+@pytest.mark.parametrize("name", CASES)
 def test_peak_axis_speed_and_acceleration(machine, linuxcnc_runs, name):
     _, data = linuxcnc_runs[name]
     _, vel, acc, _, _ = _offcut(machine, name)
