@@ -26,11 +26,15 @@ between blocks is the machine's ``[controller]``:
     √(a_n·R)``, the normal acceleration ``a_n = √(1 − 0.5²)·a`` and half of ``a`` left
     tangential); it aims at the faster of the two moves' speeds (a plunge's blend runs into the cut
     at the cut's feed); a line left shorter than 4 cycles at the arc's speed runs as part of it
-    (``blendCheckConsume``). Where no arc fits (a helix, too short a move) ``tpChooseBestBlend``
-    takes the better of a parabolic blend — both moves at half acceleration, passing the corner
-    at the speed that takes as long as LinuxCNC's overlap of the two (``tpComputeBlendVelocity``,
-    :func:`_equivalent_corner_speed`) — and a slow pass at the speed that keeps the kink within
-    the ratio (an arc whose turn reverses, in its plane, into the next move).
+    (``blendCheckConsume``). Where no arc fits (a helix, too short a move, a rotary axis)
+    ``tpChooseBestBlend`` takes the better of a parabolic blend and a slow pass at the speed that
+    keeps the kink within the ratio (an arc whose turn reverses, in its plane, into the next
+    move). A parabolic blend runs as ``tpDoParabolicBlending`` runs it: both moves at half
+    acceleration, the first to rest at its end, the second from rest once the first slows below
+    its blend speed (``tpComputeBlendVelocity``); the two overlap and the machine is where both
+    moves' progress takes it, so the path cuts the corner. Where that overlap would take an axis
+    past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the corner is
+    passed instead at the speed that takes as long (:func:`_equivalent_corner_speed`).
   - every piece takes at least one servo cycle (``tcClampVelocityByLength``; 1.02 cycles after a
     tangent junction): chains of micrometre moves run at length per cycle.
   - exact stops (speed 0): G61.1 and G61's corners, canned cycles (rs274 runs a cycle block's

@@ -17,7 +17,7 @@ import pytest
 
 import gcode
 import planner
-from gcode.motion import Feed, Rapid
+from gcode.motion import Arc, Feed, Rapid
 from gcode.source import Source
 from planner.controller import _Lookahead, conventional_stream
 from planner.conventional import segment_trajectories
@@ -218,3 +218,81 @@ def test_grbl_junction_deviation_corner():
     items = stream("G21 G90\nG0 X30\nG1 Y30 F2400\nM2\n", grbl)
     rapid = [it for it in items if isinstance(it[0], Rapid)][0]
     assert not rapid[4]
+
+
+# --- a parabolic blend against LinuxCNC's servo-cycle stepping ----------------------------------
+
+def _trapezoid_cycle(s, v, L, a, v_cap, dt):
+    """One servo cycle of a move as LinuxCNC 2.9 steps it, ending at rest
+    (``tpCalculateTrapezoidalAccel`` with ``findTrapezoidalDesiredVel``, then
+    ``tcUpdateDistFromAccel``): ``(s, v, on its final deceleration)`` after the cycle."""
+    dx = L - s
+    half = 0.5 * a * dt
+    disc = a * (2.0 * dx - v * dt) + half * half
+    desired = -half + (math.sqrt(disc) if disc > half * half else 0.0)
+    acc = min(max((min(desired, v_cap) - v) / dt, -a), a)
+    v_next = v + acc * dt
+    if v_next < 0.0:
+        v_next = 0.0
+        s = L if dx < v * dt else s
+    else:
+        s = min(s + 0.5 * (v_next + v) * dt, L)
+    return s, v_next, abs(desired - v_next) < 1e-8 and acc < 0.0
+
+
+def _linuxcnc_parabolic(first, second, dt=1e-3):
+    """Path lengths ``(s1, s2)`` of two moves in a parabolic blend at each servo cycle, as
+    LinuxCNC 2.9's ``tpRunCycle`` runs them: the first from rest to rest; once it is on its final
+    deceleration below its blend speed (``tcIsBlending``, latched) the second is stepped in the same
+    cycle from rest (``tpUpdateBlend``: its rising target is not what its trapezoid reads), then on
+    alone. ``first``/``second``: (length mm, acceleration mm/s², speed cap mm/s[, blend speed])."""
+    (L1, a1, cap1, vb1), (L2, a2, cap2) = first, second
+    s1 = v1 = s2 = v2 = 0.0
+    blending = False
+    out = [(0.0, 0.0)]
+    while s2 < L2 - 1e-9 or v2 > 0.0:
+        if s1 < L1:
+            s1, v1, final = _trapezoid_cycle(s1, v1, L1, a1, cap1, dt)
+            blending |= final and v1 < vb1
+            if blending:
+                s2, v2, _ = _trapezoid_cycle(s2, v2, L2, a2, cap2, dt)
+        else:
+            s2, v2, _ = _trapezoid_cycle(s2, v2, L2, a2, cap2, dt)
+        out.append((s1, s2))
+        if len(out) > 10 ** 5:
+            raise AssertionError("the stepped moves do not end")
+    return np.array(out)
+
+
+def test_parabolic_blend_overlaps_as_linuxcncs_servo_cycles(monkeypatch):
+    # helix.ngc's first corner: a full circle into a helix (not in one plane, no blend arc); the
+    # two pieces as offcut planned them (lengths, halved accelerations, caps, blend speed), their
+    # overlap stepped cycle by cycle as LinuxCNC does, both moves' progress summed
+    from planner import controller
+    planned = []
+    profile = controller._Lookahead._profile
+    monkeypatch.setattr(controller._Lookahead, "_profile",
+                        lambda self, p: planned.append(p) or profile(self, p))
+    fine = dataclasses.replace(M, sample_time_s=1e-4)
+    items = stream("G21 G90 G17 G64\nG0 X40 Y10\nG1 F2400\nG3 X40 Y10 I-5 J0\n"
+                   "G2 X50 Y20 I0 J10 Z-2\nM2\n", fine)
+    circle, helix = (p for p in planned if p.kind == "arc")
+    assert circle.parabolic and not helix.parabolic
+    stepped = _linuxcnc_parabolic((circle.length, circle.accel, circle.vmax, circle.blend_vel),
+                                  (helix.length, helix.accel, helix.vmax))
+    corner = circle.end_point()[:3]
+    theirs = (circle.arc.eval(stepped[:, 0])[0][:3] + helix.arc.eval(stepped[:, 1])[0][:3]
+              - corner[:, None])
+    arcs = [item for item in items if isinstance(item[0], Arc)]
+    ours = path(arcs)
+    moving = total(arcs)
+    # the same time (to a servo cycle), the same corner cut (1.6 mm), the same path: to the shift
+    # of the second move's start within the cycle LinuxCNC starts it in (0.010 mm here, as
+    # measured against LinuxCNC itself on helix.ngc)
+    assert moving == pytest.approx((len(stepped) - 1) * 1e-3, abs=1.5e-3)
+    def cut(p):          # (the circle starts on the corner too: from a third of the way on)
+        return np.linalg.norm(p[:, p.shape[1] // 3:] - corner[:, None], axis=0).min()
+    assert cut(ours) == pytest.approx(cut(theirs), abs=0.015)
+    assert cut(ours) > 1.5
+    from scipy.spatial import cKDTree
+    assert cKDTree(ours.T).query(theirs.T)[0].max() <= 0.015
