@@ -33,8 +33,8 @@ between blocks is the machine's ``[controller]``:
     acceleration, the first to rest at its end, the second from rest once the first slows below
     its blend speed (``tpComputeBlendVelocity``); the two overlap and the machine is where both
     moves' progress takes it, so the path cuts the corner. Where that overlap would take an axis
-    past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the corner is
-    passed instead at the speed that takes as long (:func:`_equivalent_corner_speed`).
+    past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the second move
+    starts later (:func:`_overlap_speed_cap`).
   - every piece takes at least one servo cycle (``tcClampVelocityByLength``; 1.02 cycles after a
     tangent junction): chains of micrometre moves run at length per cycle.
   - exact stops (speed 0): G61.1 and G61's corners, canned cycles (rs274 runs a cycle block's
@@ -610,11 +610,10 @@ def _grbl_arc(machine: Machine, prim: _Prim, deviation_mm: float) -> None:
         prim.vmax = min(prim.vmax, math.sqrt(a_plane * deviation_mm * sin_half / (1.0 - sin_half)))
 
 
-def _parabolic_speeds(prev: _Prim, cur: _Prim, tol: float
-                      ) -> "tuple[float, float, float, float]":
+def _parabolic_speeds(prev: _Prim, cur: _Prim, tol: float) -> "tuple[float, float]":
     """``tpComputeBlendVelocity`` of a parabolic blend (both moves at half their acceleration,
-    already halved in ``accel``): ``(v1, v2, vb1, vb2)``, the speeds each move can reach (within
-    its length) and the blend speeds: ``prev`` slowing below ``vb1`` starts ``cur``."""
+    already halved in ``accel``): the blend speeds ``(vb1, vb2)``; ``prev`` slowing below ``vb1``
+    starts ``cur``."""
     a1, a2 = prev.accel, cur.accel
     v1 = min(math.sqrt(a1 * prev.length), prev.vmax)
     v2 = min(math.sqrt(a2 * cur.length), cur.vmax)
@@ -627,45 +626,28 @@ def _parabolic_speeds(prev: _Prim, cur: _Prim, tol: float
         if math.cos(theta) > math.cos(math.pi / 2.0 - MIN_ARC_ANGLE_RAD):
             v_tol = 2.0 * math.sqrt(a1 * tol / math.cos(theta))
             vb1, vb2 = min(vb1, v_tol), min(vb2, v_tol)
-    return v1, v2, vb1, vb2
+    return vb1, vb2
 
 
-def _overlap_within_limits(table, u1: np.ndarray, u2: np.ndarray, a1: float, a2: float,
-                           w: float, c: float) -> bool:
-    """Whether every axis stays within its speed limit (``table``: :func:`_axis_table`) while a
-    parabolic blend's first move (direction ``u1``) slows from ``w`` to rest at ``a1`` and the
-    second (``u2``) speeds up from rest at ``a2`` to at most ``c`` (mm/s, mm/s²): each alone keeps
-    its own, and the axis speed of the sum is piecewise linear in time, so only the instant the
-    second reaches ``c`` can break one (LinuxCNC's overlap runs over it at a nearly tangent
-    corner, offcut passes such a corner instead: :func:`_equivalent_corner_speed`)."""
-    t_star = c / a2 if a2 > 0.0 else math.inf
-    if w <= 0.0 or t_star >= w / a1:
-        return True
-    rest = w - a1 * t_star
+def _overlap_speed_cap(table, u1: np.ndarray, u2: np.ndarray, a1: float, a2: float, c: float
+                       ) -> float:
+    """The fastest the first move of a parabolic blend (direction ``u1``, slowing to rest at
+    ``a1``) may go when the second (``u2``, speeding up from rest at ``a2`` to at most ``c``;
+    mm/s, mm/s²) starts, for every axis to stay within its speed limit (``table``:
+    :func:`_axis_table`); ``inf`` if any will do. Each move alone keeps the limits and the axis
+    speeds of the sum are piecewise linear in time, so only the instant the second reaches ``c``
+    can break one, where the first still runs at ``w − a1·c/a2``: at a nearly tangent corner
+    LinuxCNC's overlap runs an axis past its limit there (measured: 52.8 mm/s against 50), offcut
+    starts the second move that much later."""
+    cap = math.inf
+    if a2 <= 0.0:
+        return cap
     for k, (d1, d2) in enumerate(zip(u1.tolist(), u2.tolist())):
         lim = table[k]
-        if lim is not None and abs(rest * d1 + c * d2) > lim.speed_mm_s * (1.0 + 1e-12):
-            return False
-    return True
-
-
-def _equivalent_corner_speed(a1: float, a2: float, V: float, w: float, vb1: float, vb2: float
-                             ) -> float:
-    """The corner speed ``x`` at which slowing from ``V`` (at ``a1``) and speeding up to ``w`` (at
-    ``a2``) through the corner takes as long as LinuxCNC's parabolic blend, where the first move
-    slows from ``V`` to rest and the second starts from rest, at ``a2``, ``vb1/a1`` before the first
-    stops (measured: the second's rising target does not hold it back). Against cruising, each
-    side loses ``(V − x)²/(2·a1·V)`` and ``(w − x)²/(2·a2·w)``; the blend loses ``V/(2·a1) +
-    w/(2·a2) − vb1/a1``. Where the blend is faster than any pass at ``min(V, w)`` (a nearly
-    tangent corner, whose overlap exceeds the feed), that is the speed. The pass offcut runs where
-    drawing the overlap would take an axis past its speed limit (:func:`_overlap_within_limits`)."""
-    if vb1 <= 0.0 or vb2 <= 0.0 or V <= 0.0 or w <= 0.0:
-        return 0.0
-    qa = 1.0 / (2.0 * a1 * V) + 1.0 / (2.0 * a2 * w)
-    qb = 1.0 / a1 + 1.0 / a2
-    disc = qb * qb - 4.0 * qa * (vb1 / a1)
-    x = (qb - math.sqrt(disc)) / (2.0 * qa) if disc > 0.0 else math.inf
-    return max(0.0, min(x, V, w))
+        if lim is not None and d1 * d2 > 0.0:
+            rest = max((lim.speed_mm_s - c * abs(d2)) / abs(d1), 0.0)
+            cap = min(cap, rest + a1 * c / a2)
+    return cap
 
 
 # --- the planner ------------------------------------------------------------------------------------
@@ -1240,17 +1222,14 @@ class _Lookahead:
             # of it redone, :func:`_arc_limits`)
             _halve(prev)
             _halve(prim)
-            v1, v2, vb1, vb2 = _parabolic_speeds(prev, prim, tol)
-            if vb1 > 0.0 and vb2 > 0.0 and _overlap_within_limits(
-                    _axis_table(self.m), t1, t2, prev.accel, prim.accel, vb1, prim.vmax):
-                # drawn as LinuxCNC runs it (tpDoParabolicBlending): prev runs to rest at its
-                # end, prim starts from rest as prev slows below vb1, the two moves overlap
+            # as LinuxCNC runs it (tpDoParabolicBlending): prev runs to rest at its end, prim
+            # starts from rest as prev slows below its blend speed, the two moves overlap
+            vb1, vb2 = _parabolic_speeds(prev, prim, tol)
+            prev.junction_vmax = 0.0
+            if vb1 > 0.0 and vb2 > 0.0:
                 prev.parabolic = True
-                prev.blend_vel = vb1
-                prev.junction_vmax = 0.0
-            else:
-                prev.junction_vmax = _equivalent_corner_speed(prev.accel, prim.accel, v1, v2,
-                                                              vb1, vb2)
+                prev.blend_vel = min(vb1, _overlap_speed_cap(_axis_table(self.m), t1, t2,
+                                                             prev.accel, prim.accel, prim.vmax))
             self.prims.append(prim)
         self._plan(final=False)
 

@@ -684,15 +684,12 @@ def _join(pf, pi, pv, qi, qf, sf, si, lim, limit, p0, u, length, v_lim, a_lim, k
         pi[j, I_HALF] = 1
         pf[j, F_ACC] *= 0.5
         a1, a2 = pf[prev, F_ACC], pf[j, F_ACC]
-        v1, v2, vb1, vb2 = _parabolic_speeds(a1, a2, pf[prev, F_LEN], pf[j, F_LEN], prev_vmax,
-                                             cur_vmax, dot, tol)
-        if vb1 > 0.0 and vb2 > 0.0 and _overlap_within_limits(lim, u1, u, a1, a2, vb1,
-                                                               pf[j, F_VMAX]):
+        vb1, vb2 = _parabolic_speeds(a1, a2, pf[prev, F_LEN], pf[j, F_LEN], prev_vmax, cur_vmax,
+                                     dot, tol)
+        pf[prev, F_JV] = 0.0
+        if vb1 > 0.0 and vb2 > 0.0:
             pi[prev, I_PARA] = 1
-            pf[prev, F_BV] = vb1
-            pf[prev, F_JV] = 0.0
-        else:
-            pf[prev, F_JV] = _equivalent_corner_speed(a1, a2, v1, v2, vb1, vb2)
+            pf[prev, F_BV] = min(vb1, _overlap_speed_cap(lim, u1, u, a1, a2, pf[j, F_VMAX]))
     _plan(pf, pi, sf, si, limit)
 
 
@@ -732,33 +729,21 @@ def _parabolic_speeds(a1, a2, L1, L2, vmax1, vmax2, dot, tol):  # pragma: no cov
         if math.cos(theta) > math.cos(math.pi / 2.0 - _MIN_ARC):
             v_tol = 2.0 * math.sqrt(a1 * tol / math.cos(theta))
             vb1, vb2 = min(vb1, v_tol), min(vb2, v_tol)
-    return v1, v2, vb1, vb2
+    return vb1, vb2
 
 
 @njit_cached()
-def _overlap_within_limits(lim, u1, u2, a1, a2, w, c):  # pragma: no cover - compiled
-    """``planner.controller._overlap_within_limits`` (the axes' speed limits in ``lim``)."""
-    t_star = c / a2 if a2 > 0.0 else math.inf
-    if w <= 0.0 or t_star >= w / a1:
-        return True
-    rest = w - a1 * t_star
+def _overlap_speed_cap(lim, u1, u2, a1, a2, c):  # pragma: no cover - compiled
+    """``planner.controller._overlap_speed_cap`` (the axes' speed limits in ``lim``)."""
+    cap = math.inf
+    if a2 <= 0.0:
+        return cap
     for k in range(6):
-        if lim[L_HAS + k] != 0.0 and \
-                abs(rest * u1[k] + c * u2[k]) > lim[L_SPEED + k] * (1.0 + 1e-12):
-            return False
-    return True
-
-
-@njit_cached()
-def _equivalent_corner_speed(a1, a2, V, w, vb1, vb2):  # pragma: no cover - compiled
-    """``planner.controller._equivalent_corner_speed``."""
-    if vb1 <= 0.0 or vb2 <= 0.0 or V <= 0.0 or w <= 0.0:
-        return 0.0
-    qa = 1.0 / (2.0 * a1 * V) + 1.0 / (2.0 * a2 * w)
-    qb = 1.0 / a1 + 1.0 / a2
-    disc = qb * qb - 4.0 * qa * (vb1 / a1)
-    x = (qb - math.sqrt(disc)) / (2.0 * qa) if disc > 0.0 else math.inf
-    return max(0.0, min(x, V, w))
+        d1, d2 = u1[k], u2[k]
+        if lim[L_HAS + k] != 0.0 and d1 * d2 > 0.0:
+            rest = max((lim[L_SPEED + k] - c * abs(d2)) / abs(d1), 0.0)
+            cap = min(cap, rest + a1 * c / a2)
+    return cap
 
 
 @njit_cached()

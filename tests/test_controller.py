@@ -296,3 +296,26 @@ def test_parabolic_blend_overlaps_as_linuxcncs_servo_cycles(monkeypatch):
     assert cut(ours) > 1.5
     from scipy.spatial import cKDTree
     assert cKDTree(ours.T).query(theirs.T)[0].max() <= 0.015
+
+
+def test_parabolic_overlap_keeps_the_axis_speed_limits(monkeypatch):
+    # a circle into a nearly tangent line out of its plane (1.4°): parabolic, and the circle
+    # still runs along Y when the line reaches its feed. LinuxCNC's overlap took Y to 52.8 mm/s
+    # against its 50 mm/s limit (harness, LCNC_MDI=G64); offcut starts the line later instead
+    from planner import controller
+    text = "G21 G90 G17 G64\nG0 X40 Y10\nG1 F2400\nG3 X40 Y10 I-5 J0\nG1 X40 Y30 Z-0.5\nM2\n"
+
+    def peak_y(items):
+        return max(np.abs(tr["y"].speed_mm_s).max() for _, _, tr, _, _ in items if tr)
+    items = stream(text)
+    assert peak_y(items) <= V * (1 + 1e-9)
+    corner = np.array([[40.0], [10.0], [0.0]])
+    xyz = path([item for item in items if isinstance(item[0], (Arc, Feed))])
+    # the corner is still cut (0.16 mm; LinuxCNC, over the limit: 0.23 mm); the circle starts on
+    # the corner too, so from half way on
+    assert np.linalg.norm(xyz[:, xyz.shape[1] // 2:] - corner, axis=0).min() > 0.1
+    monkeypatch.setattr(controller, "_overlap_speed_cap", lambda *args: math.inf)
+    uncapped = stream(text)
+    assert peak_y(uncapped) == pytest.approx(52.8, abs=0.1)
+    # starting the line later costs what LinuxCNC gained over the limit (it ran 2.539 s)
+    assert total(uncapped) < total(items) < total(uncapped) + 0.03
