@@ -1310,9 +1310,12 @@ class _Lookahead:
             self.planned_end.append(p.t0 + _dur(p))
             if p.parabolic:
                 # the next move starts as this one slows below its blend speed (on its final
-                # deceleration: at once if it never runs faster)
-                p.overlap = min(p.blend_vel / p.accel, p.td) if p.accel > 0.0 else 0.0
-                self.t -= p.overlap
+                # deceleration: at once if it never runs faster), from the start of the servo
+                # cycle after which LinuxCNC finds it has (tcIsBlending)
+                end = self.t
+                start = end - (min(p.blend_vel / p.accel, p.td) if p.accel > 0.0 else 0.0)
+                self.t = max(math.floor(start / SERVO_PERIOD_S + 1e-9) * SERVO_PERIOD_S, p.t0)
+                p.overlap = end - self.t
             if p.stop_after:
                 # LinuxCNC starts the move after a stop on the next servo cycle
                 self.t = math.ceil(self.t / SERVO_PERIOD_S - 1e-9) * SERVO_PERIOD_S

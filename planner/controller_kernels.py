@@ -412,10 +412,12 @@ def _plan(pf, pi, sf, si, limit):  # pragma: no cover - compiled
             sf[SF_T] += ta + tc + td
         pi[j, I_PLANNED] = 1
         pf[j, F_END] = pf[j, F_T0] + (pf[j, F_TA] + pf[j, F_TC] + pf[j, F_TD])
-        if pi[j, I_PARA] != 0:
-            pf[j, F_OVER] = min(pf[j, F_BV] / pf[j, F_ACC], pf[j, F_TD]) if pf[j, F_ACC] > 0.0 \
-                else 0.0
-            sf[SF_T] -= pf[j, F_OVER]
+        if pi[j, I_PARA] != 0:                 # _Lookahead._plan: the overlap
+            end = sf[SF_T]
+            start = end - (min(pf[j, F_BV] / pf[j, F_ACC], pf[j, F_TD]) if pf[j, F_ACC] > 0.0
+                           else 0.0)
+            sf[SF_T] = max(math.floor(start / _SERVO + 1e-9) * _SERVO, pf[j, F_T0])
+            pf[j, F_OVER] = end - sf[SF_T]
         if pi[j, I_STOP] != 0:
             sf[SF_T] = math.ceil(sf[SF_T] / _SERVO - 1e-9) * _SERVO
         v = v_end

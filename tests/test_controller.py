@@ -286,16 +286,15 @@ def test_parabolic_blend_overlaps_as_linuxcncs_servo_cycles(monkeypatch):
     arcs = [item for item in items if isinstance(item[0], Arc)]
     ours = path(arcs)
     moving = total(arcs)
-    # the same time (to a servo cycle), the same corner cut (1.6 mm), the same path: to the shift
-    # of the second move's start within the cycle LinuxCNC starts it in (0.010 mm here, as
-    # measured against LinuxCNC itself on helix.ngc)
+    # the same time (to a servo cycle), the same corner cut (1.6 mm), the same path (to 0.02 µm;
+    # 0.010 mm when offcut started the second move within the cycle instead of at its start)
     assert moving == pytest.approx((len(stepped) - 1) * 1e-3, abs=1.5e-3)
     def cut(p):          # (the circle starts on the corner too: from a third of the way on)
         return np.linalg.norm(p[:, p.shape[1] // 3:] - corner[:, None], axis=0).min()
-    assert cut(ours) == pytest.approx(cut(theirs), abs=0.015)
+    assert cut(ours) == pytest.approx(cut(theirs), abs=0.002)
     assert cut(ours) > 1.5
     from scipy.spatial import cKDTree
-    assert cKDTree(ours.T).query(theirs.T)[0].max() <= 0.015
+    assert cKDTree(ours.T).query(theirs.T)[0].max() <= 0.002
 
 
 def test_parabolic_overlap_keeps_the_axis_speed_limits(monkeypatch):

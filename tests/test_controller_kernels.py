@@ -41,7 +41,7 @@ def _evaluate_numpy(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, n
     k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(prims) - 1)
     pos, vel, acc = _on_pieces(prims, t, k)
     for j, p in enumerate(prims[:-1]):
-        end = p.t0 + p.ta + p.tc + p.td
+        end = p.t0 + (p.ta + p.tc + p.td)          # (as the planner adds it)
         sel = (t >= prims[j + 1].t0) & (t < end)
         if p.parabolic and sel.any():
             pj, vj, aj = _on_pieces(prims, t[sel], np.full(int(sel.sum()), j))
