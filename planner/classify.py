@@ -18,16 +18,29 @@ The clearance height is ``options.clearance_mm``, else ``machine.clearance_mm``,
 program's own retract moves (:class:`ClearanceTracker`): the lowest Z that a Z-raising rapid climbs to
 while staying at or above every Z at which the program has fed with X/Y moving (cut) — so a
 little lift inside a pocket is not mistaken for a safe height.
+
+On a lathe (a machine with X and Z and no Y: :func:`is_lathe`) the tool axis is X, the radius: the
+part lies below a radius (the turned diameters) and behind a face (the Z of the facing cuts), and the
+tool is clear of it at or above the radial clearance X_c or at or beyond the face clearance Z_c
+(:class:`LatheClearance`, each found from the program much as the mill's Z is; ``clearance_mm``
+gives Z_c). A replanned rapid stays in the box of its end points (plan_rapid checks that every axis moves
+monotonically), and the region the part may occupy, X < X_c and Z < Z_c, is a corner: the box misses
+it exactly when its lowest corner (min X, min Z) is clear (:func:`classify_lathe_move`). A lathe rapid
+that is not clear is a retract when X rises, an approach when X falls, opted in as on a mill.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gcode.motion import AXES, Arc, Feed, Rapid
+import math
+
+from gcode.motion import AXES, PLANE_AXES, Arc, Feed, Rapid
 from planner.errors import Reason
 
 _EPS_MM = 1e-6
+_X = AXES.index("x")
+_Y = AXES.index("y")
 _Z = AXES.index("z")
 
 
@@ -49,29 +62,85 @@ class ClearanceTracker:
     :func:`program_clearance_mm`) it gives the program-wide value. While streaming it is a running
     value: it falls as lower retract heights appear, and a cut above a known height removes that
     height from then on; a traverse is judged by what the program has shown up to it.
-    """
 
-    def __init__(self, fast_feed_mm_min: "float | None" = None) -> None:
-        self.max_cut_z_mm = -float("inf")
+    ``axis`` is the height (Z on a mill; X or Z on a lathe) and ``across`` the axes whose motion
+    makes a feed a cut at that height (X/Y on a mill: a plunge cuts below where it starts; ``None``:
+    every feed, where a feed may start in the air, e.g. a turning pass beyond the face)."""
+
+    def __init__(self, fast_feed_mm_min: "float | None" = None, *, axis: int = _Z,
+                 across: "tuple[int, ...] | None" = (_X, _Y)) -> None:
+        self.max_cut_z_mm = -float("inf")     # the highest cut along ``axis`` (Z on a mill)
         self._heights: set[float] = set()
         self.fast_feed_mm_min = fast_feed_mm_min     # G1 at/above it counts as a rapid, not a cut
+        self.axis = axis
+        self.across = across
 
     def observe(self, segment) -> None:
         fast = (self.fast_feed_mm_min is not None and isinstance(segment, Feed)
                 and segment.feed_mm_min >= self.fast_feed_mm_min)
+        h = self.axis
         if isinstance(segment, Rapid) or fast:
-            if segment.end[_Z] > segment.start[_Z] + _EPS_MM:
-                self._heights.add(round(segment.end[_Z], 6))
+            if segment.end[h] > segment.start[h] + _EPS_MM:
+                self._heights.add(round(segment.end[h], 6))
         elif isinstance(segment, (Feed, Arc)):
             start, end = segment.start, segment.end
-            xy_moves = isinstance(segment, Arc) or any(abs(end[k] - start[k]) > _EPS_MM for k in (0, 1))
-            if xy_moves:
-                self.max_cut_z_mm = max(self.max_cut_z_mm, start[_Z], end[_Z])
+            cuts = (self.across is None or isinstance(segment, Arc)
+                    or any(abs(end[k] - start[k]) > _EPS_MM for k in self.across))
+            if cuts:
+                self.max_cut_z_mm = max(self.max_cut_z_mm, highest_mm(segment, h))
 
     @property
     def clearance_mm(self) -> "float | None":
         ok = [h for h in self._heights if h >= self.max_cut_z_mm - _EPS_MM]
         return min(ok) if ok else None
+
+
+def highest_mm(segment, axis: int) -> float:
+    """The highest coordinate ``axis`` reaches along a feed or arc: an arc in a plane holding
+    ``axis`` bulges past its end points where its sweep crosses the +axis direction."""
+    top = max(segment.start[axis], segment.end[axis])
+    if not isinstance(segment, Arc) or axis not in PLANE_AXES[segment.plane]:
+        return top
+    i, j = PLANE_AXES[segment.plane]
+    c = segment.center
+    a0 = math.atan2(segment.start[j] - c[j], segment.start[i] - c[i])
+    peak = 0.0 if axis == i else math.pi / 2          # the +axis direction, counter-clockwise from i
+    sweep = segment.sweep_rad
+    past = (peak - a0) % (2 * math.pi) if sweep > 0 else (a0 - peak) % (2 * math.pi)
+    if abs(sweep) >= 2 * math.pi or past <= abs(sweep):
+        return max(top, c[axis] + segment.radius_mm)
+    return top
+
+
+class LatheClearance:
+    """A lathe program's two clearances, X_c (radial) and Z_c (face), from its own moves: the
+    lowest X that an X-raising rapid climbs to at or above every X any feed reaches, and the same
+    for Z. Every feed counts, its start too: a turning pass that starts beyond the face, or a facing
+    cut that starts outside the bar, raises the clearance — conservative, where counting only
+    turning (or facing) cuts would take the 45° pull-offs of a roughing cycle, each a rapid that
+    raises X and Z a little, for clearance heights. ``observe`` every segment in order, as
+    :class:`ClearanceTracker`."""
+
+    def __init__(self, fast_feed_mm_min: "float | None" = None, *, face_mm: "float | None" = None) -> None:
+        self.radial = ClearanceTracker(fast_feed_mm_min, axis=_X, across=None)
+        self.face = ClearanceTracker(fast_feed_mm_min, axis=_Z, across=None)
+        self.face_mm = face_mm         # a given Z_c (--clearance, the machine file) wins
+
+    def observe(self, segment) -> None:
+        self.radial.observe(segment)
+        self.face.observe(segment)
+
+    @property
+    def clearance_mm(self) -> "tuple[float | None, float | None]":
+        """(X_c, Z_c), each ``None`` while the program has not shown it."""
+        face = self.face_mm if self.face_mm is not None else self.face.clearance_mm
+        return self.radial.clearance_mm, face
+
+
+def is_lathe(machine) -> bool:
+    """A turning machine: X and Z drives and no Y (its rapids are judged by
+    :func:`classify_lathe_move`)."""
+    return "x" in machine.axes and "z" in machine.axes and "y" not in machine.axes
 
 
 def program_clearance_mm(segments, fast_feed_mm_min: "float | None" = None) -> "float | None":
@@ -133,3 +202,37 @@ def classify_move(start, end, clearance_mm: "float | None", *, allow_retract: bo
     return Classification("approach", False, f"approach Z {z0:.3f} -> {z1:.3f} with {others} moving: "
                                              f"the path matters near the part (opt in with --allow-approach)",
                           Reason.APPROACH_NOT_ALLOWED, z0, z1)
+
+
+def classify_lathe_move(start, end, clearance_x_mm: "float | None", clearance_z_mm: "float | None", *,
+                        allow_retract: bool = False, allow_approach: bool = False) -> Classification:
+    """Classify a rapid on a lathe (X the radius, see the module's docstring): eligible when the box
+    of its end points is clear of the part, at or above X_c or at or beyond Z_c; otherwise a retract
+    (X rises) or an approach (X falls), eligible only when opted in."""
+    moving = _moving(start, end)
+    if len(moving) <= 1:
+        return classify_move(start, end, None)
+    x_lo, z_lo = min(start[_X], end[_X]), min(start[_Z], end[_Z])
+    x0, x1 = start[_X], end[_X]
+    if clearance_x_mm is not None and x_lo >= clearance_x_mm - _EPS_MM:
+        return Classification("traverse", True, f"clear of the part: X >= {x_lo:.3f} >= radial "
+                                                f"clearance {clearance_x_mm:.3f} mm")
+    if clearance_z_mm is not None and z_lo >= clearance_z_mm - _EPS_MM:
+        return Classification("traverse", True, f"clear of the part: Z >= {z_lo:.3f} >= face "
+                                                f"clearance {clearance_z_mm:.3f} mm")
+    known = ", ".join(f"{name} {v:.3f} mm" for name, v in (("radial", clearance_x_mm),
+                                                           ("face", clearance_z_mm)) if v is not None)
+    near = f"reaches X {x_lo:.3f}, Z {z_lo:.3f} ({'clearance ' + known if known else 'no clearance known'})"
+    if x1 > x0:
+        if allow_retract:
+            return Classification("retract", True, f"lathe retract X {x0:.3f} -> {x1:.3f}, {near} "
+                                                   f"(allowed by --allow-retract)")
+        return Classification("retract", False, f"lathe retract X {x0:.3f} -> {x1:.3f} near the part: "
+                                                f"{near} (opt in with --allow-retract)",
+                              Reason.LATHE_RETRACT_NOT_ALLOWED, x0, x1)
+    if allow_approach:
+        return Classification("approach", True, f"lathe approach X {x0:.3f} -> {x1:.3f}, {near} "
+                                                f"(allowed by --allow-approach)")
+    return Classification("approach", False, f"lathe approach X {x0:.3f} -> {x1:.3f} near the part: "
+                                             f"{near} (opt in with --allow-approach)",
+                          Reason.LATHE_APPROACH_NOT_ALLOWED, x0, x1)

@@ -38,6 +38,8 @@ class Reason(str, enum.Enum):
     BELOW_CLEARANCE = "below_clearance"
     RETRACT_NOT_ALLOWED = "retract_not_allowed"
     APPROACH_NOT_ALLOWED = "approach_not_allowed"
+    LATHE_RETRACT_NOT_ALLOWED = "lathe_retract_not_allowed"
+    LATHE_APPROACH_NOT_ALLOWED = "lathe_approach_not_allowed"
     NOT_PLANNED = "not_planned"
     BLENDED = "blended"
     SOLVE_FAILED = "solve_failed"
@@ -75,6 +77,10 @@ _TEXTS = {
                                             "opt in with --allow-retract", True),
     Reason.APPROACH_NOT_ALLOWED: _ReasonText("approach with other axes moving", "Z {v} -> {l} mm",
                                              "opt in with --allow-approach", True),
+    Reason.LATHE_RETRACT_NOT_ALLOWED: _ReasonText("lathe retract near the part", "X {v} -> {l} mm",
+                                                  "opt in with --allow-retract", True),
+    Reason.LATHE_APPROACH_NOT_ALLOWED: _ReasonText("lathe approach near the part", "X {v} -> {l} mm",
+                                                   "opt in with --allow-approach", True),
     Reason.NOT_PLANNED: _ReasonText("eligible, not planned (classification only)"),
     Reason.BLENDED: _ReasonText("blended with its neighbouring G00s by the controller"),
     Reason.SOLVE_FAILED: _ReasonText("OT/OE solve failed"),
@@ -112,6 +118,7 @@ def reason_hint(code: "Reason | str") -> str:
 def _range(lo: "float | None", hi: "float | None") -> str:
     if lo is None or hi is None:
         return ""
+    lo, hi = (0.0 if abs(x) < 1e-9 else x for x in (lo, hi))     # a computed 0 is -3.55e-15
     a, b = (f"{x:.3g}" if abs(x) < 0.1 else f"{x:.1f}" for x in (lo, hi))
     return a if a == b else f"{a}-{b}" if lo >= 0 else f"{a} to {b}"
 

@@ -25,7 +25,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 from gcode.motion import AXES, Arc, Feed, Rapid, ToolChange
-from planner.classify import HOME_ORIGINS, ClearanceTracker, classify_move, program_clearance_mm
+from planner.classify import (HOME_ORIGINS, ClearanceTracker, LatheClearance, classify_lathe_move,
+                              classify_move, is_lathe)
 from planner.errors import PlanRejected, Reason
 from planner.machine import Machine
 from planner.plan import PlannedSegment
@@ -94,13 +95,8 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
     # so that importing the planner for a machine file does not load the compiler
     from planner.controller import conventional_stream
     opts = options or ReplanOptions()
-    fixed = opts.clearance_mm if opts.clearance_mm is not None else machine.clearance_mm
-    tracker = None
-    if fixed is None:
-        tracker = ClearanceTracker(opts.fast_feed_mm_min)
-        if opts.prepass and isinstance(motion, Sequence):
-            fixed = program_clearance_mm(motion, opts.fast_feed_mm_min)
-            tracker = None
+    lathe = is_lathe(machine)
+    tracker, fixed = _clearance(machine, motion, opts, lathe)
     tool = None
     home_z = None          # Z left by a G53/G28/G30 rapid, while no other move has changed Z
     observed = _observing(motion, tracker)
@@ -126,8 +122,12 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                 out.reason_code = str(Reason.NOT_PLANNED)
         elif isinstance(seg, Rapid) or is_fast_feed:
             clearance = tracker.clearance_mm if tracker is not None else fixed
-            c = classify_move(seg.start, seg.end, clearance, allow_retract=opts.allow_retract,
-                              allow_approach=opts.allow_approach, home_z_mm=home_z)
+            if lathe:
+                c = classify_lathe_move(seg.start, seg.end, *clearance, allow_retract=opts.allow_retract,
+                                        allow_approach=opts.allow_approach)
+            else:
+                c = classify_move(seg.start, seg.end, clearance, allow_retract=opts.allow_retract,
+                                  allow_approach=opts.allow_approach, home_z_mm=home_z)
             out.rapid_class = "fast-feed" if is_fast_feed else c.rapid_class
             out.reason = (f"fast feed F{seg.feed_mm_min:g} >= {opts.fast_feed_mm_min:g} mm/min as a "
                           f"rapid: {c.reason}") if is_fast_feed else c.reason
@@ -146,6 +146,22 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                 _plan_into(machine, seg, out)
         home_z = _home_z_after(seg, home_z)
         yield out
+
+
+def _clearance(machine: Machine, motion, opts: ReplanOptions, lathe: bool):
+    """(running tracker or ``None``, fixed clearance or ``None``): the mill's safe Z, or the lathe's
+    (X_c, Z_c) (:class:`planner.classify.LatheClearance`; a given clearance is the face's Z). A
+    program given whole is read once first (the program-wide value); a stream gets a running one."""
+    given = opts.clearance_mm if opts.clearance_mm is not None else machine.clearance_mm
+    if given is not None and not lathe:
+        return None, given
+    tracker = (LatheClearance(opts.fast_feed_mm_min, face_mm=given) if lathe
+               else ClearanceTracker(opts.fast_feed_mm_min))
+    if opts.prepass and isinstance(motion, Sequence):
+        for seg in motion:
+            tracker.observe(seg)
+        return None, tracker.clearance_mm
+    return tracker, None
 
 
 def _observing(motion: Iterable, tracker: "ClearanceTracker | None") -> Iterator:

@@ -13,14 +13,15 @@ def add_replan_options(parser: argparse.ArgumentParser, title: str) -> None:
     """The replanning opt-ins (read back by :func:`replan_options`), shared by audit and optimize."""
     g = parser.add_argument_group(title)
     g.add_argument("--allow-retract", action="store_true",
-                   help="also replan retracts (Z rises while other axes move)")
+                   help="also replan retracts (Z rises while other axes move; on a lathe X rises)")
     g.add_argument("--allow-approach", action="store_true",
-                   help="also replan approaches (Z falls while other axes move)")
+                   help="also replan approaches (Z falls while other axes move; on a lathe X falls)")
     g.add_argument("--fast-feed", metavar="MM_PER_MIN", type=float, default=None,
                    help="treat G1 moves at or above this feed (mm/min) as rapids")
     g.add_argument("--clearance", metavar="MM", type=float, default=None,
-                   help="Z (machine coordinates, mm) at or above which traverses are safe "
-                        "(default: from the machine file, else from the program's retracts)")
+                   help="Z (machine coordinates, mm) at or above which traverses are safe; on a "
+                        "lathe the face's Z (default: from the machine file, else from the "
+                        "program's retracts)")
 
 
 def replan_options(args):
