@@ -1312,9 +1312,13 @@ class _Lookahead:
                 # the next move starts as this one slows below its blend speed (on its final
                 # deceleration: at once if it never runs faster), from the start of the servo
                 # cycle after which LinuxCNC finds it has (tcIsBlending)
+                # (never so early that the next could end first: a move that slow is not held by
+                # LinuxCNC's blend-time limit once the start is on the cycle)
                 end = self.t
                 start = end - (min(p.blend_vel / p.accel, p.td) if p.accel > 0.0 else 0.0)
-                self.t = max(math.floor(start / SERVO_PERIOD_S + 1e-9) * SERVO_PERIOD_S, p.t0)
+                start = max(math.floor(start / SERVO_PERIOD_S + 1e-9) * SERVO_PERIOD_S, p.t0)
+                nxt = prims[k + 1]
+                self.t = max(start, end - ck.min_duration(nxt.length, nxt.accel, nxt.vmax))
                 p.overlap = end - self.t
             if p.stop_after:
                 # LinuxCNC starts the move after a stop on the next servo cycle

@@ -364,6 +364,17 @@ def _kink(pf, j, reduce):  # pragma: no cover - compiled
 
 
 @njit_cached()
+def min_duration(length, a, v_max):  # pragma: no cover - compiled
+    """The least time (s) a piece of ``length`` mm takes from rest at ``a`` mm/s² up to
+    ``v_max`` mm/s (0 for one that cannot move)."""
+    if length <= 0.0 or a <= 0.0 or v_max <= 0.0:
+        return 0.0
+    if length >= v_max * v_max / (2.0 * a):
+        return length / v_max + v_max / (2.0 * a)
+    return math.sqrt(2.0 * length / a)
+
+
+@njit_cached()
 def _plan(pf, pi, sf, si, limit):  # pragma: no cover - compiled
     """``_Lookahead._plan(final=False)`` on the window ``n_planned..n_prims``."""
     first, end = si[SI_NPLANNED], si[SI_NPRIMS]
@@ -416,7 +427,9 @@ def _plan(pf, pi, sf, si, limit):  # pragma: no cover - compiled
             end = sf[SF_T]
             start = end - (min(pf[j, F_BV] / pf[j, F_ACC], pf[j, F_TD]) if pf[j, F_ACC] > 0.0
                            else 0.0)
-            sf[SF_T] = max(math.floor(start / _SERVO + 1e-9) * _SERVO, pf[j, F_T0])
+            start = max(math.floor(start / _SERVO + 1e-9) * _SERVO, pf[j, F_T0])
+            sf[SF_T] = max(start, end - min_duration(pf[j + 1, F_LEN], pf[j + 1, F_ACC],
+                                                     pf[j + 1, F_VMAX]))
             pf[j, F_OVER] = end - sf[SF_T]
         if pi[j, I_STOP] != 0:
             sf[SF_T] = math.ceil(sf[SF_T] / _SERVO - 1e-9) * _SERVO

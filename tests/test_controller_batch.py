@@ -166,6 +166,29 @@ def test_batched_rotary_lines_blend_parabolically_as_the_python_plan(monkeypatch
     assert assert_same_stream(m, segs, monkeypatch) > 100
 
 
+def test_parabolic_blend_into_a_move_shorter_than_its_overlap(monkeypatch):
+    # a rotary micro-move between two X lines: LinuxCNC's blend time keeps it running past the
+    # end of the line before it, and so does offcut once the start is on the servo cycle (each
+    # piece ends after the one blending into it), in both planners
+    from planner import controller
+    m = linuxcnc("vmc-yaskawa-sgmsh-4axis")
+    text = "G21 G90 G64\nG0 X0 Y0 Z0 A0\nG1 F3000\n" + "".join(
+        f"G1 X{10 * (k + 1)}\nG1 A{0.001 * (k + 1):.3f}\n" for k in range(20)) + "M2\n"
+    segs = _interpret(text)
+    planned = []
+    profile = controller._Lookahead._profile
+    monkeypatch.setattr(controller._Lookahead, "_profile",
+                        lambda self, p: planned.append(p) or profile(self, p))
+    list(conventional_stream(m, segs, batched=False))
+    ends = [p.t0 + p.ta + p.tc + p.td for p in planned]
+    para = [k for k, p in enumerate(planned[:-1]) if p.parabolic]
+    assert len(para) >= 38
+    for k in para:
+        assert planned[k + 1].t0 < ends[k] <= ends[k + 1]
+    assert any(ends[k] == pytest.approx(ends[k + 1], abs=1e-4) for k in para)   # (held there)
+    assert assert_same_stream(m, segs, monkeypatch) > 30
+
+
 def test_batched_move_of_a_missing_axis_is_reported_as_before():
     from planner.errors import MachineError
     text = "G21 G90 G64\n" + "".join(f"G1 X{k} F600\n" for k in range(1, 20)) + "G1 A5\nM2\n"
