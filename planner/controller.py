@@ -31,10 +31,11 @@ between blocks is the machine's ``[controller]``:
     keeps the kink within the ratio (an arc whose turn reverses, in its plane, into the next
     move). A parabolic blend runs as ``tpDoParabolicBlending`` runs it: both moves at half
     acceleration, the first to rest at its end, the second from rest once the first slows below
-    its blend speed (``tpComputeBlendVelocity``); the two overlap and the machine is where both
-    moves' progress takes it, so the path cuts the corner. Where that overlap would take an axis
-    past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the second move
-    starts later (:func:`_overlap_speed_cap`).
+    its blend speed (``tpComputeBlendVelocity``), from the start of the servo cycle in which
+    LinuxCNC finds that (``tcIsBlending``); the two overlap and the machine is where both moves'
+    progress takes it (:func:`_evaluate`), so the path cuts the corner. Where that overlap would
+    take an axis past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the
+    second move starts later (:func:`_overlap_speed_cap`).
   - every piece takes at least one servo cycle (``tcClampVelocityByLength``; 1.02 cycles after a
     tangent junction): chains of micrometre moves run at length per cycle.
   - exact stops (speed 0): G61.1 and G61's corners, canned cycles (rs274 runs a cycle block's
