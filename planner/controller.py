@@ -94,7 +94,9 @@ from planner.controller_kernels import ARC, BLEND, LINE, build_segments, sample_
 from planner.inverse_dynamics import torque_constant_n_m_a
 from planner.errors import MachineError
 from planner.machine import Machine
-from planner.trajectory import BlockTrajectories, TrajectoryBlock
+from planner import trajectory
+from planner.trajectory import (BlockTrajectories, TrajectoryBlock, WindowedTrajectory,
+                                 WindowSource)
 
 _EPS = 1e-9
 _REST_MM_S = 1e-4              # slower than this at a segment's end counts as a stop
@@ -1011,18 +1013,44 @@ class _Lookahead:
         moving = q[:, ck.Q_MOVING].tolist()
         k0l, k1l = k0s.tolist(), k1s.tolist()
         rest0l, rest1l = (q[:, ck.Q_REST0] != 0).tolist(), (q[:, ck.Q_REST1] != 0).tolist()
-        for c in range(0, len(entries), EVAL_SEGMENTS):
-            e = min(c + EVAL_SEGMENTS, len(entries))
+        long = (sampled & (k1s - k0s > trajectory.PIECE_STEPS)).tolist()
+        sampled_l = sampled.tolist()
+
+        def pieces(kA: int, kB: int) -> slice:
+            """The planned pieces that decide samples kA..kB."""
+            lo = int(np.searchsorted(ends, kA * Ts - 1e-12, side="left"))
+            if 0 < lo < n_planned and t0s[lo] > kA * Ts:
+                lo -= 1                     # as _overlapping: at rest after a stop
+            return slice(lo, max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1))
+        c = 0
+        while c < len(entries):
+            if long[c]:
+                # a long move on its own, its samples a window at a time
+                seg, k0, k1 = entries[c], k0l[c], k1l[c]
+                w = pieces(k0, k1)
+                f, i, v = pf[w].copy(), pi[w].copy(), pv[w].copy()
+                yield seg, (k1 - k0) * Ts, self._windowed(
+                    seg, k0, k1, lambda ka, n, f=f, i=i, v=v: _evaluate_arrays(
+                        f, i, v, ka, n, Ts, self.moving_rows, self.absent_rows)), \
+                    rest0l[c], rest1l[c]
+                c += 1
+                continue
+            # up to EVAL_SEGMENTS segments and a piece's samples (at least one segment) at once
+            e = c + 1
+            kA = k0l[c] if sampled_l[c] else None
+            while e < min(c + EVAL_SEGMENTS, len(entries)) and not long[e]:
+                if sampled_l[e]:
+                    if kA is None:
+                        kA = k0l[e]
+                    elif k1l[e] - kA > trajectory.PIECE_STEPS:
+                        break
+                e += 1
             picked = np.flatnonzero(sampled[c:e]) + c
             if picked.size:
                 kA, kB = k0l[picked[0]], k1l[picked[-1]]
-                lo = int(np.searchsorted(ends, kA * Ts - 1e-12, side="left"))
-                if 0 < lo < n_planned and t0s[lo] > kA * Ts:
-                    lo -= 1                     # as _overlapping: at rest after a stop
-                hi = max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1)
-                self.buf = (kA, _evaluate_arrays(pf[lo:hi], pi[lo:hi], pv[lo:hi], kA,
-                                                 kB - kA + 1, Ts, self.moving_rows,
-                                                 self.absent_rows))
+                w = pieces(kA, kB)
+                self.buf = (kA, _evaluate_arrays(pf[w], pi[w], pv[w], kA, kB - kA + 1, Ts,
+                                                 self.moving_rows, self.absent_rows))
                 block, moves_absent = self._block(k0s[picked], k1s[picked])
             off = 0
             j = 0
@@ -1043,6 +1071,7 @@ class _Lookahead:
                 off += m
                 j += 1
                 yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
+            c = e
 
     def finish(self) -> Iterator:
         self._stop()
@@ -1387,6 +1416,19 @@ class _Lookahead:
                 if self.prims and self.planned_end and k1 * Ts > self._horizon():
                     break                  # its last sample needs the pieces after it
                 self.last_owner.pop(n, None)
+                if k1 - k0 > trajectory.PIECE_STEPS:
+                    # a long move: its samples a window at a time, when the simulator asks
+                    if run:
+                        yield from self._build(run)
+                        run = []
+                    prims = self._overlapping(k0 * Ts, k1 * Ts)
+                    yield seg, (k1 - k0) * Ts, self._windowed(
+                        seg, k0, k1, lambda ka, n, prims=prims: _evaluate(
+                            prims, np.arange(ka, ka + n) * Ts)), rest0, rest1
+                    self.k = k1
+                    self.order.pop(0)
+                    del self.segs[n]
+                    continue
                 if k1 > k0 and not self._covered(k0, k1):
                     if run:
                         yield from self._build(run)
@@ -1481,7 +1523,8 @@ class _Lookahead:
             k_last = int(math.ceil(self.t / Ts - 1e-9)) - 1      # before the next piece starts
         else:
             k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9))
-        k_hi = max(k_last, k1)
+        # (no further than a piece ahead: the buffer's memory stays bounded)
+        k_hi = max(min(k_last, k0 + trajectory.PIECE_STEPS), k1)
         self.buf = (k0, _evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
                                   np.arange(k0, k_hi + 1) * Ts))
 
@@ -1541,6 +1584,43 @@ class _Lookahead:
         self.edge = (int(k1s[-1]), pva[:, :, int(hi[-1])].copy())
         return (TrajectoryBlock(self.names, self.pmsm, out, self._times(int(samples.max()))),
                 moves_absent.tolist())
+
+    def _windowed(self, seg, k0: int, k1: int, pva_at) -> "dict[str, WindowedTrajectory]":
+        """The trajectories of the move ``seg`` on samples ``k0..k1`` of the global grid (more than
+        :data:`planner.trajectory.PIECE_STEPS` steps) as :class:`WindowedTrajectory` objects:
+        ``pva_at(k, n)`` (3 × 6 × n, :func:`_evaluate`) evaluates the path at the ``n`` samples from
+        ``k``, a window at a time; the windows' values are those :meth:`_block` would give. Which
+        axes stand still over the move (:func:`build_segments`' test) is found here, in one pass of
+        pieces over its samples."""
+        Ts, m = self.Ts, k1 - k0 + 1
+        patch = self.edge is not None and self.edge[0] == k0
+        first = self.edge[1] if patch else pva_at(k0, 1)[:, :, 0]
+        rows = self.moving_rows
+        p_min, p_max = first[0, rows].copy(), first[0, rows].copy()
+        v_max = np.abs(first[1, rows])
+        for ka in range(k0 + 1, k1 + 1, trajectory.PIECE_STEPS):
+            pva = pva_at(ka, min(trajectory.PIECE_STEPS, k1 + 1 - ka))
+            np.minimum(p_min, pva[0, rows].min(axis=1), out=p_min)
+            np.maximum(p_max, pva[0, rows].max(axis=1), out=p_max)
+            np.maximum(v_max, np.abs(pva[1, rows]).max(axis=1), out=v_max)
+        last = pva[:, :, -1].copy()
+        if (np.abs(last[0, self.absent_rows] - first[0, self.absent_rows]) > _EPS).any():
+            axes_of(self.m, dict(zip(AXES, first[0].tolist())), dict(zip(AXES, last[0].tolist())),
+                    f"the move at line {seg.line}")
+        still = ((p_max - p_min) <= _EPS) & (v_max <= _EPS)
+        self.edge = (k1, last)
+        names, pmsm, coef = self.names, self.pmsm, self.coef
+
+        def evaluate(lo: int, hi: int) -> "dict[str, AxisTrajectory]":
+            a, b = max(lo - 1, 0), min(hi + 1, m - 1)      # di/dt's neighbours
+            out = np.empty((8, len(names), hi - lo + 1))
+            ck.build_window(pva_at(k0 + a, b - a + 1), -a, m, lo, hi, first, still, coef, Ts, out)
+            out.flags.writeable = False
+            t = np.arange(lo, hi + 1, dtype=float) * Ts
+            return TrajectoryBlock(names, pmsm, out, t).trajectories(0, hi - lo + 1)
+        source = WindowSource(evaluate)
+        return {name: WindowedTrajectory(name, m - 1, Ts, source, pmsm=d)
+                for name, d in zip(names, pmsm)}
 
     def _absent_moves(self, seg, k0: int, k1: int, j: int) -> None:
         """Raise for segment ``seg`` (the ``j``-th of the last :meth:`_block`, samples ``k0..k1``),

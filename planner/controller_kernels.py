@@ -112,6 +112,85 @@ def _voltage(L, R, emf, pl, pmsm, di, i, w):  # pragma: no cover - compiled
     return vv, -pl * w * i if pmsm else 0.0
 
 
+@njit_cached(inline="always")
+def _still_axis(first, coef, q, out, c0, n):  # pragma: no cover - compiled
+    """Columns ``c0 .. c0 + n − 1`` of ``out`` (:func:`build_segments`'s rows) for axis ``q``
+    standing at ``first`` mm with its holding current."""
+    th = first * coef[q, C_RAD_PER_MM]
+    for c in range(c0, c0 + n):
+        out[0, q, c] = th
+        out[1, q, c] = 0.0
+        out[2, q, c] = 0.0
+        out[3, q, c] = coef[q, C_HOLD_I]
+        out[4, q, c] = coef[q, C_HOLD_V]
+        out[5, q, c] = first
+        out[6, q, c] = 0.0
+        out[7, q, c] = 0.0
+
+
+@njit_cached(inline="always")
+def _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first, v_first, a_first, coef, q, Ts, out,
+                 c0):  # pragma: no cover - compiled
+    """Samples ``k_lo..k_hi`` of a segment of ``m`` samples for moving axis ``q`` (pose row
+    ``r``) into columns ``c0 ..`` of ``out``: the inverse dynamics of
+    :mod:`planner.inverse_dynamics`. The segment's sample ``k`` is column ``a + k`` of ``pos``,
+    ``vel``, ``acc`` (its first sample ``first``, ``v_first``, ``a_first``), read one sample beyond
+    the range each side where the segment has it: di/dt is a central difference (one-sided at the
+    segment's ends), so a window's values are the whole segment's."""
+    theta, omega, alpha, cur, volt = out[0], out[1], out[2], out[3], out[4]
+    pos_mm, speed, volt_d = out[5], out[6], out[7]
+    inv2 = 0.5 / Ts
+    k_rad = coef[q, C_RAD_PER_MM]
+    J, g, B, st, kt = coef[q, C_J], coef[q, C_GRAVITY], coef[q, C_B], coef[q, C_STATIC], \
+        coef[q, C_KT]
+    L, R, emf = coef[q, C_L], coef[q, C_R], coef[q, C_EMF]
+    pl = coef[q, C_PL]
+    pmsm = coef[q, C_PMSM] != 0.0
+    mm_per_rad = coef[q, C_MM_PER_RAD]
+    k_first = max(k_lo - 1, 0)
+    # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's); the two
+    # currents and the speed before it carried in locals
+    i_1 = i_2 = w_1 = 0.0
+    for k in range(k_first, min(k_hi + 1, m - 1) + 1):
+        if k == 0:
+            p, v, ac = first, v_first, a_first
+        else:
+            p, v, ac = pos[r, a + k], vel[r, a + k], acc[r, a + k]
+        w = v * k_rad
+        al = ac * k_rad
+        torque = J * al
+        torque += g
+        torque += B * w
+        d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+        if d == 0.0:
+            d = 1.0 if al > 0.0 else (-1.0 if al < 0.0 else 0.0)
+        torque += st * d
+        i = torque / kt
+        if k <= k_hi and k >= k_lo:
+            c = c0 + k - k_lo
+            if k == m - 1:
+                pm = p
+            else:
+                pm = first + (p - first)
+            theta[q, c] = pm * k_rad
+            omega[q, c] = w
+            alpha[q, c] = al
+            pos_mm[q, c] = pm
+            cur[q, c] = i
+            speed[q, c] = w * mm_per_rad
+        if k > k_first and k - 1 >= k_lo:
+            if k == 1:
+                di = (i - i_1) / Ts
+            else:
+                di = (i - i_2) * inv2
+            c = c0 + k - 1 - k_lo
+            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, di, i_1, w_1)
+        i_2, i_1, w_1 = i_1, i, w
+    if k_hi == m - 1:
+        c = c0 + m - 1 - k_lo
+        volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, (i_1 - i_2) / Ts, i_1, w_1)
+
+
 @njit_cached()
 def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, moves_absent
                    ):  # pragma: no cover - compiled
@@ -128,14 +207,11 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
     speed within ``eps``) it holds its first position with the holding current; moving, the
     inverse dynamics of :mod:`planner.inverse_dynamics` on the segment's own samples (di/dt
     one-sided at both ends of the segment), the position offset from the first sample and the
-    last sample on the segment's own end. ``moves_absent[j]``: a pose row in ``absent`` (an axis
-    the machine has not) moves in segment ``j``."""
+    last sample on the segment's own end (:func:`_moving_axis`). ``moves_absent[j]``: a pose row
+    in ``absent`` (an axis the machine has not) moves in segment ``j``."""
     pos, vel, acc = pva[0], pva[1], pva[2]
-    theta, omega, alpha, cur, volt = out[0], out[1], out[2], out[3], out[4]
-    pos_mm, speed, volt_d = out[5], out[6], out[7]
     n_axes = coef.shape[0]
     off = 0
-    inv2 = 0.5 / Ts
     for j in range(lo.size):
         a, b = lo[j], hi[j]
         m = b - a + 1
@@ -155,65 +231,29 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
                 pmax = max(pmax, p)
                 vmax = max(vmax, abs(vel[r, k]))
             if (pmax - pmin) <= eps and vmax <= eps:
-                th = first * coef[q, C_RAD_PER_MM]
-                for k in range(m):
-                    c = off + k
-                    theta[q, c] = th
-                    omega[q, c] = 0.0
-                    alpha[q, c] = 0.0
-                    cur[q, c] = coef[q, C_HOLD_I]
-                    volt[q, c] = coef[q, C_HOLD_V]
-                    pos_mm[q, c] = first
-                    speed[q, c] = 0.0
-                    volt_d[q, c] = 0.0
+                _still_axis(first, coef, q, out, off, m)
                 continue
-            k_rad = coef[q, C_RAD_PER_MM]
-            J, g, B, st, kt = coef[q, C_J], coef[q, C_GRAVITY], coef[q, C_B], coef[q, C_STATIC], \
-                coef[q, C_KT]
-            L, R, emf = coef[q, C_L], coef[q, C_R], coef[q, C_EMF]
-            pl = coef[q, C_PL]
-            pmsm = coef[q, C_PMSM] != 0.0
-            mm_per_rad = coef[q, C_MM_PER_RAD]
             a_first = edge[2, r] if (j == 0 and patch_first) else acc[r, a]
-            # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's);
-            # the two currents and the speed before it carried in locals
-            i_1 = i_2 = w_1 = 0.0
-            for k in range(m):
-                c = off + k
-                if k == 0:
-                    p, v, ac = first, v_first, a_first
-                else:
-                    p, v, ac = pos[r, a + k], vel[r, a + k], acc[r, a + k]
-                if k == m - 1:
-                    pm = p
-                else:
-                    pm = first + (p - first)
-                w = v * k_rad
-                al = ac * k_rad
-                theta[q, c] = pm * k_rad
-                omega[q, c] = w
-                alpha[q, c] = al
-                pos_mm[q, c] = pm
-                torque = J * al
-                torque += g
-                torque += B * w
-                d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-                if d == 0.0:
-                    d = 1.0 if al > 0.0 else (-1.0 if al < 0.0 else 0.0)
-                torque += st * d
-                i = torque / kt
-                cur[q, c] = i
-                speed[q, c] = w * mm_per_rad
-                if k >= 1:
-                    if k == 1:
-                        di = (i - i_1) / Ts
-                    else:
-                        di = (i - i_2) * inv2
-                    volt[q, c - 1], volt_d[q, c - 1] = _voltage(L, R, emf, pl, pmsm, di, i_1, w_1)
-                i_2, i_1, w_1 = i_1, i, w
-            c = off + m - 1
-            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, (i_1 - i_2) / Ts, i_1, w_1)
+            _moving_axis(pos, vel, acc, r, a, m, 0, m - 1, first, v_first, a_first, coef, q, Ts,
+                         out, off)
         off += m
+
+
+@njit_cached()
+def build_window(pva, a, m, k_lo, k_hi, first, still, coef, Ts, out):  # pragma: no cover - compiled
+    """Samples ``k_lo..k_hi`` of one segment of ``m`` samples, as :func:`build_segments` makes
+    them, into ``out`` (8 × axes × (k_hi − k_lo + 1)): the segment's sample ``k`` is column
+    ``a + k`` of ``pva`` (present from ``k_lo − 1`` to ``k_hi + 1`` where the segment has them),
+    its first sample ``first`` (3 × 6), ``still[q]`` whether axis ``q`` stands over the whole
+    segment (:func:`build_segments`'s test, made on all of its samples)."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
+    for q in range(coef.shape[0]):
+        r = int(coef[q, C_ROW])
+        if still[q]:
+            _still_axis(first[0, r], coef, q, out, 0, k_hi - k_lo + 1)
+        else:
+            _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first[0, r], first[1, r],
+                         first[2, r], coef, q, Ts, out, 0)
 
 
 # --- the lookahead planner over a run of straight moves ------------------------------------------
