@@ -232,3 +232,63 @@ def test_batched_error_is_raised_while_its_segment_is_the_last_read():
         with pytest.raises(MachineError):
             list(conventional_stream(LCNC, _reading(_interpret(text), log), batched=batched))
         assert log[-1].line == 201
+
+
+# --- long moves a window at a time ---------------------------------------------------------------
+
+def _windows(tr, size: int = 97) -> dict:
+    """Every field of a trajectory read back in windows of ``size`` samples, joined."""
+    from planner.trajectory import WindowedTrajectory
+    assert isinstance(tr, WindowedTrajectory)
+    parts = [tr.window(lo, min(lo + size - 1, tr.n_steps)) for lo in range(0, tr.samples, size)]
+    return {name: None if getattr(parts[0], name) is None else
+            np.concatenate([getattr(p, name) for p in parts]) for name in FIELDS}
+
+
+@pytest.mark.parametrize("machine", ["lcnc-50", "default", "grbl"])
+@pytest.mark.parametrize("batched", [True, False])
+def test_long_moves_in_windows_are_the_whole_moves(machine, batched, monkeypatch):
+    # A move longer than PIECE_STEPS comes out as WindowedTrajectory objects whose windows are
+    # evaluated from the planned pieces when asked for: the same samples, bit for bit, as the
+    # whole block of the stretch (pieces switched off by raising PIECE_STEPS)
+    from planner import trajectory
+    from planner.trajectory import WindowedTrajectory
+    m = (LCNC if machine == "lcnc-50" else linuxcnc() if machine == "default" else
+         dataclasses.replace(LCNC, controller=dataclasses.replace(LCNC.controller, kind="grbl")))
+    segs = _interpret(_mixed_program())
+    monkeypatch.setattr(trajectory, "PIECE_STEPS", 10 ** 12)
+    ref = list(conventional_stream(m, segs, batched=batched))
+    monkeypatch.setattr(trajectory, "PIECE_STEPS", 40)
+    got = list(conventional_stream(m, segs, batched=batched))
+    assert len(got) == len(ref)
+    windowed = 0
+    for (s1, d1, tr1, a1, b1), (s2, d2, tr2, a2, b2) in zip(ref, got):
+        where = f"line {getattr(s1, 'line', '?')}"
+        assert s2 is s1 and d2 == d1 and (a2, b2) == (a1, b1), where
+        assert list(tr2) == list(tr1), where
+        for axis in tr1:
+            if isinstance(tr2[axis], WindowedTrajectory):
+                y = _windows(tr2[axis])
+                windowed += 1
+            else:
+                y = {name: getattr(tr2[axis], name) for name in FIELDS}
+            for name in FIELDS:
+                x = getattr(tr1[axis], name)
+                assert (x is None) == (y[name] is None), where
+                if x is not None:
+                    np.testing.assert_array_equal(y[name], x, err_msg=f"{where} {axis} {name}")
+    assert windowed > 100
+
+
+def test_a_long_move_of_a_missing_axis_is_reported_as_a_short_one(monkeypatch):
+    from planner import trajectory
+    from planner.errors import MachineError
+    text = "G21 G90 G64\n" + "".join(f"G1 X{k} F600\n" for k in range(1, 40)) + "G1 A5\nM2\n"
+    errors = []
+    for steps in (10 ** 12, 150):
+        monkeypatch.setattr(trajectory, "PIECE_STEPS", steps)
+        for batched in (False, True):
+            with pytest.raises(MachineError) as info:
+                list(conventional_stream(LCNC, _interpret(text), batched=batched))
+            errors.append(str(info.value))
+    assert len(set(errors)) == 1, errors

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,14 +122,20 @@ def _long_rapid_program() -> Source:
 PROGRAMS = {"feeds": lambda: _long_program(60.0), "rapid": _long_rapid_program}
 
 
+#: exact stop, and a LinuxCNC controller blending the feeds (``planner.controller``)
+MACHINES = {"thesis-dc": "thesis-dc",
+            "lcnc-50": str(Path(__file__).parent / "linuxcnc_programs" / "lcnc-50.toml")}
+
+
+@pytest.mark.parametrize("machine", list(MACHINES))
 @pytest.mark.parametrize("program", list(PROGRAMS))
-def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, whole):
+def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine, whole):
     from energy.pipeline import audit
-    pieced = audit(PROGRAMS[program](), "thesis-dc")
+    pieced = audit(PROGRAMS[program](), MACHINES[machine])
     long = [rec for rec in pieced.segments if rec.duration_original_s > trajectory.PIECE_STEPS * 1e-4]
     assert long and (program == "feeds" or any(rec.replanned for rec in long))
     whole()
-    full = audit(PROGRAMS[program](), "thesis-dc")
+    full = audit(PROGRAMS[program](), MACHINES[machine])
 
     def flat(value, key=""):
         if isinstance(value, dict):
@@ -158,24 +165,26 @@ def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, whole):
             assert ta[column].tolist() == tb[column].tolist(), column
 
 
-def test_an_audit_s_memory_does_not_grow_with_a_segment_s_duration():
+@pytest.mark.parametrize("machine", list(MACHINES))
+def test_an_audit_s_memory_does_not_grow_with_a_segment_s_duration(machine):
     """Feeds of 60 s and of 240 s: the larger program holds four times the samples (~15 M
     axis-samples per version), and the audit's peak of traced memory (numpy's buffers included)
     stays the same."""
     from energy.pipeline import audit
-    audit(_long_program(20.0), "thesis-dc", keep_top=0)          # warm: caches, compiled code
+    audit(_long_program(20.0), MACHINES[machine], keep_top=0)    # warm: caches, compiled code
     peaks = {}
     for seconds in (60.0, 240.0):
         tracemalloc.start()
-        audit(_long_program(seconds), "thesis-dc", keep_top=0)
+        audit(_long_program(seconds), MACHINES[machine], keep_top=0)
         peaks[seconds] = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     assert peaks[240.0] < peaks[60.0] + 10.0, peaks
     assert peaks[240.0] < 120.0, peaks            # one piece: ~25 MB of arrays (whole: ~1.5 GB)
 
 
+@pytest.mark.parametrize("machine", list(MACHINES))
 @pytest.mark.parametrize("program", list(PROGRAMS))
-def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, tmp_path, whole):
+def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, machine, tmp_path, whole):
     """The MCAP log receives the pieces as they are simulated: the same messages at the same
     times as when the segment is simulated whole, the cumulative energy the same to round-off."""
     from mcap_read import read_log
@@ -184,7 +193,7 @@ def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, tmp_path, w
 
     def log(path):
         with McapLogger(path) as logger:
-            result = audit(PROGRAMS[program](), "thesis-dc", on_segment=logger.on_segment)
+            result = audit(PROGRAMS[program](), MACHINES[machine], on_segment=logger.on_segment)
             logger.close(result.summary)
         return read_log(path)[1]
     def key(message):
