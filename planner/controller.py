@@ -65,7 +65,12 @@ between blocks is the machine's ``[controller]``:
   are 0.1 mm chords at the plane's full acceleration; stops only where the queue ends.
 
   Memory is flat in the program's length: moves are planned in windows of
-  ``2 · lookahead_segments`` and segments are emitted once their exit speed is final.
+  ``2 · lookahead_segments`` and segments are emitted once their exit speed is final. It is flat
+  in a segment's duration too: the path is evaluated at most ``planner.trajectory.PIECE_STEPS``
+  samples at a time, and a longer segment comes out as
+  :class:`planner.trajectory.WindowedTrajectory` objects evaluated from its planned pieces a
+  window at a time when the simulator asks (:meth:`_Lookahead._windowed`, the same samples bit
+  for bit).
 
   Runs of G1s in G64 without Q (and the feed words, comments between them) are planned by one
   compiled call per run (:func:`planner.controller_kernels.plan_lines`): the Python planner's
