@@ -127,13 +127,20 @@ MACHINES = {"thesis-dc": "thesis-dc",
             "lcnc-50": str(Path(__file__).parent / "linuxcnc_programs" / "lcnc-50.toml")}
 
 
-@pytest.mark.parametrize("machine", list(MACHINES))
-@pytest.mark.parametrize("program", list(PROGRAMS))
+#: (the long rapid lasts under 2^15 steps of lcnc-50's 1 ms, and lcnc-50 blends it: not replanned)
+CASES = [("feeds", "thesis-dc"), ("rapid", "thesis-dc"), ("feeds", "lcnc-50")]
+
+
+@pytest.mark.parametrize("program, machine", CASES)
 def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine, whole):
     from energy.pipeline import audit
     pieced = audit(PROGRAMS[program](), MACHINES[machine])
-    long = [rec for rec in pieced.segments if rec.duration_original_s > trajectory.PIECE_STEPS * 1e-4]
+    Ts = load_machine(MACHINES[machine]).sample_time_s
+    long = [rec for rec in pieced.segments if rec.duration_original_s > trajectory.PIECE_STEPS * Ts]
     assert long and (program == "feeds" or any(rec.replanned for rec in long))
+    # lcnc-50's feeds are larger sums: the round-off of a difference of large terms (the shaft
+    # work, measured 1.5e-9 J) is compared to 1e-8 J there
+    atol = 1e-9 if machine == "thesis-dc" else 1e-8
     whole()
     full = audit(PROGRAMS[program](), MACHINES[machine])
 
@@ -151,16 +158,16 @@ def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine
     assert a.keys() == b.keys()
     for key, value in b.items():
         if isinstance(value, float):
-            assert a[key] == pytest.approx(value, rel=SUM_REL, abs=1e-9), key
+            assert a[key] == pytest.approx(value, rel=SUM_REL, abs=atol), key
         else:
             assert a[key] == value, key
-    assert pieced.summary["replanned_rapids"] >= 1
+    assert pieced.summary["replanned_rapids"] >= 1 or machine != "thesis-dc"
     # the per-segment table too
     ta, tb = pieced.segment_table, full.segment_table
     assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
     for column in ta.columns:
         if ta[column].dtype.kind == "f":
-            assert np.allclose(ta[column], tb[column], rtol=SUM_REL, atol=1e-9), column
+            assert np.allclose(ta[column], tb[column], rtol=SUM_REL, atol=atol), column
         else:
             assert ta[column].tolist() == tb[column].tolist(), column
 
@@ -182,8 +189,7 @@ def test_an_audit_s_memory_does_not_grow_with_a_segment_s_duration(machine):
     assert peaks[240.0] < 120.0, peaks            # one piece: ~25 MB of arrays (whole: ~1.5 GB)
 
 
-@pytest.mark.parametrize("machine", list(MACHINES))
-@pytest.mark.parametrize("program", list(PROGRAMS))
+@pytest.mark.parametrize("program, machine", CASES)
 def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, machine, tmp_path, whole):
     """The MCAP log receives the pieces as they are simulated: the same messages at the same
     times as when the segment is simulated whole, the cumulative energy the same to round-off."""
