@@ -28,7 +28,7 @@ from planner import controller, conventional
 from planner.conventional import axes_of, moving_axes, segment_trajectories, with_standing
 from planner.controller import _EPS, _REST_MM_S, _evaluate
 from planner.errors import MachineError
-from planner.trajectory import AxisTrajectory
+from planner.trajectory import AxisTrajectory, WindowedTrajectory
 
 HERE = Path(__file__).resolve().parent
 PROGRAMS = sorted((HERE / "linuxcnc_programs").glob("*.ngc"))
@@ -138,7 +138,10 @@ def _assert_same(machine, segments) -> int:
         assert list(got[2]) == list(ref[2])
         for name, tr in ref[2].items():
             g = got[2][name]
-            assert type(g) is type(tr)
+            # (a move longer than PIECE_STEPS comes out a window at a time: its whole arrays
+            # built on access)
+            assert type(g) is type(tr) or (type(g) is WindowedTrajectory
+                                           and type(tr) is AxisTrajectory)
             for field in FIELDS:
                 a, b = getattr(g, field), getattr(tr, field)
                 if b is None:
