@@ -1758,6 +1758,9 @@ def _time_at(p: _Prim, s: float) -> float:
 def conventional_stream(machine: Machine, motion: Iterable, *, batched: bool = True) -> Iterator:
     """``(segment, duration_s, {axis: AxisTrajectory}, starts_at_rest, ends_at_rest)`` for every
     segment of ``motion`` in order, as the machine's controller runs the program (module docstring).
+    A blended segment's ``{axis: AxisTrajectory}`` is a read-only mapping onto the arrays built for
+    its stretch of the path (:class:`planner.trajectory.BlockTrajectories`): its objects are made
+    when first asked for.
 
     ``batched``: runs of straight G64 moves go through the compiled planner
     (:func:`planner.controller_kernels.plan_lines`, the same plan; a run of up to

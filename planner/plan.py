@@ -9,6 +9,7 @@ all axes of a segment on the same time grid.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from gcode.motion import Segment
@@ -67,7 +68,7 @@ keeps its G00, ``reason_values`` the numbers it was judged by). ``plan`` is the 
     """
     index: int
     segment: Segment
-    conventional: "dict[str, AxisTrajectory]"
+    conventional: "Mapping[str, AxisTrajectory]"
     duration_s: float
     tool: "int | None" = None
     rapid_class: "str | None" = None
@@ -82,7 +83,7 @@ keeps its G00, ``reason_values`` the numbers it was judged by). ``plan`` is the 
         return self.segment.line
 
     @property
-    def replanned(self) -> "dict[str, AxisTrajectory]":
+    def replanned(self) -> "Mapping[str, AxisTrajectory]":
         """The trajectories of the replanned program for this segment (the plan's, or the
         conventional ones when it was not replanned)."""
         return self.plan.trajectories if self.plan is not None else self.conventional
