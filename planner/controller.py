@@ -1547,8 +1547,8 @@ class _Lookahead:
         which moves an axis the machine has not: the error names the axis."""
         b0, pos = self.buf[0], self.buf[1][0]
         p_first = self.patched[0] if (j == 0 and self.patched is not None) else pos[:, k0 - b0]
-        axes_of(self.m, dict(zip(AXES, p_first.tolist())), dict(zip(AXES, pos[:, k1 - b0].tolist())),
-                f"the move at line {seg.line}")
+        axes_of(self.m, dict(zip(AXES, p_first.tolist())),
+                dict(zip(AXES, pos[:, k1 - b0].tolist())), f"the move at line {seg.line}")
 
 
 def _poses(poses: list) -> np.ndarray:
