@@ -1632,8 +1632,8 @@ class _Lookahead:
         which moves an axis the machine has not: the error names the axis."""
         b0, pos = self.buf[0], self.buf[1][0]
         p_first = self.patched[0] if (j == 0 and self.patched is not None) else pos[:, k0 - b0]
-        axes_of(self.m, dict(zip(AXES, p_first.tolist())), dict(zip(AXES, pos[:, k1 - b0].tolist())),
-                f"the move at line {seg.line}")
+        axes_of(self.m, dict(zip(AXES, p_first.tolist())),
+                dict(zip(AXES, pos[:, k1 - b0].tolist())), f"the move at line {seg.line}")
 
 
 def _poses(poses: list) -> np.ndarray:
@@ -1843,6 +1843,9 @@ def _time_at(p: _Prim, s: float) -> float:
 def conventional_stream(machine: Machine, motion: Iterable, *, batched: bool = True) -> Iterator:
     """``(segment, duration_s, {axis: AxisTrajectory}, starts_at_rest, ends_at_rest)`` for every
     segment of ``motion`` in order, as the machine's controller runs the program (module docstring).
+    A blended segment's ``{axis: AxisTrajectory}`` is a read-only mapping onto the arrays built for
+    its stretch of the path (:class:`planner.trajectory.BlockTrajectories`): its objects are made
+    when first asked for.
 
     ``batched``: runs of straight G64 moves go through the compiled planner
     (:func:`planner.controller_kernels.plan_lines`, the same plan; a run of up to
