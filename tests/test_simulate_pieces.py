@@ -1,9 +1,10 @@
 """Long segments in pieces: a feed or arc longer than ``planner.trajectory.PIECE_STEPS`` steps is
 handed on a window at a time (``planner.conventional``; ``planner.controller`` for the blending
 controllers) and simulated piece by piece, the drive's state carried from piece to piece
-(``energy.simulate.simulate_segment_pieces``, ``energy.pipeline``). The reference is the same segment built and simulated whole (pieces switched
-off by raising ``PIECE_STEPS``): the same samples, the same state, the same figures to the round-off
-of summing ~10^5-10^6 steps in another order; and memory that does not grow with the duration."""
+(``energy.simulate.simulate_segment_pieces``, ``energy.pipeline``). The reference is the same
+segment built and simulated whole (pieces switched off by raising ``PIECE_STEPS``): the same
+samples, the same state, the same figures to the round-off of summing ~10^5-10^6 steps in another
+order; and memory that does not grow with the duration."""
 
 from __future__ import annotations
 
