@@ -70,6 +70,7 @@ ESTIMATE_SLACK_STEPS = 3    # exact search for axes within the solvers' ESTIMATE
 # ---------------------------------------------------------------------------------------------
 
 _steps_cache: "OrderedDict[tuple, int]" = OrderedDict()
+_estimate_cache: "OrderedDict[tuple, int]" = OrderedDict()
 _solution_cache: "OrderedDict[tuple, AxisSolution]" = OrderedDict()
 _cache_lock = threading.Lock()
 
@@ -77,6 +78,7 @@ _cache_lock = threading.Lock()
 def clear_cache() -> None:
     with _cache_lock:
         _steps_cache.clear()
+        _estimate_cache.clear()
         _solution_cache.clear()
         _cache_bytes[0] = 0
 
@@ -143,6 +145,17 @@ def _min_steps(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float) 
             hit = int(solver.min_steps(axis, canon_d, Ts))
             plan_cache.store(key, hit)
         _remember(_steps_cache, key, hit)
+    return hit
+
+
+def _estimated_steps(solver: MotorSolver, axis: Axis, distance_rad: float, Ts: float) -> int:
+    """``solver.estimate_steps`` for the key's rounded distance, cached like :func:`_min_steps`
+    (in memory only): it ranks the axes of every plan, a repeated move need not pay for it."""
+    key, _ = _key(axis, distance_rad, Ts, solver)
+    hit = _lookup(_estimate_cache, key)
+    if hit is None:
+        hit = int(solver.estimate_steps(axis, key[2] * key[3], Ts))
+        _remember(_estimate_cache, key, hit)
     return hit
 
 
@@ -395,7 +408,7 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
         # exact minimum-time searches only for the axes that may be the slowest: an axis left out
         # that were slower could not reach in N steps, and its OE solve would fail
         solver = {n: solver_for(machine.axes[n], solvers) for n in moving}
-        est = {n: int(solver[n].estimate_steps(machine.axes[n], dist[n], Ts)) for n in moving}
+        est = {n: _estimated_steps(solver[n], machine.axes[n], dist[n], Ts) for n in moving}
         top = max(est.values())
         if top > MAX_PLAN_STEPS:
             # a typo like X10000000 must not cost minutes and gigabytes: refuse before sampling
