@@ -86,7 +86,6 @@ from planner.blend_arc import Circle, Line, corner_blend
 from planner.conventional import (ArcGeometry, arc_geometry, axes_of, machine_axis_limits,
                                   path_limits, segment_trajectories)
 from planner.controller_kernels import ARC, BLEND, LINE, build_segments, sample_pieces
-from planner.inverse_dynamics import torque_constant_n_m_a
 from planner.errors import MachineError
 from planner.machine import Machine
 from planner.trajectory import AxisTrajectory
@@ -739,7 +738,7 @@ class _Lookahead:
         self.t_views: "dict[int, np.ndarray]" = {}  # _times(m) of the segment lengths seen
         self.names = [axis.name for axis, _ in self.rows]
         self.pmsm = np.array([axis.motor.kind == "pmsm" for axis, _ in self.rows], dtype=bool)
-        self.coef = _axis_constants(self.rows)
+        self.coef = ck.axis_constants(self.rows)
         self.absent_rows = np.array(self.absent, dtype=np.int64)
         self.moving_rows = np.array([k for _, k in self.rows], dtype=np.int64)
         self.buf: "tuple | None" = None         # (k0, pos, vel, acc): evaluated samples from k0
@@ -1494,27 +1493,6 @@ class _Lookahead:
             off = b
             j += 1
             yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
-
-
-def _axis_constants(rows) -> np.ndarray:
-    """The constants :func:`planner.controller_kernels.build_segments` reads, one row per machine
-    axis (``rows``: (axis, pose row)): the inverse dynamics of :mod:`planner.inverse_dynamics`."""
-    coef = np.zeros((len(rows), ck.N_COEF))
-    for q, (axis, k) in enumerate(rows):
-        m = axis.motor
-        pmsm = m.kind == "pmsm"
-        kt = torque_constant_n_m_a(axis)
-        hold = axis.gravity_torque_n_m / kt
-        c = coef[q]
-        c[ck.C_ROW] = k
-        c[ck.C_J], c[ck.C_GRAVITY] = axis.J_total_kg_m2, axis.gravity_torque_n_m
-        c[ck.C_B], c[ck.C_STATIC], c[ck.C_KT] = m.B_n_m_s_rad, axis.static_torque_n_m, kt
-        c[ck.C_R], c[ck.C_L] = m.R_ohm, m.L_h
-        c[ck.C_EMF] = m.pole_pairs * m.lambda_v_s_rad if pmsm else m.lambda_v_s_rad
-        c[ck.C_MM_PER_RAD], c[ck.C_RAD_PER_MM] = axis.mm_per_rev / (2.0 * math.pi), axis.rad_per_mm
-        c[ck.C_PMSM], c[ck.C_PL] = float(pmsm), m.pole_pairs * m.L_h if pmsm else 0.0
-        c[ck.C_HOLD_I], c[ck.C_HOLD_V] = hold, m.R_ohm * hold
-    return coef
 
 
 def _limit_table(machine: Machine) -> np.ndarray:

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 from planner.compiled import fma_intrinsic, njit_cached, sincos_intrinsic
+from planner.inverse_dynamics import torque_constant_n_m_a
 
 sincos = sincos_intrinsic()
 
@@ -99,6 +100,27 @@ def sample_pieces(t, k, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0, u, 
 (C_ROW, C_J, C_GRAVITY, C_B, C_STATIC, C_KT, C_R, C_L, C_EMF, C_MM_PER_RAD, C_RAD_PER_MM, C_PMSM,
  C_PL, C_HOLD_I, C_HOLD_V) = range(15)
 N_COEF = 15
+
+
+def axis_constants(rows) -> np.ndarray:
+    """The constants :func:`build_segments` reads, one row per machine axis (``rows``: (axis, its
+    row of the kernel's inputs)): the inverse dynamics of :mod:`planner.inverse_dynamics`."""
+    coef = np.zeros((len(rows), N_COEF))
+    for q, (axis, k) in enumerate(rows):
+        m = axis.motor
+        pmsm = m.kind == "pmsm"
+        kt = torque_constant_n_m_a(axis)
+        hold = axis.gravity_torque_n_m / kt
+        c = coef[q]
+        c[C_ROW] = k
+        c[C_J], c[C_GRAVITY] = axis.J_total_kg_m2, axis.gravity_torque_n_m
+        c[C_B], c[C_STATIC], c[C_KT] = m.B_n_m_s_rad, axis.static_torque_n_m, kt
+        c[C_R], c[C_L] = m.R_ohm, m.L_h
+        c[C_EMF] = m.pole_pairs * m.lambda_v_s_rad if pmsm else m.lambda_v_s_rad
+        c[C_MM_PER_RAD], c[C_RAD_PER_MM] = axis.mm_per_rev / (2.0 * math.pi), axis.rad_per_mm
+        c[C_PMSM], c[C_PL] = float(pmsm), m.pole_pairs * m.L_h if pmsm else 0.0
+        c[C_HOLD_I], c[C_HOLD_V] = hold, m.R_ohm * hold
+    return coef
 
 
 @njit_cached(inline="always")

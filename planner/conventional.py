@@ -221,26 +221,10 @@ def trapezoid_samples(t: np.ndarray, distance: float, speed: float, accel: float
         t1 = math.sqrt(distance / accel)
         vpk = accel * t1
         T = 2.0 * t1
-    # t is an increasing grid: the phases are index ranges (cheaper than np.where chains on the
-    # hot path: every feed move of a program comes through here)
-    k1, k2, k3 = np.searchsorted(t, (t1, T - t1, T), side="left")
-    k2 = max(k2, k1)
-    s = np.empty_like(t)
-    v = np.empty_like(t)
-    a = np.zeros_like(t)
-    tu = t[:k1]
-    s[:k1] = 0.5 * accel * tu * tu
-    v[:k1] = accel * tu
-    a[:k1] = accel
-    tm = t[k1:k2]
-    s[k1:k2] = 0.5 * accel * t1 * t1 + vpk * (tm - t1)
-    v[k1:k2] = vpk
-    td = T - t[k2:k3]
-    s[k2:k3] = distance - 0.5 * accel * td * td
-    v[k2:k3] = accel * td
-    a[k2:k3] = -accel
-    s[k3:] = distance
-    v[k3:] = 0.0
+    # one compiled pass (every feed move of a program comes through here)
+    from planner.conventional_zoh import trapezoid_fill
+    s, v, a = np.empty_like(t), np.empty_like(t), np.empty_like(t)
+    trapezoid_fill(t, float(distance), float(t1), float(T), float(accel), float(vpk), s, v, a)
     return s, v, a
 
 
@@ -330,6 +314,76 @@ def with_standing(axes, moved: "dict[str, AxisTrajectory]", Ts: float, n: int
             for axis, s, _ in axes}
 
 
+def straight_trajectories(axes, moving, Ts: float, delta_mm: np.ndarray, speed_mm_s: np.ndarray,
+                          accel_mm_s2: np.ndarray, snap_end: bool = True
+                          ) -> "dict[str, AxisTrajectory]":
+    """``with_standing(axes, moving_axes(moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap_end),
+    Ts, n)`` of a move whose every moving row changes (a line, or a profile per axis, from rest:
+    not an arc, whose in-plane axes count as moving), the inverse dynamics of all axes in one
+    compiled pass (:func:`planner.controller_kernels.build_segments`, the same formulas in the
+    same order: the same values bit for bit). ``moving`` is a sublist of ``axes``."""
+    from planner import controller_kernels as ck
+    n_axes, m = len(axes), delta_mm.shape[1]
+    pose = np.zeros((3, n_axes, m))
+    pos, vel, acc = pose
+    j = 0
+    rows = []
+    for q, (axis, s, e) in enumerate(axes):
+        if j < len(moving) and moving[j][0] is axis:
+            # start + offset, the end snapped (moving_axes)
+            np.add(s, delta_mm[j], out=pos[q])
+            if snap_end:
+                pos[q, -1] = e
+            vel[q] = speed_mm_s[j]
+            acc[q] = accel_mm_s2[j]
+            rows.append(q)
+            j += 1
+        else:
+            pos[q] = s                       # standing
+    out = np.empty((8, n_axes, m))
+    # eps 0: a row stands where it is constant and at rest, so exactly the axes not in ``moving``
+    ck.build_segments(pos, vel, acc, _ZERO_INDEX, np.array([m - 1], dtype=np.int64), _NO_EDGE,
+                      False, _constants(axes), Ts, 0.0, _NO_ROWS, *out, _STILL, _STILL[0])
+    theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
+    # the kernel's moving positions are ``first + (p − first)``: p itself where the first sample
+    # is +0.0 (a canonical move); from elsewhere, the rows as moving_axes makes them
+    for q in rows:
+        if pos[q, 0] != 0.0 or math.copysign(1.0, pos[q, 0]) < 0.0:
+            pos_mm[q] = pos[q]
+            np.multiply(pos[q], axes[q][0].rad_per_mm, out=theta[q])
+    t = np.arange(m, dtype=float) * Ts
+    trajs = {}
+    for q, (axis, _, _) in enumerate(axes):
+        pmsm = axis.motor.kind == "pmsm"
+        trajs[axis.name] = AxisTrajectory(t, theta[q], omega[q], alpha[q], cur[q], volt[q],
+                                          pos_mm[q], speed[q], np.zeros(m) if pmsm else None,
+                                          volt_d[q] if pmsm else None)
+    return trajs
+
+
+_ZERO_INDEX = np.zeros(1, dtype=np.int64)
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_EDGE = np.zeros((3, len(AXES)))             # (read only with patch_first)
+_STILL = np.zeros((1, len(AXES)), dtype=np.bool_)  # the kernel's verdicts, not read here
+_CONSTANTS: "dict[tuple, tuple]" = {}
+
+
+def _constants(axes) -> np.ndarray:
+    """:func:`planner.controller_kernels.axis_constants` of the segment's axes (row ``q`` of the
+    kernel's inputs for ``axes[q]``), looked up by the axes' identities (hashing frozen Axis
+    objects costs more than building a segment's rows)."""
+    key = tuple(id(a) for a, _, _ in axes)
+    hit = _CONSTANTS.get(key)
+    if hit is not None and all(a is b for (a, _, _), b in zip(axes, hit[0])):
+        return hit[1]
+    from planner import controller_kernels as ck
+    coef = ck.axis_constants([(a, q) for q, (a, _, _) in enumerate(axes)])
+    if len(_CONSTANTS) >= 256:
+        _CONSTANTS.clear()
+    _CONSTANTS[key] = (tuple(a for a, _, _ in axes), coef)     # (holding the axes keeps ids unique)
+    return coef
+
+
 def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float],
                        *, what: str = "the rapid") -> "tuple[float, dict[str, AxisTrajectory]]":
     """How the machine executes a G00 from ``start_mm`` to ``end_mm`` (axis name -> mm; an axis in
@@ -364,7 +418,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
         pos, vel, acc = scurve_samples(t, abs(e - s), lim.speed_mm_s, lim.accel_mm_s2, lim.ramp_s)
         rows.append((sign * pos, sign * vel, sign * acc))
     delta, vel, acc = (np.stack(col) for col in zip(*rows))
-    return n * Ts, with_standing(axes, moving_axes(moving, Ts, delta, vel, acc), Ts, n)
+    return n * Ts, straight_trajectories(axes, moving, Ts, delta, vel, acc)
 
 
 def _executable(machine: Machine) -> bool:
@@ -473,8 +527,7 @@ def _linear_profile(machine: Machine, axes, delta: np.ndarray, moving, *, feed_m
 
     def evaluate(t: np.ndarray, last: bool) -> "dict[str, AxisTrajectory]":
         s, v, a = scurve_samples(t, length, v_path, a_path, ramp)
-        moved = moving_axes(moving, Ts, uc * s, uc * v, uc * a, snap_end=last)
-        return with_standing(axes, moved, Ts, len(t) - 1)
+        return straight_trajectories(axes, moving, Ts, uc * s, uc * v, uc * a, snap_end=last)
     # the S-curve's positions are computed from t = 0 (compiled): only a trapezoid in windows
     return _Profile(n, Ts, evaluate, windowed=ramp <= 0.0)
 
@@ -629,7 +682,9 @@ def clear_cache() -> None:
 
 
 def _relative(pose, start) -> "tuple[float, ...]":
-    return tuple(round(p - a, KEY_DECIMALS) + 0.0 for p, a in zip(pose, start))
+    # (+ 0.0: no -0.0 in a key; an axis that does not move, most of them, skips the rounding)
+    return tuple(round(d, KEY_DECIMALS) + 0.0 if d else 0.0
+                 for d in [p - a for p, a in zip(pose, start)])
 
 
 def _move_key(machine: Machine, segment) -> "tuple | None":
@@ -657,9 +712,9 @@ def _canonical(segment, key: tuple):
 
 def _freeze(trajs: "dict[str, AxisTrajectory]") -> None:
     for tr in trajs.values():
-        for name in tr.__slots__:
+        for name in trajectory.ARRAY_FIELDS:
             arr = getattr(tr, name)
-            if isinstance(arr, np.ndarray):
+            if arr is not None:
                 arr.flags.writeable = False
 
 

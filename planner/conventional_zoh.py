@@ -222,10 +222,42 @@ def _trapezoid_integral_py(t: float, t1: float, t2: float, T0: float, accel: flo
     return PT + distance * (t - T0)
 
 
+def _trapezoid_fill_py(t: np.ndarray, distance: float, t1: float, T: float, accel: float,
+                       vpk: float, s: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """Fill ``s``, ``v``, ``a`` with the trapezoid of :func:`planner.conventional.trapezoid_samples`
+    (``t1`` the ramp time, ``T`` the end, ``vpk`` the peak speed) at the increasing times ``t``:
+    one pass instead of some thirty numpy calls on every move's few hundred samples. Each
+    expression is numpy's, in its order, so the values are the same to the bit."""
+    c = 0.5 * accel
+    cruise_s = 0.5 * accel * t1 * t1
+    t2 = T - t1
+    for k in range(len(t)):
+        tk = t[k]
+        if tk < t1:
+            s[k] = c * tk * tk
+            v[k] = accel * tk
+            a[k] = accel
+        elif tk < t2:
+            s[k] = cruise_s + vpk * (tk - t1)
+            v[k] = vpk
+            a[k] = 0.0
+        elif tk < T:
+            td = T - tk
+            s[k] = distance - c * td * td
+            v[k] = accel * td
+            a[k] = -accel
+        else:
+            s[k] = distance
+            v[k] = 0.0
+            a[k] = 0.0
+
+
 try:                                   # one loop per rapid axis: compile it
     from planner.compiled import njit_cached
     _trapezoid_integral = njit_cached()(_trapezoid_integral_py)
     scurve_kernel = njit_cached()(_scurve_positions_py)
+    trapezoid_fill = njit_cached()(_trapezoid_fill_py)
 except ImportError:                    # pragma: no cover - numba is a runtime dependency
     _trapezoid_integral = _trapezoid_integral_py
     scurve_kernel = _scurve_positions_py
+    trapezoid_fill = _trapezoid_fill_py

@@ -58,11 +58,12 @@ class AxisTrajectory:
         """Samples ``lo..hi`` (both included) as views; ``t_s`` still from the segment's start."""
         def cut(a):
             return None if a is None else a[lo:hi + 1]
-        return AxisTrajectory(*(cut(getattr(self, name)) for name in _FIELDS))
+        return AxisTrajectory(*(cut(getattr(self, name)) for name in ARRAY_FIELDS))
 
 
-_FIELDS = ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a", "voltage_v",
-           "position_mm", "speed_mm_s", "current_d_a", "voltage_d_v")
+#: the array fields of :class:`AxisTrajectory`, in its order
+ARRAY_FIELDS = ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a", "voltage_v",
+                "position_mm", "speed_mm_s", "current_d_a", "voltage_d_v")
 
 
 class _Steps:
@@ -102,7 +103,7 @@ class WindowedTrajectory(_Steps):
         return self.window(0, self.n_steps)
 
     def __getattr__(self, name: str):
-        if name in _FIELDS or name == "speed":
+        if name in ARRAY_FIELDS or name == "speed":
             return getattr(self.whole(), name)
         raise AttributeError(name)
 
