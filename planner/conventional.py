@@ -321,9 +321,10 @@ def straight_trajectories(axes, moving, Ts: float, delta_mm: np.ndarray, speed_m
     Ts, n)`` of a move whose every moving row changes (a line, or a profile per axis, from rest:
     not an arc, whose in-plane axes count as moving), the inverse dynamics of all axes in one
     compiled pass (:func:`planner.controller_kernels.build_segments`, the same formulas in the
-    same order: the same values bit for bit). ``moving`` is a sublist of ``axes``."""
+    same order: the same values bit for bit). ``moving`` is a sublist of ``axes``; the other
+    arguments 2-D (a row per moving axis) or sequences of their rows."""
     from planner import controller_kernels as ck
-    n_axes, m = len(axes), delta_mm.shape[1]
+    n_axes, m = len(axes), len(delta_mm[0])
     pose = np.zeros((3, n_axes, m))
     pos, vel, acc = pose
     j = 0
@@ -417,8 +418,7 @@ def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: 
         sign = 1.0 if e > s else -1.0
         pos, vel, acc = scurve_samples(t, abs(e - s), lim.speed_mm_s, lim.accel_mm_s2, lim.ramp_s)
         rows.append((sign * pos, sign * vel, sign * acc))
-    delta, vel, acc = (np.stack(col) for col in zip(*rows))
-    return n * Ts, straight_trajectories(axes, moving, Ts, delta, vel, acc)
+    return n * Ts, straight_trajectories(axes, moving, Ts, *zip(*rows))
 
 
 def _executable(machine: Machine) -> bool:
