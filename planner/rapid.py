@@ -212,12 +212,80 @@ def _limits(axis: Axis) -> "tuple[float, float]":
 
 
 def _magnitudes(tr: AxisTrajectory) -> "tuple[np.ndarray, np.ndarray]":
-    i, v = np.abs(tr.current_a), np.abs(tr.voltage_v)
+    """(current, voltage) whose absolute values are the magnitudes: a DC axis's own arrays, a
+    PMSM's dq vector lengths."""
+    i, v = tr.current_a, tr.voltage_v
     if tr.current_d_a is not None:
         i = np.hypot(tr.current_a, tr.current_d_a)
     if tr.voltage_d_v is not None:
         v = np.hypot(tr.voltage_v, tr.voltage_d_v)
     return i, v
+
+
+#: rows of :func:`_peaks`'s results
+P_CURRENT, P_VOLTAGE, P_SPEED, P_ACCEL, P_RPM, P_MOTION = range(6)
+
+
+def _peaks_py(i, v, speed, alpha, omega, position, per_mm, sgn, start, out, arg):
+    """Every sample of one axis in one pass, for the checks: ``out[P_*]`` the largest of ``|i|``,
+    ``|v|``, ``|speed|``, ``|alpha|/per_mm``, ``|omega|·60/(2π)`` and ``arg`` the first sample
+    where it is (numpy's ``max``/``argmax``: a NaN wins, the first one); ``out[P_MOTION]``: an
+    axis moving in direction ``sgn`` (±1) the largest step against it, ``−min(sgn·Δposition)``
+    (0 with one sample), a still one (``sgn = 0``) its largest ``|position − start|``. The
+    expressions are numpy's, so the values are the same to the bit."""
+    n = len(i)
+    for r in range(5):
+        out[r] = -np.inf
+        arg[r] = 0
+    for k in range(n):
+        for r in range(5):
+            if r == 0:
+                x = abs(i[k])
+            elif r == 1:
+                x = abs(v[k])
+            elif r == 2:
+                x = abs(speed[k])
+            elif r == 3:
+                x = abs(alpha[k]) / per_mm
+            else:
+                x = abs(omega[k]) * 60.0 / (2.0 * np.pi)
+            best = out[r]
+            if x > best or (x != x and best == best):
+                out[r] = x
+                arg[r] = k
+    if sgn == 0.0:
+        worst = -np.inf
+        for k in range(n):
+            x = abs(position[k] - start)
+            if x > worst or (x != x and worst == worst):
+                worst = x
+        out[P_MOTION] = worst
+    elif n < 2:
+        out[P_MOTION] = 0.0
+    else:
+        low = np.inf
+        for k in range(1, n):
+            x = sgn * (position[k] - position[k - 1])
+            if x < low or (x != x and low == low):
+                low = x
+        out[P_MOTION] = -low
+
+
+try:                                   # every sample of every plan: compile it
+    from planner.compiled import njit_cached
+    _peaks_kernel = njit_cached()(_peaks_py)
+except ImportError:                    # pragma: no cover - numba is a runtime dependency
+    _peaks_kernel = _peaks_py
+
+
+def _peaks(axis: Axis, tr: AxisTrajectory, sgn: float = 0.0, start: float = 0.0
+           ) -> "tuple[np.ndarray, np.ndarray]":
+    """:func:`_peaks_py` of ``axis``'s trajectory ``tr``: (values, first sample of each)."""
+    i, v = _magnitudes(tr)
+    out, arg = np.empty(6), np.zeros(6, dtype=np.int64)
+    _peaks_kernel(i, v, tr.speed_mm_s, tr.alpha_rad_s2, tr.omega_rad_s, tr.position_mm,
+                  float(axis.rad_per_mm), float(sgn), float(start), out, arg)
+    return out, arg
 
 
 def copper_loss_of(axis: Axis, tr: AxisTrajectory, Ts: float) -> float:
@@ -253,32 +321,17 @@ def _reference_excess(machine: Machine, conv: Mapping[str, AxisTrajectory]) -> s
     worst = ""
     for name, tr in conv.items():
         axis = machine.axes[name]
+        if not len(tr.t_s):
+            continue
         I, V = _limits(axis)
-        i, v = _magnitudes(tr)
-        if len(v) and v.max() > V * (1 + LIMIT_RTOL):
-            worst = f"axis {name} needs {v.max():.3g} V > {V:.3g} V"
+        peak, _ = _peaks(axis, tr)
+        if peak[P_VOLTAGE] > V * (1 + LIMIT_RTOL):
+            worst = f"axis {name} needs {peak[P_VOLTAGE]:.3g} V > {V:.3g} V"
             break
-        if len(i) and i.max() > I * (1 + LIMIT_RTOL):
-            worst = f"axis {name} needs {i.max():.3g} A > {I:.3g} A"
+        if peak[P_CURRENT] > I * (1 + LIMIT_RTOL):
+            worst = f"axis {name} needs {peak[P_CURRENT]:.3g} A > {I:.3g} A"
             break
     return worst
-
-
-def _check_rated_speed(machine: Machine, plan: RapidPlan) -> bool:
-    """Raise PlanRejected where a motor turns faster than its data sheet's maximum speed
-    (``max_speed_rpm``); whether any moving axis has one."""
-    rated = False
-    for name, tr in plan.trajectories.items():
-        rpm = getattr(machine.axes[name].motor, "max_speed_rpm", None)
-        if rpm is None:
-            continue
-        rated = True
-        w = np.abs(tr.omega_rad_s) * 60.0 / (2.0 * np.pi)
-        if w.max() > rpm * (1 + LIMIT_RTOL) + 1e-9:
-            k = int(w.argmax())
-            raise PlanRejected(f"axis {name} motor turns at {w[k]:.1f} rpm, above its maximum "
-                               f"{rpm:g} rpm, at t = {tr.t_s[k]:.4f} s", Reason.AXIS_LIMIT)
-    return rated
 
 
 def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, AxisTrajectory]
@@ -306,56 +359,69 @@ def check_plan(machine: Machine, plan: RapidPlan, conventional: Mapping[str, Axi
         tr.position_mm[-1] = end[name]
         tr.theta_rad[-1] = end[name] * machine.axes[name].rad_per_mm
     checks.append(f"ends on target (worst {worst_end:.1e} mm before snapping)")
+    # every sample of every axis once (compiled), after the snapping; then the checks in order
+    peaks = {}
     for name, tr in plan.trajectories.items():
-        axis = machine.axes[name]
-        I, V = _limits(axis)
-        i, v = _magnitudes(tr)
-        if i.max() > I * (1 + LIMIT_RTOL) + 1e-9:
-            k = int(i.argmax())
-            raise PlanRejected(f"axis {name} current {i[k]:.4f} A exceeds {I:g} A at "
-                               f"t = {tr.t_s[k]:.4f} s", Reason.CURRENT_LIMIT, value=float(i[k]),
-                               limit=I)
-        if v.max() > V * (1 + LIMIT_RTOL) + 1e-9:
-            k = int(v.argmax())
-            raise PlanRejected(f"axis {name} voltage {v[k]:.4f} V exceeds {V:g} V at "
-                               f"t = {tr.t_s[k]:.4f} s", Reason.VOLTAGE_LIMIT, value=float(v[k]),
-                               limit=V)
+        d = end[name] - start[name]
+        peaks[name] = _peaks(machine.axes[name], tr, 0.0 if abs(d) <= _EPS_MM else float(np.sign(d)),
+                             start[name])
+    for name, tr in plan.trajectories.items():
+        I, V = _limits(machine.axes[name])
+        peak, at = peaks[name]
+        if peak[P_CURRENT] > I * (1 + LIMIT_RTOL) + 1e-9:
+            k = int(at[P_CURRENT])
+            raise PlanRejected(f"axis {name} current {peak[P_CURRENT]:.4f} A exceeds {I:g} A at "
+                               f"t = {tr.t_s[k]:.4f} s", Reason.CURRENT_LIMIT,
+                               value=float(peak[P_CURRENT]), limit=I)
+        if peak[P_VOLTAGE] > V * (1 + LIMIT_RTOL) + 1e-9:
+            k = int(at[P_VOLTAGE])
+            raise PlanRejected(f"axis {name} voltage {peak[P_VOLTAGE]:.4f} V exceeds {V:g} V at "
+                               f"t = {tr.t_s[k]:.4f} s", Reason.VOLTAGE_LIMIT,
+                               value=float(peak[P_VOLTAGE]), limit=V)
     checks.append("current and voltage within limits at every sample")
     configured = False
     for name, tr in plan.trajectories.items():
         axis = machine.axes[name]
+        peak, at = peaks[name]
         if axis.rapid_mm_min is not None:
             configured = True
             v_max = axis.rapid_mm_min / 60.0
-            v = np.abs(tr.speed_mm_s)
-            if v.max() > v_max * (1 + LIMIT_RTOL) + 1e-9:
-                k = int(v.argmax())
-                raise PlanRejected(f"axis {name} speed {v[k]:.4f} mm/s exceeds its configured "
-                                   f"{v_max:g} mm/s at t = {tr.t_s[k]:.4f} s",
-                                   Reason.AXIS_LIMIT)
+            if peak[P_SPEED] > v_max * (1 + LIMIT_RTOL) + 1e-9:
+                raise PlanRejected(f"axis {name} speed {peak[P_SPEED]:.4f} mm/s exceeds its "
+                                   f"configured {v_max:g} mm/s at t = "
+                                   f"{tr.t_s[int(at[P_SPEED])]:.4f} s", Reason.AXIS_LIMIT)
         if axis.accel_mm_s2 is not None:
             configured = True
-            a = np.abs(tr.alpha_rad_s2) / axis.rad_per_mm
-            if a.max() > axis.accel_mm_s2 * (1 + LIMIT_RTOL) + 1e-9:
-                k = int(a.argmax())
-                raise PlanRejected(f"axis {name} acceleration {a[k]:.4f} mm/s² exceeds its "
-                                   f"configured {axis.accel_mm_s2:g} mm/s² at t = "
-                                   f"{tr.t_s[k]:.4f} s", Reason.AXIS_LIMIT)
+            if peak[P_ACCEL] > axis.accel_mm_s2 * (1 + LIMIT_RTOL) + 1e-9:
+                raise PlanRejected(f"axis {name} acceleration {peak[P_ACCEL]:.4f} mm/s² exceeds "
+                                   f"its configured {axis.accel_mm_s2:g} mm/s² at t = "
+                                   f"{tr.t_s[int(at[P_ACCEL])]:.4f} s", Reason.AXIS_LIMIT)
     if configured:
         checks.append("speed and acceleration within the configured axis limits at every sample")
-    if _check_rated_speed(machine, plan):
-        checks.append("motor speeds within their rated maximum at every sample")
+    rated = False
     for name, tr in plan.trajectories.items():
+        rpm = getattr(machine.axes[name].motor, "max_speed_rpm", None)
+        if rpm is None:
+            continue
+        rated = True
+        peak, at = peaks[name]
+        if peak[P_RPM] > rpm * (1 + LIMIT_RTOL) + 1e-9:
+            raise PlanRejected(f"axis {name} motor turns at {peak[P_RPM]:.1f} rpm, above its "
+                               f"maximum {rpm:g} rpm, at t = {tr.t_s[int(at[P_RPM])]:.4f} s",
+                               Reason.AXIS_LIMIT)
+    if rated:
+        checks.append("motor speeds within their rated maximum at every sample")
+    for name in plan.trajectories:
         d = end[name] - start[name]
-        steps = np.diff(tr.position_mm)
+        motion = peaks[name][0][P_MOTION]
         if abs(d) <= _EPS_MM:
-            if np.max(np.abs(tr.position_mm - start[name])) > MONOTONE_TOL_MM:
+            if motion > MONOTONE_TOL_MM:
                 raise PlanRejected(f"still axis {name} moves", Reason.NOT_MONOTONE)
             continue
-        back = -(np.sign(d) * steps).min() if len(steps) else 0.0
-        if back > MONOTONE_TOL_MM:
-            raise PlanRejected(f"axis {name} reverses by {back:.2e} mm: the path would leave the "
-                               f"box of the end points", Reason.NOT_MONOTONE, value=float(back))
+        if motion > MONOTONE_TOL_MM:
+            raise PlanRejected(f"axis {name} reverses by {motion:.2e} mm: the path would leave "
+                               f"the box of the end points", Reason.NOT_MONOTONE,
+                               value=float(motion))
     checks.append("monotone motion: path inside the end-point box")
     if plan.duration_s <= plan.conventional_duration_s + 1e-12:
         checks.append(f"duration {plan.duration_s:.4f} s <= G00 {plan.conventional_duration_s:.4f} s")

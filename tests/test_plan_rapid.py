@@ -135,6 +135,36 @@ def test_checks_reject_a_tampered_plan(thesis):
     assert info.value.value == pytest.approx(plan.duration_s / 2 * 1e3)     # ms slower
 
 
+def test_the_checks_one_pass_is_numpys_max_and_argmax(thesis):
+    """check_plan reads every sample once, compiled (planner.rapid._peaks): the same maxima and
+    first arguments as numpy's expressions, NaNs included, and the same reversal and still-axis
+    figures."""
+    from planner.rapid import P_ACCEL, P_CURRENT, P_MOTION, P_RPM, P_SPEED, P_VOLTAGE, _peaks
+    from planner.trajectory import AxisTrajectory
+    rng = np.random.default_rng(7)
+    axis = thesis.axes["x"]
+    for trial in range(40):
+        n = int(rng.integers(1, 300))
+        cols = [rng.normal(size=n) for _ in range(8)]
+        if trial % 3 == 0:                                    # ties: the first one counts
+            cols[4][rng.integers(0, n, size=3)] = np.abs(cols[4]).max()
+        if trial % 5 == 1:
+            cols[4][rng.integers(0, n)] = np.nan
+        tr = AxisTrajectory(*cols)
+        for sgn, start in ((1.0, 0.0), (-1.0, 0.0), (0.0, 0.3)):
+            peak, at = _peaks(axis, tr, sgn, start)
+            expect = [np.abs(tr.current_a), np.abs(tr.voltage_v), np.abs(tr.speed_mm_s),
+                      np.abs(tr.alpha_rad_s2) / axis.rad_per_mm,
+                      np.abs(tr.omega_rad_s) * 60.0 / (2.0 * np.pi)]
+            for row, x in zip((P_CURRENT, P_VOLTAGE, P_SPEED, P_ACCEL, P_RPM), expect):
+                np.testing.assert_array_equal(peak[row], x.max())
+                assert at[row] == x.argmax()
+            steps = np.diff(tr.position_mm)
+            motion = (np.max(np.abs(tr.position_mm - start)) if sgn == 0.0 else
+                      -(sgn * steps).min() if len(steps) else 0.0)
+            np.testing.assert_array_equal(peak[P_MOTION], motion)
+
+
 def test_nothing_moves_is_rejected(thesis):
     with pytest.raises(PlanRejected) as info:
         plan_rapid(thesis, {"x": 1.0}, {"x": 1.0})
