@@ -222,9 +222,9 @@ def trapezoid_samples(t: np.ndarray, distance: float, speed: float, accel: float
         vpk = accel * t1
         T = 2.0 * t1
     # one compiled pass (every feed move of a program comes through here)
-    from planner.conventional_zoh import trapezoid_fill
     s, v, a = np.empty_like(t), np.empty_like(t), np.empty_like(t)
-    trapezoid_fill(t, float(distance), float(t1), float(T), float(accel), float(vpk), s, v, a)
+    _compiled()[1].trapezoid_fill(t, float(distance), float(t1), float(T), float(accel), float(vpk),
+                                  s, v, a)
     return s, v, a
 
 
@@ -323,7 +323,7 @@ def straight_trajectories(axes, moving, Ts: float, delta_mm: np.ndarray, speed_m
     compiled pass (:func:`planner.controller_kernels.build_segments`, the same formulas in the
     same order: the same values bit for bit). ``moving`` is a sublist of ``axes``; the other
     arguments 2-D (a row per moving axis) or sequences of their rows."""
-    from planner import controller_kernels as ck
+    ck = _compiled()[0]
     n_axes, m = len(axes), len(delta_mm[0])
     pose = np.zeros((3, n_axes, m))
     pos, vel, acc = pose
@@ -373,16 +373,30 @@ def _constants(axes) -> np.ndarray:
     """:func:`planner.controller_kernels.axis_constants` of the segment's axes (row ``q`` of the
     kernel's inputs for ``axes[q]``), looked up by the axes' identities (hashing frozen Axis
     objects costs more than building a segment's rows)."""
-    key = tuple(id(a) for a, _, _ in axes)
+    objs = [a for a, _, _ in axes]
+    key = tuple(map(id, objs))
     hit = _CONSTANTS.get(key)
-    if hit is not None and all(a is b for (a, _, _), b in zip(axes, hit[0])):
+    if hit is not None and hit[0] == objs:      # (list ==: by identity first, element-wise)
         return hit[1]
-    from planner import controller_kernels as ck
-    coef = ck.axis_constants([(a, q) for q, (a, _, _) in enumerate(axes)])
+    coef = _compiled()[0].axis_constants([(a, q) for q, a in enumerate(objs)])
     if len(_CONSTANTS) >= 256:
         _CONSTANTS.clear()
-    _CONSTANTS[key] = (tuple(a for a, _, _ in axes), coef)     # (holding the axes keeps ids unique)
+    _CONSTANTS[key] = (objs, coef)              # (holding the axes keeps their ids unique)
     return coef
+
+
+_COMPILED: "tuple | None" = None
+
+
+def _compiled() -> tuple:
+    """(``planner.controller_kernels``, ``planner.conventional_zoh``), the modules of compiled
+    loops, imported on first use (they load numba, which importing this module must not) and then
+    kept: an import statement in a function costs more than a short segment's bookkeeping."""
+    global _COMPILED
+    if _COMPILED is None:
+        from planner import controller_kernels, conventional_zoh
+        _COMPILED = (controller_kernels, conventional_zoh)
+    return _COMPILED
 
 
 def rapid_trajectories(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[str, float],

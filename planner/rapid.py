@@ -44,7 +44,9 @@ from typing import Mapping
 import numpy as np
 
 from planner import plan_cache
+from planner.conventional import rapid_trajectories
 from planner.errors import PlanRejected, Reason
+from planner.inverse_dynamics import standing_trajectory
 from planner.machine import Axis, Machine
 from planner.plan import AxisSolution, RapidPlan
 from planner.solver import MotorSolver, solver_for
@@ -457,9 +459,6 @@ def plan_rapid(machine: Machine, start_mm: Mapping[str, float], end_mm: Mapping[
     """Replan one rapid from ``start_mm`` to ``end_mm`` (lower-case axis name -> mm; an axis in
     only one of them, or in neither, does not move) as an OT/OE set. Raises PlanRejected.
     ``solvers`` (motor kind -> solver) replaces the registry's solver of a kind."""
-    from planner.conventional import rapid_trajectories
-    from planner.inverse_dynamics import standing_trajectory
-
     t0 = time.perf_counter()
     Ts = machine.sample_time_s
     names = [n for n in machine.axes if n in start_mm or n in end_mm]
