@@ -193,7 +193,20 @@ def _executable_limits(axis: Axis) -> "tuple[float, float, float]":
 
 def machine_axis_limits(machine: Machine, axis: Axis) -> AxisLimits:
     """:func:`axis_limits` with the machine's G00 reference (``[controller] g00_reference``)."""
-    return axis_limits(axis, machine.controller.g00_reference)
+    # looked up by the axis's identity first: hashing the frozen Axis (and its motor) for
+    # axis_limits's cache costs more than the rest of the lookup, several times per segment
+    reference = machine.controller.g00_reference
+    hit = _LIMITS.get((id(axis), reference))
+    if hit is not None and hit[0] is axis:
+        return hit[1]
+    limits = axis_limits(axis, reference)
+    if len(_LIMITS) >= 256:
+        _LIMITS.clear()
+    _LIMITS[(id(axis), reference)] = (axis, limits)        # (holding the axis keeps its id unique)
+    return limits
+
+
+_LIMITS: "dict[tuple[int, str], tuple[Axis, AxisLimits]]" = {}
 
 
 def trapezoid_time_s(distance: float, speed: float, accel: float) -> float:
@@ -737,15 +750,19 @@ def _placed(machine: Machine, offsets: "dict[str, AxisTrajectory]", segment,
     """The canonical profile ``offsets`` (positions from the origin) at the segment's start, the
     last sample exactly on its end (``snap_end``: the window holds the segment's last sample)."""
     out = {}
+    start, end, axes = segment.start, segment.end, machine.axes
     for name, tr in offsets.items():
-        k = AXES.index(name)
-        pos = tr.position_mm + segment.start[k]
+        k = _AXIS_INDEX[name]
+        pos = tr.position_mm + start[k]
         if snap_end:
-            pos[-1] = segment.end[k]
-        out[name] = AxisTrajectory(tr.t_s, pos * machine.axes[name].rad_per_mm, tr.omega_rad_s,
+            pos[-1] = end[k]
+        out[name] = AxisTrajectory(tr.t_s, pos * axes[name].rad_per_mm, tr.omega_rad_s,
                                    tr.alpha_rad_s2, tr.current_a, tr.voltage_v, pos, tr.speed_mm_s,
-                                   current_d_a=tr.current_d_a, voltage_d_v=tr.voltage_d_v)
+                                   tr.current_d_a, tr.voltage_d_v)
     return out
+
+
+_AXIS_INDEX = {name: k for k, name in enumerate(AXES)}
 
 
 def segment_trajectories(machine: Machine, segment) -> "tuple[float, dict[str, AxisTrajectory]]":
