@@ -26,11 +26,16 @@ between blocks is the machine's ``[controller]``:
     √(a_n·R)``, the normal acceleration ``a_n = √(1 − 0.5²)·a`` and half of ``a`` left
     tangential); it aims at the faster of the two moves' speeds (a plunge's blend runs into the cut
     at the cut's feed); a line left shorter than 4 cycles at the arc's speed runs as part of it
-    (``blendCheckConsume``). Where no arc fits (a helix, too short a move) ``tpChooseBestBlend``
-    takes the better of a parabolic blend — both moves at half acceleration, passing the corner
-    at the speed that takes as long as LinuxCNC's overlap of the two (``tpComputeBlendVelocity``,
-    :func:`_equivalent_corner_speed`) — and a slow pass at the speed that keeps the kink within
-    the ratio (an arc whose turn reverses, in its plane, into the next move).
+    (``blendCheckConsume``). Where no arc fits (a helix, too short a move, a rotary axis)
+    ``tpChooseBestBlend`` takes the better of a parabolic blend and a slow pass at the speed that
+    keeps the kink within the ratio (an arc whose turn reverses, in its plane, into the next
+    move). A parabolic blend runs as ``tpDoParabolicBlending`` runs it: both moves at half
+    acceleration, the first to rest at its end, the second from rest once the first slows below
+    its blend speed (``tpComputeBlendVelocity``), from the start of the servo cycle in which
+    LinuxCNC finds that (``tcIsBlending``); the two overlap and the machine is where both moves'
+    progress takes it (:func:`_evaluate`), so the path cuts the corner. Where that overlap would
+    take an axis past its speed limit (a nearly tangent corner: LinuxCNC runs over it there) the
+    second move starts later (:func:`_overlap_speed_cap`).
   - every piece takes at least one servo cycle (``tcClampVelocityByLength``; 1.02 cycles after a
     tangent junction): chains of micrometre moves run at length per cycle.
   - exact stops (speed 0): G61.1 and G61's corners, canned cycles (rs274 runs a cycle block's
@@ -145,6 +150,9 @@ class _Prim:
     finalized: bool = False        # its length is final and its speed clamped to it
     lead_mm: float = 0.0           # a blend arc: the line remainder it took in (blendCheckConsume)
     halved: bool = False           # acceleration halved for a parabolic blend
+    parabolic: bool = False        # blends parabolically into the next piece: ends at rest, the
+    blend_vel: float = 0.0         # next starting from rest as it slows below ``blend_vel``
+    overlap: float = 0.0           # planned: how long it runs together with the next piece (s)
     split: tuple = None            # a programmed arc's limits (:func:`_arc_limits`)
     planned: bool = False          # its profile is final
     junction_vmax: float = 0.0     # cap on the exit speed from the junction
@@ -602,15 +610,10 @@ def _grbl_arc(machine: Machine, prim: _Prim, deviation_mm: float) -> None:
         prim.vmax = min(prim.vmax, math.sqrt(a_plane * deviation_mm * sin_half / (1.0 - sin_half)))
 
 
-def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
-    """The corner speed that gives a parabolic blend's timing (both moves at half their
-    acceleration, already halved in ``accel``).
-
-    LinuxCNC (``tpComputeBlendVelocity``, ``tpUpdateBlend``) runs ``prev`` to rest at its end and
-    starts ``cur`` from rest when ``prev`` has slowed to its blend speed ``v_b1``; while ``prev``
-    slows down ``cur``'s target rises in proportion up to its blend speed ``v_b2``. offcut passes
-    the corner instead: :func:`_equivalent_corner_speed` is the speed at which that takes as long.
-    """
+def _parabolic_speeds(prev: _Prim, cur: _Prim, tol: float) -> "tuple[float, float]":
+    """``tpComputeBlendVelocity`` of a parabolic blend (both moves at half their acceleration,
+    already halved in ``accel``): the blend speeds ``(vb1, vb2)``; ``prev`` slowing below ``vb1``
+    starts ``cur``."""
     a1, a2 = prev.accel, cur.accel
     v1 = min(math.sqrt(a1 * prev.length), prev.vmax)
     v2 = min(math.sqrt(a2 * cur.length), cur.vmax)
@@ -623,25 +626,28 @@ def _parabolic_speed(prev: _Prim, cur: _Prim, tol: float) -> float:
         if math.cos(theta) > math.cos(math.pi / 2.0 - MIN_ARC_ANGLE_RAD):
             v_tol = 2.0 * math.sqrt(a1 * tol / math.cos(theta))
             vb1, vb2 = min(vb1, v_tol), min(vb2, v_tol)
-    return _equivalent_corner_speed(a1, a2, v1, v2, vb1, vb2)
+    return vb1, vb2
 
 
-def _equivalent_corner_speed(a1: float, a2: float, V: float, w: float, vb1: float, vb2: float
-                             ) -> float:
-    """The corner speed ``x`` at which slowing from ``V`` (at ``a1``) and speeding up to ``w`` (at
-    ``a2``) through the corner takes as long as LinuxCNC's parabolic blend, where the first move
-    slows from ``V`` to rest and the second starts from rest, at ``a2``, ``vb1/a1`` before the first
-    stops (measured: the second's rising target does not hold it back). Against cruising, each
-    side loses ``(V − x)²/(2·a1·V)`` and ``(w − x)²/(2·a2·w)``; the blend loses ``V/(2·a1) +
-    w/(2·a2) − vb1/a1``. Where the blend is faster than any pass at ``min(V, w)`` (a nearly
-    tangent corner, whose overlap exceeds the feed), that is the speed."""
-    if vb1 <= 0.0 or vb2 <= 0.0 or V <= 0.0 or w <= 0.0:
-        return 0.0
-    qa = 1.0 / (2.0 * a1 * V) + 1.0 / (2.0 * a2 * w)
-    qb = 1.0 / a1 + 1.0 / a2
-    disc = qb * qb - 4.0 * qa * (vb1 / a1)
-    x = (qb - math.sqrt(disc)) / (2.0 * qa) if disc > 0.0 else math.inf
-    return max(0.0, min(x, V, w))
+def _overlap_speed_cap(table, u1: np.ndarray, u2: np.ndarray, a1: float, a2: float, c: float
+                       ) -> float:
+    """The fastest the first move of a parabolic blend (direction ``u1``, slowing to rest at
+    ``a1``) may go when the second (``u2``, speeding up from rest at ``a2`` to at most ``c``;
+    mm/s, mm/s²) starts, for every axis to stay within its speed limit (``table``:
+    :func:`_axis_table`); ``inf`` if any will do. Each move alone keeps the limits and the axis
+    speeds of the sum are piecewise linear in time, so only the instant the second reaches ``c``
+    can break one, where the first still runs at ``w − a1·c/a2``: at a nearly tangent corner
+    LinuxCNC's overlap runs an axis past its limit there (measured: 52.8 mm/s against 50), offcut
+    starts the second move that much later."""
+    cap = math.inf
+    if a2 <= 0.0:
+        return cap
+    for k, (d1, d2) in enumerate(zip(u1.tolist(), u2.tolist())):
+        lim = table[k]
+        if lim is not None and d1 * d2 > 0.0:
+            rest = max((lim.speed_mm_s - c * abs(d2)) / abs(d1), 0.0)
+            cap = min(cap, rest + a1 * c / a2)
+    return cap
 
 
 # --- the planner ------------------------------------------------------------------------------------
@@ -853,8 +859,10 @@ class _Lookahead:
             r[ck.F_OWN_S] = p.length
             r[ck.F_END] = p.t0 + _dur(p) if p.planned else 0.0
             r[ck.F_KINK], r[ck.F_AMAX], r[ck.F_LEAD] = p.kink, p.a_max, p.lead_mm
+            r[ck.F_BV], r[ck.F_OVER] = p.blend_vel, p.overlap
             pi[j] = (LINE if p.kind == "line" else BLEND, p.stop_after, p.tangent_in, p.halved,
-                     p.planned, p.owners[-1][0] if p.owners else -1, -1, p.finalized)
+                     p.planned, p.owners[-1][0] if p.owners else -1, -1, p.finalized,
+                     p.parabolic)
             for c, vec in ((ck.V_P0, p.p0), (ck.V_U, p.u), (ck.V_E1, p.e1), (ck.V_E2, p.e2)):
                 if vec is not None:
                     pv[j, c] = vec
@@ -979,12 +987,13 @@ class _Lookahead:
             p.owners = [(n, min(s, p.length)) for n, s in p.owners]
         p.vmax, p.accel, p.v_end, p.v_start, p.junction_vmax = (
             r[ck.F_VMAX], r[ck.F_ACC], r[ck.F_VEND], r[ck.F_VSTART], r[ck.F_JV])
-        p.kink, p.lead_mm = r[ck.F_KINK], r[ck.F_LEAD]
+        p.kink, p.lead_mm, p.blend_vel, p.overlap = (r[ck.F_KINK], r[ck.F_LEAD], r[ck.F_BV],
+                                                     r[ck.F_OVER])
         p.t0, p.ta, p.tc, p.td, p.vpk = (r[ck.F_T0], r[ck.F_TA], r[ck.F_TC], r[ck.F_TD],
                                          r[ck.F_VPK])
-        p.stop_after, p.tangent_in, p.halved, p.planned, p.finalized = (
+        p.stop_after, p.tangent_in, p.halved, p.planned, p.finalized, p.parabolic = (
             bool(flags[ck.I_STOP]), bool(flags[ck.I_TAN]), bool(flags[ck.I_HALF]),
-            bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]))
+            bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]), bool(flags[ck.I_PARA]))
         return p
 
     def _emit_batch(self, emitted: list, pf, pi, pv, n_planned: int) -> Iterator:
@@ -1213,7 +1222,14 @@ class _Lookahead:
             # of it redone, :func:`_arc_limits`)
             _halve(prev)
             _halve(prim)
-            prev.junction_vmax = _parabolic_speed(prev, prim, tol)
+            # as LinuxCNC runs it (tpDoParabolicBlending): prev runs to rest at its end, prim
+            # starts from rest as prev slows below its blend speed, the two moves overlap
+            vb1, vb2 = _parabolic_speeds(prev, prim, tol)
+            prev.junction_vmax = 0.0
+            if vb1 > 0.0 and vb2 > 0.0:
+                prev.parabolic = True
+                prev.blend_vel = min(vb1, _overlap_speed_cap(_axis_table(self.m), t1, t2,
+                                                             prev.accel, prim.accel, prim.vmax))
             self.prims.append(prim)
         self._plan(final=False)
 
@@ -1292,6 +1308,18 @@ class _Lookahead:
             self._profile(p)
             p.planned = True
             self.planned_end.append(p.t0 + _dur(p))
+            if p.parabolic:
+                # the next move starts as this one slows below its blend speed (on its final
+                # deceleration: at once if it never runs faster), from the start of the servo
+                # cycle after which LinuxCNC finds it has (tcIsBlending)
+                # (never so early that the next could end first: a move that slow is not held by
+                # LinuxCNC's blend-time limit once the start is on the cycle)
+                end = self.t
+                start = end - (min(p.blend_vel / p.accel, p.td) if p.accel > 0.0 else 0.0)
+                start = max(math.floor(start / SERVO_PERIOD_S + 1e-9) * SERVO_PERIOD_S, p.t0)
+                nxt = prims[k + 1]
+                self.t = max(start, end - ck.min_duration(nxt.length, nxt.accel, nxt.vmax))
+                p.overlap = end - self.t
             if p.stop_after:
                 # LinuxCNC starts the move after a stop on the next servo cycle
                 self.t = math.ceil(self.t / SERVO_PERIOD_S - 1e-9) * SERVO_PERIOD_S
@@ -1342,7 +1370,7 @@ class _Lookahead:
                 # at a stop the last sample is on or after it (at rest, on the end point)
                 k1 = int(math.ceil(t_end / Ts - 1e-9)) if rest1 else int(round(t_end / Ts))
                 k1 = max(k1, k0)
-                if self.prims and self.planned_end and k1 * Ts > self.planned_end[-1] + 1e-12:
+                if self.prims and self.planned_end and k1 * Ts > self._horizon():
                     break                  # its last sample needs the pieces after it
                 self.last_owner.pop(n, None)
                 if k1 > k0 and not self._covered(k0, k1):
@@ -1399,13 +1427,26 @@ class _Lookahead:
             out.append(p)
         return out
 
+    def _horizon(self) -> float:
+        """The time up to which the planned pieces decide the samples while pieces wait to be
+        planned: the last planned one's end, or, if it blends parabolically into the next,
+        (just before) the next one's start, :attr:`t`."""
+        if self.planned[-1].parabolic:
+            return self.t - 1e-12
+        return self.planned_end[-1] + 1e-12
+
     def _speed_at(self, t: float) -> float:
+        """The path speed at ``t`` (in a parabolic blend's overlap: the sum of both moves')."""
         k = bisect.bisect_left(self.planned_end, t - 1e-12)     # the first of _overlapping(t, t)
+        v = 0.0
         if k < len(self.planned):
             p = self.planned[k]
             if p.t0 <= t + 1e-12:
-                return _speed(p, t - p.t0)
-        return 0.0
+                v = _speed(p, t - p.t0)
+                if p.parabolic and k + 1 < len(self.planned) and self.planned[k + 1].t0 <= t:
+                    nxt = self.planned[k + 1]
+                    v += _speed(nxt, t - nxt.t0)
+        return v
 
     def _drop_planned(self) -> None:
         keep = bisect.bisect_left(self.planned_end, self.k * self.Ts - 2 * self.Ts)
@@ -1420,7 +1461,12 @@ class _Lookahead:
     def _evaluate_from(self, k0: int, k1: int) -> None:
         """Evaluate every sample from ``k0`` that the planned pieces decide, in one pass."""
         Ts = self.Ts
-        k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9)) if self.planned_end else k1
+        if not self.planned_end:
+            k_last = k1
+        elif self.prims and self.planned[-1].parabolic:
+            k_last = int(math.ceil(self.t / Ts - 1e-9)) - 1      # before the next piece starts
+        else:
+            k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9))
         k_hi = max(k_last, k1)
         self.buf = (k0, *_evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
                                    np.arange(k0, k_hi + 1) * Ts))
@@ -1527,22 +1573,21 @@ def _evaluate_arrays(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray, k_first: in
     kind = np.ascontiguousarray(pi[:, ck.I_KIND])
     p0, u, e1, e2 = (np.ascontiguousarray(pv[:, c]) for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2))
     radius = np.maximum(pf[:, ck.F_RAD], 1e-300)
-    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, rows, others, pos, vel,
-                   acc)
+    over = np.ascontiguousarray(pf[:, ck.F_OVER])
+    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, over, rows, others, pos,
+                   vel, acc)
     return pos, vel, acc
 
 
 def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
     """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
-    times ``t``. A time between two pieces (a stop rounded to the servo cycle) or past the last one
-    is at rest on the end of the piece before it."""
+    times ``t`` (increasing). A time between two pieces (a stop rounded to the servo cycle) or past
+    the last one is at rest on the end of the piece before it; in a parabolic blend's overlap the
+    machine is where both moves' progress takes it (LinuxCNC adds each cycle's displacement of
+    both)."""
     n = t.size
     if not prims:
         return np.zeros((len(AXES), n)), np.zeros((len(AXES), n)), np.zeros((len(AXES), n))
-    # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
     P = len(prims)
     cols = np.empty((9, P))
     cols.T[:] = [(p.t0, p.ta, p.tc, p.td, p.v_start, p.accel, p.vpk, p.length, p.v_end)
@@ -1555,7 +1600,32 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
     e1 = np.array([p.e1 if p.e1 is not None else zero6 for p in prims])
     e2 = np.array([p.e2 if p.e2 is not None else zero6 for p in prims])
     radius = np.array([max(p.radius, 1e-300) for p in prims])
+    pieces = (prims, cols, kind, p0, u, e1, e2, radius)
     k = np.clip(np.searchsorted(cols[0], t, side="right") - 1, 0, P - 1)
+    pos, vel, acc = _sample(pieces, t, k)
+    for j, p in enumerate(prims[:-1]):
+        if not p.parabolic:
+            continue
+        # the overlap: from the next piece's start (whose samples those are) to this one's end
+        a, b = np.searchsorted(t, (prims[j + 1].t0, p.t0 + _dur(p)), side="left").tolist()
+        if a < b:
+            pj, vj, aj = _sample(pieces, t[a:b], np.full(b - a, j))
+            pos[:, a:b] += pj - p.end_point()[:, None]
+            vel[:, a:b] += vj
+            acc[:, a:b] += aj
+    return pos, vel, acc
+
+
+def _sample(pieces: tuple, t: np.ndarray, k: np.ndarray
+            ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+    """Pose, velocity and acceleration (6 × n each) at times ``t`` (increasing), each on piece
+    ``k[i]`` of ``pieces`` (:func:`_evaluate`'s pieces and their columns)."""
+    prims, cols, kind, p0, u, e1, e2, radius = pieces
+    n = t.size
+    # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
+    pos = np.empty((len(AXES), n))
+    vel = np.empty_like(pos)
+    acc = np.empty_like(pos)
     s, v, at = np.empty(n), np.empty(n), np.empty(n)
     sample_pieces(t, k, *cols, kind, p0, u, e1, e2, radius, pos, vel, acc, s, v, at)
     arcs = np.flatnonzero(kind == ARC)
