@@ -224,3 +224,44 @@ def test_pmsm_cruise_speed_sits_on_the_voltage_circle():
     vd, vq = -we * 6.65e-3 * iq, 0.86 * iq + we * 0.356
     assert math.hypot(vd, vq) == pytest.approx(250 / math.sqrt(3), rel=1e-9)
     assert lim.accel_rad_s2 == pytest.approx((kt * 5.0 - 0.6 - 4.65e-4 * w) / 0.011)
+
+
+@pytest.mark.parametrize("preset", ["thesis-dc", "vmc-yaskawa-sgmsh", "lathe-yaskawa-sgmsh"])
+def test_straight_moves_in_one_pass_are_the_per_axis_inverse_dynamics(preset):
+    """A straight move's axes in one compiled pass (straight_trajectories) are what the numpy
+    inverse dynamics of the moving axes and the standing arrays of the others give, bit for bit:
+    DC and PMSM, gravity axes, both directions, a start at zero and elsewhere, with and without
+    the end snapped."""
+    from planner.conventional import (axes_of, moving_axes, straight_trajectories,
+                                      trapezoid_samples, with_standing)
+    machine = planner.load_machine(preset)
+    Ts = machine.sample_time_s
+    names = list(machine.axes)
+    rng = np.random.default_rng(3)
+    for trial in range(30):
+        start = {n: (0.0 if trial % 2 else float(rng.uniform(-50, 50))) for n in names}
+        end = {n: start[n] + (0.0 if rng.random() < 0.3 else float(rng.uniform(-20, 20)))
+               for n in names}
+        axes = axes_of(machine, start, end, "the move")
+        moving = [(a, s, e) for a, s, e in axes if abs(e - s) > 1e-9]
+        if not moving:
+            continue
+        delta = np.array([e - s for _, s, e in moving])
+        length = float(np.linalg.norm(delta))
+        n = int(rng.integers(2, 400))
+        t = np.arange(n + 1) * Ts
+        s, v, a = trapezoid_samples(t, length, 40.0, 900.0)
+        u = (delta / length)[:, None]
+        snap = trial % 3 != 0
+        got = straight_trajectories(axes, moving, Ts, u * s, u * v, u * a, snap_end=snap)
+        want = with_standing(axes, moving_axes(moving, Ts, u * s, u * v, u * a, snap_end=snap),
+                             Ts, n)
+        assert list(got) == list(want)
+        for name in want:
+            for field in ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a",
+                          "voltage_v", "position_mm", "speed_mm_s", "current_d_a", "voltage_d_v"):
+                g, w = getattr(got[name], field), getattr(want[name], field)
+                if w is None:
+                    assert g is None
+                else:                           # the same bits (sign of zero included)
+                    assert g.tobytes() == w.tobytes(), (preset, trial, name, field)
