@@ -49,6 +49,8 @@ MEMO_ENTRIES = 4096         # reach(N) values remembered per plant
 REACH_GAP_RAD = 1e-5        # the greedy/window family's farthest reach lies at most this far
                             # (relative, ≥ 1 rad) below the exact LP's (tests: ~2e-6 with an
                             # acceleration cap, 1e-9 without): closer calls go to the exact LP
+ESTIMATE_SLACK = 2           # steps past the greedy estimate the family's N may lie before the
+                            # search checks the steps between them with the exact LP
 OT_CACHE_BYTES = 16 << 20   # the OT moves kept (states and inputs): bounded in bytes, whatever
                             # the move lengths
 
@@ -525,6 +527,19 @@ def _ot_search(p: DCPlant, Ts: float, X: float):
         if shorter is None:
             break
         N, sol = N - 1, shorter
+    if sol is not None and N > n_est + ESTIMATE_SLACK:
+        # the family fell far short of the exact reach (a slow electrical time constant against
+        # the window: a random machine with L/R = 16 ms needed 1710 steps where 1621 reach): the
+        # fewest N lies between the estimate and N, and reachability is monotone in N, so bisect
+        # with the LP widened to the whole horizon where needed
+        lo = n_est - 1                       # taken as out of reach: the estimate is optimistic
+        while N - lo > 1:
+            mid = (lo + N) // 2
+            shorter = _reaching(p, Ts, X, mid)
+            if shorter is None:
+                lo = mid
+            else:
+                N, sol = mid, shorter
     if sol is None:
         raise RuntimeError(f"OT search for {X:.6g} rad: {N} steps reach it, yet no move of "
                            f"exactly that length was found")

@@ -260,6 +260,33 @@ def test_property_random_machines(m, a, b):
     _assert_safe(m, plan, a, b)
 
 
+# found by the property test above (a developer's random run): an axis whose electrical time
+# constant (L/R = 16 ms) is long against the OT search's window, where the greedy/window family
+# reached 18 mm only in 1710 steps while the exact LP reaches it in 1622: the plan was "slower than
+# G00" (0.171 s > 0.1658 s) and refused
+def test_an_axis_slow_electrically_gets_the_fewest_steps():
+    def axis(name, R, J, I, V, mm_per_rev):
+        return Axis(name=name, motor=DCMotor(R_ohm=R, L_h=0.00390625, lambda_v_s_rad=0.25, J_kg_m2=J,
+                                             B_n_m_s_rad=0.0, I_max_a=I, V_max_v=V),
+                    mm_per_rev=mm_per_rev, load_inertia_kg_m2=0.0, static_torque_n_m=0.0,
+                    gravity_torque_n_m=0.0, current_bw_hz=350.0, speed_bw_hz=35.0, position_bw_hz=3.5)
+    m = Machine(name="random", description="hypothesis", axes={
+        "x": axis("x", 1.0, 0.001953125, 2.0, 12.0, 2.0),
+        "y": axis("y", 0.25, 0.0012876620548852454, 9.0, 32.0, 10.0),
+        "z": axis("z", 1.0, 0.001953125, 2.0, 12.0, 2.0)})
+    a, b = {"x": 0.0, "y": 15.0, "z": 0.0}, {"x": 0.0, "y": -3.0, "z": 0.0}
+    dc_ot.clear_cache()
+    plan = plan_rapid(m, a, b)
+    assert plan.duration_s <= plan.conventional_duration_s + 1e-12
+    _assert_safe(m, plan, a, b)
+    y = m.axes["y"]
+    X = -18.0 * y.rad_per_mm
+    p, _ = dc_common.oriented_plant(y, X)
+    N = round(plan.duration_s / m.sample_time_s)
+    # the fewest steps by the exact LP over the whole horizon
+    assert dc_ot.reach_lp(p, m.sample_time_s, N) >= abs(X) > dc_ot.reach_lp(p, m.sample_time_s, N - 1)
+
+
 # found by the property test above: downward Z moves (gravity helps, the braking is weak) whose
 # fewest steps reach farther than the target by more than the short window around the switch can
 # shed; the OT search widens the window
