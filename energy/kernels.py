@@ -51,8 +51,14 @@ def _load_torque(lam_i, w, B, J, T_static, T_gravity, dt):
 
 
 @njit_cached()
-def dc_kernel(ctrl, plant, Phi, Qflat, th_ref, w_ref, i_ref, v_ref, noise, state,
-              out_i, out_w, out_th, out_v, out_p, out_e, totals):
+def dc_kernel_batch(ctrl, plant, Phi, Qflat, offsets, th_ref, w_ref, i_ref, v_ref, noise, state,
+                    out_i, out_w, out_th, out_v, out_p, out_e, totals):
+    """The DC drive over consecutive segments of one axis in one call (Python's cost per call is
+    paid once per batch): segment ``j`` is samples ``offsets[j]:offsets[j+1]`` of the
+    concatenated arrays (each segment its own n_j + 1 samples), its noise ``offsets[j]-j`` on,
+    its totals row ``totals[j]``; the state runs on from segment to segment. One function, not a
+    per-segment kernel and a loop calling it: numba compiles each function on a fresh install,
+    and the call with its fourteen slices cost as much again as the kernel (0.7 s)."""
     Kpc, Kic, Kps, Kpp, Kdp = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[4]
     I_max, V_max, dt, vff = ctrl[5], ctrl[6], ctrl[7], ctrl[8]
     lam, J, B, T_static, T_gravity, k_mm = (plant[0], plant[1], plant[2], plant[3], plant[4],
@@ -60,100 +66,103 @@ def dc_kernel(ctrl, plant, Phi, Qflat, th_ref, w_ref, i_ref, v_ref, noise, state
     p00, p01, p02, p03, p04 = Phi[0, 0], Phi[0, 1], Phi[0, 2], Phi[0, 3], Phi[0, 4]
     p10, p11, p12, p13, p14 = Phi[1, 0], Phi[1, 1], Phi[1, 2], Phi[1, 3], Phi[1, 4]
     p20, p21, p22, p23, p24 = Phi[2, 0], Phi[2, 1], Phi[2, 2], Phi[2, 3], Phi[2, 4]
-    n = th_ref.shape[0] - 1
     has_noise = noise.shape[0] > 0
-    i, w, th, integ = state[0], state[1], state[2], state[3]
-    out_i[0] = i
-    out_w[0] = w * k_mm
-    out_th[0] = th * k_mm
-    out_e[0] = 0.0
-    e_cum = 0.0
-    t_pos = t_sat = 0.0
-    err_max = abs(th_ref[0] - th)
-    i_peak = abs(i)
-    # The forms are constant, so the totals need only the sums of the 10 monomials of w_k
-    # (Σ_k w_kᵀQw_k = Q·Σ_k mono_k); only the input form is evaluated per step (for the
-    # cumulative energy and the no-regeneration total).
     q0, q1, q2, q3, q4 = Qflat[0, 0], Qflat[0, 1], Qflat[0, 2], Qflat[0, 3], Qflat[0, 4]
     q5, q6, q7, q8, q9 = Qflat[0, 5], Qflat[0, 6], Qflat[0, 7], Qflat[0, 8], Qflat[0, 9]
-    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = m9 = 0.0
-    v = 0.0
-    v_peak = 0.0
-    for k in range(n):
-        i_meas = i + noise[k] if has_noise else i
-        w_star = w_ref[k] + Kpp * (th_ref[k] - th) + Kdp * (w_ref[k] - w)
-        i_star = _clip(i_ref[k] + Kps * (w_star - w), -I_max, I_max)
-        e_i = i_star - i_meas
-        v_u = vff * v_ref[k] + Kpc * e_i + integ
-        v = _clip(v_u, -V_max, V_max)
-        saturated = v != v_u
-        if not saturated or e_i * v_u < 0.0:
-            integ += Kic * dt * e_i
-        T = _load_torque(lam * i, w, B, J, T_static, T_gravity, dt)
-        a0 = i * i
-        a1 = w * w
-        a2 = v * v
-        a3 = T * T
-        a4 = i * w
-        a5 = i * v
-        a6 = i * T
-        a7 = w * v
-        a8 = w * T
-        a9 = v * T
-        s0 = (q0 * a0 + q1 * a1 + q2 * a2 + q3 * a3 + q4 * a4 + q5 * a5 + q6 * a6 + q7 * a7
-              + q8 * a8 + q9 * a9)
-        m0 += a0
-        m1 += a1
-        m2 += a2
-        m3 += a3
-        m4 += a4
-        m5 += a5
-        m6 += a6
-        m7 += a7
-        m8 += a8
-        m9 += a9
-        i_new = p00 * i + p01 * w + p02 * th + p03 * v + p04 * T
-        w_new = p10 * i + p11 * w + p12 * th + p13 * v + p14 * T
-        th = p20 * i + p21 * w + p22 * th + p23 * v + p24 * T
-        i = i_new
-        w = w_new
-        e_cum += s0
-        if s0 > 0.0:
-            t_pos += s0
-        if abs(v_u - v) > SAT_TOL * V_max:
-            t_sat += 1.0
-        err = abs(th_ref[k + 1] - th)
-        if err > err_max:
-            err_max = err
-        if abs(i) > i_peak:
-            i_peak = abs(i)
-        if abs(v) > v_peak:
-            v_peak = abs(v)
-        out_i[k + 1] = i
-        out_w[k + 1] = w * k_mm
-        out_th[k + 1] = th * k_mm
-        out_v[k] = v
-        out_p[k] = v * out_i[k]
-        out_e[k + 1] = e_cum
-    out_v[n] = v
-    out_p[n] = v * i
+    i, w, th, integ = state[0], state[1], state[2], state[3]
+    for j in range(offsets.shape[0] - 1):
+        o = offsets[j]                  # the segment's first sample (its noise: o − j on)
+        n = offsets[j + 1] - o - 1
+        out_i[o] = i
+        out_w[o] = w * k_mm
+        out_th[o] = th * k_mm
+        out_e[o] = 0.0
+        e_cum = 0.0
+        t_pos = t_sat = 0.0
+        err_max = abs(th_ref[o] - th)
+        i_peak = abs(i)
+        # The forms are constant, so the totals need only the sums of the 10 monomials of w_k
+        # (Σ_k w_kᵀQw_k = Q·Σ_k mono_k); only the input form is evaluated per step (for the
+        # cumulative energy and the no-regeneration total).
+        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = m9 = 0.0
+        v = 0.0
+        v_peak = 0.0
+        for k in range(o, o + n):
+            i_meas = i + noise[k - j] if has_noise else i
+            w_star = w_ref[k] + Kpp * (th_ref[k] - th) + Kdp * (w_ref[k] - w)
+            i_star = _clip(i_ref[k] + Kps * (w_star - w), -I_max, I_max)
+            e_i = i_star - i_meas
+            v_u = vff * v_ref[k] + Kpc * e_i + integ
+            v = _clip(v_u, -V_max, V_max)
+            saturated = v != v_u
+            if not saturated or e_i * v_u < 0.0:
+                integ += Kic * dt * e_i
+            T = _load_torque(lam * i, w, B, J, T_static, T_gravity, dt)
+            a0 = i * i
+            a1 = w * w
+            a2 = v * v
+            a3 = T * T
+            a4 = i * w
+            a5 = i * v
+            a6 = i * T
+            a7 = w * v
+            a8 = w * T
+            a9 = v * T
+            s0 = (q0 * a0 + q1 * a1 + q2 * a2 + q3 * a3 + q4 * a4 + q5 * a5 + q6 * a6 + q7 * a7
+                  + q8 * a8 + q9 * a9)
+            m0 += a0
+            m1 += a1
+            m2 += a2
+            m3 += a3
+            m4 += a4
+            m5 += a5
+            m6 += a6
+            m7 += a7
+            m8 += a8
+            m9 += a9
+            i_new = p00 * i + p01 * w + p02 * th + p03 * v + p04 * T
+            w_new = p10 * i + p11 * w + p12 * th + p13 * v + p14 * T
+            th = p20 * i + p21 * w + p22 * th + p23 * v + p24 * T
+            i = i_new
+            w = w_new
+            e_cum += s0
+            if s0 > 0.0:
+                t_pos += s0
+            if abs(v_u - v) > SAT_TOL * V_max:
+                t_sat += 1.0
+            err = abs(th_ref[k + 1] - th)
+            if err > err_max:
+                err_max = err
+            if abs(i) > i_peak:
+                i_peak = abs(i)
+            if abs(v) > v_peak:
+                v_peak = abs(v)
+            out_i[k + 1] = i
+            out_w[k + 1] = w * k_mm
+            out_th[k + 1] = th * k_mm
+            out_v[k] = v
+            out_p[k] = v * out_i[k]
+            out_e[k + 1] = e_cum
+        last = o + n
+        out_v[last] = v
+        out_p[last] = v * i
+        sums = (m0, m1, m2, m3, m4, m5, m6, m7, m8, m9)
+        totals[j, 0] += e_cum
+        totals[j, 1] += t_pos
+        for r in range(1, 5):
+            acc = 0.0
+            for c in range(10):
+                acc += Qflat[r, c] * sums[c]
+            totals[j, r + 1] += acc
+        totals[j, 6] += t_sat
+        totals[j, 7] = err_max * k_mm
+        totals[j, 8] = (th_ref[last] - th) * k_mm
+        totals[j, 9] = i_peak
+        totals[j, 10] = v_peak
     state[0] = i
     state[1] = w
     state[2] = th
     state[3] = integ
-    sums = (m0, m1, m2, m3, m4, m5, m6, m7, m8, m9)
-    totals[0] += e_cum
-    totals[1] += t_pos
-    for r in range(1, 5):
-        acc = 0.0
-        for c in range(10):
-            acc += Qflat[r, c] * sums[c]
-        totals[r + 1] += acc
-    totals[6] += t_sat
-    totals[7] = err_max * k_mm
-    totals[8] = (th_ref[n] - th) * k_mm
-    totals[9] = i_peak
-    totals[10] = v_peak
 
 
 @njit_cached(inline="always")
@@ -170,8 +179,11 @@ def _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp, iL, iJ, B):
 
 
 @njit_cached()
-def pmsm_kernel(ctrl, plant, substeps, thr, wr, iqr, vqr, idr, vdr, noise_d, noise_q, state,
-                out_id, out_iq, out_w, out_th, out_vd, out_vq, out_p, out_e, totals):
+def pmsm_kernel_batch(ctrl, plant, substeps, offsets, thr, wr, iqr, vqr, idr, vdr, noise_d,
+                      noise_q, state, out_id, out_iq, out_w, out_th, out_vd, out_vq, out_p, out_e,
+                      totals):
+    """The PMSM drive over consecutive segments in one call (layout as ``dc_kernel_batch``, and
+    one function for the same reason)."""
     Kpc, Kic, Kps, Kpp, Kdp = ctrl[0], ctrl[1], ctrl[2], ctrl[3], ctrl[4]
     I_max, V_max, dt, vff = ctrl[5], ctrl[6], ctrl[7], ctrl[8]
     R, L, lam, pp, J, B, T_static, T_gravity, k_mm = (plant[0], plant[1], plant[2], plant[3],
@@ -180,142 +192,115 @@ def pmsm_kernel(ctrl, plant, substeps, thr, wr, iqr, vqr, idr, vdr, noise_d, noi
     Kt = 1.5 * pp * lam
     iL = 1.0 / L
     iJ = 1.0 / J
-    n = thr.shape[0] - 1
     has_noise = noise_d.shape[0] > 0
-    i_d, i_q, w, th = state[0], state[1], state[2], state[3]
-    integ_d, integ_q = state[4], state[5]
-    out_id[0], out_iq[0], out_w[0], out_th[0], out_e[0] = i_d, i_q, w * k_mm, th * k_mm, 0.0
-    err_max = abs(thr[0] - th)
-    i_peak = math.sqrt(i_d * i_d + i_q * i_q)
-    v_peak = 0.0
-    e_cum = 0.0
-    t_pos = t_cu = t_fr = t_st = t_sh = t_sat = 0.0
-    vd = vq = 0.0
     h = dt / substeps
     h2 = 0.5 * h
     h6 = h / 6.0
-    for k in range(n):
-        id_m = i_d + noise_d[k] if has_noise else i_d
-        iq_m = i_q + noise_q[k] if has_noise else i_q
-        w_star = wr[k] + Kpp * (thr[k] - th) + Kdp * (wr[k] - w)
-        id_star = _clip(idr[k], -I_max, I_max)
-        iq_lim = math.sqrt(max(I_max * I_max - id_star * id_star, 0.0))
-        iq_star = _clip(iqr[k] + Kps * (w_star - w), -iq_lim, iq_lim)
-        e_d = id_star - id_m
-        e_q = iq_star - iq_m
-        w_e = pp * w
-        w_e_ref = pp * wr[k]
-        ff_d = vff * (vdr[k] + w_e_ref * L * iqr[k]) - w_e * L * iq_m
-        ff_q = vff * (vqr[k] - w_e_ref * (L * idr[k] + lam)) + w_e * (L * id_m + lam)
-        vd_u = ff_d + Kpc * e_d + integ_d
-        vq_u = ff_q + Kpc * e_q + integ_q
-        mag = math.sqrt(vd_u * vd_u + vq_u * vq_u)
-        saturated = mag > V_max
-        if saturated:
-            vd = vd_u * V_max / mag
-            vq = vq_u * V_max / mag
-        else:
-            vd = vd_u
-            vq = vq_u
-            integ_d += Kic * dt * e_d
-            integ_q += Kic * dt * e_q
-        T = _load_torque(Kt * i_q, w, B, J, T_static, T_gravity, dt)
-        s_in = s_cu = s_fr = s_st = s_sh = 0.0
-        for _ in range(substeps):
-            a0, a1, a2, a4, a5, a6, a7, a8 = _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp, iL,
-                                                       iJ, B)
-            a3 = w
-            b0, b1, b2, b4, b5, b6, b7, b8 = _pmsm_rhs(i_d + h2 * a0, i_q + h2 * a1, w + h2 * a2,
-                                                       vd, vq, T, R, L, lam, pp, iL, iJ, B)
-            b3 = w + h2 * a2
-            c0, c1, c2, c4, c5, c6, c7, c8 = _pmsm_rhs(i_d + h2 * b0, i_q + h2 * b1, w + h2 * b2,
-                                                       vd, vq, T, R, L, lam, pp, iL, iJ, B)
-            c3 = w + h2 * b2
-            d0, d1, d2, d4, d5, d6, d7, d8 = _pmsm_rhs(i_d + h * c0, i_q + h * c1, w + h * c2,
-                                                       vd, vq, T, R, L, lam, pp, iL, iJ, B)
-            d3 = w + h * c2
-            i_d += h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-            i_q += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-            w += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-            th += h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-            s_in += h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-            s_cu += h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-            s_fr += h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
-            s_st += h6 * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
-            s_sh += h6 * (a8 + 2.0 * b8 + 2.0 * c8 + d8)
-        e_cum += s_in
-        if s_in > 0.0:
-            t_pos += s_in
-        t_cu += s_cu
-        t_fr += s_fr
-        t_st += s_st
-        t_sh += s_sh
-        if mag > V_max * (1.0 + SAT_TOL):
-            t_sat += 1.0
-        err = abs(thr[k + 1] - th)
-        if err > err_max:
-            err_max = err
-        mag_i = math.sqrt(i_d * i_d + i_q * i_q)
-        if mag_i > i_peak:
-            i_peak = mag_i
-        mag_v = math.sqrt(vd * vd + vq * vq)
-        if mag_v > v_peak:
-            v_peak = mag_v
-        out_p[k] = 1.5 * (vd * out_id[k] + vq * out_iq[k])
-        out_id[k + 1] = i_d
-        out_iq[k + 1] = i_q
-        out_w[k + 1] = w * k_mm
-        out_th[k + 1] = th * k_mm
-        out_vd[k] = vd
-        out_vq[k] = vq
-        out_e[k + 1] = e_cum
-    out_vd[n] = vd
-    out_vq[n] = vq
-    out_p[n] = 1.5 * (vd * i_d + vq * i_q)
+    i_d, i_q, w, th = state[0], state[1], state[2], state[3]
+    integ_d, integ_q = state[4], state[5]
+    for j in range(offsets.shape[0] - 1):
+        o = offsets[j]                  # the segment's first sample (its noise: o − j on)
+        n = offsets[j + 1] - o - 1
+        out_id[o], out_iq[o], out_w[o], out_th[o], out_e[o] = i_d, i_q, w * k_mm, th * k_mm, 0.0
+        err_max = abs(thr[o] - th)
+        i_peak = math.sqrt(i_d * i_d + i_q * i_q)
+        v_peak = 0.0
+        e_cum = 0.0
+        t_pos = t_cu = t_fr = t_st = t_sh = t_sat = 0.0
+        vd = vq = 0.0
+        for k in range(o, o + n):
+            id_m = i_d + noise_d[k - j] if has_noise else i_d
+            iq_m = i_q + noise_q[k - j] if has_noise else i_q
+            w_star = wr[k] + Kpp * (thr[k] - th) + Kdp * (wr[k] - w)
+            id_star = _clip(idr[k], -I_max, I_max)
+            iq_lim = math.sqrt(max(I_max * I_max - id_star * id_star, 0.0))
+            iq_star = _clip(iqr[k] + Kps * (w_star - w), -iq_lim, iq_lim)
+            e_d = id_star - id_m
+            e_q = iq_star - iq_m
+            w_e = pp * w
+            w_e_ref = pp * wr[k]
+            ff_d = vff * (vdr[k] + w_e_ref * L * iqr[k]) - w_e * L * iq_m
+            ff_q = vff * (vqr[k] - w_e_ref * (L * idr[k] + lam)) + w_e * (L * id_m + lam)
+            vd_u = ff_d + Kpc * e_d + integ_d
+            vq_u = ff_q + Kpc * e_q + integ_q
+            mag = math.sqrt(vd_u * vd_u + vq_u * vq_u)
+            saturated = mag > V_max
+            if saturated:
+                vd = vd_u * V_max / mag
+                vq = vq_u * V_max / mag
+            else:
+                vd = vd_u
+                vq = vq_u
+                integ_d += Kic * dt * e_d
+                integ_q += Kic * dt * e_q
+            T = _load_torque(Kt * i_q, w, B, J, T_static, T_gravity, dt)
+            s_in = s_cu = s_fr = s_st = s_sh = 0.0
+            for _ in range(substeps):
+                a0, a1, a2, a4, a5, a6, a7, a8 = _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp,
+                                                           iL, iJ, B)
+                a3 = w
+                b0, b1, b2, b4, b5, b6, b7, b8 = _pmsm_rhs(i_d + h2 * a0, i_q + h2 * a1,
+                                                           w + h2 * a2, vd, vq, T, R, L, lam, pp,
+                                                           iL, iJ, B)
+                b3 = w + h2 * a2
+                c0, c1, c2, c4, c5, c6, c7, c8 = _pmsm_rhs(i_d + h2 * b0, i_q + h2 * b1,
+                                                           w + h2 * b2, vd, vq, T, R, L, lam, pp,
+                                                           iL, iJ, B)
+                c3 = w + h2 * b2
+                d0, d1, d2, d4, d5, d6, d7, d8 = _pmsm_rhs(i_d + h * c0, i_q + h * c1,
+                                                           w + h * c2, vd, vq, T, R, L, lam, pp,
+                                                           iL, iJ, B)
+                d3 = w + h * c2
+                i_d += h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+                i_q += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+                w += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+                th += h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+                s_in += h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+                s_cu += h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+                s_fr += h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+                s_st += h6 * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
+                s_sh += h6 * (a8 + 2.0 * b8 + 2.0 * c8 + d8)
+            e_cum += s_in
+            if s_in > 0.0:
+                t_pos += s_in
+            t_cu += s_cu
+            t_fr += s_fr
+            t_st += s_st
+            t_sh += s_sh
+            if mag > V_max * (1.0 + SAT_TOL):
+                t_sat += 1.0
+            err = abs(thr[k + 1] - th)
+            if err > err_max:
+                err_max = err
+            mag_i = math.sqrt(i_d * i_d + i_q * i_q)
+            if mag_i > i_peak:
+                i_peak = mag_i
+            mag_v = math.sqrt(vd * vd + vq * vq)
+            if mag_v > v_peak:
+                v_peak = mag_v
+            out_p[k] = 1.5 * (vd * out_id[k] + vq * out_iq[k])
+            out_id[k + 1] = i_d
+            out_iq[k + 1] = i_q
+            out_w[k + 1] = w * k_mm
+            out_th[k + 1] = th * k_mm
+            out_vd[k] = vd
+            out_vq[k] = vq
+            out_e[k + 1] = e_cum
+        last = o + n
+        out_vd[last] = vd
+        out_vq[last] = vq
+        out_p[last] = 1.5 * (vd * i_d + vq * i_q)
+        totals[j, 0] += e_cum
+        totals[j, 1] += t_pos
+        totals[j, 2] += t_cu
+        totals[j, 3] += t_fr
+        totals[j, 4] += t_st
+        totals[j, 5] += t_sh
+        totals[j, 6] += t_sat
+        totals[j, 7] = err_max * k_mm
+        totals[j, 8] = (thr[last] - th) * k_mm
+        totals[j, 9] = i_peak
+        totals[j, 10] = v_peak
     state[0], state[1], state[2], state[3] = i_d, i_q, w, th
     state[4] = integ_d
     state[5] = integ_q
-    totals[0] += e_cum
-    totals[1] += t_pos
-    totals[2] += t_cu
-    totals[3] += t_fr
-    totals[4] += t_st
-    totals[5] += t_sh
-    totals[6] += t_sat
-    totals[7] = err_max * k_mm
-    totals[8] = (thr[n] - th) * k_mm
-    totals[9] = i_peak
-    totals[10] = v_peak
-
-
-@njit_cached()
-def dc_kernel_batch(ctrl, plant, Phi, Qflat, offsets, th_ref, w_ref, i_ref, v_ref, noise, state,
-                    out_i, out_w, out_th, out_v, out_p, out_e, totals):
-    """``dc_kernel`` over consecutive segments in one call (the per-call cost of Python is paid
-    once per batch): segment ``j`` is samples ``offsets[j]:offsets[j+1]`` of the concatenated
-    arrays (each segment its own n_j + 1 samples), its noise ``offsets[j]-j`` on, its totals row
-    ``totals[j]``; the state runs on from segment to segment. Same arithmetic as one call each."""
-    has_noise = noise.shape[0] > 0
-    for j in range(offsets.shape[0] - 1):
-        a = offsets[j]
-        b = offsets[j + 1]
-        nz = noise[a - j:b - j - 1] if has_noise else noise
-        dc_kernel(ctrl, plant, Phi, Qflat, th_ref[a:b], w_ref[a:b], i_ref[a:b], v_ref[a:b], nz,
-                  state, out_i[a:b], out_w[a:b], out_th[a:b], out_v[a:b], out_p[a:b],
-                  out_e[a:b], totals[j])
-
-
-@njit_cached()
-def pmsm_kernel_batch(ctrl, plant, substeps, offsets, thr, wr, iqr, vqr, idr, vdr, noise_d,
-                      noise_q, state, out_id, out_iq, out_w, out_th, out_vd, out_vq, out_p, out_e,
-                      totals):
-    """``pmsm_kernel`` over consecutive segments in one call (layout as ``dc_kernel_batch``)."""
-    has_noise = noise_d.shape[0] > 0
-    for j in range(offsets.shape[0] - 1):
-        a = offsets[j]
-        b = offsets[j + 1]
-        nd = noise_d[a - j:b - j - 1] if has_noise else noise_d
-        nq = noise_q[a - j:b - j - 1] if has_noise else noise_q
-        pmsm_kernel(ctrl, plant, substeps, thr[a:b], wr[a:b], iqr[a:b], vqr[a:b], idr[a:b],
-                    vdr[a:b], nd, nq, state, out_id[a:b], out_iq[a:b], out_w[a:b], out_th[a:b],
-                    out_vd[a:b], out_vq[a:b], out_p[a:b], out_e[a:b], totals[j])
