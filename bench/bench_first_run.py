@@ -6,7 +6,10 @@ process, with empty caches and with warm ones.
 Runs ``offcut audit FILE`` (default ``samples/pocket_adaptive.ngc``, the README's command) in a
 subprocess: first with an empty numba compile cache and an empty plan cache (``NUMBA_CACHE_DIR`` and
 ``OFFCUT_CACHE_DIR`` pointing at a new empty folder: a fresh install), then N times more with
-those caches as the first run left them (a later run). Prints the child's CPU time (user +
+those caches as the first run left them (a later run). The code's bytecode is compiled first
+(untimed), as ``pip install`` does for an installed package: a checkout run with
+``PYTHONDONTWRITEBYTECODE`` set would otherwise compile its 80 modules from source in every run
+(0.4 s). Prints the child's CPU time (user +
 system) and wall time of each, against the goals (first run < 5 s, later runs < 2 s).
 ``--baseline DIR`` (a checkout of another revision: ``git archive main | tar -x -C DIR``) runs the
 same on that code in the same run, each with its own empty caches, and prints the ratios. CPU time
@@ -41,7 +44,14 @@ def run(code: Path, program: Path, caches: Path) -> "tuple[float, float, int]":
     return usage.ru_utime + usage.ru_stime, time.perf_counter() - t0, usage.ru_maxrss // 1024
 
 
+def compile_bytecode(code: Path) -> None:
+    """The ``__pycache__`` of the code's packages, as ``pip install`` writes it."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", "gcode", "planner", "energy"],
+                   cwd=code, check=True, stdout=subprocess.DEVNULL)
+
+
 def measure(code: Path, program: Path, repeat: int) -> "tuple[tuple, list]":
+    compile_bytecode(code)
     with tempfile.TemporaryDirectory() as caches:
         first = run(code, program, Path(caches))
         later = [run(code, program, Path(caches)) for _ in range(repeat)]

@@ -213,8 +213,13 @@ def simulate_axis(axis: Axis, ref: AxisTrajectory, state: "AxisState | None" = N
 
 
 def _cat(arrays: "list[np.ndarray]") -> np.ndarray:
-    return (np.ascontiguousarray(arrays[0], dtype=float) if len(arrays) == 1
-            else np.concatenate(arrays).astype(float, copy=False))
+    """The references end to end, float64, as a read-only view: a plan's arrays are read-only, a
+    concatenation is not, and numba compiles a kernel once for each argument type it meets (a
+    second compile of the PMSM kernel on a fresh install, 1.8 s)."""
+    out = (np.ascontiguousarray(arrays[0], dtype=float) if len(arrays) == 1
+           else np.concatenate(arrays).astype(float, copy=False)).view()
+    out.flags.writeable = False
+    return out
 
 
 def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",

@@ -5,15 +5,21 @@ folder is read-only (an installed package), in numba's user-wide cache folder
 (``NUMBA_CACHE_DIR``, else ``~/.cache``): only the first process of an install compiles. When no
 folder is writable at all (a read-only install run by a user without a home), numba refuses to
 decorate; the function is then compiled in each process instead, silently.
+
+Every function is compiled without numba's C-callable wrapper (``no_cfunc_wrapper``): that
+wrapper only serves a compiled function passed as a first-class value into another one, which no
+loop here does, and building it was a tenth of a fresh install's compile time.
 """
 
 from __future__ import annotations
 
 
 def njit_cached(**options):
-    """``numba.njit(cache=True, **options)`` as a decorator, without the cache when numba finds
-    nowhere to write it."""
+    """``numba.njit(cache=True, no_cfunc_wrapper=True, **options)`` as a decorator, without the
+    cache when numba finds nowhere to write it."""
     from numba import njit
+
+    options = {"no_cfunc_wrapper": True, **options}
 
     def decorate(func):
         try:

@@ -125,9 +125,10 @@ def zoh(p: DCPlant, Ts: float) -> DCDiscrete:
     return _zoh_cached(p, float(Ts))
 
 
-def _simulate_py(Ad, Bd, ed, u, x0):
+def _simulate_py(Ad, Bd, ed, u, x0, X):
+    """Fills X (n+1, 3) (the caller's: an ``np.empty`` here is one more function for numba to
+    compile on a fresh install) and returns it."""
     n = len(u)
-    X = np.empty((n + 1, 3))
     X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # not X[0] = x0: see dc_riccati._end_state_py
     for k in range(n):
         for r in range(3):
@@ -145,9 +146,10 @@ except ImportError:                    # pragma: no cover - numba is a runtime d
 
 def simulate(d: DCDiscrete, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """States x[0..N] (shape (N+1, 3)) for inputs u[0..N-1] from x0 (exact ZOH recursion)."""
+    u = np.ascontiguousarray(u, dtype=float)
     return _simulate(np.ascontiguousarray(d.Ad), np.ascontiguousarray(d.Bd),
-                     np.ascontiguousarray(d.ed), np.ascontiguousarray(u, dtype=float),
-                     np.ascontiguousarray(x0, dtype=float))
+                     np.ascontiguousarray(d.ed), u, np.ascontiguousarray(x0, dtype=float),
+                     np.empty((len(u) + 1, 3)))
 
 
 def rest_state(p: DCPlant, theta_rad: float = 0.0) -> np.ndarray:

@@ -38,10 +38,11 @@ MULT_RTOL = 1e-10          # an active row is dropped when its multiplier is thi
 
 
 def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, kG, bP, bp0,
-               bpG):
+               bpG, x, S):
     """Backward Riccati pass (fills the feedback ``v_k = K_k x_k + k0_k + kG_k ν`` and the
-    cost-to-go gradients bP, bp0, bpG) and, in the same pass, the end state: returns
-    (x_N at ν = 0, ∂x_N/∂ν (3x2)).
+    cost-to-go gradients bP, bp0, bpG) and, in the same pass, the end state: writes x_N at ν = 0
+    into ``x`` (3,) and ∂x_N/∂ν into ``S`` (3x2) (the caller's arrays: an ``np.empty`` here is
+    one more function for numba to compile on a fresh install).
 
     The cost-to-go does not depend on θ (nothing is charged for it and it feeds back into nothing),
     so P is 2x2 on (i, ω), and the θ components of p are (0, ν_θ) at every step. The end state is
@@ -124,13 +125,10 @@ def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, 
         M00, M01 = M00 * c00 + M01 * c10, M00 * c01 + M01 * c11
         M10, M11 = M10 * c00 + M11 * c10, M10 * c01 + M11 * c11
         M20, M21 = M20 * c00 + M21 * c10 + c20, M20 * c01 + M21 * c11 + c21
-    x = np.empty(3)
     x[0] = M00 * x0[0] + M01 * x0[1] + o0
     x[1] = M10 * x0[0] + M11 * x0[1] + o1
     x[2] = M20 * x0[0] + M21 * x0[1] + x0[2] + o2
-    S = np.empty((3, 2))
     S[0, 0], S[0, 1], S[1, 0], S[1, 1], S[2, 0], S[2, 1] = S00, S01, S10, S11, S20, S21
-    return x, S
 
 
 def _rollout_py(A, b, e, x0, N, K, k0, kG, nu0, nu1, bP, bp0, bpG, X, V, H):
@@ -619,9 +617,10 @@ def _active_set(p: DCPlant, Ts: float, X_rad: float, rows: "_Rows", act_row: np.
     K, kG, bP, bpG = (_BUFFERS.get(name, (N, 2)) for name in ("K", "kG", "bP", "bpG"))
     k0, bp0, vs, H = (_BUFFERS.get(name, (N,)) for name in ("k0", "bp0", "v", "H"))
     Xs, U = _BUFFERS.get("X", (N + 1, 3)), np.empty(N)
+    xN, S = np.empty(3), np.empty((3, 2))
     for _ in range(max_iter):
-        xN, S = _sweeps(A, b, e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0, rows.lo3,
-                        rows.hi3, rows.i_rest, K, k0, kG, bP, bp0, bpG)
+        _sweeps(A, b, e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0, rows.lo3, rows.hi3,
+                rows.i_rest, K, k0, kG, bP, bp0, bpG, xN, S)
         try:
             nu = np.linalg.solve(S[1:], target - xN[1:])
         except np.linalg.LinAlgError:

@@ -310,8 +310,9 @@ def test_riccati_sweep_end_state_is_the_forward_pass(axis, N):
     K, kG, bP, bpG = (np.zeros((N, 2)) for _ in range(4))
     k0, bp0 = np.zeros(N), np.zeros(N)
     x0 = rest_state(p)
-    xN, S = dc_riccati._sweeps(rows.A, rows.b, rows.e, x0, N, act_row, act_hi, rows.c, rows.d,
-                               rows.e0, rows.lo3, rows.hi3, rows.i_rest, K, k0, kG, bP, bp0, bpG)
+    xN, S = np.empty(3), np.empty((3, 2))
+    dc_riccati._sweeps(rows.A, rows.b, rows.e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0,
+                       rows.lo3, rows.hi3, rows.i_rest, K, k0, kG, bP, bp0, bpG, xN, S)
     xf, Sf, _ = dc_riccati._affine_pass(rows.A, rows.b, rows.e, x0, np.zeros((3, 2)), N, K, k0,
                                         kG, np.zeros((1, 3)), np.zeros(1), 0.0, 0.0, False)
     np.testing.assert_allclose(xN, xf, rtol=1e-11, atol=1e-11 * np.abs(xf).max())
