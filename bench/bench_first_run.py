@@ -1,7 +1,7 @@
 """The first audit after ``pip install`` and the ones after it: the README's command in a fresh
 process, with empty caches and with warm ones.
 
-    .venv/bin/python bench/bench_first_run.py [--baseline DIR] [--repeat N] [FILE]
+    .venv/bin/python bench/bench_first_run.py [--baseline DIR] [--repeat N] [--rounds N] [FILE]
 
 Runs ``offcut audit FILE`` (default ``samples/pocket_adaptive.ngc``, the README's command) in a
 subprocess: first with an empty numba compile cache and an empty plan cache (``NUMBA_CACHE_DIR`` and
@@ -9,11 +9,12 @@ subprocess: first with an empty numba compile cache and an empty plan cache (``N
 those caches as the first run left them (a later run). The code's bytecode is compiled first
 (untimed), as ``pip install`` does for an installed package: a checkout run with
 ``PYTHONDONTWRITEBYTECODE`` set would otherwise compile its 80 modules from source in every run
-(0.4 s). Prints the child's CPU time (user +
-system) and wall time of each, against the goals (first run < 5 s, later runs < 2 s).
+(0.4 s). Prints the child's CPU time (user + system) and wall time of each, against the goals
+(first run < 5 s, later runs < 2 s).
 ``--baseline DIR`` (a checkout of another revision: ``git archive main | tar -x -C DIR``) runs the
-same on that code in the same run, each with its own empty caches, and prints the ratios. CPU time
-is the figure to compare on a shared machine.
+same on that code in the same run, each with its own empty caches, and prints the ratios;
+``--rounds N`` does all of it N times in turn and gives the spread. CPU time is the figure to
+compare on a shared machine (the least of the rounds: contention only ever adds to it).
 """
 
 from __future__ import annotations
@@ -64,23 +65,36 @@ def main() -> int:
                         default=ROOT / "samples" / "pocket_adaptive.ngc")
     parser.add_argument("--baseline", type=Path, help="a checkout of the revision to compare with")
     parser.add_argument("--repeat", type=int, default=2, help="later runs (default %(default)s)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="first runs of each revision, in turn (default %(default)s): on a "
+                             "shared machine the spread says how far one figure is to be trusted")
     args = parser.parse_args()
     program = args.file.resolve()
-    results = {"this": measure(ROOT, program, args.repeat)}
+    codes = {"this": ROOT}
     if args.baseline is not None:
-        results["baseline"] = measure(args.baseline.resolve(), program, args.repeat)
+        codes["baseline"] = args.baseline.resolve()
+    rounds: "dict[str, list]" = {label: [] for label in codes}
     print(f"offcut audit {args.file.name}: CPU s (wall s, peak RSS MB)")
-    for label, (first, later) in results.items():
-        cpu_later = min(c for c, _, _ in later)
-        print(f"  {label:<9} first run {first[0]:5.2f} s ({first[1]:.1f} s, {first[2]} MB); later "
-              f"runs {', '.join(f'{c:.2f} s ({w:.1f} s, {m} MB)' for c, w, m in later)}")
-        print(f"  {'':<9} goals: first < {GOAL_FIRST_S:g} s: "
-              f"{'met' if first[0] < GOAL_FIRST_S else 'NOT met'}; later < {GOAL_LATER_S:g} s: "
-              f"{'met' if cpu_later < GOAL_LATER_S else 'NOT met'}")
-    if "baseline" in results:
-        (f_this, l_this), (f_base, l_base) = results["this"], results["baseline"]
-        print(f"  ratio     first run {f_base[0] / f_this[0]:.2f}x faster, later runs "
-              f"{min(c for c, _, _ in l_base) / min(c for c, _, _ in l_this):.2f}x faster (CPU)")
+    for r in range(args.rounds):
+        for label, code in codes.items():
+            first, later = measure(code, program, args.repeat)
+            rounds[label].append((first[0], min(c for c, _, _ in later)))
+            print(f"  {label:<9} first run {first[0]:5.2f} s ({first[1]:.1f} s, {first[2]} MB); "
+                  f"later runs {', '.join(f'{c:.2f} s ({w:.1f} s, {m} MB)' for c, w, m in later)}")
+    best = {}
+    for label, figures in rounds.items():
+        firsts = sorted(f for f, _ in figures)
+        laters = sorted(lt for _, lt in figures)
+        best[label] = (firsts[0], laters[0])
+        spread = (f" (of {len(figures)} rounds: first {firsts[0]:.2f}-{firsts[-1]:.2f} s, later "
+                  f"{laters[0]:.2f}-{laters[-1]:.2f} s)" if len(figures) > 1 else "")
+        print(f"  {label:<9} goals: first < {GOAL_FIRST_S:g} s: "
+              f"{'met' if firsts[0] < GOAL_FIRST_S else 'NOT met'}; later < {GOAL_LATER_S:g} s: "
+              f"{'met' if laters[0] < GOAL_LATER_S else 'NOT met'}{spread}")
+    if "baseline" in best:
+        (f_this, l_this), (f_base, l_base) = best["this"], best["baseline"]
+        print(f"  ratio     first run {f_base / f_this:.2f}x faster, later runs "
+              f"{l_base / l_this:.2f}x faster (CPU, the best of each)")
     return 0
 
 

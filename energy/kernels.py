@@ -36,13 +36,17 @@ from planner.compiled import njit_cached
 #: rides the voltage limit exactly is not "saturated" because of rounding).
 SAT_TOL = 1e-9
 
+# The helpers are compiled functions of their own, not inlined by numba (``inline="always"``
+# repeats their typing and lowering at every call site on a fresh install); LLVM inlines them all
+# the same when it optimises the kernel, so the machine code runs as fast.
 
-@njit_cached(inline="always")
+
+@njit_cached()
 def _clip(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 
 
-@njit_cached(inline="always")
+@njit_cached()
 def _load_torque(lam_i, w, B, J, T_static, T_gravity, dt):
     if T_static > 0.0:
         stop = lam_i - B * w - T_gravity + J * w / dt
@@ -165,7 +169,7 @@ def dc_kernel_batch(ctrl, plant, Phi, Qflat, offsets, th_ref, w_ref, i_ref, v_re
     state[3] = integ
 
 
-@njit_cached(inline="always")
+@njit_cached()
 def _pmsm_rhs(i_d, i_q, w, vd, vq, T, R, L, lam, pp, iL, iJ, B):
     """(6.14) in mechanical speed: d/dt of i_d, i_q, ω (θ̇ = ω is the caller's) and the powers
     (input, copper, viscous, static, shaft). ``iL``, ``iJ`` = 1/L, 1/J (no division per call)."""
