@@ -190,8 +190,8 @@ def simulate_zoh(p: PMSMParams, x0, v_d, v_q, Ts: float, substeps: int = 4,
 
     ``decouple_d`` (field weakening off): v_d is not an input but follows -ω L i_q continuously, so
     i_d stays 0 as in a conventional drive with decoupling feed-forward."""
-    v_d = np.asarray(v_d, float)
-    v_q = np.asarray(v_q, float)
+    v_d = np.ascontiguousarray(v_d, float)      # one array type for numba: one compile of _simulate
+    v_q = np.ascontiguousarray(v_q, float)
     return _simulate(np.asarray(x0, float), v_d, v_d, v_q, v_q,
                      np.full(len(v_d), float(Ts)), int(substeps),
                      param_vector(p, direction), bool(decouple_d))
@@ -201,8 +201,8 @@ def simulate_foh(p: PMSMParams, x0, v_d, v_q, Ts, substeps: int = 4,
                  direction: float = 1.0, decouple_d: bool = False) -> np.ndarray:
     """As :func:`simulate_zoh`, but the n+1 input samples are joined linearly (first-order hold).
     ``Ts`` may be an array of the n step lengths (a non-uniform grid)."""
-    v_d = np.asarray(v_d, float)
-    v_q = np.asarray(v_q, float)
+    v_d = np.ascontiguousarray(v_d, float)
+    v_q = np.ascontiguousarray(v_q, float)
     return _simulate(np.asarray(x0, float), v_d[:-1], v_d[1:], v_q[:-1], v_q[1:],
                      np.broadcast_to(np.asarray(Ts, float), (len(v_d) - 1,)).copy(),
                      int(substeps), param_vector(p, direction), bool(decouple_d))
