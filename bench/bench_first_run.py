@@ -8,7 +8,7 @@ subprocess: first with an empty numba compile cache and an empty plan cache (``N
 ``OFFCUT_CACHE_DIR`` pointing at a new empty folder: a fresh install), then N times more with
 those caches as the first run left them (a later run). The code's bytecode is compiled first
 (untimed), as ``pip install`` does for an installed package: a checkout run with
-``PYTHONDONTWRITEBYTECODE`` set would otherwise compile its 80 modules from source in every run
+``PYTHONDONTWRITEBYTECODE`` set would otherwise compile its ~80 modules from source in every run
 (0.4 s). Prints the child's CPU time (user + system) and wall time of each, against the goals
 (first run < 5 s, later runs < 2 s).
 ``--baseline DIR`` (a checkout of another revision: ``git archive main | tar -x -C DIR``) runs the

@@ -8,7 +8,7 @@ decorate; the function is then compiled in each process instead, silently.
 
 Every function is compiled without numba's C-callable wrapper (``no_cfunc_wrapper``): that
 wrapper only serves a compiled function passed as a first-class value into another one, which no
-loop here does, and building it was a tenth of a fresh install's compile time.
+loop here does, and building and optimising it is a few per cent of a fresh install's compile.
 """
 
 from __future__ import annotations
