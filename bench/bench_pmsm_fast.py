@@ -9,7 +9,11 @@ code and per-axis tables stay: the steady state of a process). Prints the CPU ti
 
 Then, on every ``--every``-th rapid, the same rapid with the fast paths switched off (today's
 solver: the NLP for every axis) in the same run: the time ratio, and the accuracy of the fast
-path against that oracle — OT horizon (steps) and OE copper loss per axis.
+path against that oracle — OT horizon (steps); and the OE copper loss of every OE axis against
+the NLP's OE solve at the fast plan's own horizon (``pmsm_ocp.nlp_solve_oe``), by two measures:
+each plan's reported figure (a trapezoid over its Ts samples) and the copper of the closed-loop
+drive simulation following each plan's reference at the planning rate (``energy.simulate``: what
+an audit reports). ``--copper-table`` prints them per axis.
 
 ``--program PATH``: instead, every G0 of that program (end points as ``bench_plan_rapid`` reads
 them) through ``plan_rapid`` on the first preset, in order, the caches kept (a process replanning a
@@ -82,6 +86,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=10)
     ap.add_argument("--presets", nargs="+", default=list(PRESETS))
     ap.add_argument("--program", type=Path, default=None, help="replan every G0 of this program")
+    ap.add_argument("--copper-table", action="store_true", help="the OE copper gap per axis")
     args = ap.parse_args()
     print("(CPU seconds; the machine is shared with other jobs, wall times would be noisier)")
     if args.program is not None:
@@ -117,7 +122,7 @@ def main() -> None:
             print(f"   kept G00 {k} x {why}")
         # the same rapids, every n-th, with the NLP only
         pmsm_fast.ENABLED = False
-        t_fast, t_nlp, d_ot, d_oe = [], [], [], []
+        t_fast, t_nlp, d_ot, d_oe, d_drive = [], [], [], [], []
         try:
             for k in range(0, len(moves), args.every):
                 if fast_plans[k] is None:
@@ -130,8 +135,14 @@ def main() -> None:
                 pf = fast_plans[k]
                 d_ot.append(pf.duration_s / ref.duration_s - 1.0)
                 for a in pf.roles:
-                    if pf.duration_s == ref.duration_s and pf.roles[a] == "OE" and ref.roles[a] == "OE" and ref.copper_loss_j[a] > 0:
-                        d_oe.append(pf.copper_loss_j[a] / ref.copper_loss_j[a] - 1.0)
+                    if pf.roles[a] == "OE":
+                        gap = oe_gap(m, a, moves[k], pf)
+                        if gap is not None:
+                            d_oe.append(gap[0])
+                            d_drive.append(gap[1])
+                            if args.copper_table:
+                                print(f"   copper k={k:3d} {a}: {gap[2]:6d} steps, reported "
+                                      f"{gap[0]:+.3%}, drive {gap[1]:+.3%}")
         finally:
             pmsm_fast.ENABLED = True
         if t_nlp:
@@ -141,9 +152,31 @@ def main() -> None:
             print(f"   OT time fast/NLP - 1: min {min(d_ot):+.3%}, median {statistics.median(d_ot):+.3%}, "
                   f"max {max(d_ot):+.3%} (goal within 0.2 %; one 0.1 ms step is more on short moves)")
             if d_oe:
-                print(f"   OE copper loss fast/NLP - 1 ({len(d_oe)} axes; the same horizon only when "
-                      f"the OT agrees): min {min(d_oe):+.3%}, median {statistics.median(d_oe):+.3%}, "
-                      f"max {max(d_oe):+.3%} (goal within 0.5 %)")
+                print(f"   OE copper loss fast/NLP - 1 ({len(d_oe)} axes, the NLP at the fast "
+                      f"plan's horizon), reported: min {min(d_oe):+.3%}, median "
+                      f"{statistics.median(d_oe):+.3%}, max {max(d_oe):+.3%}; in the drive "
+                      f"simulation: min {min(d_drive):+.3%}, median {statistics.median(d_drive):+.3%}, "
+                      f"max {max(d_drive):+.3%} (goal within 0.5 %)")
+
+
+def oe_gap(m, a: str, move, pf) -> "tuple[float, float, int] | None":
+    """Fast/NLP - 1 of axis ``a``'s OE copper loss at the fast plan's horizon: (reported, in the
+    drive simulation, steps); None when the NLP fails there."""
+    from energy.simulate import simulate_axis
+    s, e = move
+    axis = m.axes[a]
+    Ts = m.sample_time_s
+    tf = pf.trajectories[a]
+    n = len(tf.t_s) - 1
+    try:
+        ref = pmsm_ocp.nlp_solve_oe(axis, (e[a] - s[a]) * axis.rad_per_mm, n, Ts)
+    except PlanRejected:
+        return None
+    if ref.copper_loss_j <= 0:
+        return None
+    drive_f = simulate_axis(axis, tf, dt_s=Ts)[0].copper_loss_j
+    drive_n = simulate_axis(axis, ref.trajectory, dt_s=Ts)[0].copper_loss_j
+    return pf.copper_loss_j[a] / ref.copper_loss_j - 1.0, drive_f / drive_n - 1.0, n
 
 
 def whole_program(m, path: Path) -> None:

@@ -41,7 +41,10 @@ CURRENT_SHRINK = 1e-3           # the DC current limit sits this far inside I_ma
                                 # braking current of the nonlinear model overshoots by ~2e-4
 OE_SUBSTEPS = 2                 # OE inputs held over Ts/2: at Ts the ZOH class cost up to 0.6 %
                                 # more copper than the NLP's linear voltage ramps on 6 ms moves
-OE_SUBSTEPS_BELOW = 4000        # ... for horizons up to this many steps (beyond: < 0.02 %)
+OE_SUBSTEPS_BELOW = 1000        # ... for horizons up to this many steps: beyond, held over Ts
+                                # cost at most 0.08 % more copper (the exact integral of either
+                                # input, 59 bench axes of 1000-4000 steps, median 0.005 %) and the
+                                # QP of 2N steps took up to 10x as long (its box binds at the ends)
 OE_LOW_SPEED_SHARE = 0.01       # an OE may use its whole q box only below ω L I_max = this x V_max
 OE_BOX_MARGIN = OE_LOW_SPEED_SHARE  # ... and the box is that much below V_max, so there
                                 # |v_q| <= V_max - c1 |v_d| holds (c1 <= 1) with |v_d| <= ω L I_max

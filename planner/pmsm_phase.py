@@ -47,6 +47,10 @@ N_SPEED = 4000                # boundary table points
 MAX_PROFILE_S = 30.0          # the acceleration profile is extended up to this long
 LAND_SPEED_FACTOR = 3.0       # look ahead for the landing below this x (a_brake · ramp time)
 ROOT_ITER = 40
+LAND_TOL_E_RAD = 1e-3         # the switch's search stops this close to the target (electrical rad:
+                              # 0.4-0.5 µm on the presets, spread over the move by the caller's end
+                              # correction); at 1e-9 x the distance the last two of six landings
+                              # crept from 2e-3 to 0 rad through the landing's step-wise kinks
 LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
 CAP_MARGIN_REL = 1e-4         # the construction keeps the speed and acceleration limits this far
 CAP_SETTLE_S = 1e-3           # the speed limit is approached with this time constant
@@ -452,8 +456,9 @@ def _braking_distance(ax: _Axis) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(w))])
 
 
-def _first_guess(prof: _Profile, theta_e: float) -> "int | None":
-    """The profile step from which braking along the boundary ends nearest ``theta_e``."""
+def _first_guess(prof: _Profile, theta_e: float) -> "tuple[int, float] | None":
+    """The profile step from which braking along the boundary ends nearest ``theta_e``, and how
+    fast that quasi-steady landing angle grows with the switch step there (electrical rad/step)."""
     ax = prof.ax
     D = _braking_distance(ax)
     n = max(len(prof.U), 256)
@@ -462,7 +467,8 @@ def _first_guess(prof: _Profile, theta_e: float) -> "int | None":
         reach = prof.X[:, 3] + np.interp(prof.X[:, 2], ax.w_grid, D)
         k = int(np.searchsorted(reach, theta_e))
         if k < len(reach):
-            return k
+            lo, hi = max(k - 1, 0), min(k + 1, len(reach) - 1)
+            return k, float((reach[hi] - reach[lo]) / max(hi - lo, 1))
         if not ok:
             return None
         n *= 2
@@ -473,9 +479,10 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     if not p.field_weakening or p.constraints != "polygon":
         return None
     prof = _profile(p, direction, Ts)
-    a0 = _first_guess(prof, theta_e)
-    if a0 is None:
+    guess = _first_guess(prof, theta_e)
+    if guess is None:
         return None
+    a0, slope = guess
     max_steps = 4 * a0 + 2000
     memo: dict = {}
 
@@ -485,12 +492,16 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
             memo[s] = (None, None) if out is None else (out[0][-1, 3] - theta_e, out)
         return memo[s]
 
-    # bracket the switch around the first guess, then regula falsi (Illinois)
+    # bracket the switch around the first guess, then regula falsi (Illinois). The first probe:
+    # the quasi-steady slope's secant step, 20 % long so it lands across the root (a step of
+    # 1 % of a0 missed by 5x the first guess's error, 20x more than this one)
     step = max(4.0, 0.01 * a0)
     lo = hi = float(a0)
     g_lo, _ = g(lo)
     if g_lo is None:
         return None
+    if slope > 0.0:
+        step = min(step, max(1.2 * abs(g_lo) / slope, 1e-3))
     if g_lo < 0:
         g_hi = g_lo
         while g_hi < 0:
@@ -512,7 +523,7 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
             if g_lo is None:
                 return None
     side = 0
-    tol = 1e-9 * max(theta_e, 1.0)
+    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
     for _ in range(ROOT_ITER):
         if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
             break
