@@ -8,7 +8,9 @@ None:
 * **OE:** the i_d = 0 QP optimum of :mod:`planner.pmsm_linear` when no voltage limit is active
   (then it is the optimum of the full problem: i_d only adds copper loss); else the field-weakening
   optimum by sequential convex programming (:mod:`planner.pmsm_scp`), started from that i_d = 0
-  move or from the axis's own OT move.
+  move or from the axis's own OT move. On slow moves of an axis with static friction the SCP
+  polishes the i_d = 0 move too (:data:`POLISH_COULOMB_SHARE`): the QP's DC model has constant
+  Coulomb friction, the PMSM model's fades out near rest.
 
 Check of a constructed move (held d and q voltages): re-simulated from rest by
 :func:`planner.pmsm_model.simulate_zoh` (an integration independent of the construction's own),
@@ -27,8 +29,8 @@ import numpy as np
 from planner.machine import Axis
 from planner.pmsm_linear import VerifiedMove, linear_move, oe_start, within_caps
 from planner.pmsm_check import CURRENT_MARGIN_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation
-from planner.pmsm_model import (PMSMParams, current_violation, holding_current_a, params_of,
-                                simulate_zoh, voltage_violation)
+from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_violation,
+                                holding_current_a, params_of, simulate_zoh, voltage_violation)
 
 CONSISTENCY_REL = 1e-6          # re-simulated states vs constructed ones, relative to the scale
 LIMIT_TOL_REL = 1e-6
@@ -36,6 +38,10 @@ OMEGA_TOL_REL = 1e-7            # ω >= -this x base speed: a backward creep of 
                                 # per step, far below planner.rapid's monotone check (1e-6 mm),
                                 # which every plan passes too; at 1e-9 an SCP optimum in the OT
                                 # horizon (-1.5e-5 rad/s in its last step) went to the NLP for 7 s
+POLISH_COULOMB_SHARE = 0.15    # i_d = 0 OE moves slower than this (coulomb_overstated) are also
+                                # solved by the SCP: on the mill's bench moves the share was 0.19-0.39
+                                # where the QP's copper was 0.24-1.1 % over the NLP's (SCP: < 0.2 %),
+                                # below 0.17 on all the others (at most +0.21 %)
 CACHE_SIZE = 1024
 ENABLED = True                  # False: every answer from the NLP (benchmarks' baseline)
 
@@ -90,8 +96,24 @@ def oe_move(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> "Verifi
         out = linear_move(axis, p, theta_e, direction, Ts, int(n_steps))
         if out is None:
             out = scp_move(axis, p, theta_e, direction, int(n_steps), Ts)
+        elif coulomb_overstated(p, out.X[:, 2]) >= POLISH_COULOMB_SHARE:
+            # the i_d = 0 QP's DC model brakes with the full Coulomb torque at every speed; the
+            # PMSM's fades below ~ε (pmsm_model): on slow moves the QP pays current for friction
+            # that is not there. The SCP solves the nonlinear model itself: the cheaper of the two
+            polished = scp_move(axis, p, theta_e, direction, int(n_steps), Ts)
+            if polished is not None and polished.copper_loss_j < out.copper_loss_j:
+                out = polished
         _remember(_OE, key, out)
     return _OE[key]
+
+
+def coulomb_overstated(p: PMSMParams, omega_e: np.ndarray) -> float:
+    """The mean share of the Coulomb torque T_s that a constant-friction (DC) model overstates
+    along the speeds ``omega_e`` (electrical rad/s): mean of ε/(|ω| + ε); 0 without static
+    friction."""
+    if p.static_torque_n_m <= 0.0 or len(omega_e) == 0:
+        return 0.0
+    return float(np.mean(COULOMB_EPS_E_RAD_S / (np.abs(omega_e) + COULOMB_EPS_E_RAD_S)))
 
 
 def scp_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, n_steps: int,
@@ -123,8 +145,8 @@ def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, 
     if len(U) == 0:
         return None
     i_hold = holding_current_a(p, direction)
-    Xs = simulate_zoh(p, [0.0, i_hold, 0.0, 0.0], U[:, 0], U[:, 1], Ts, FINE_SUBSTEPS,
-                      direction)
+    Xs, copper = simulate_zoh(p, [0.0, i_hold, 0.0, 0.0], U[:, 0], U[:, 1], Ts, FINE_SUBSTEPS,
+                              direction, copper=True)
     scale = np.array([p.I_max_a, p.I_max_a, max(p.base_speed_e, 1.0), max(theta_e, 1.0)])
     if not np.all(np.abs(Xs - X) <= CONSISTENCY_REL * scale):
         return None
@@ -140,4 +162,4 @@ def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, 
         check_resimulation(p, theta_e, Xs, vd, vq, i_hold)
     except PlanRejected:
         return None
-    return VerifiedMove(len(U), Xs, vd, vq, solver)
+    return VerifiedMove(len(U), Xs, vd, vq, solver, copper)

@@ -65,6 +65,8 @@ class VerifiedMove:
     v_d: np.ndarray             # (N+1,) the feed-forward -ω L i_q at the samples
     v_q: np.ndarray             # (N+1,) q voltage, held over each step (last: repeated)
     solver: str
+    copper_loss_j: float        # (3/2) R ∫(i_d² + i_q²) dt of the re-simulation, over its
+                                # substeps (planner.pmsm_model.simulate_zoh)
 
 
 def dc_equivalent(axis: Axis, p: PMSMParams, direction: float, v_box: float) -> Axis:
@@ -134,10 +136,10 @@ def _solve_and_drive(axis: Axis, p: PMSMParams, direction: float, v_box: float, 
         n, i_dc, v_dc = n_steps, S[:, 0], np.append(U, U[-1] if len(U) else 0.0)
     c = C_SCALE
     vq = v_dc / c
-    X = simulate_zoh(p, [0.0, i_dc[0] / c, 0.0, 0.0], np.zeros(n), vq[:-1], Ts,
-                     _fine_substeps(), direction, decouple_d=True)
+    X, copper = simulate_zoh(p, [0.0, i_dc[0] / c, 0.0, 0.0], np.zeros(n), vq[:-1], Ts,
+                             _fine_substeps(), direction, decouple_d=True, copper=True)
     vd = -X[:, 2] * p.L_h * X[:, 1]
-    return n, X, vd, vq, name
+    return n, X, vd, vq, name, copper
 
 
 def _fine_substeps() -> int:
@@ -157,7 +159,7 @@ def oe_start(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts: fl
     (N, 2)): a start for ``planner.pmsm_scp``. None when the DC-equivalent QP has no solution."""
     from planner.errors import PlanRejected
     try:
-        _, X, vd, vq, _ = _simulate(axis, p, direction, p.V_max_v * (1.0 - OE_BOX_MARGIN),
+        _, X, vd, vq, _, _ = _simulate(axis, p, direction, p.V_max_v * (1.0 - OE_BOX_MARGIN),
                                     theta_e / p.pole_pairs, n_steps, Ts)
     except (RuntimeError, ValueError, PlanRejected):
         return None
@@ -184,7 +186,8 @@ def linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts:
         fine, _ = _linear_move(axis, p, theta_e, direction, Ts / OE_SUBSTEPS, n_steps * OE_SUBSTEPS)
         if fine is not None:
             K = OE_SUBSTEPS
-            return VerifiedMove(n_steps, fine.X[::K], fine.v_d[::K], fine.v_q[::K], fine.solver)
+            return VerifiedMove(n_steps, fine.X[::K], fine.v_d[::K], fine.v_q[::K], fine.solver,
+                                fine.copper_loss_j)
     return _linear_move(axis, p, theta_e, direction, Ts, n_steps)[0]
 
 
@@ -199,7 +202,7 @@ def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts
     i_hold = holding_current_a(p, direction)
     v_box = V * box_share if n_steps is None else V * (1.0 - OE_BOX_MARGIN)
     try:
-        n, X, vd, vq, name = _simulate(axis, p, direction, v_box, theta_m, n_steps, Ts)
+        n, X, vd, vq, name, copper = _simulate(axis, p, direction, v_box, theta_m, n_steps, Ts)
     except (RuntimeError, ValueError, PlanRejected):
         return None, 0.0
     excess = voltage_excess(p, vd, vq)
@@ -221,7 +224,7 @@ def _linear_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, Ts
     if n_steps is None and p.field_weakening and not ot_certified(p, float(X[:, 2].max())):
         return None, 0.0
     box = "" if box_share == 1.0 else f"-box{box_share:g}"
-    return VerifiedMove(n, X, vd, vq, f"idq0-{name}{box}"), 0.0
+    return VerifiedMove(n, X, vd, vq, f"idq0-{name}{box}", copper), 0.0
 
 
 def within_caps(p: PMSMParams, omega_e: np.ndarray, Ts: float) -> bool:

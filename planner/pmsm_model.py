@@ -184,28 +184,33 @@ def voltage_violation(p: PMSMParams, v_d, v_q) -> np.ndarray:
 
 
 def simulate_zoh(p: PMSMParams, x0, v_d, v_q, Ts: float, substeps: int = 4,
-                 direction: float = 1.0, decouple_d: bool = False) -> np.ndarray:
+                 direction: float = 1.0, decouple_d: bool = False, copper: bool = False):
     """Integrate the continuous model with inputs held over each step of ``Ts`` (ZOH, n values),
-    classic RK4 with ``substeps`` per step. Returns the states at the step boundaries, (n+1, 4).
+    classic RK4 with ``substeps`` per step. Returns the states at the step boundaries, (n+1, 4);
+    with ``copper``, also the copper loss (3/2) R ∫(i_d² + i_q²) dt in J, trapezoidal over the
+    RK4 substeps (the current inside a step, which samples at the steps miss: a voltage held over
+    a step bends it there).
 
     ``decouple_d`` (field weakening off): v_d is not an input but follows -ω L i_q continuously, so
     i_d stays 0 as in a conventional drive with decoupling feed-forward."""
     v_d = np.asarray(v_d, float)
     v_q = np.asarray(v_q, float)
-    return _simulate(np.asarray(x0, float), v_d, v_d, v_q, v_q,
-                     np.full(len(v_d), float(Ts)), int(substeps),
-                     param_vector(p, direction), bool(decouple_d))
+    X, sq = _simulate(np.asarray(x0, float), v_d, v_d, v_q, v_q,
+                      np.full(len(v_d), float(Ts)), int(substeps),
+                      param_vector(p, direction), bool(decouple_d))
+    return (X, 1.5 * p.R_ohm * sq) if copper else X
 
 
 def simulate_foh(p: PMSMParams, x0, v_d, v_q, Ts, substeps: int = 4,
-                 direction: float = 1.0, decouple_d: bool = False) -> np.ndarray:
+                 direction: float = 1.0, decouple_d: bool = False, copper: bool = False):
     """As :func:`simulate_zoh`, but the n+1 input samples are joined linearly (first-order hold).
     ``Ts`` may be an array of the n step lengths (a non-uniform grid)."""
     v_d = np.asarray(v_d, float)
     v_q = np.asarray(v_q, float)
-    return _simulate(np.asarray(x0, float), v_d[:-1], v_d[1:], v_q[:-1], v_q[1:],
-                     np.broadcast_to(np.asarray(Ts, float), (len(v_d) - 1,)).copy(),
-                     int(substeps), param_vector(p, direction), bool(decouple_d))
+    X, sq = _simulate(np.asarray(x0, float), v_d[:-1], v_d[1:], v_q[:-1], v_q[1:],
+                      np.broadcast_to(np.asarray(Ts, float), (len(v_d) - 1,)).copy(),
+                      int(substeps), param_vector(p, direction), bool(decouple_d))
+    return (X, 1.5 * p.R_ohm * sq) if copper else X
 
 
 def param_vector(p: PMSMParams, direction: float) -> np.ndarray:
@@ -242,6 +247,7 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
     X = np.empty((n + 1, 4))
     X[0] = x0
     x = x0.copy()
+    sq = 0.0                            # ∫(i_d² + i_q²) dt, trapezoidal over the substeps
     for k in range(n):
         h = hs[k] / substeps
         for s in range(substeps):
@@ -258,6 +264,9 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
             k2 = state_derivative(x + 0.5 * h * k1, dm, qm, pv, decouple)
             k3 = state_derivative(x + 0.5 * h * k2, dm, qm, pv, decouple)
             k4 = state_derivative(x + h * k3, d1, q1, pv, decouple)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            sq += 0.5 * h * (x[0] * x[0] + x[1] * x[1] + x_next[0] * x_next[0]
+                             + x_next[1] * x_next[1])
+            x = x_next
         X[k + 1] = x
-    return X
+    return X, sq

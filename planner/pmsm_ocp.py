@@ -44,7 +44,10 @@ Method (why it is not the thesis's forward Euler at Ts = 1e-4 s over every step)
 
 Negative moves use the mirror symmetry of (6.14) (i_q, v_q, ω, θ change sign; i_d, v_d do not, the
 limit sets are symmetric in q); gravity, which breaks the symmetry, flips sign in the mirrored frame.
-Copper loss convention: amplitude-invariant dq, P = (3/2) R (i_d² + i_q²).
+Copper loss convention: amplitude-invariant dq, P = (3/2) R (i_d² + i_q²), integrated over the
+re-simulation's RK4 substeps (every solver's answer the same way: a trapezoid over the Ts samples
+read the i_d = 0 moves' current, bent inside their held steps, up to 3.8 % high and the NLP's
+smooth one within 0.1 %).
 """
 
 from __future__ import annotations
@@ -271,9 +274,10 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
            S: "int | None" = None) -> _Problem:
     """The NLP of one structure. Decision vector: [X_0..X_M (4 each, scaled), U_0..U_M (2 each,
     scaled: node voltages, linear in between), (τ_1..τ_PHASES)]. Parameters: [θ_target_e,
-    direction, i_hold, T_ref, h_0..h_{M-1}, machine (:data:`_MACHINE_FIELDS`)] where h_j are the
-    interval lengths in s (fixed time) or fractions of each phase's duration τ_k·T_ref (free
-    time). The constraint bounds depend on the axis: :func:`_g_bounds`."""
+    direction, i_hold, T_ref, obj_scale, h_0..h_{M-1}, machine (:data:`_MACHINE_FIELDS`)] where
+    h_j are the interval lengths in s (fixed time) or fractions of each phase's duration τ_k·T_ref
+    (free time), and obj_scale divides the fixed-time objective (:func:`_objective_scale`). The
+    constraint bounds depend on the axis: :func:`_g_bounds`."""
     import casadi as ca
 
     M = M_INTERVALS if M is None else M
@@ -281,9 +285,9 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
     decouple = not field_weakening
     F = _interval_function(constraints, field_weakening, S).map(M, "serial")
     nm = len(_MACHINE_FIELDS)
-    P = ca.MX.sym("P", 4 + M + nm)
-    hpar = P[4:4 + M].T
-    mp = P[4 + M:]
+    P = ca.MX.sym("P", 5 + M + nm)
+    hpar = P[5:5 + M].T
+    mp = P[5 + M:]
     Xn = ca.MX.sym("X", 4, M + 1)
     Un = ca.MX.sym("U", 2, M + 1)
     tau = ca.MX.sym("tau", PHASES) if free_time else None
@@ -312,9 +316,12 @@ def _build(constraints: str, field_weakening: bool, free_time: bool, M: "int | N
     if free_time:
         f = ca.sum1(tau)
     else:
-        # copper loss, normalised; a tiny input regularisation keeps idle inputs determined
+        # copper loss, normalised by this move's own scale P[4] (its start's copper relative to
+        # I_max² T): normalised by I_max² alone a light axis's objective was ~1e-3 and IPOPT's
+        # tolerance stopped it 1-2 % above its optimum; a tiny input regularisation keeps idle
+        # inputs determined
         I = mp[_MACHINE_FIELDS.index("I_max")]
-        f = ca.sum2(E) / (I ** 2 * ca.sum2(hpar)) + 1e-8 * ca.sumsqr(Un) / M
+        f = ca.sum2(E) / (I ** 2 * ca.sum2(hpar) * P[4]) + 1e-8 * ca.sumsqr(Un) / M
 
     z = ca.vertcat(ca.vec(Xn), ca.vec(Un), *([tau] if free_time else []))
     nlp = {"x": z, "f": f, "g": ca.vertcat(*g), "p": P}
@@ -464,6 +471,14 @@ def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Proble
     return z
 
 
+def _objective_scale(z: np.ndarray, h: np.ndarray, M: int) -> float:
+    """The copper of the start ``z`` (its node currents, trapezoidal over the intervals ``h``)
+    relative to I_max² T: the scale of the fixed-time objective (floored at 1e-6)."""
+    X = z[:4 * (M + 1)].reshape(M + 1, 4)
+    sq = X[:, 0] ** 2 + X[:, 1] ** 2
+    return max(float(np.sum(0.5 * (sq[:-1] + sq[1:]) * h) / np.sum(h)), 1e-6)
+
+
 def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref: float,
            free_time: bool, z_start: "np.ndarray | None" = None) -> _Coarse:
     """One IPOPT solve; ``z_start``: the initial point (else the cubic profile of
@@ -471,7 +486,11 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     prob = _problem(p, free_time, len(h))
     M = prob.M
     i_hold = holding_current_a(p, direction)
-    par = np.concatenate([[theta_e, direction, i_hold, T_ref], h, _machine_vector(p)])
+    T0 = T_ref if free_time else float(np.sum(h))
+    hh = h * T_ref / PHASES if free_time else h
+    z0 = _guess(p, theta_e, T0, hh, prob, i_hold) if z_start is None else z_start
+    scale = 1.0 if free_time else _objective_scale(z0, hh, M)
+    par = np.concatenate([[theta_e, direction, i_hold, T_ref, scale], h, _machine_vector(p)])
     lbg, ubg = _g_bounds(p, M)
     lbx, ubx = prob.lbx.copy(), prob.ubx.copy()
     # boundary conditions: rest at 0 with the holding current; rest on target
@@ -479,9 +498,6 @@ def _solve(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, T_ref
     xN = np.array([0.0, i_hold / p.I_max_a, 0.0, 1.0])
     lbx[0:4] = ubx[0:4] = x0
     lbx[4 * M:4 * M + 4] = ubx[4 * M:4 * M + 4] = xN
-    T0 = T_ref if free_time else float(np.sum(h))
-    hh = h * T_ref / PHASES if free_time else h
-    z0 = _guess(p, theta_e, T0, hh, prob, i_hold) if z_start is None else z_start
     sol = prob.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = prob.last_stats = prob.solver.stats()
     if not stats.get("success", False):
@@ -532,6 +548,7 @@ class _Fine:
     v_d: np.ndarray          # (N+1,) input samples, linear in between
     v_q: np.ndarray
     solve_time_s: float
+    copper_loss_j: float     # (3/2) R ∫(i_d² + i_q²) dt of the re-simulation (its substeps)
 
 
 _FINE_CACHE: "dict[tuple, _Fine]" = {}
@@ -561,17 +578,18 @@ def _fixed(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts: fl
     co = _solve(p, theta_e, direction, h, float(n_steps * Ts), False, z_start)
     M = len(h)
     U = co.z[4 * (M + 1):6 * (M + 1)].reshape(M + 1, 2) * p.V_max_v
-    X, vd, vq = _resimulate(p, theta_e, direction, h, U, n_steps, Ts)
-    fine = _Fine(n_steps, X, vd, vq, time.perf_counter() - t0)
+    X, vd, vq, copper = _resimulate(p, theta_e, direction, h, U, n_steps, Ts)
+    fine = _Fine(n_steps, X, vd, vq, time.perf_counter() - t0, copper)
     _FINE_CACHE[key] = fine
     return fine
 
 
 def _resimulate(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, U: np.ndarray,
-                n_steps: int, Ts: float) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+                n_steps: int, Ts: float) -> "tuple[np.ndarray, np.ndarray, np.ndarray, float]":
     """Integrate the solved piecewise-linear input (node voltages U over intervals h) exactly as
     solved, on the union of the Ts grid and the coarse nodes (a node inside a step of Ts is a kink
-    of the input); check it (:func:`_check`); return the states and inputs at k·Ts, k = 0..n_steps.
+    of the input); check it (:func:`_check`); return the states and inputs at k·Ts, k = 0..n_steps,
+    and the copper loss (J) of the whole re-simulation.
     When the move is shorter than n_steps·Ts (the free-time OT, T* < N·Ts) the axis then holds at
     rest on target for the remaining fraction of a step (v_d = 0, v_q = R·i_hold)."""
     i_hold = holding_current_a(p, direction)
@@ -589,8 +607,9 @@ def _resimulate(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, 
     hold_q = p.R_ohm * i_hold
     vd_all = np.concatenate([vdA, np.zeros(len(tB) + (1 if len(tB) else 0))])
     vq_all = np.concatenate([vqA, np.full(len(tB) + (1 if len(tB) else 0), hold_q)])
-    X_all = simulate_foh(p, [0.0, i_hold, 0.0, 0.0], vd_all, vq_all, np.diff(t_all),
-                         FINE_SUBSTEPS, direction, decouple_d=not p.field_weakening)
+    X_all, copper = simulate_foh(p, [0.0, i_hold, 0.0, 0.0], vd_all, vq_all, np.diff(t_all),
+                                 FINE_SUBSTEPS, direction, decouple_d=not p.field_weakening,
+                                 copper=True)
     if not p.field_weakening:
         vd_all = -X_all[:, 2] * p.L_h * X_all[:, 1]
     check_resimulation(p, theta_e, X_all, vd_all, vq_all, i_hold)
@@ -599,7 +618,7 @@ def _resimulate(p: PMSMParams, theta_e: float, direction: float, h: np.ndarray, 
     if len(tB):
         idx = np.concatenate([idx[:int(inside.sum())], nA + 1 + np.arange(len(tB))])
     keep = idx
-    return X_all[keep], vd_all[keep], vq_all[keep]
+    return X_all[keep], vd_all[keep], vq_all[keep], copper
 
 
 def _trajectory(axis: Axis, p: PMSMParams, fine: _Fine, direction: float, Ts: float,
@@ -636,14 +655,6 @@ def _finish(axis: Axis, traj: AxisTrajectory, distance_rad: float) -> AxisTrajec
     traj.position_mm[:] = traj.theta_rad / (2 * math.pi) * axis.mm_per_rev
     traj.speed_mm_s[:] = traj.omega_rad_s / (2 * math.pi) * axis.mm_per_rev
     return traj
-
-
-def _copper_loss_j(p: PMSMParams, X: np.ndarray, Ts: float) -> float:
-    """(3/2) R ∫ (i_d² + i_q²) dt, trapezoidal on the Ts samples."""
-    if len(X) < 2:
-        return 0.0
-    sq = X[:, 0] ** 2 + X[:, 1] ** 2
-    return float(1.5 * p.R_ohm * Ts * (sq.sum() - 0.5 * (sq[0] + sq[-1])))
 
 
 def _still(axis: Axis, Ts: float, n_steps: int, role: str) -> AxisSolution:
@@ -712,10 +723,10 @@ def solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> AxisSo
 def _fast_solution(axis: Axis, distance_rad: float, Ts: float, move, role: str, t0: float
                    ) -> AxisSolution:
     p = params_of(axis)
-    fine = _Fine(move.n_steps, move.X, move.v_d, move.v_q, 0.0)
+    fine = _Fine(move.n_steps, move.X, move.v_d, move.v_q, 0.0, move.copper_loss_j)
     direction = 1.0 if distance_rad >= 0 else -1.0
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
-    return AxisSolution(role, move.n_steps, traj, _copper_loss_j(p, move.X, Ts), move.solver,
+    return AxisSolution(role, move.n_steps, traj, move.copper_loss_j, move.solver,
                         time.perf_counter() - t0)
 
 
@@ -751,8 +762,8 @@ def _ot_fine(axis: Axis, distance_rad: float, Ts: float) -> "tuple[int, _Fine | 
         # nothing with less than one step of slack and cost as much as the OT solve)
         M = len(co.h_s)
         U = co.z[4 * (M + 1):6 * (M + 1)].reshape(M + 1, 2) * p.V_max_v
-        X, vd, vq = _resimulate(p, theta_e, direction, co.h_s, U, n, Ts)
-        fine = _Fine(n, X, vd, vq, time.perf_counter() - t0)
+        X, vd, vq, copper = _resimulate(p, theta_e, direction, co.h_s, U, n, Ts)
+        fine = _Fine(n, X, vd, vq, time.perf_counter() - t0, copper)
         _FINE_CACHE[key] = fine
     return n, fine, time.perf_counter() - t0
 
@@ -766,7 +777,7 @@ def nlp_solve_ot(axis: Axis, distance_rad: float, Ts: float) -> AxisSolution:
     p = params_of(axis)
     direction = 1.0 if distance_rad >= 0 else -1.0
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
-    return AxisSolution("OT", n, traj, _copper_loss_j(p, fine.X, Ts), "ipopt",
+    return AxisSolution("OT", n, traj, fine.copper_loss_j, "ipopt",
                         time.perf_counter() - t0)
 
 
@@ -784,7 +795,7 @@ def nlp_solve_oe(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> Ax
                            f"possible move over {abs(distance_rad):.4g} rad", Reason.SOLVE_FAILED)
     fine = _fixed(p, theta_e, direction, n_steps, Ts)
     traj = _finish(axis, _trajectory(axis, p, fine, direction, Ts), distance_rad)
-    return AxisSolution("OE", n_steps, traj, _copper_loss_j(p, fine.X, Ts), "ipopt",
+    return AxisSolution("OE", n_steps, traj, fine.copper_loss_j, "ipopt",
                         time.perf_counter() - t0)
 
 

@@ -104,6 +104,36 @@ def test_rk4_simulation_matches_scipy():
     assert Z.shape == (n + 1, 4)
 
 
+@pytest.mark.parametrize("hold", ["zoh", "foh"])
+def test_copper_loss_of_a_simulation_matches_scipy_quadrature(hold):
+    """The copper loss the solvers report, (3/2) R ∫(i_d² + i_q²) dt over the RK4 substeps,
+    against scipy integrating i² as a fifth state; the Ts samples' trapezoid misses the current
+    inside a held step (here by more than the substeps' error)."""
+    p = params_of(load_machine("vmc-yaskawa-sgmsh").axes["z"])
+    rng = np.random.default_rng(2)
+    n = 200
+    vd = rng.uniform(-40, 40, n + 1)
+    vq = rng.uniform(0, 140, n + 1)
+    x0 = [0.0, 1.0, 10.0, 0.0]
+    if hold == "zoh":
+        X, copper = simulate_zoh(p, x0, vd[:-1], vq[:-1], TS, 4, copper=True)
+    else:
+        X, copper = simulate_foh(p, x0, vd, vq, TS, 4, copper=True)
+
+    def f(t, x):
+        k = min(int(t / TS), n - 1)
+        a = 0.0 if hold == "zoh" else t / TS - k
+        u = (vd[k] + (vd[k + 1] - vd[k]) * a, vq[k] + (vq[k + 1] - vq[k]) * a)
+        return [*dq_rhs(p, x[:4], u), x[0] ** 2 + x[1] ** 2]
+
+    ref = solve_ivp(f, (0, n * TS), [*x0, 0.0], rtol=1e-10, atol=1e-10, max_step=TS / 8,
+                    t_eval=np.arange(n + 1) * TS)
+    exact = 1.5 * p.R_ohm * ref.y[4, -1]
+    assert copper == pytest.approx(exact, rel=1e-4)
+    samples = 1.5 * p.R_ohm * np.trapezoid(ref.y[0] ** 2 + ref.y[1] ** 2, dx=TS)
+    assert abs(samples / exact - 1.0) > 10 * abs(copper / exact - 1.0)
+
+
 # --- thesis 6.5: notional machine, OT to 100 rad (electrical) ---------------------------------------
 
 @pytest.mark.parametrize("kw, thesis_s", [
@@ -129,9 +159,10 @@ def test_notional_ot_trajectory_ends_on_target_within_limits():
     assert i.max() <= 5.0 * 1.005
     assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= 250 / math.sqrt(3) * (1 + 1e-6)
     assert tr.current_d_a.min() < -2.0        # field weakening used (i_d down to ~ -2.5 A)
-    # copper loss convention: (3/2) R ∫ (i_d² + i_q²) dt
+    # copper loss convention: (3/2) R ∫ (i_d² + i_q²) dt (over the re-simulation's substeps: the
+    # NLP's current is smooth, so the samples' trapezoid agrees closely)
     loss = 1.5 * 0.7 * np.trapezoid(tr.current_a ** 2 + tr.current_d_a ** 2, dx=TS)
-    assert sol.copper_loss_j == pytest.approx(loss, rel=1e-6)
+    assert sol.copper_loss_j == pytest.approx(loss, rel=1e-4)
 
 
 def test_trajectory_is_consistent_with_an_independent_simulation():
