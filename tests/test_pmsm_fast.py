@@ -59,6 +59,27 @@ def test_linear_oe_copper_loss_matches_the_nlp(preset, ot_axis, oe_axis, mm, fra
     assert fast.trajectory.position_mm[-1] == pytest.approx(frac * mm, abs=1e-9)
 
 
+@pytest.mark.parametrize("mm, n", [(0.01, 65), (0.016, 84)])
+def test_slow_oe_of_an_axis_with_static_friction_is_polished_to_the_nlps_copper(mm, n, monkeypatch):
+    """A 10-16 µm Z move of the mill in 3x its OT time: the i_d = 0 QP's DC model brakes with the
+    full Coulomb torque near rest, where the PMSM model's fades out, and pays 0.9-1.1 % more copper
+    than the NLP; the SCP polish brings it within 0.5 %."""
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    monkeypatch.setattr(pmsm_fast, "POLISH_COULOMB_SHARE", math.inf)
+    pmsm_fast.clear_caches()
+    unpolished = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert unpolished.solver.startswith("idq0")
+    assert unpolished.copper_loss_j > 1.005 * ref.copper_loss_j
+
+
 @pytest.mark.parametrize("axis, mm", [("x", 0.005), ("x", 0.009), ("y", -0.003)])
 def test_micrometre_ot_is_the_linear_move_with_the_nlps_horizon(axis, mm):
     """Moves of a few µm (CAM programs have them: 12 of the corpus's largest went to the NLP at
