@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from itertools import islice
 from math import copysign
 from pathlib import Path
 
@@ -34,7 +35,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-#: Lines written to stdout at once (one write per chunk, not per segment).
+#: Segments read, formatted and written to stdout at once (a chunk: one write, and no Python
+#: code of this loop per segment).
 CHUNK_LINES = 4096
 
 
@@ -44,27 +46,30 @@ def run(args) -> int:
     write = out.write
     line_of = JsonLines() if args.json else text_line
     errors: list[GCodeError] = []
-    buf: list[str] = []
-    append = buf.append
+    chunk: list = []
     try:
-        for seg in interpret(args.file, dialect=args.dialect, settings=settings,
-                             errors="collect"):
+        motion = interpret(args.file, dialect=args.dialect, settings=settings, errors="collect")
+        for seg in islice(motion, 1):      # interpret's first segment: the dialect event
             if seg.__class__ is Event and seg.code == "dialect":
                 print(f"dialect: {seg.detail}", file=sys.stderr)
                 if not args.json:
                     continue
-            append(line_of(seg))
-            if len(buf) >= CHUNK_LINES:
-                buf.append("")
-                write("\n".join(buf))
-                buf.clear()
+            chunk.append(seg)
+        while True:
+            # (extend keeps the segments read before an error: they are written below)
+            chunk.extend(islice(motion, CHUNK_LINES - len(chunk)))
+            if not chunk:
+                break
+            write("\n".join(map(line_of, chunk)))
+            write("\n")
+            chunk.clear()
     except GCodeErrors as exc:
         errors = exc.errors
     except GCodeError as exc:
         errors = [exc]
-    if buf:
-        buf.append("")
-        write("\n".join(buf))
+    if chunk:
+        write("\n".join(map(line_of, chunk)))
+        write("\n")
     if errors:
         out.flush()
         for e in errors:
@@ -144,7 +149,8 @@ def text_line(seg) -> str:
 
 
 _POSE_JSON = '{"x": %s, "y": %s, "z": %s, "a": %s, "b": %s, "c": %s}'
-_XYZ_JSON = '{"x": %s, "y": %s, "z": %s, "a": 0.0, "b": 0.0, "c": 0.0}'
+_XY_JSON = '{"x": %s, "y": %s, "z": '
+_ABC_ZERO_JSON = ', "a": 0.0, "b": 0.0, "c": 0.0}'
 _RAPID_JSON = '{"kind": "rapid", "line": %d, "start": %s, "end": %s, "origin": %s}'
 _FEED_JSON = ('{"kind": "feed", "line": %d, "start": %s, "end": %s, "feed_mm_min": %s, '
               '"origin": %s, "inverse_time": %s}')
@@ -172,6 +178,10 @@ class JsonLines:
         self.repr = FloatTexts(float.__repr__, finite_only=True)
         # the a, b, c objects last found +0.0 (a move passes on its unmoved axes' float objects)
         self._zeros = (None, None, None)
+        # the x and y objects of the last pose of +0.0 a, b, c and their text (poses that share
+        # them, the moves of a hole, share it)
+        self._x = self._y = None
+        self._xy_text = ""
 
     def pose(self, p) -> str:
         """A pose as JSON (finite numbers only: else :class:`NotFinite`)."""
@@ -182,7 +192,12 @@ class JsonLines:
                 not (a or b or c)
                 and copysign(1.0, a) + copysign(1.0, b) + copysign(1.0, c) == 3.0):
             self._zeros = (a, b, c)
-            return _XYZ_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z))
+            if x is self._x and y is self._y:      # (a drilling cycle moves along Z only)
+                return self._xy_text + (r[z] or repr(z)) + _ABC_ZERO_JSON
+            text = self._xy_text = _XY_JSON % (r[x] or repr(x), r[y] or repr(y))
+            self._x = x
+            self._y = y
+            return text + (r[z] or repr(z)) + _ABC_ZERO_JSON
         return _POSE_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z), r[a] or repr(a),
                              r[b] or repr(b), r[c] or repr(c))
 
