@@ -13,12 +13,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcode.motion import Dwell, Spindle
+from gcode.motion import Dwell, MoveRun, Spindle
 from gcode.segment_build import new_feed, new_rapid
 
 #: LinuxCNC's G83_RAPID_DELTA (0.010 inch): how far above the last depth a peck rapid stops (G83)
 #: and how far a G73 peck backs off.
 PECK_CLEARANCE_MM = 0.010 * 25.4
+
+
+#: The cycles that make rapids and feeds only (``expand``'s ``runs``)
+_MOVES_ONLY = (730, 810, 830, 850)
 
 
 class CycleError(ValueError):
@@ -46,12 +50,13 @@ class CycleCall:
 def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, int],
            absolute: bool, retract_to_r: bool, feed_mm_min: float, spindle: "tuple[str, float]",
            line: int, out: list, inverse_time: bool = False,
-           initial_level: "float | None" = None) -> None:
+           initial_level: "float | None" = None, runs: bool = False) -> None:
     """Append the moves of one canned-cycle block to ``out`` and update ``pos`` (machine mm).
 
     ``initial_level`` is the drilling-axis height before the first cycle block of the current run
     of cycle blocks (LinuxCNC 2.9's ``cycle_il``): in G98 each hole starts and ends there, even
-    after a G99 hole in between; in G99 the start height is where the tool is."""
+    after a G99 hole in between; in G99 the start height is where the tool is. ``runs``: the
+    moves of a cycle that makes moves only (G73 G81 G83 G85) as one ``MoveRun``."""
     a, b, c = plane_axes
     old_cc = pos[c] if retract_to_r or initial_level is None else initial_level
     polar = call.polar_radius is not None or call.polar_angle_deg is not None
@@ -102,6 +107,27 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         seg = new_feed(last, end, feed_mm_min, line, "cycle", inverse_time)
         out.append(seg)
         last = end
+
+    if runs and call.code in _MOVES_ONLY:
+        run = MoveRun(last, [], [], line, "cycle", inverse_time)
+        ends = run.ends
+        feeds = run.feeds
+
+        def traverse(pa: float, pb: float, pc: float) -> None:
+            pos[a] = pa
+            pos[b] = pb
+            pos[c] = pc
+            ends.append(tuple(pos))
+            feeds.append(None)
+
+        def feed(pa: float, pb: float, pc: float) -> None:
+            pos[a] = pa
+            pos[b] = pb
+            pos[c] = pc
+            ends.append(tuple(pos))
+            feeds.append(feed_mm_min)
+
+        out.append(run)
 
     if old_cc < r:
         traverse(pos[a], pos[b], r)

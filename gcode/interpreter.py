@@ -97,12 +97,15 @@ def _source_of(source):
 
 
 def interpret(source, *, dialect: str = "auto", settings: "Settings | None" = None,
-              errors: str = "raise") -> Iterator[Segment]:
+              errors: str = "raise", move_runs: bool = False) -> Iterator[Segment]:
     """Stream the canonical motion of a program (a ``gcode.Source`` or a path).
 
     The first segment is ``Event("dialect", "<name> (<why>)", 0)`` so a caller can show which
     dialect was used. ``errors="collect"`` keeps going after a bad line where that is sound and
     raises one :class:`GCodeErrors` with all of them at the end; ``"raise"`` stops at the first.
+    ``move_runs``: the moves of a drilling cycle's block come as one ``gcode.motion.MoveRun``
+    (its ``segments()`` are the segments otherwise streamed): for a consumer that formats them
+    at once.
     """
     if errors not in ("raise", "collect"):
         raise ValueError("errors must be 'raise' or 'collect'")
@@ -116,7 +119,9 @@ def interpret(source, *, dialect: str = "auto", settings: "Settings | None" = No
     else:       # a run writes its tool table (G10 L1): never into the caller's settings
         settings = dataclasses.replace(settings, tools=dict(settings.tools),
                                        work_offsets=dict(settings.work_offsets))
-    return Interpreter(src, chosen, settings, errors == "collect", reason).run()
+    interpreter = Interpreter(src, chosen, settings, errors == "collect", reason)
+    interpreter.move_runs = move_runs
+    return interpreter.run()
 
 
 def read_motion(path, **kw) -> list[Segment]:

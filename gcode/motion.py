@@ -176,6 +176,36 @@ class ProgramEnd:
     kind: str = field(default="program_end", init=False)
 
 
+@dataclass(slots=True)
+class MoveRun:
+    """The rapids and feeds of one block as columns (a drilling hole's moves), in place of their
+    :class:`Rapid` / :class:`Feed` segments: only in the stream of ``interpret(...,
+    move_runs=True)``, for a consumer that formats many moves at once (``offcut motion``).
+
+    Move ``i`` goes from ``ends[i - 1]`` (``start`` for the first) to ``ends[i]``; it is a feed at
+    ``feeds[i]`` mm/min, or a rapid where ``feeds[i]`` is None. Every move has the block's
+    ``line``, ``origin`` and ``inverse_time``. :meth:`segments` gives the segments the stream
+    has without runs."""
+    start: Pose
+    ends: list
+    feeds: list
+    line: int
+    origin: str
+    inverse_time: bool = False
+    kind: str = field(default="move_run", init=False)
+
+    def segments(self) -> list:
+        """The moves as :class:`Rapid` / :class:`Feed` segments."""
+        out = []
+        last = self.start
+        line, origin, inverse = self.line, self.origin, self.inverse_time
+        for end, feed in zip(self.ends, self.feeds):
+            out.append(Rapid(last, end, line, origin) if feed is None
+                       else Feed(last, end, feed, line, origin, inverse))
+            last = end
+        return out
+
+
 Segment = Union[Rapid, Feed, Arc, Dwell, ToolChange, Spindle, Coolant, FeedRate, Event, ProgramEnd]
 MOVES = (Rapid, Feed, Arc)
 Motion = Iterator[Segment]

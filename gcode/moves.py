@@ -508,8 +508,11 @@ class Motion:
             il = self.pos[c]
         pos = self.pos[:]               # (expand moves it)
         try:
+            # (as a MoveRun only where nothing reads the moves back: no compensation, no
+            # lathe profile capture)
             cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
-                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il)
+                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il,
+                          self.move_runs and self.comp is None and self.capture is None)
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
         self.pos = pos

@@ -119,6 +119,7 @@ class MachineState:
         self.nurbs = None             # an open G5.2 block: (order, ((x, y, w), ...), start pose)
         self.lathe_setup: dict = {}            # Fanuc G71-G75 first blocks, by code
         self.capture = None                    # gcode.lathe_block.ProfileCapture while running
+        self.move_runs = False                 # canned-cycle moves as gcode.motion.MoveRun
         self.css_k: "float | None" = None      # G96: rpm x radius (mm), gcode.surface_speed
         self.css_clamp: "float | None" = None  # G50 S / G96 D, rpm
         self.css_reported: "float | None" = None   # the rpm of the last G96 Spindle segment

@@ -83,19 +83,25 @@ def test_corpus_program_runs(corpus, capsys):
 
 def test_templated_lines_equal_the_general_formatters(corpus):
     """``text_line`` / ``JsonLines`` (the fast output path) write exactly what
-    ``format_segment`` / ``json.dumps(segment_dict)`` write, on every corpus program and on
-    edge values (-0.0, tiny and huge floats, NaN/inf feeds, rotary axes, other origins)."""
+    ``format_segment`` / ``json.dumps(segment_dict)`` write, on every corpus program (read as
+    ``offcut motion`` reads it: drilling holes as ``MoveRun``) and on edge values (-0.0, tiny and
+    huge floats, NaN/inf feeds, rotary axes, other origins, runs)."""
     import math
 
     from gcode import interpret
-    from gcode.motion import Arc, Feed, FeedRate, Rapid, segment_dict
+    from gcode.motion import Arc, Feed, FeedRate, MoveRun, Rapid, segment_dict
     from energy.cli.motion import JsonLines, _json_ready, format_segment, text_line
+
+    def definition(seg) -> str:
+        if seg.__class__ is MoveRun:                # (a run: the lines of its segments)
+            return "\n".join(map(definition, seg.segments()))
+        return json.dumps(_json_ready(segment_dict(seg)))
 
     def check(segments):
         fast = JsonLines()
         for seg in segments:
             assert text_line(seg) == format_segment(seg)
-            assert fast(seg) == json.dumps(_json_ready(segment_dict(seg)))
+            assert fast(seg) == definition(seg)
             # (FloatTexts finds a cached text by equal value: segments must hold floats, not ints)
             for name in ("start", "end", "center", "position"):
                 assert all(v.__class__ is float for v in getattr(seg, name, ()))
@@ -106,7 +112,7 @@ def test_templated_lines_equal_the_general_formatters(corpus):
         if path.suffix.lower() in (".nc", ".ngc", ".tap", ".gcode", ".txt") \
                 and path.stat().st_size < 150_000:
             try:
-                check(interpret(path))
+                check(interpret(path, move_runs=True))     # (as offcut motion reads)
             except GCodeError:                         # (checked up to the error)
                 pass
     p = (1.0, -0.0, 1e-7, 0.0, 0.0, 0.0)
@@ -114,7 +120,21 @@ def test_templated_lines_equal_the_general_formatters(corpus):
     check([Rapid(p, q, 3), Rapid(q, p, 4, "cycle"), Feed(p, q, 100.0, 5),
            Feed(q, p, math.nan, 6, "g38.2"), Feed(p, q, math.inf, 7, "g76", True),
            Arc(p, q, q, "zx", True, 2, 50.0, 8), Arc(q, p, p, "xy", False, 1, 12.5, 9, True),
-           FeedRate(0.1, 10), FeedRate(math.nan, 11)])
+           FeedRate(0.1, 10), FeedRate(math.nan, 11),
+           # runs: after the pose before them or not, x y shared or not, rotary axes, -0.0,
+           # NaN feeds, other origins, inverse time
+           MoveRun(p, [p, (1.0, 2.0, 3.0, 0.0, 0.0, 0.0), (1.0, 2.0, -0.0, 0.0, 0.0, 0.0)],
+                   [None, 150.0, None], 12, "cycle"),
+           MoveRun(q, [q, p, q], [20.0, 20.0, None], 13, "cycle", True),
+           MoveRun(p, [(0.0, -0.0, 1.0, 0.0, 0.0, 0.0)] * 3, [None, math.nan, 1e-5], 14,
+                   "g%d"),
+           MoveRun((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), [(1.0, 2.0, 4.0, 0.0, 0.0, 0.0)],
+                   [math.inf], 15, "cycle")])
+    x, y = 1.5, 2.5                                   # shared x, y objects, as a hole's
+    hole = [(x, y, z, 0.0, 0.0, 0.0) for z in (5.0, 2.0, -1.0, 2.0, 0.25, -2.0, 5.0)]
+    check([Rapid(p, hole[0], 16), MoveRun(hole[0], hole[1:], [None, 90.0, None, None, 90.0,
+                                                               None], 17, "cycle"),
+           Feed(hole[-1], q, 60.0, 18)])
 
 
 def test_a_closed_pipe_ends_quietly_and_python_m_works(tmp_path):

@@ -8,6 +8,7 @@ program text (closed forms), never copied from our own output.
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 
 import pytest
@@ -783,6 +784,64 @@ def test_hot_paths_equal_the_general_path_on_edge_cases(text, tmp_path, monkeypa
         hot = _run_with_hot_path(path, True, monkeypatch, dialect="linuxcnc", errors=errors)
         assert hot == _run_with_hot_path(path, False, monkeypatch, dialect="linuxcnc",
                                          errors=errors), (text, errors)
+
+
+def _run_with_move_runs(path, **kw) -> tuple:
+    """:func:`_run_with_hot_path` (hot paths on) with ``move_runs``: each ``MoveRun`` replaced by
+    its segments; and the number of runs."""
+    from gcode.motion import MoveRun
+    out = []
+    runs = 0
+    try:
+        for seg in interpret(path, move_runs=True, **kw):
+            if seg.__class__ is MoveRun:
+                assert seg.ends and len(seg.ends) == len(seg.feeds)
+                out.extend(seg.segments())
+                runs += 1
+            else:
+                out.append(seg)
+    except (GCodeError, GCodeErrors) as exc:
+        out.append(("error", str(exc)))
+    return out, runs
+
+
+def test_move_runs_are_the_segments_of_the_stream_without_them(corpus, tmp_path, monkeypatch):
+    """``interpret(..., move_runs=True)``: a drilling hole's moves in columns, the same moves
+    (values, starts, lines, order, errors) as without, on every corpus program, the benchmark's
+    generated program and the edge cases of the hot paths (cycles that raise, G98/G99, L
+    repeats, G91, every plane, a rotary axis)."""
+    import subprocess
+    import sys
+    from tests.conftest import ROOT, corpus_files
+    monkeypatch.setattr("gcode.interpreter.Interpreter.hot_path", True)
+    runs = 0
+    gen = tmp_path / "gen.ngc"
+    subprocess.run([sys.executable, str(ROOT / "bench" / "gen_program.py"), "20000", str(gen)],
+                   check=True)
+    edge = []
+    for k, text in enumerate([
+            "G21 G90 F100 G0 Z5\nG98 G83 X1 Z-1 R1 Q.4\nX2 Q.3\nN9 Y2 F80\nG99 G73 X0 Z-2 R1 Q1\n"
+            "X1\nG82 X2 Z-1 R1 P.5\nX3\nY3 P1\nG85 X4 Z-1 R1\nG80\nX0 Y0\nM2\n",
+            "G21 G90 F100 G0 Z5\nG81 X1 Z-1 R1\nX2 Y1\nZ-2 R2 F50\nX3 R-3 F70\nX4\nM2\n",
+            "G21 G91 F100 G0 Z5\nG81 X1 Z-1 R-1 L3\nX1\nY1 Z-2\nG90 G80\nM2\n",
+            "G21 G90 F100 G0 Z5 A30\nG18 G81 X1 Y-1 Z1 R1\nG19 G83 Y1 X-1 Z2 R1 Q.5\nG80\nM2\n",
+            "G21 G90 G93 G0 Z5\nG81 X1 Z-1 R1 F2\nX2 F3\nG80\nM2\n",
+            "G21 G90 F100 G0 Z5\nG81 X1 Z-1 R1\nG10 L2 P1 R30\nG81 X2 Z-1 R1\nM2\n"]):
+        edge.append(tmp_path / f"edge{k}.ngc")
+        edge[-1].write_text(text)
+    # (the corpus programs with a canned cycle: the others have no runs)
+    cycles = re.compile(rb"G0?(73|8[1-9])(?![0-9.])", re.IGNORECASE)
+    drilled = [p for p in corpus_files() if cycles.search(p.read_bytes())]
+    assert len(drilled) >= 5
+    for path in [*drilled, gen, *edge]:
+        for errors in ("raise", "collect"):
+            expected = _run_with_hot_path(path, True, monkeypatch, errors=errors)
+            got, n = _run_with_move_runs(path, errors=errors)
+            assert got == expected, (path.name, errors)
+            runs += n
+            if not isinstance(expected[-1], tuple):
+                break               # no error: "collect" would run the same
+    assert runs > 1000
 
 
 def test_plain_line_reader_equals_the_parser_on_every_corpus_line(corpus):

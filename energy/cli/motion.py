@@ -18,7 +18,7 @@ from math import copysign
 from pathlib import Path
 
 from gcode import GCodeError, GCodeErrors, interpret
-from gcode.motion import AXES, Arc, Event, Feed, FeedRate, Rapid, segment_dict
+from gcode.motion import AXES, Arc, Event, Feed, FeedRate, MoveRun, Rapid, segment_dict
 from energy.cli import add_interpreter_options, interpreter_settings
 
 
@@ -48,7 +48,8 @@ def run(args) -> int:
     errors: list[GCodeError] = []
     chunk: list = []
     try:
-        motion = interpret(args.file, dialect=args.dialect, settings=settings, errors="collect")
+        motion = interpret(args.file, dialect=args.dialect, settings=settings, errors="collect",
+                           move_runs=True)
         for seg in islice(motion, 1):      # interpret's first segment: the dialect event
             if seg.__class__ is Event and seg.code == "dialect":
                 print(f"dialect: {seg.detail}", file=sys.stderr)
@@ -138,6 +139,8 @@ def text_line(seg) -> str:
             origin = seg.origin
             text = _FEED_TEXT % (seg.line, e[0], e[1], e[2], seg.feed_mm_min)
             return text if origin == "g1" else f"{text}  ({origin})"
+    elif cls is MoveRun:
+        return _run_text(seg)
     elif cls is FeedRate:
         return _FEED_RATE_TEXT % (seg.line, seg.feed_mm_min)
     elif cls is Arc:
@@ -146,6 +149,48 @@ def text_line(seg) -> str:
             return _ARC_TEXT % (seg.line, e[0], e[1], e[2], c[0], c[1], c[2],
                                 "cw" if seg.clockwise else "ccw", seg.plane, seg.feed_mm_min)
     return format_segment(seg)
+
+
+def _run_text(run: MoveRun) -> str:
+    """:func:`text_line` of each move of a run: a drilling hole's moves share their x and y
+    objects, so a line's template is made once per (x, y) and takes the z only."""
+    s = run.start
+    line = run.line
+    origin = run.origin
+    head_r = f"%6d  {'rapid':<11} " % line
+    head_f = f"%6d  {'feed':<11} " % line
+    tail_r = _suffix(origin, "g0")
+    tail_f = _suffix(origin, "g1")
+    rows = []
+    append = rows.append
+    px = py = pf = feed_xy = None
+    xy = rapid = feed = ""
+    for e, f in zip(run.ends, run.feeds):
+        if e[3] or e[4] or e[5]:                  # (not in a drilling cycle: its own line)
+            append(text_line(Rapid(s, e, line, origin) if f is None
+                             else Feed(s, e, f, line, origin, run.inverse_time)))
+            s = e
+            continue
+        x = e[0]
+        y = e[1]
+        if x is not px or y is not py:
+            xy = "X%.4f Y%.4f Z%%.4f" % (x, y)
+            rapid = head_r + xy + tail_r
+            px, py = x, y
+        if f is None:
+            append(rapid % e[2])
+        else:
+            if feed_xy is not xy or f is not pf:
+                feed = head_f + xy + "  F%.4g" % f + tail_f
+                feed_xy, pf = xy, f
+            append(feed % e[2])
+        s = e
+    return "\n".join(rows)
+
+
+def _suffix(origin: str, default: str) -> str:
+    """`` (origin)`` after a move's line when it is not the default, as a template's text."""
+    return "" if origin == default else f"  ({origin})".replace("%", "%%")
 
 
 _POSE_JSON = '{"x": %s, "y": %s, "z": %s, "a": %s, "b": %s, "c": %s}'
@@ -224,12 +269,48 @@ class JsonLines:
                     return _ARC_JSON % (seg.line, start, end, self.pose(seg.center),
                                         self._string(seg.plane), _BOOL[seg.clockwise],
                                         seg.turns, r[f] or repr(f), _BOOL[seg.inverse_time])
+            elif cls is MoveRun and seg.line.__class__ is int:
+                return self._run(seg)
             elif cls is FeedRate and seg.line.__class__ is int:
                 f = seg.feed_mm_min
                 return _FEED_RATE_JSON % (seg.line, self.repr[f] or repr(f))
         except NotFinite:
             self._pose = None
+            if cls is MoveRun:
+                return "\n".join(map(self, seg.segments()))
         return json_line(seg)
+
+    def _run(self, run: MoveRun) -> str:
+        """The lines of a run's moves (:meth:`pose` gives a move's end, the end before it its
+        start; the templates made once per run)."""
+        s = run.start
+        start = self._pose_text if s is self._pose else self.pose(s)
+        r = self.repr
+        origin = (self._strings.get(run.origin) or self._string(run.origin)).replace("%", "%%")
+        line = "%d" % run.line
+        inverse = _BOOL[run.inverse_time]
+        rapid = f'{{"kind": "rapid", "line": {line}, "start": %s, "end": %s, "origin": {origin}}}'
+        feed = ""
+        pf = None
+        pose = self.pose
+        rows = []
+        append = rows.append
+        e = s
+        for e, f in zip(run.ends, run.feeds):
+            end = pose(e)
+            if f is None:
+                append(rapid % (start, end))
+            else:
+                if f is not pf:
+                    feed = (f'{{"kind": "feed", "line": {line}, "start": %s, "end": %s, '
+                            f'"feed_mm_min": {r[f] or repr(f)}, "origin": {origin}, '
+                            f'"inverse_time": {inverse}}}')
+                    pf = f
+                append(feed % (start, end))
+            start = end
+        self._pose = e
+        self._pose_text = start
+        return "\n".join(rows)
 
     def _string(self, text: str) -> str:
         got = self._strings.get(text)
@@ -239,7 +320,10 @@ class JsonLines:
 
 
 def json_line(seg) -> str:
-    """One segment as a JSON object (:func:`segment_dict`, NaN as null): the ``--json`` line."""
+    """One segment as a JSON object (:func:`segment_dict`, NaN as null): the ``--json`` line
+    (a :class:`MoveRun`: the lines of its segments)."""
+    if seg.__class__ is MoveRun:
+        return "\n".join(map(json_line, seg.segments()))
     return json.dumps(_json_ready(segment_dict(seg)))
 
 
@@ -259,8 +343,11 @@ def _pose(p) -> str:
 
 
 def format_segment(seg) -> str:
-    """One readable line for a segment (mm, mm/min, s)."""
+    """One readable line for a segment (mm, mm/min, s); a :class:`MoveRun`: the lines of its
+    segments."""
     kind = seg.kind
+    if kind == "move_run":
+        return "\n".join(map(format_segment, seg.segments()))
     head = f"{seg.line:>6}  {kind:<11}"
     if kind == "rapid":
         return f"{head} {_pose(seg.end)}" + ("" if seg.origin == "g0" else f"  ({seg.origin})")
