@@ -87,27 +87,6 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         raise CycleError("canned cycle Q (peck depth) must be positive")
 
     last = tuple(pos)
-
-    def traverse(pa: float, pb: float, pc: float) -> None:
-        nonlocal last
-        pos[a] = pa
-        pos[b] = pb
-        pos[c] = pc
-        end = tuple(pos)
-        seg = new_rapid(last, end, line, "cycle")
-        out.append(seg)
-        last = end
-
-    def feed(pa: float, pb: float, pc: float) -> None:
-        nonlocal last
-        pos[a] = pa
-        pos[b] = pb
-        pos[c] = pc
-        end = tuple(pos)
-        seg = new_feed(last, end, feed_mm_min, line, "cycle", inverse_time)
-        out.append(seg)
-        last = end
-
     if runs and call.code in _MOVES_ONLY:
         run = MoveRun(last, [], [], line, "cycle", inverse_time)
         ends = run.ends
@@ -128,6 +107,26 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
             feeds.append(feed_mm_min)
 
         out.append(run)
+    else:
+        def traverse(pa: float, pb: float, pc: float) -> None:
+            nonlocal last
+            pos[a] = pa
+            pos[b] = pb
+            pos[c] = pc
+            end = tuple(pos)
+            seg = new_rapid(last, end, line, "cycle")
+            out.append(seg)
+            last = end
+
+        def feed(pa: float, pb: float, pc: float) -> None:
+            nonlocal last
+            pos[a] = pa
+            pos[b] = pb
+            pos[c] = pc
+            end = tuple(pos)
+            seg = new_feed(last, end, feed_mm_min, line, "cycle", inverse_time)
+            out.append(seg)
+            last = end
 
     if old_cc < r:
         traverse(pos[a], pos[b], r)

@@ -295,9 +295,18 @@ class JsonLines:
         pose = self.pose
         rows = []
         append = rows.append
+        # (pose inlined for the moves of a hole: the x, y and +0.0 a, b, c objects of the pose
+        # before)
+        x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
         e = s
         for e, f in zip(run.ends, run.feeds):
-            end = pose(e)
+            if (e[0] is x and e[1] is y and e[3] is zeros[0] and e[4] is zeros[1]
+                    and e[5] is zeros[2]):
+                z = e[2]
+                end = xy + (r[z] or repr(z)) + _ABC_ZERO_JSON
+            else:
+                end = pose(e)
+                x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
             if f is None:
                 append(rapid % (start, end))
             else:
