@@ -36,8 +36,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 #: Segments read, formatted and written to stdout at once (a chunk: one write, and no Python
-#: code of this loop per segment).
-CHUNK_LINES = 4096
+#: code of this loop per segment). A MoveRun counts as one: 256 of them are ~3000 lines, ~1 MB of
+#: JSON (4096 made 10 MB chunks: 30 % more peak memory, no faster).
+CHUNK_LINES = 256
 
 
 def run(args) -> int:
@@ -214,7 +215,11 @@ class JsonLines:
     (Measured and dropped, session 6: a numba writer fed with each chunk's fields, byte-identical
     to this one. It formats in ~40 % of the time, but gathering the fields out of the segment
     objects costs about what it saves, and numba's import and first cache load ~1 s CPU: end to
-    end no faster on 300k and 1M-line programs. numpy's float to text is slower than ``repr``.)"""
+    end no faster on 300k and 1M-line programs. numpy's float to text is slower than ``repr``.
+    Session 7: chunks of 4096 segments formatted column by column -- ``map(getattr, ...)`` per
+    field, one ``%`` of one template per chunk, byte-identical -- were 15-40 % slower than this:
+    each column pass walks the chunk's objects again. What did pay: no segment objects at all for
+    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once.)"""
 
     def __init__(self):
         self._pose: "tuple | None" = None
