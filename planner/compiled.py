@@ -14,6 +14,25 @@ loop here does, and building and optimising it is a few per cent of a fresh inst
 from __future__ import annotations
 
 
+class Tiered:
+    """A compiled loop used once it pays for its compile: the first ``after`` calls in a process go
+    to ``first`` (numpy, no compile), the later ones to ``compiled`` (compiled on its first call,
+    or loaded from numba's disk cache). The two give the same values bit for bit (each use has a
+    test), so which one ran never shows in a result; a short program — the README's sample on a
+    fresh install — does not wait for the compiler on a loop it calls a few hundred times."""
+
+    __slots__ = ("first", "compiled", "left")
+
+    def __init__(self, first, compiled, after: int):
+        self.first, self.compiled, self.left = first, compiled, int(after)
+
+    def __call__(self, *args):
+        if self.left > 0:
+            self.left -= 1                  # (a race between threads only moves the switch)
+            return self.first(*args)
+        return self.compiled(*args)
+
+
 def njit_cached(**options):
     """``numba.njit(cache=True, no_cfunc_wrapper=True, **options)`` as a decorator, without the
     cache when numba finds nowhere to write it."""

@@ -39,6 +39,7 @@ from typing import Mapping
 import numpy as np
 
 from gcode.motion import AXES, PLANE_AXES, Arc, Dwell, Feed, Rapid, ToolChange
+from planner.compiled import Tiered
 from planner.errors import MachineError
 from planner.inverse_dynamics import (axis_trajectories, standing_still, standing_trajectory,
                                       torque_constant_n_m_a)
@@ -335,7 +336,20 @@ def straight_trajectories(axes, moving, Ts: float, delta_mm: np.ndarray, speed_m
     not an arc, whose in-plane axes count as moving), the inverse dynamics of all axes in one
     compiled pass (:func:`planner.controller_kernels.build_segments`, the same formulas in the
     same order: the same values bit for bit). ``moving`` is a sublist of ``axes``; the other
-    arguments 2-D (a row per moving axis) or sequences of their rows."""
+    arguments 2-D (a row per moving axis) or sequences of their rows. The first
+    ``STRAIGHT_COMPILED_AFTER`` moves of a process take the numpy path itself (see
+    :class:`planner.compiled.Tiered`)."""
+    return _STRAIGHT(axes, moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap_end)
+
+
+def _straight_numpy(axes, moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap_end):
+    delta_mm, speed_mm_s, accel_mm_s2 = (np.asarray(x, dtype=float)
+                                         for x in (delta_mm, speed_mm_s, accel_mm_s2))
+    return with_standing(axes, moving_axes(moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap_end),
+                         Ts, delta_mm.shape[1] - 1)
+
+
+def _straight_compiled(axes, moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap_end):
     ck = _compiled()[0]
     n_axes, m = len(axes), len(delta_mm[0])
     pose = np.zeros((3, n_axes, m))
@@ -399,6 +413,11 @@ def _constants(axes) -> np.ndarray:
 
 
 _COMPILED: "tuple | None" = None
+
+#: straight moves made with numpy before build_segments is compiled for them (~1.2 s to compile,
+#: tens of µs saved a move): a short program's first audit does not wait for it
+STRAIGHT_COMPILED_AFTER = 5000
+_STRAIGHT = Tiered(_straight_numpy, _straight_compiled, STRAIGHT_COMPILED_AFTER)
 
 
 def _compiled() -> tuple:

@@ -252,12 +252,38 @@ def _trapezoid_fill_py(t: np.ndarray, distance: float, t1: float, T: float, acce
             a[k] = 0.0
 
 
-try:                                   # one loop per rapid axis: compile it
-    from planner.compiled import njit_cached
+def _trapezoid_fill_numpy(t: np.ndarray, distance: float, t1: float, T: float, accel: float,
+                          vpk: float, s: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """:func:`_trapezoid_fill_py` in numpy: the phases as index ranges of the increasing ``t``."""
+    c = 0.5 * accel
+    k1, k2, k3 = np.searchsorted(t, (t1, T - t1, T), side="left")
+    k2 = max(k2, k1)
+    tu = t[:k1]
+    s[:k1] = c * tu * tu
+    v[:k1] = accel * tu
+    a[:k1] = accel
+    s[k1:k2] = 0.5 * accel * t1 * t1 + vpk * (t[k1:k2] - t1)
+    v[k1:k2] = vpk
+    a[k1:k2] = 0.0
+    td = T - t[k2:k3]
+    s[k2:k3] = distance - c * td * td
+    v[k2:k3] = accel * td
+    a[k2:k3] = -accel
+    s[k3:] = distance
+    v[k3:] = 0.0
+    a[k3:] = 0.0
+
+
+#: moves filled with numpy before the trapezoid loop is compiled (~0.25 s to compile)
+TRAPEZOID_COMPILED_AFTER = 5000
+
+try:                                   # one loop per rapid axis: compile it (the fill once it pays)
+    from planner.compiled import Tiered, njit_cached
     _trapezoid_integral = njit_cached()(_trapezoid_integral_py)
     scurve_kernel = njit_cached()(_scurve_positions_py)
-    trapezoid_fill = njit_cached()(_trapezoid_fill_py)
+    trapezoid_fill = Tiered(_trapezoid_fill_numpy, njit_cached()(_trapezoid_fill_py),
+                            TRAPEZOID_COMPILED_AFTER)
 except ImportError:                    # pragma: no cover - numba is a runtime dependency
     _trapezoid_integral = _trapezoid_integral_py
     scurve_kernel = _scurve_positions_py
-    trapezoid_fill = _trapezoid_fill_py
+    trapezoid_fill = _trapezoid_fill_numpy

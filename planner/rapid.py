@@ -273,11 +273,29 @@ def _peaks_py(i, v, speed, alpha, omega, position, per_mm, sgn, start, out, arg)
         out[P_MOTION] = -low
 
 
-try:                                   # every sample of every plan: compile it
-    from planner.compiled import njit_cached
-    _peaks_kernel = njit_cached()(_peaks_py)
+def _peaks_numpy(i, v, speed, alpha, omega, position, per_mm, sgn, start, out, arg):
+    """:func:`_peaks_py` in numpy expressions (a pass per figure, no compile)."""
+    n = len(i)
+    rows = (np.abs(i), np.abs(v), np.abs(speed), np.abs(alpha) / per_mm,
+            np.abs(omega) * 60.0 / (2.0 * np.pi))
+    for r, x in enumerate(rows):
+        k = int(np.argmax(x)) if n else 0
+        out[r], arg[r] = (x[k] if n else -np.inf), k
+    if sgn == 0.0:
+        out[P_MOTION] = np.max(np.abs(position - start)) if n else -np.inf
+    else:
+        out[P_MOTION] = -np.min(sgn * np.diff(position)) if n >= 2 else 0.0
+
+
+#: plans checked with numpy before the one-pass loop is compiled (it saves ~0.1 ms a plan and
+#: takes ~0.4 s to compile)
+PEAKS_COMPILED_AFTER = 2000
+
+try:                                   # every sample of every plan: compile it, once it pays
+    from planner.compiled import Tiered, njit_cached
+    _peaks_kernel = Tiered(_peaks_numpy, njit_cached()(_peaks_py), PEAKS_COMPILED_AFTER)
 except ImportError:                    # pragma: no cover - numba is a runtime dependency
-    _peaks_kernel = _peaks_py
+    _peaks_kernel = _peaks_numpy
 
 
 def _peaks(axis: Axis, tr: AxisTrajectory, sgn: float = 0.0, start: float = 0.0

@@ -232,8 +232,8 @@ def test_straight_moves_in_one_pass_are_the_per_axis_inverse_dynamics(preset):
     inverse dynamics of the moving axes and the standing arrays of the others give, bit for bit:
     DC and PMSM, gravity axes, both directions, a start at zero and elsewhere, with and without
     the end snapped."""
-    from planner.conventional import (axes_of, moving_axes, straight_trajectories,
-                                      trapezoid_samples, with_standing)
+    from planner.conventional import _straight_compiled as straight_trajectories
+    from planner.conventional import axes_of, moving_axes, trapezoid_samples, with_standing
     machine = planner.load_machine(preset)
     Ts = machine.sample_time_s
     names = list(machine.axes)
@@ -253,7 +253,7 @@ def test_straight_moves_in_one_pass_are_the_per_axis_inverse_dynamics(preset):
         s, v, a = trapezoid_samples(t, length, 40.0, 900.0)
         u = (delta / length)[:, None]
         snap = trial % 3 != 0
-        got = straight_trajectories(axes, moving, Ts, u * s, u * v, u * a, snap_end=snap)
+        got = straight_trajectories(axes, moving, Ts, u * s, u * v, u * a, snap)
         want = with_standing(axes, moving_axes(moving, Ts, u * s, u * v, u * a, snap_end=snap),
                              Ts, n)
         assert list(got) == list(want)

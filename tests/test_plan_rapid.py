@@ -135,12 +135,15 @@ def test_checks_reject_a_tampered_plan(thesis):
     assert info.value.value == pytest.approx(plan.duration_s / 2 * 1e3)     # ms slower
 
 
-def test_the_checks_one_pass_is_numpys_max_and_argmax(thesis):
-    """check_plan reads every sample once, compiled (planner.rapid._peaks): the same maxima and
-    first arguments as numpy's expressions, NaNs included, and the same reversal and still-axis
-    figures."""
+@pytest.mark.parametrize("tier", ["compiled", "first"])
+def test_the_checks_one_pass_is_numpys_max_and_argmax(thesis, tier, monkeypatch):
+    """check_plan reads every sample once, compiled (planner.rapid._peaks; the first plans of a
+    process in numpy, planner.compiled.Tiered): the same maxima and first arguments as numpy's
+    expressions, NaNs included, and the same reversal and still-axis figures."""
+    from planner import rapid
     from planner.rapid import P_ACCEL, P_CURRENT, P_MOTION, P_RPM, P_SPEED, P_VOLTAGE, _peaks
     from planner.trajectory import AxisTrajectory
+    monkeypatch.setattr(rapid, "_peaks_kernel", getattr(rapid._peaks_kernel, tier))
     rng = np.random.default_rng(7)
     axis = thesis.axes["x"]
     for trial in range(40):
