@@ -13,11 +13,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from itertools import islice
 from math import copysign
 from pathlib import Path
 
 from gcode import GCodeError, GCodeErrors, interpret
-from gcode.motion import AXES, Arc, Event, Feed, FeedRate, Rapid, segment_dict
+from gcode.motion import AXES, Arc, Event, Feed, FeedRate, MoveRun, Rapid, segment_dict
 from energy.cli import add_interpreter_options, interpreter_settings
 
 
@@ -34,8 +35,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-#: Lines written to stdout at once (one write per chunk, not per segment).
-CHUNK_LINES = 4096
+#: Segments read, formatted and written to stdout at once (a chunk: one write, and no Python
+#: code of this loop per segment). A MoveRun counts as one: 256 of them are ~3000 lines, ~1 MB of
+#: JSON (4096 made 10 MB chunks: 30 % more peak memory, no faster).
+CHUNK_LINES = 256
 
 
 def run(args) -> int:
@@ -44,27 +47,31 @@ def run(args) -> int:
     write = out.write
     line_of = JsonLines() if args.json else text_line
     errors: list[GCodeError] = []
-    buf: list[str] = []
-    append = buf.append
+    chunk: list = []
     try:
-        for seg in interpret(args.file, dialect=args.dialect, settings=settings,
-                             errors="collect"):
+        motion = interpret(args.file, dialect=args.dialect, settings=settings, errors="collect",
+                           move_runs=True)
+        for seg in islice(motion, 1):      # interpret's first segment: the dialect event
             if seg.__class__ is Event and seg.code == "dialect":
                 print(f"dialect: {seg.detail}", file=sys.stderr)
                 if not args.json:
                     continue
-            append(line_of(seg))
-            if len(buf) >= CHUNK_LINES:
-                buf.append("")
-                write("\n".join(buf))
-                buf.clear()
+            chunk.append(seg)
+        while True:
+            # (extend keeps the segments read before an error: they are written below)
+            chunk.extend(islice(motion, CHUNK_LINES - len(chunk)))
+            if not chunk:
+                break
+            write("\n".join(map(line_of, chunk)))
+            write("\n")
+            chunk.clear()
     except GCodeErrors as exc:
         errors = exc.errors
     except GCodeError as exc:
         errors = [exc]
-    if buf:
-        buf.append("")
-        write("\n".join(buf))
+    if chunk:
+        write("\n".join(map(line_of, chunk)))
+        write("\n")
     if errors:
         out.flush()
         for e in errors:
@@ -133,6 +140,8 @@ def text_line(seg) -> str:
             origin = seg.origin
             text = _FEED_TEXT % (seg.line, e[0], e[1], e[2], seg.feed_mm_min)
             return text if origin == "g1" else f"{text}  ({origin})"
+    elif cls is MoveRun:
+        return _run_text(seg)
     elif cls is FeedRate:
         return _FEED_RATE_TEXT % (seg.line, seg.feed_mm_min)
     elif cls is Arc:
@@ -143,8 +152,51 @@ def text_line(seg) -> str:
     return format_segment(seg)
 
 
+def _run_text(run: MoveRun) -> str:
+    """:func:`text_line` of each move of a run: a drilling hole's moves share their x and y
+    objects, so a line's template is made once per (x, y) and takes the z only."""
+    s = run.start
+    line = run.line
+    origin = run.origin
+    head_r = f"%6d  {'rapid':<11} " % line
+    head_f = f"%6d  {'feed':<11} " % line
+    tail_r = _suffix(origin, "g0")
+    tail_f = _suffix(origin, "g1")
+    rows = []
+    append = rows.append
+    px = py = pf = feed_xy = None
+    xy = rapid = feed = ""
+    for e, f in zip(run.ends, run.feeds):
+        if e[3] or e[4] or e[5]:                  # (not in a drilling cycle: its own line)
+            append(text_line(Rapid(s, e, line, origin) if f is None
+                             else Feed(s, e, f, line, origin, run.inverse_time)))
+            s = e
+            continue
+        x = e[0]
+        y = e[1]
+        if x is not px or y is not py:
+            xy = "X%.4f Y%.4f Z%%.4f" % (x, y)
+            rapid = head_r + xy + tail_r
+            px, py = x, y
+        if f is None:
+            append(rapid % e[2])
+        else:
+            if feed_xy is not xy or f is not pf:
+                feed = head_f + xy + "  F%.4g" % f + tail_f
+                feed_xy, pf = xy, f
+            append(feed % e[2])
+        s = e
+    return "\n".join(rows)
+
+
+def _suffix(origin: str, default: str) -> str:
+    """`` (origin)`` after a move's line when it is not the default, as a template's text."""
+    return "" if origin == default else f"  ({origin})".replace("%", "%%")
+
+
 _POSE_JSON = '{"x": %s, "y": %s, "z": %s, "a": %s, "b": %s, "c": %s}'
-_XYZ_JSON = '{"x": %s, "y": %s, "z": %s, "a": 0.0, "b": 0.0, "c": 0.0}'
+_XY_JSON = '{"x": %s, "y": %s, "z": '
+_ABC_ZERO_JSON = ', "a": 0.0, "b": 0.0, "c": 0.0}'
 _RAPID_JSON = '{"kind": "rapid", "line": %d, "start": %s, "end": %s, "origin": %s}'
 _FEED_JSON = ('{"kind": "feed", "line": %d, "start": %s, "end": %s, "feed_mm_min": %s, '
               '"origin": %s, "inverse_time": %s}')
@@ -163,7 +215,11 @@ class JsonLines:
     (Measured and dropped, session 6: a numba writer fed with each chunk's fields, byte-identical
     to this one. It formats in ~40 % of the time, but gathering the fields out of the segment
     objects costs about what it saves, and numba's import and first cache load ~1 s CPU: end to
-    end no faster on 300k and 1M-line programs. numpy's float to text is slower than ``repr``.)"""
+    end no faster on 300k and 1M-line programs. numpy's float to text is slower than ``repr``.
+    Session 7: chunks of 4096 segments formatted column by column -- ``map(getattr, ...)`` per
+    field, one ``%`` of one template per chunk, byte-identical -- were 15-40 % slower than this:
+    each column pass walks the chunk's objects again. What did pay: no segment objects at all for
+    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once.)"""
 
     def __init__(self):
         self._pose: "tuple | None" = None
@@ -172,6 +228,10 @@ class JsonLines:
         self.repr = FloatTexts(float.__repr__, finite_only=True)
         # the a, b, c objects last found +0.0 (a move passes on its unmoved axes' float objects)
         self._zeros = (None, None, None)
+        # the x and y objects of the last pose of +0.0 a, b, c and their text (poses that share
+        # them, the moves of a hole, share it)
+        self._x = self._y = None
+        self._xy_text = ""
 
     def pose(self, p) -> str:
         """A pose as JSON (finite numbers only: else :class:`NotFinite`)."""
@@ -182,7 +242,12 @@ class JsonLines:
                 not (a or b or c)
                 and copysign(1.0, a) + copysign(1.0, b) + copysign(1.0, c) == 3.0):
             self._zeros = (a, b, c)
-            return _XYZ_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z))
+            if x is self._x and y is self._y:      # (a drilling cycle moves along Z only)
+                return self._xy_text + (r[z] or repr(z)) + _ABC_ZERO_JSON
+            text = self._xy_text = _XY_JSON % (r[x] or repr(x), r[y] or repr(y))
+            self._x = x
+            self._y = y
+            return text + (r[z] or repr(z)) + _ABC_ZERO_JSON
         return _POSE_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z), r[a] or repr(a),
                              r[b] or repr(b), r[c] or repr(c))
 
@@ -209,12 +274,57 @@ class JsonLines:
                     return _ARC_JSON % (seg.line, start, end, self.pose(seg.center),
                                         self._string(seg.plane), _BOOL[seg.clockwise],
                                         seg.turns, r[f] or repr(f), _BOOL[seg.inverse_time])
+            elif cls is MoveRun and seg.line.__class__ is int:
+                return self._run(seg)
             elif cls is FeedRate and seg.line.__class__ is int:
                 f = seg.feed_mm_min
                 return _FEED_RATE_JSON % (seg.line, self.repr[f] or repr(f))
         except NotFinite:
             self._pose = None
+            if cls is MoveRun:
+                return "\n".join(map(self, seg.segments()))
         return json_line(seg)
+
+    def _run(self, run: MoveRun) -> str:
+        """The lines of a run's moves (:meth:`pose` gives a move's end, the end before it its
+        start; the templates made once per run)."""
+        s = run.start
+        start = self._pose_text if s is self._pose else self.pose(s)
+        r = self.repr
+        origin = (self._strings.get(run.origin) or self._string(run.origin)).replace("%", "%%")
+        line = "%d" % run.line
+        inverse = _BOOL[run.inverse_time]
+        rapid = f'{{"kind": "rapid", "line": {line}, "start": %s, "end": %s, "origin": {origin}}}'
+        feed = ""
+        pf = None
+        pose = self.pose
+        rows = []
+        append = rows.append
+        # (pose inlined for the moves of a hole: the x, y and +0.0 a, b, c objects of the pose
+        # before)
+        x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
+        e = s
+        for e, f in zip(run.ends, run.feeds):
+            if (e[0] is x and e[1] is y and e[3] is zeros[0] and e[4] is zeros[1]
+                    and e[5] is zeros[2]):
+                z = e[2]
+                end = xy + (r[z] or repr(z)) + _ABC_ZERO_JSON
+            else:
+                end = pose(e)
+                x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
+            if f is None:
+                append(rapid % (start, end))
+            else:
+                if f is not pf:
+                    feed = (f'{{"kind": "feed", "line": {line}, "start": %s, "end": %s, '
+                            f'"feed_mm_min": {r[f] or repr(f)}, "origin": {origin}, '
+                            f'"inverse_time": {inverse}}}')
+                    pf = f
+                append(feed % (start, end))
+            start = end
+        self._pose = e
+        self._pose_text = start
+        return "\n".join(rows)
 
     def _string(self, text: str) -> str:
         got = self._strings.get(text)
@@ -224,7 +334,10 @@ class JsonLines:
 
 
 def json_line(seg) -> str:
-    """One segment as a JSON object (:func:`segment_dict`, NaN as null): the ``--json`` line."""
+    """One segment as a JSON object (:func:`segment_dict`, NaN as null): the ``--json`` line
+    (a :class:`MoveRun`: the lines of its segments)."""
+    if seg.__class__ is MoveRun:
+        return "\n".join(map(json_line, seg.segments()))
     return json.dumps(_json_ready(segment_dict(seg)))
 
 
@@ -244,8 +357,11 @@ def _pose(p) -> str:
 
 
 def format_segment(seg) -> str:
-    """One readable line for a segment (mm, mm/min, s)."""
+    """One readable line for a segment (mm, mm/min, s); a :class:`MoveRun`: the lines of its
+    segments."""
     kind = seg.kind
+    if kind == "move_run":
+        return "\n".join(map(format_segment, seg.segments()))
     head = f"{seg.line:>6}  {kind:<11}"
     if kind == "rapid":
         return f"{head} {_pose(seg.end)}" + ("" if seg.origin == "g0" else f"  ({seg.origin})")
