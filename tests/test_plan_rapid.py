@@ -135,6 +135,39 @@ def test_checks_reject_a_tampered_plan(thesis):
     assert info.value.value == pytest.approx(plan.duration_s / 2 * 1e3)     # ms slower
 
 
+@pytest.mark.parametrize("tier", ["compiled", "first"])
+def test_the_checks_one_pass_is_numpys_max_and_argmax(thesis, tier, monkeypatch):
+    """check_plan reads every sample once, compiled (planner.rapid._peaks; the first plans of a
+    process in numpy, planner.compiled.Tiered): the same maxima and first arguments as numpy's
+    expressions, NaNs included, and the same reversal and still-axis figures."""
+    from planner import rapid
+    from planner.rapid import P_ACCEL, P_CURRENT, P_MOTION, P_RPM, P_SPEED, P_VOLTAGE, _peaks
+    from planner.trajectory import AxisTrajectory
+    monkeypatch.setattr(rapid, "_peaks_kernel", getattr(rapid._peaks_kernel, tier))
+    rng = np.random.default_rng(7)
+    axis = thesis.axes["x"]
+    for trial in range(40):
+        n = int(rng.integers(1, 300))
+        cols = [rng.normal(size=n) for _ in range(8)]
+        if trial % 3 == 0:                                    # ties: the first one counts
+            cols[4][rng.integers(0, n, size=3)] = np.abs(cols[4]).max()
+        if trial % 5 == 1:
+            cols[4][rng.integers(0, n)] = np.nan
+        tr = AxisTrajectory(*cols)
+        for sgn, start in ((1.0, 0.0), (-1.0, 0.0), (0.0, 0.3)):
+            peak, at = _peaks(axis, tr, sgn, start)
+            expect = [np.abs(tr.current_a), np.abs(tr.voltage_v), np.abs(tr.speed_mm_s),
+                      np.abs(tr.alpha_rad_s2) / axis.rad_per_mm,
+                      np.abs(tr.omega_rad_s) * 60.0 / (2.0 * np.pi)]
+            for row, x in zip((P_CURRENT, P_VOLTAGE, P_SPEED, P_ACCEL, P_RPM), expect):
+                np.testing.assert_array_equal(peak[row], x.max())
+                assert at[row] == x.argmax()
+            steps = np.diff(tr.position_mm)
+            motion = (np.max(np.abs(tr.position_mm - start)) if sgn == 0.0 else
+                      -(sgn * steps).min() if len(steps) else 0.0)
+            np.testing.assert_array_equal(peak[P_MOTION], motion)
+
+
 def test_nothing_moves_is_rejected(thesis):
     with pytest.raises(PlanRejected) as info:
         plan_rapid(thesis, {"x": 1.0}, {"x": 1.0})
@@ -228,6 +261,33 @@ def test_property_random_machines(m, a, b):
     assert m.controller.g00_reference == "executable"
     assert plan.duration_s <= plan.conventional_duration_s + 1e-12
     _assert_safe(m, plan, a, b)
+
+
+# found by the property test above (a developer's random run): an axis whose electrical time
+# constant (L/R = 16 ms) is long against the OT search's window, where the greedy/window family
+# reached 18 mm only in 1710 steps while the exact LP reaches it in 1622: the plan was "slower than
+# G00" (0.171 s > 0.1658 s) and refused
+def test_an_axis_slow_electrically_gets_the_fewest_steps():
+    def axis(name, R, J, I, V, mm_per_rev):
+        return Axis(name=name, motor=DCMotor(R_ohm=R, L_h=0.00390625, lambda_v_s_rad=0.25, J_kg_m2=J,
+                                             B_n_m_s_rad=0.0, I_max_a=I, V_max_v=V),
+                    mm_per_rev=mm_per_rev, load_inertia_kg_m2=0.0, static_torque_n_m=0.0,
+                    gravity_torque_n_m=0.0, current_bw_hz=350.0, speed_bw_hz=35.0, position_bw_hz=3.5)
+    m = Machine(name="random", description="hypothesis", axes={
+        "x": axis("x", 1.0, 0.001953125, 2.0, 12.0, 2.0),
+        "y": axis("y", 0.25, 0.0012876620548852454, 9.0, 32.0, 10.0),
+        "z": axis("z", 1.0, 0.001953125, 2.0, 12.0, 2.0)})
+    a, b = {"x": 0.0, "y": 15.0, "z": 0.0}, {"x": 0.0, "y": -3.0, "z": 0.0}
+    dc_ot.clear_cache()
+    plan = plan_rapid(m, a, b)
+    assert plan.duration_s <= plan.conventional_duration_s + 1e-12
+    _assert_safe(m, plan, a, b)
+    y = m.axes["y"]
+    X = -18.0 * y.rad_per_mm
+    p, _ = dc_common.oriented_plant(y, X)
+    N = round(plan.duration_s / m.sample_time_s)
+    # the fewest steps by the exact LP over the whole horizon
+    assert dc_ot.reach_lp(p, m.sample_time_s, N) >= abs(X) > dc_ot.reach_lp(p, m.sample_time_s, N - 1)
 
 
 # found by the property test above: downward Z moves (gravity helps, the braking is weak) whose
