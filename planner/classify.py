@@ -189,19 +189,21 @@ def classify_move(start, end, clearance_mm: "float | None", *, allow_retract: bo
         return Classification("traverse", False,
                               f"traverse below clearance Z={z0:.3f} < {clearance_mm:.3f} mm",
                               Reason.BELOW_CLEARANCE, z0, clearance_mm)
+    why = "the path matters near the part"
     if z1 > z0:
-        if allow_retract:
-            return Classification("retract", True, f"retract Z {z0:.3f} -> {z1:.3f} with {others} "
-                                                   f"moving (allowed by --allow-retract)")
-        return Classification("retract", False, f"retract Z {z0:.3f} -> {z1:.3f} with {others} moving: "
-                                                f"the path matters near the part (opt in with --allow-retract)",
-                              Reason.RETRACT_NOT_ALLOWED, z0, z1)
-    if allow_approach:
-        return Classification("approach", True, f"approach Z {z0:.3f} -> {z1:.3f} with {others} "
-                                                f"moving (allowed by --allow-approach)")
-    return Classification("approach", False, f"approach Z {z0:.3f} -> {z1:.3f} with {others} moving: "
-                                             f"the path matters near the part (opt in with --allow-approach)",
-                          Reason.APPROACH_NOT_ALLOWED, z0, z1)
+        return _opt_in("retract", allow_retract, f"retract Z {z0:.3f} -> {z1:.3f} with {others} moving",
+                       why, Reason.RETRACT_NOT_ALLOWED, z0, z1)
+    return _opt_in("approach", allow_approach, f"approach Z {z0:.3f} -> {z1:.3f} with {others} moving",
+                   why, Reason.APPROACH_NOT_ALLOWED, z0, z1)
+
+
+def _opt_in(kind: str, allowed: bool, detail: str, why_not: str, code: Reason, value: float,
+            limit: float) -> Classification:
+    """A retract or an approach (``kind``): eligible only when opted in with its flag."""
+    flag = f"--allow-{kind}"
+    if allowed:
+        return Classification(kind, True, f"{detail} (allowed by {flag})")
+    return Classification(kind, False, f"{detail}: {why_not} (opt in with {flag})", code, value, limit)
 
 
 def classify_lathe_move(start, end, clearance_x_mm: "float | None", clearance_z_mm: "float | None", *,
@@ -222,17 +224,10 @@ def classify_lathe_move(start, end, clearance_x_mm: "float | None", clearance_z_
                                                 f"clearance {clearance_z_mm:.3f} mm")
     known = ", ".join(f"{name} {v:.3f} mm" for name, v in (("radial", clearance_x_mm),
                                                            ("face", clearance_z_mm)) if v is not None)
-    near = f"reaches X {x_lo:.3f}, Z {z_lo:.3f} ({'clearance ' + known if known else 'no clearance known'})"
+    near = (f"near the part, it reaches X {x_lo:.3f}, Z {z_lo:.3f} "
+            f"({'clearance ' + known if known else 'no clearance known'})")
     if x1 > x0:
-        if allow_retract:
-            return Classification("retract", True, f"lathe retract X {x0:.3f} -> {x1:.3f}, {near} "
-                                                   f"(allowed by --allow-retract)")
-        return Classification("retract", False, f"lathe retract X {x0:.3f} -> {x1:.3f} near the part: "
-                                                f"{near} (opt in with --allow-retract)",
-                              Reason.LATHE_RETRACT_NOT_ALLOWED, x0, x1)
-    if allow_approach:
-        return Classification("approach", True, f"lathe approach X {x0:.3f} -> {x1:.3f}, {near} "
-                                                f"(allowed by --allow-approach)")
-    return Classification("approach", False, f"lathe approach X {x0:.3f} -> {x1:.3f} near the part: "
-                                             f"{near} (opt in with --allow-approach)",
-                          Reason.LATHE_APPROACH_NOT_ALLOWED, x0, x1)
+        return _opt_in("retract", allow_retract, f"lathe retract X {x0:.3f} -> {x1:.3f}", near,
+                       Reason.LATHE_RETRACT_NOT_ALLOWED, x0, x1)
+    return _opt_in("approach", allow_approach, f"lathe approach X {x0:.3f} -> {x1:.3f}", near,
+                   Reason.LATHE_APPROACH_NOT_ALLOWED, x0, x1)
