@@ -1056,25 +1056,10 @@ class _Lookahead:
                 self.buf = (kA, _evaluate_arrays(pf[w], pi[w], pv[w], kA, kB - kA + 1, Ts,
                                                  self.moving_rows, self.absent_rows))
                 block, moves_absent = self._block(k0s[picked], k1s[picked])
-            off = 0
-            j = 0
-            for seg, mv, k0, k1, rest0, rest1 in zip(entries[c:e], moving[c:e], k0l[c:e],
-                                                     k1l[c:e], rest0l[c:e], rest1l[c:e]):
-                if not mv:
-                    # a motionless block (a feed word, a comment): no duration, the grid stays
-                    duration, trajs = segment_trajectories(self.m, seg)
-                    yield seg, duration, trajs, True, True
-                    continue
-                if k1 == k0:
-                    yield seg, 0.0, {}, rest0, rest1
-                    continue
-                if moves_absent[j]:
-                    self._absent_moves(seg, k0, k1, j)
-                m = k1 - k0 + 1
-                trajs = BlockTrajectories(block, off, m)
-                off += m
-                j += 1
-                yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
+            else:
+                block, moves_absent = None, ()
+            yield from self._from_block(zip(entries[c:e], k0l[c:e], k1l[c:e], rest0l[c:e],
+                                            rest1l[c:e], moving[c:e]), block, moves_absent)
             c = e
 
     def finish(self) -> Iterator:
@@ -1548,13 +1533,24 @@ class _Lookahead:
             for seg, _, _, rest0, rest1 in run:
                 yield seg, 0.0, {}, rest0, rest1
             return
-        Ts = self.Ts
         k0s = np.fromiter((r[1] for r in sampled), dtype=np.int64, count=len(sampled))
         k1s = np.fromiter((r[2] for r in sampled), dtype=np.int64, count=len(sampled))
         block, moves_absent = self._block(k0s, k1s)
+        yield from self._from_block(((*r, True) for r in run), block, moves_absent)
+
+    def _from_block(self, items, block: "TrajectoryBlock | None", moves_absent) -> Iterator:
+        """Yield ``(seg, duration_s, trajectories, rest0, rest1)`` for ``items`` ``(seg, k0, k1,
+        rest0, rest1, moves)`` in order: a motionless block (``moves`` False: a feed word, a
+        comment) as its own segment (no duration, the grid stays), a zero-length move empty, the
+        others views of ``block`` (:meth:`_block` of their samples, in the same order)."""
+        Ts = self.Ts
         off = 0
         j = 0
-        for seg, k0, k1, rest0, rest1 in run:
+        for seg, k0, k1, rest0, rest1, moves in items:
+            if not moves:
+                duration, trajs = segment_trajectories(self.m, seg)
+                yield seg, duration, trajs, True, True
+                continue
             if k1 == k0:
                 yield seg, 0.0, {}, rest0, rest1
                 continue
