@@ -54,6 +54,10 @@ LAND_TOL_E_RAD = 1e-3         # the switch's search stops this close to the targ
 LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
 CAP_MARGIN_REL = 1e-4         # the construction keeps the speed and acceleration limits this far
 CAP_SETTLE_S = 1e-3           # the speed limit is approached with this time constant
+CRUISE_REL = 1e-12            # profile steps whose state (but the angle) and input repeat this
+                              # closely (relative to I, ω, V scales) are cruise
+CRUISE_MIN_STEPS = 64         # ... when at least this many of them end the profile
+CRUISE_FRACTIONS = tuple(np.arange(8) / 8)   # the cruise's landings, switched this far into a step
 
 
 # ----------------------------------------------------------------------------------------------
@@ -389,6 +393,34 @@ class _Profile:
         self.ax, self.Ts = ax, Ts
         self.X = np.array([[0.0, ax.i_hold, 0.0, 0.0]])
         self.U = np.zeros((0, 2))
+        self.cruise: "tuple[int, float, float] | None" = None   # see cruise_landing
+
+    def cruise_landing(self, max_steps: int) -> "tuple[int, float, np.ndarray] | None":
+        """(k, dθ, θ_land): the first step k from which the profile cruises (state and input
+        repeat, only the angle grows, by dθ electrical rad per step) and the end angles of the
+        landings switched at k + CRUISE_FRACTIONS, or None (no cruise within the profile built
+        so far). A switch at a + f for any a >= k lands exactly (a - k)·dθ further than one at
+        k + f: the braking starts from the same state."""
+        if self.cruise is not None:
+            return self.cruise
+        X, U = self.X, self.U
+        scale = np.array([1.0, 1.0, max(abs(X[-1, 2]), 1.0)])
+        same = np.all(np.abs(X[1:len(U) + 1, :3] - X[:len(U), :3]) <= CRUISE_REL * scale, axis=1)
+        same &= np.all(np.abs(np.diff(U, axis=0, prepend=U[:1])) <= CRUISE_REL * self.ax.bv.max(), axis=1)
+        # the first step of the final run of repeating steps (more than CRUISE_MIN_STEPS of them)
+        if len(same) < CRUISE_MIN_STEPS or not same[-CRUISE_MIN_STEPS:].all():
+            return None
+        k = len(same) - int(np.argmin(same[::-1])) if not same.all() else 0
+        if k + CRUISE_MIN_STEPS >= len(same):
+            return None
+        ends = []
+        for f in CRUISE_FRACTIONS:
+            out = _landing(self, k + f, max_steps)
+            if out is None:
+                return None
+            ends.append(out[0][-1, 3])
+        self.cruise = (k, float(X[k + 1, 3] - X[k, 3]), np.array(ends))
+        return self.cruise
 
     def upto(self, n: int) -> bool:
         if len(self.U) >= n:
@@ -484,6 +516,17 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
         return None
     a0, slope = guess
     max_steps = 4 * a0 + 2000
+    first = float(a0)
+    cruise = prof.cruise_landing(max_steps) if a0 > 0 else None
+    if cruise is not None and a0 > cruise[0] + 1:
+        # a switch in the cruise: the cruise's own landing, shifted, is the first guess (the
+        # quasi-steady braking distance missed by ~6 steps on the lab: 5-9 landings a move)
+        # (the landing angle is not linear within a step: the switch step blends the inputs)
+        k, dth, ends = cruise
+        a = math.floor((theta_e - ends[0]) / dth)
+        f = np.interp(theta_e - a * dth, np.append(ends, ends[0] + dth),
+                      np.append(CRUISE_FRACTIONS, 1.0))
+        first = max(k + a + float(f), k + 1.0)
     memo: dict = {}
 
     def g(s):
@@ -496,13 +539,16 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     # the quasi-steady slope's secant step, 20 % long so it lands across the root (a step of
     # 1 % of a0 missed by 5x the first guess's error, 20x more than this one)
     step = max(4.0, 0.01 * a0)
-    lo = hi = float(a0)
+    lo = hi = first
     g_lo, _ = g(lo)
     if g_lo is None:
         return None
+    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
     if slope > 0.0:
         step = min(step, max(1.2 * abs(g_lo) / slope, 1e-3))
-    if g_lo < 0:
+    if abs(g_lo) <= tol:
+        pass                            # on target at the first guess
+    elif g_lo < 0:
         g_hi = g_lo
         while g_hi < 0:
             lo, g_lo = hi, g_hi
@@ -523,8 +569,7 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
             if g_lo is None:
                 return None
     side = 0
-    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
-    for _ in range(ROOT_ITER):
+    for _ in range(ROOT_ITER if abs(g_lo) > tol else 0):
         if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
             break
         mid = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
