@@ -116,3 +116,31 @@ def test_phase_plane_move_is_a_solution_of_the_model():
     assert abs(np.interp(k * TS, ref.t, ref.y[1]) - tr.current_a[k]) < 1e-3 * p.I_max_a
     assert abs(ref.y[2, -1]) / p.pole_pairs < 2.0          # at rest (rad/s, a step's braking)
     assert math.isfinite(ref.y[0, -1])
+
+
+@pytest.mark.parametrize("mm", [150.0, 400.0])
+def test_cruise_switch_starts_from_the_cruises_landing_and_finds_the_same_move(mm, monkeypatch):
+    """A lab OT that switches in the cruise: the first guess from the cruise's own landings lands
+    it, with the horizon of the search from the quasi-steady guess and of the NLP (150 mm); and
+    the premise holds: a switch j steps later in the cruise lands exactly j·dθ further."""
+    from planner import pmsm_phase
+    ax = load_machine(LAB).axes["x"]
+    p = params_of(ax)
+    theta_e = mm * ax.rad_per_mm * p.pole_pairs
+    fast = pmsm_phase.phase_ot(p, theta_e, 1.0, TS)
+    prof = pmsm_phase._profile(p, 1.0, TS)
+    k, dth, ends = prof.cruise
+    for j, f in ((7, 0.3), (500, 0.9)):
+        X0, _ = pmsm_phase._landing(prof, k + f, 4 * k + 2000)
+        Xj, _ = pmsm_phase._landing(prof, k + j + f, 4 * k + 2000)
+        assert len(Xj) == len(X0) + j
+        assert Xj[-1, 3] - X0[-1, 3] == pytest.approx(j * dth, rel=1e-9)
+    monkeypatch.setattr(pmsm_phase._Profile, "cruise_landing", lambda self, n: None)
+    slow = pmsm_phase.phase_ot(p, theta_e, 1.0, TS)
+    assert fast.n_steps == slow.n_steps
+    for mv in (fast, slow):
+        assert abs(mv.X[-1, 3] - theta_e) <= pmsm_phase.LAND_TOL_E_RAD
+        assert abs(mv.X[-1, 2]) < 1e-2 * p.base_speed_e
+    if mm < 200.0:
+        n_nlp = pmsm_ocp.nlp_min_steps(ax, mm * ax.rad_per_mm, TS)
+        assert abs(fast.n_steps - n_nlp) <= max(1, 0.002 * n_nlp), (fast.n_steps, n_nlp)
