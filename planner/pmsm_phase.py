@@ -20,7 +20,9 @@ polygon (6.37) towards i_d,min while the voltage rides the hexagon (6.36) (field
   the accelerating and braking voltages) the braking runs until a look-ahead says that ramping the
   current to the holding current now still leaves ω >= 0 at the end of the ramp and one step later
   would not; that ramp lands the axis at rest. The landing angle grows with s, so a bisection on s
-  puts it on the target.
+  puts it on the target. A switch in the cruise (the profile's state repeats, only the angle
+  grows) lands exactly as the cruise's own landings, tabulated once per axis and direction at a
+  few fractions of a step, shifted by whole steps: they give the search its first guess.
 
 The result is checked like the NLP's (``planner.pmsm_ocp``): re-simulated from rest, current inside
 the circle at every sample, voltage inside the hexagon, ω >= 0, on target at rest. The NLP is the
@@ -393,7 +395,7 @@ class _Profile:
         self.ax, self.Ts = ax, Ts
         self.X = np.array([[0.0, ax.i_hold, 0.0, 0.0]])
         self.U = np.zeros((0, 2))
-        self.cruise: "tuple[int, float, float] | None" = None   # see cruise_landing
+        self.cruise: "tuple[int, float, np.ndarray] | None" = None   # see cruise_landing
 
     def cruise_landing(self, max_steps: int) -> "tuple[int, float, np.ndarray] | None":
         """(k, dθ, θ_land): the first step k from which the profile cruises (state and input
@@ -519,9 +521,9 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     first = float(a0)
     cruise = prof.cruise_landing(max_steps) if a0 > 0 else None
     if cruise is not None and a0 > cruise[0] + 1:
-        # a switch in the cruise: the cruise's own landing, shifted, is the first guess (the
-        # quasi-steady braking distance missed by ~6 steps on the lab: 5-9 landings a move)
-        # (the landing angle is not linear within a step: the switch step blends the inputs)
+        # a switch in the cruise: the cruise's own landings, shifted, are the first guess (the
+        # quasi-steady braking distance missed by ~6 steps on the lab: 5-9 landings a move);
+        # interpolated between fractions, as the switch step's blended input is not linear
         k, dth, ends = cruise
         a = math.floor((theta_e - ends[0]) / dth)
         f = np.interp(theta_e - a * dth, np.append(ends, ends[0] + dth),
@@ -547,7 +549,7 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     if slope > 0.0:
         step = min(step, max(1.2 * abs(g_lo) / slope, 1e-3))
     if abs(g_lo) <= tol:
-        pass                            # on target at the first guess
+        g_hi = g_lo                     # on target at the first guess: no bracket, no search
     elif g_lo < 0:
         g_hi = g_lo
         while g_hi < 0:
@@ -569,7 +571,7 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
             if g_lo is None:
                 return None
     side = 0
-    for _ in range(ROOT_ITER if abs(g_lo) > tol else 0):
+    for _ in range(ROOT_ITER):
         if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
             break
         mid = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
