@@ -400,9 +400,9 @@ class _Profile:
     def cruise_landing(self, max_steps: int) -> "tuple[int, float, np.ndarray] | None":
         """(k, dθ, θ_land): the first step k from which the profile cruises (state and input
         repeat, only the angle grows, by dθ electrical rad per step) and the end angles of the
-        landings switched at k + CRUISE_FRACTIONS, or None (no cruise within the profile built
-        so far). A switch at a + f for any a >= k lands exactly (a - k)·dθ further than one at
-        k + f: the braking starts from the same state."""
+        landings switched at k + CRUISE_FRACTIONS (NaN: not landed yet, see cruise_end), or None
+        (no cruise within the profile built so far). A switch at a + f for any a >= k lands
+        exactly (a - k)·dθ further than one at k + f: the braking starts from the same state."""
         if self.cruise is not None:
             return self.cruise
         X, U = self.X, self.U
@@ -415,14 +415,25 @@ class _Profile:
         k = len(same) - int(np.argmin(same[::-1])) if not same.all() else 0
         if k + CRUISE_MIN_STEPS >= len(same):
             return None
-        ends = []
-        for f in CRUISE_FRACTIONS:
-            out = _landing(self, k + f, max_steps)
+        ends = np.full(len(CRUISE_FRACTIONS), np.nan)
+        self.cruise = (k, float(X[k + 1, 3] - X[k, 3]), ends)
+        if self.cruise_end(0, max_steps) is None:
+            self.cruise = None
+        return self.cruise
+
+    def cruise_end(self, i: int, max_steps: int) -> "float | None":
+        """The end angle of the cruise's landing at fraction i (i = len: the next step's 0),
+        landed when first asked (each move asks for at most two: no move pays for the table)."""
+        k, dth, ends = self.cruise
+        if i == len(ends):
+            e0 = self.cruise_end(0, max_steps)
+            return None if e0 is None else e0 + dth
+        if np.isnan(ends[i]):
+            out = _landing(self, k + CRUISE_FRACTIONS[i], max_steps)
             if out is None:
                 return None
-            ends.append(out[0][-1, 3])
-        self.cruise = (k, float(X[k + 1, 3] - X[k, 3]), np.array(ends))
-        return self.cruise
+            ends[i] = out[0][-1, 3]
+        return float(ends[i])
 
     def upto(self, n: int) -> bool:
         if len(self.U) >= n:
@@ -526,9 +537,21 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
         # interpolated between fractions, as the switch step's blended input is not linear
         k, dth, ends = cruise
         a = math.floor((theta_e - ends[0]) / dth)
-        f = np.interp(theta_e - a * dth, np.append(ends, ends[0] + dth),
-                      np.append(CRUISE_FRACTIONS, 1.0))
-        first = max(k + a + float(f), k + 1.0)
+        rest = theta_e - a * dth
+        f = [*CRUISE_FRACTIONS, 1.0]
+        i = min(max(int((rest - ends[0]) / dth * len(ends)), 0), len(ends) - 1)
+        for _ in range(len(ends)):        # the fractions' interval that holds the target
+            lo_e, hi_e = prof.cruise_end(i, max_steps), prof.cruise_end(i + 1, max_steps)
+            if lo_e is None or hi_e is None or not lo_e < hi_e:
+                break
+            if rest < lo_e and i > 0:
+                i -= 1
+            elif rest > hi_e and i < len(ends) - 1:
+                i += 1
+            else:
+                first = max(k + a + float(np.interp(rest, [lo_e, hi_e], [f[i], f[i + 1]])),
+                            k + 1.0)
+                break
     memo: dict = {}
 
     def g(s):
