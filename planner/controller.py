@@ -65,7 +65,12 @@ between blocks is the machine's ``[controller]``:
   are 0.1 mm chords at the plane's full acceleration; stops only where the queue ends.
 
   Memory is flat in the program's length: moves are planned in windows of
-  ``2 · lookahead_segments`` and segments are emitted once their exit speed is final.
+  ``2 · lookahead_segments`` and segments are emitted once their exit speed is final. It is flat
+  in a segment's duration too: the path is evaluated at most ``planner.trajectory.PIECE_STEPS``
+  samples at a time, and a longer segment comes out as
+  :class:`planner.trajectory.WindowedTrajectory` objects evaluated from its planned pieces a
+  window at a time when the simulator asks (:meth:`_Lookahead._windowed`, the same samples bit
+  for bit).
 
   Runs of G1s in G64 without Q (and the feed words, comments between them) are planned by one
   compiled call per run (:func:`planner.controller_kernels.plan_lines`): the Python planner's
@@ -93,7 +98,9 @@ from planner.conventional import (ArcGeometry, arc_geometry, axes_of, machine_ax
 from planner.controller_kernels import ARC, BLEND, LINE, build_segments, sample_pieces
 from planner.errors import MachineError
 from planner.machine import Machine
-from planner.trajectory import AxisTrajectory
+from planner import trajectory
+from planner.trajectory import (BlockTrajectories, TrajectoryBlock, WindowedTrajectory,
+                                 WindowSource)
 
 _EPS = 1e-9
 _REST_MM_S = 1e-4              # slower than this at a segment's end counts as a stop
@@ -688,9 +695,6 @@ BATCH_SEGMENTS = 1024
 EVAL_SEGMENTS = 64
 #: the shortest run of straight moves worth a :func:`plan_lines` call
 MIN_BATCH = 32
-#: how many segment lengths (in samples) keep their ``t_s`` view, shared by the segments of that
-#: length (one array view fewer to make per segment)
-_T_VIEWS = 4096
 
 
 #: segments that end the motion queue (LinuxCNC's task waits for the motion to finish first)
@@ -739,15 +743,15 @@ class _Lookahead:
         self.t = 0.0                            # end time of the last planned primitive (s)
         self.k = 0                              # the last emitted sample (global grid index)
         self.edge: "tuple | None" = None        # (k, (3 × 6) pos, vel, acc) of the last emitted sample
+        self.patched: "np.ndarray | None" = None    # the edge the last _block started from
         self.no_edge = np.zeros((3, len(AXES)))
         self.t_grid = np.zeros(0)
-        self.t_views: "dict[int, np.ndarray]" = {}  # _times(m) of the segment lengths seen
-        self.names = [axis.name for axis, _ in self.rows]
-        self.pmsm = np.array([axis.motor.kind == "pmsm" for axis, _ in self.rows], dtype=bool)
+        self.names = tuple(axis.name for axis, _ in self.rows)
+        self.pmsm = tuple(axis.motor.kind == "pmsm" for axis, _ in self.rows)
         self.coef = ck.axis_constants(self.rows)
         self.absent_rows = np.array(self.absent, dtype=np.int64)
         self.moving_rows = np.array([k for _, k in self.rows], dtype=np.int64)
-        self.buf: "tuple | None" = None         # (k0, pos, vel, acc): evaluated samples from k0
+        self.buf: "tuple | None" = None         # (k0, 3 × 6 × n pos, vel, acc): samples from k0
         self.v = 0.0                            # speed there
         self.last: "tuple | None" = None        # (prim, "rapid"/"feed", mode, nominal length)
         self.cycle_line: "int | None" = None    # line of the canned-cycle block being fed
@@ -902,18 +906,25 @@ class _Lookahead:
                 si[ck.SI_TAIL_OWNER] = order.index(n_prev) if n_prev in self.segs else -1
         si[ck.SI_NPRIMS], si[ck.SI_NPLANNED], si[ck.SI_NQ] = n_init, n_planned0, nq0
         si[ck.SI_OPEN] = open_e
-        seg_type = np.empty(N, dtype=np.int64)
+        seg_type = np.full(N, ck.S_STILL, dtype=np.int64)
         seg_feed = np.zeros(N)
-        moves = [(k, seg) for k, seg in enumerate(segs) if type(seg) is Feed]
         seg_start = np.zeros((N, len(AXES)))
         seg_end = np.zeros((N, len(AXES)))
-        seg_type[:] = ck.S_STILL
-        if moves:
-            rows = [k for k, _ in moves]
-            seg_start[rows] = [seg.start for _, seg in moves]
-            seg_end[rows] = [seg.end for _, seg in moves]
-            for k, seg in moves:
-                seg_type[k], seg_feed[k] = ck.S_FEED, seg.feed_mm_min / 60.0
+        rows = [k for k, seg in enumerate(segs) if type(seg) is Feed]
+        if rows:
+            moves = [segs[k] for k in rows] if len(rows) < N else segs
+            ends = _poses([seg.end for seg in moves])
+            seg_end[rows] = ends
+            # a move starts where the one before it ended: the interpreter hands on that pose
+            starts = np.empty_like(ends)
+            starts[1:] = ends[:-1]
+            fresh = [0] + [i for i, (a, b) in enumerate(zip(moves, moves[1:]), 1)
+                           if b.start is not a.end]
+            starts[fresh] = _poses([moves[i].start for i in fresh])
+            seg_start[rows] = starts
+            seg_type[rows] = ck.S_FEED
+            seg_feed[rows] = np.fromiter([seg.feed_mm_min for seg in moves], dtype=float,
+                                         count=len(moves)) / 60.0
         seg_n = np.arange(self.count, self.count + N, dtype=np.int64)
         taken = int(ck.plan_lines(pf, pi, pv, qi, qf, sf, si, self.lim, seg_type, seg_start,
                                   seg_end, seg_feed, seg_n))
@@ -934,9 +945,6 @@ class _Lookahead:
             return p
         entries = [self.segs[n].seg for n in order] + segs[:taken]
         numbers = list(order) + seg_n[:taken].tolist()
-        emitted = [(seg, q[ck.Q_K0], q[ck.Q_K1], bool(q[ck.Q_REST0]), bool(q[ck.Q_REST1]))
-                   if q[ck.Q_MOVING] else (seg,)
-                   for seg, q in zip(entries, qi[:head].tolist())]
         pieces = [piece(j) for j in range(keep, n_prims)]
         self.planned = pieces[:n_planned - keep]
         self.planned_end = ends[keep:].tolist()
@@ -965,7 +973,7 @@ class _Lookahead:
         self.segs = segs_left
         self.order = numbers[head:]
         self.last_owner = last_owner
-        return taken, self._emit_batch(emitted, pf, pi, pv, n_planned)
+        return taken, self._emit_batch(entries[:head], qi[:head], pf, pi, pv, n_planned)
 
     def _piece(self, pf, pi, pv, j: int, p: "_Prim | None") -> _Prim:
         """Piece ``j`` of :func:`plan_lines`'s arrays as a :class:`_Prim` (``p``: the one it was
@@ -996,39 +1004,78 @@ class _Lookahead:
             bool(flags[ck.I_PLANNED]), bool(flags[ck.I_FIN]), bool(flags[ck.I_PARA]))
         return p
 
-    def _emit_batch(self, emitted: list, pf, pi, pv, n_planned: int) -> Iterator:
-        """The items of what :func:`plan_lines` found final (``emitted``: ``(seg, k0, k1, rest0,
-        rest1)`` of a moving segment, ``(seg,)`` of a motionless one): the samples of every
-        :data:`EVAL_SEGMENTS` of them evaluated at once on the planned pieces (buffers that stay
-        in the cache), the segments' items built as :meth:`_emit` builds them, each stretch as it
-        is taken (its arrays are still in the cache)."""
+    def _emit_batch(self, entries: list, q: np.ndarray, pf, pi, pv, n_planned: int) -> Iterator:
+        """The items of what :func:`plan_lines` found final (``entries``: the segments, ``q`` their
+        rows of its queue): the samples of every :data:`EVAL_SEGMENTS` of them evaluated at once on
+        the planned pieces and built in one :meth:`_block` (buffers that stay in the cache), each
+        stretch as it is taken (its arrays are still in the cache)."""
         Ts = self.Ts
         t0s = pf[:n_planned, ck.F_T0]
         ends = pf[:n_planned, ck.F_END]
-        for c in range(0, len(emitted), EVAL_SEGMENTS):
-            chunk = emitted[c:c + EVAL_SEGMENTS]
-            sampled = [r for r in chunk if len(r) == 5 and r[2] > r[1]]
-            if sampled:
-                kA, kB = sampled[0][1], sampled[-1][2]
-                lo = int(np.searchsorted(ends, kA * Ts - 1e-12, side="left"))
-                if 0 < lo < n_planned and t0s[lo] > kA * Ts:
-                    lo -= 1                     # as _overlapping: at rest after a stop
-                hi = max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1)
-                self.buf = (kA, *_evaluate_arrays(pf[lo:hi], pi[lo:hi], pv[lo:hi], kA,
-                                                  kB - kA + 1, Ts, self.moving_rows,
-                                                  self.absent_rows))
-            run: "list[tuple]" = []
-            for r in chunk:
-                if len(r) == 5:
-                    run.append(r)
+        k0s, k1s = q[:, ck.Q_K0], q[:, ck.Q_K1]
+        sampled = (q[:, ck.Q_MOVING] != 0) & (k1s > k0s)
+        moving = q[:, ck.Q_MOVING].tolist()
+        k0l, k1l = k0s.tolist(), k1s.tolist()
+        rest0l, rest1l = (q[:, ck.Q_REST0] != 0).tolist(), (q[:, ck.Q_REST1] != 0).tolist()
+        long = (sampled & (k1s - k0s > trajectory.PIECE_STEPS)).tolist()
+        sampled_l = sampled.tolist()
+
+        def pieces(kA: int, kB: int) -> slice:
+            """The planned pieces that decide samples kA..kB."""
+            lo = int(np.searchsorted(ends, kA * Ts - 1e-12, side="left"))
+            if 0 < lo < n_planned and t0s[lo] > kA * Ts:
+                lo -= 1                     # as _overlapping: at rest after a stop
+            return slice(lo, max(int(np.searchsorted(t0s, kB * Ts + 1e-12, side="right")), lo + 1))
+        c = 0
+        while c < len(entries):
+            if long[c]:
+                # a long move on its own, its samples a window at a time
+                seg, k0, k1 = entries[c], k0l[c], k1l[c]
+                w = pieces(k0, k1)
+                f, i, v = pf[w].copy(), pi[w].copy(), pv[w].copy()
+                yield seg, (k1 - k0) * Ts, self._windowed(
+                    seg, k0, k1, lambda ka, n, f=f, i=i, v=v: _evaluate_arrays(
+                        f, i, v, ka, n, Ts, self.moving_rows, self.absent_rows)), \
+                    rest0l[c], rest1l[c]
+                c += 1
+                continue
+            # up to EVAL_SEGMENTS segments and a piece's samples (at least one segment) at once
+            e = c + 1
+            kA = k0l[c] if sampled_l[c] else None
+            while e < min(c + EVAL_SEGMENTS, len(entries)) and not long[e]:
+                if sampled_l[e]:
+                    if kA is None:
+                        kA = k0l[e]
+                    elif k1l[e] - kA > trajectory.PIECE_STEPS:
+                        break
+                e += 1
+            picked = np.flatnonzero(sampled[c:e]) + c
+            if picked.size:
+                kA, kB = k0l[picked[0]], k1l[picked[-1]]
+                w = pieces(kA, kB)
+                self.buf = (kA, _evaluate_arrays(pf[w], pi[w], pv[w], kA, kB - kA + 1, Ts,
+                                                 self.moving_rows, self.absent_rows))
+                block, moves_absent = self._block(k0s[picked], k1s[picked])
+            off = 0
+            j = 0
+            for seg, mv, k0, k1, rest0, rest1 in zip(entries[c:e], moving[c:e], k0l[c:e],
+                                                     k1l[c:e], rest0l[c:e], rest1l[c:e]):
+                if not mv:
+                    # a motionless block (a feed word, a comment): no duration, the grid stays
+                    duration, trajs = segment_trajectories(self.m, seg)
+                    yield seg, duration, trajs, True, True
                     continue
-                if run:
-                    yield from self._build(run)
-                    run = []
-                duration, trajs = segment_trajectories(self.m, r[0])    # a motionless block
-                yield r[0], duration, trajs, True, True
-            if run:
-                yield from self._build(run)
+                if k1 == k0:
+                    yield seg, 0.0, {}, rest0, rest1
+                    continue
+                if moves_absent[j]:
+                    self._absent_moves(seg, k0, k1, j)
+                m = k1 - k0 + 1
+                trajs = BlockTrajectories(block, off, m)
+                off += m
+                j += 1
+                yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
+            c = e
 
     def finish(self) -> Iterator:
         self._stop()
@@ -1373,6 +1420,19 @@ class _Lookahead:
                 if self.prims and self.planned_end and k1 * Ts > self._horizon():
                     break                  # its last sample needs the pieces after it
                 self.last_owner.pop(n, None)
+                if k1 - k0 > trajectory.PIECE_STEPS:
+                    # a long move: its samples a window at a time, when the simulator asks
+                    if run:
+                        yield from self._build(run)
+                        run = []
+                    prims = self._overlapping(k0 * Ts, k1 * Ts)
+                    yield seg, (k1 - k0) * Ts, self._windowed(
+                        seg, k0, k1, lambda ka, n, prims=prims: _evaluate(
+                            prims, np.arange(ka, ka + n) * Ts)), rest0, rest1
+                    self.k = k1
+                    self.order.pop(0)
+                    del self.segs[n]
+                    continue
                 if k1 > k0 and not self._covered(k0, k1):
                     if run:
                         yield from self._build(run)
@@ -1456,7 +1516,7 @@ class _Lookahead:
 
     def _covered(self, k0: int, k1: int) -> bool:
         buf = self.buf
-        return buf is not None and buf[0] <= k0 and k1 <= buf[0] + buf[1].shape[1] - 1
+        return buf is not None and buf[0] <= k0 and k1 <= buf[0] + buf[1].shape[2] - 1
 
     def _evaluate_from(self, k0: int, k1: int) -> None:
         """Evaluate every sample from ``k0`` that the planned pieces decide, in one pass."""
@@ -1467,9 +1527,10 @@ class _Lookahead:
             k_last = int(math.ceil(self.t / Ts - 1e-9)) - 1      # before the next piece starts
         else:
             k_last = int(math.floor(self.planned_end[-1] / Ts + 1e-9))
-        k_hi = max(k_last, k1)
-        self.buf = (k0, *_evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
-                                   np.arange(k0, k_hi + 1) * Ts))
+        # (no further than a piece ahead: the buffer's memory stays bounded)
+        k_hi = max(min(k_last, k0 + trajectory.PIECE_STEPS), k1)
+        self.buf = (k0, _evaluate(self._overlapping(k0 * Ts, k_hi * Ts),
+                                  np.arange(k0, k_hi + 1) * Ts))
 
     def _times(self, samples: int) -> np.ndarray:
         """``t_s`` of a segment of ``samples`` samples (read-only, shared)."""
@@ -1479,41 +1540,18 @@ class _Lookahead:
         return self.t_grid[:samples]
 
     def _build(self, run: "list[tuple]") -> Iterator:
-        """Yield the items of ``run`` (consecutive segments, samples ``k0..k1`` of the global grid,
-        all within ``self.buf``): the trajectories of all of them in one kernel call
-        (:func:`planner.controller_kernels.build_segments`), each segment's arrays a read-only run
-        of the shared outputs."""
+        """Yield the items of ``run`` (consecutive segments ``(seg, k0, k1, rest0, rest1)``,
+        samples ``k0..k1`` of the global grid, all within ``self.buf``): the trajectories of all of
+        them in one :meth:`_block`."""
         sampled = [r for r in run if r[2] > r[1]]
         if not sampled:
             for seg, _, _, rest0, rest1 in run:
                 yield seg, 0.0, {}, rest0, rest1
             return
         Ts = self.Ts
-        b0, pos, vel, acc = self.buf
-        lo = np.fromiter((r[1] - b0 for r in sampled), dtype=np.int64, count=len(sampled))
-        hi = np.fromiter((r[2] - b0 for r in sampled), dtype=np.int64, count=len(sampled))
-        total = int((hi - lo).sum()) + len(sampled)
-        patch = self.edge is not None and self.edge[0] == sampled[0][1]
-        edge = self.edge[1] if patch else self.no_edge
-        n_axes = len(self.rows)
-        out = np.empty((8, n_axes, total))
-        still = np.zeros((len(sampled), n_axes), dtype=np.bool_)
-        moves_absent = np.zeros(len(sampled), dtype=np.bool_)
-        build_segments(pos, vel, acc, lo, hi, edge, patch, self.coef, Ts, _EPS, self.absent_rows,
-                       *out, still, moves_absent)
-        out.flags.writeable = False
-        theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
-        last = int(hi[-1])
-        self.edge = (sampled[-1][2], np.stack((pos[:, last], vel[:, last], acc[:, last])))
-        zeros = None
-        if self.pmsm.any():
-            zeros = np.zeros(total)
-            zeros.flags.writeable = False
-        # per axis: its name, PMSM or not, and its 1-D output rows (sliced per segment below)
-        rows = [(name, d, theta[q], omega[q], alpha[q], cur[q], volt[q], pos_mm[q], speed[q],
-                 volt_d[q]) for q, (name, d) in enumerate(zip(self.names, self.pmsm.tolist()))]
-        moves_absent = moves_absent.tolist()
-        t_views = self.t_views
+        k0s = np.fromiter((r[1] for r in sampled), dtype=np.int64, count=len(sampled))
+        k1s = np.fromiter((r[2] for r in sampled), dtype=np.int64, count=len(sampled))
+        block, moves_absent = self._block(k0s, k1s)
         off = 0
         j = 0
         for seg, k0, k1, rest0, rest1 in run:
@@ -1521,24 +1559,87 @@ class _Lookahead:
                 yield seg, 0.0, {}, rest0, rest1
                 continue
             if moves_absent[j]:
-                p_first = edge[0] if (j == 0 and patch) else pos[:, k0 - b0]
-                axes_of(self.m, dict(zip(AXES, p_first.tolist())),
-                        dict(zip(AXES, pos[:, k1 - b0].tolist())),
-                        f"the move at line {seg.line}")        # raises: names the axis
+                self._absent_moves(seg, k0, k1, j)
             m = k1 - k0 + 1
-            b = off + m
-            t = t_views.get(m)
-            if t is None:
-                t = self._times(m)
-                if len(t_views) < _T_VIEWS:
-                    t_views[m] = t
-            w = slice(off, b)
-            trajs = {name: AxisTrajectory(t, r0[w], r1[w], r2[w], r3[w], r4[w], r5[w], r6[w],
-                                          zeros[w] if d else None, r7[w] if d else None)
-                     for name, d, r0, r1, r2, r3, r4, r5, r6, r7 in rows}
-            off = b
+            trajs = BlockTrajectories(block, off, m)
+            off += m
             j += 1
             yield seg, (k1 - k0) * Ts, trajs, rest0, rest1
+
+    def _block(self, k0s: np.ndarray, k1s: np.ndarray) -> "tuple[TrajectoryBlock, list]":
+        """The trajectories of consecutive segments on samples ``k0s[j]..k1s[j]`` of the global
+        grid (``k1s > k0s``, all within ``self.buf``) in one kernel call
+        (:func:`planner.controller_kernels.build_segments`), each segment's arrays a read-only run
+        of the shared outputs, and whether each moves an axis the machine has not."""
+        b0, pva = self.buf
+        lo = k0s - b0
+        hi = k1s - b0
+        samples = hi - lo + 1
+        total = int(samples.sum())
+        patch = self.edge is not None and self.edge[0] == int(k0s[0])
+        edge = self.edge[1] if patch else self.no_edge
+        self.patched = edge if patch else None
+        n_axes = len(self.rows)
+        out = np.empty((8, n_axes, total))
+        moves_absent = np.zeros(lo.size, dtype=np.bool_)
+        build_segments(pva, lo, hi, edge, patch, self.coef, self.Ts, _EPS, self.absent_rows, out,
+                       moves_absent)
+        out.flags.writeable = False
+        self.edge = (int(k1s[-1]), pva[:, :, int(hi[-1])].copy())
+        return (TrajectoryBlock(self.names, self.pmsm, out, self._times(int(samples.max()))),
+                moves_absent.tolist())
+
+    def _windowed(self, seg, k0: int, k1: int, pva_at) -> "dict[str, WindowedTrajectory]":
+        """The trajectories of the move ``seg`` on samples ``k0..k1`` of the global grid (more than
+        :data:`planner.trajectory.PIECE_STEPS` steps) as :class:`WindowedTrajectory` objects:
+        ``pva_at(k, n)`` (3 × 6 × n, :func:`_evaluate`) evaluates the path at the ``n`` samples from
+        ``k``, a window at a time; the windows' values are those :meth:`_block` would give. Which
+        axes stand still over the move (:func:`build_segments`' test) is found here, in one pass of
+        pieces over its samples."""
+        Ts, m = self.Ts, k1 - k0 + 1
+        patch = self.edge is not None and self.edge[0] == k0
+        first = self.edge[1] if patch else pva_at(k0, 1)[:, :, 0]
+        rows = self.moving_rows
+        p_min, p_max = first[0, rows].copy(), first[0, rows].copy()
+        v_max = np.abs(first[1, rows])
+        for ka in range(k0 + 1, k1 + 1, trajectory.PIECE_STEPS):
+            pva = pva_at(ka, min(trajectory.PIECE_STEPS, k1 + 1 - ka))
+            np.minimum(p_min, pva[0, rows].min(axis=1), out=p_min)
+            np.maximum(p_max, pva[0, rows].max(axis=1), out=p_max)
+            np.maximum(v_max, np.abs(pva[1, rows]).max(axis=1), out=v_max)
+        last = pva[:, :, -1].copy()
+        if (np.abs(last[0, self.absent_rows] - first[0, self.absent_rows]) > _EPS).any():
+            axes_of(self.m, dict(zip(AXES, first[0].tolist())), dict(zip(AXES, last[0].tolist())),
+                    f"the move at line {seg.line}")
+        still = ((p_max - p_min) <= _EPS) & (v_max <= _EPS)
+        self.edge = (k1, last)
+        names, pmsm, coef = self.names, self.pmsm, self.coef
+
+        def evaluate(lo: int, hi: int) -> "dict[str, AxisTrajectory]":
+            a, b = max(lo - 1, 0), min(hi + 1, m - 1)      # di/dt's neighbours
+            out = np.empty((8, len(names), hi - lo + 1))
+            ck.build_window(pva_at(k0 + a, b - a + 1), -a, m, lo, hi, first, still, coef, Ts, out)
+            out.flags.writeable = False
+            t = np.arange(lo, hi + 1, dtype=float) * Ts
+            return TrajectoryBlock(names, pmsm, out, t).trajectories(0, hi - lo + 1)
+        source = WindowSource(evaluate)
+        return {name: WindowedTrajectory(name, m - 1, Ts, source, pmsm=d)
+                for name, d in zip(names, pmsm)}
+
+    def _absent_moves(self, seg, k0: int, k1: int, j: int) -> None:
+        """Raise for segment ``seg`` (the ``j``-th of the last :meth:`_block`, samples ``k0..k1``),
+        which moves an axis the machine has not: the error names the axis."""
+        b0, pos = self.buf[0], self.buf[1][0]
+        p_first = self.patched[0] if (j == 0 and self.patched is not None) else pos[:, k0 - b0]
+        axes_of(self.m, dict(zip(AXES, p_first.tolist())),
+                dict(zip(AXES, pos[:, k1 - b0].tolist())), f"the move at line {seg.line}")
+
+
+def _poses(poses: list) -> np.ndarray:
+    """``numpy.array(poses)`` of pose tuples (len(AXES) each), read as one flat run (numpy's
+    nested-list conversion costs a microsecond per pose)."""
+    return np.fromiter(itertools.chain.from_iterable(poses), dtype=float,
+                       count=len(AXES) * len(poses)).reshape(len(poses), len(AXES))
 
 
 def _limit_table(machine: Machine) -> np.ndarray:
@@ -1557,37 +1658,25 @@ def _limit_table(machine: Machine) -> np.ndarray:
 
 
 def _evaluate_arrays(pf: np.ndarray, pi: np.ndarray, pv: np.ndarray, k_first: int, n: int,
-                     Ts: float, rows: np.ndarray, others: np.ndarray
-                     ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+                     Ts: float, rows: np.ndarray, others: np.ndarray) -> np.ndarray:
     """:func:`_evaluate` of lines and blend arcs held in :func:`plan_lines`'s arrays at the ``n``
-    samples of the grid from ``k_first``, the pose rows ``rows`` evaluated (the rows ``others``,
-    which no piece moves, at rest: :func:`planner.controller_kernels.sample_grid`)."""
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
-    vel[others] = 0.0
-    acc[others] = 0.0
-    cols = [np.ascontiguousarray(pf[:, c]) for c in (ck.F_T0, ck.F_TA, ck.F_TC, ck.F_TD,
-                                                     ck.F_VSTART, ck.F_ACC, ck.F_VPK, ck.F_LEN,
-                                                     ck.F_VEND)]
-    kind = np.ascontiguousarray(pi[:, ck.I_KIND])
-    p0, u, e1, e2 = (np.ascontiguousarray(pv[:, c]) for c in (ck.V_P0, ck.V_U, ck.V_E1, ck.V_E2))
-    radius = np.maximum(pf[:, ck.F_RAD], 1e-300)
-    over = np.ascontiguousarray(pf[:, ck.F_OVER])
-    ck.sample_grid(k_first, Ts, *cols, kind, p0, u, e1, e2, radius, over, rows, others, pos,
-                   vel, acc)
-    return pos, vel, acc
+    samples of the grid from ``k_first`` (3 × 6 × n: pose, velocity, acceleration), the pose rows
+    ``rows`` evaluated (the rows ``others``, which no piece moves, at rest:
+    :func:`planner.controller_kernels.sample_grid`)."""
+    pva = np.empty((3, len(AXES), n))
+    ck.sample_grid(k_first, Ts, pf, pi, pv, rows, others, pva)
+    return pva
 
 
-def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-    """Pose, velocity and acceleration (6 × n each) of the planned ``prims`` (in time order) at
+def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> np.ndarray:
+    """Pose, velocity and acceleration (3 × 6 × n) of the planned ``prims`` (in time order) at
     times ``t`` (increasing). A time between two pieces (a stop rounded to the servo cycle) or past
     the last one is at rest on the end of the piece before it; in a parabolic blend's overlap the
     machine is where both moves' progress takes it (LinuxCNC adds each cycle's displacement of
     both)."""
     n = t.size
     if not prims:
-        return np.zeros((len(AXES), n)), np.zeros((len(AXES), n)), np.zeros((len(AXES), n))
+        return np.zeros((3, len(AXES), n))
     P = len(prims)
     cols = np.empty((9, P))
     cols.T[:] = [(p.t0, p.ta, p.tc, p.td, p.v_start, p.accel, p.vpk, p.length, p.v_end)
@@ -1602,7 +1691,8 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
     radius = np.array([max(p.radius, 1e-300) for p in prims])
     pieces = (prims, cols, kind, p0, u, e1, e2, radius)
     k = np.clip(np.searchsorted(cols[0], t, side="right") - 1, 0, P - 1)
-    pos, vel, acc = _sample(pieces, t, k)
+    pva = _sample(pieces, t, k)
+    pos, vel, acc = pva
     for j, p in enumerate(prims[:-1]):
         if not p.parabolic:
             continue
@@ -1613,19 +1703,17 @@ def _evaluate(prims: "list[_Prim]", t: np.ndarray) -> "tuple[np.ndarray, np.ndar
             pos[:, a:b] += pj - p.end_point()[:, None]
             vel[:, a:b] += vj
             acc[:, a:b] += aj
-    return pos, vel, acc
+    return pva
 
 
-def _sample(pieces: tuple, t: np.ndarray, k: np.ndarray
-            ) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-    """Pose, velocity and acceleration (6 × n each) at times ``t`` (increasing), each on piece
+def _sample(pieces: tuple, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Pose, velocity and acceleration (3 × 6 × n) at times ``t`` (increasing), each on piece
     ``k[i]`` of ``pieces`` (:func:`_evaluate`'s pieces and their columns)."""
     prims, cols, kind, p0, u, e1, e2, radius = pieces
     n = t.size
     # (every sample is written below: by the kernel on a line or blend, from its arc's geometry)
-    pos = np.empty((len(AXES), n))
-    vel = np.empty_like(pos)
-    acc = np.empty_like(pos)
+    pva = np.empty((3, len(AXES), n))
+    pos, vel, acc = pva
     s, v, at = np.empty(n), np.empty(n), np.empty(n)
     sample_pieces(t, k, *cols, kind, p0, u, e1, e2, radius, pos, vel, acc, s, v, at)
     arcs = np.flatnonzero(kind == ARC)
@@ -1641,7 +1729,7 @@ def _sample(pieces: tuple, t: np.ndarray, k: np.ndarray
             pos[:, a:b] = P_
             vel[:, a:b] = d1 * vj
             acc[:, a:b] = d2 * (vj * vj) + d1 * at[a:b]
-    return pos, vel, acc
+    return pva
 
 
 def _rotary(p: _Prim) -> bool:
@@ -1733,6 +1821,9 @@ def _time_at(p: _Prim, s: float) -> float:
 def conventional_stream(machine: Machine, motion: Iterable, *, batched: bool = True) -> Iterator:
     """``(segment, duration_s, {axis: AxisTrajectory}, starts_at_rest, ends_at_rest)`` for every
     segment of ``motion`` in order, as the machine's controller runs the program (module docstring).
+    A blended segment's ``{axis: AxisTrajectory}`` is a read-only mapping onto the arrays built for
+    its stretch of the path (:class:`planner.trajectory.BlockTrajectories`): its objects are made
+    when first asked for.
 
     ``batched``: runs of straight G64 moves go through the compiled planner
     (:func:`planner.controller_kernels.plan_lines`, the same plan; a run of up to

@@ -134,27 +134,106 @@ def _voltage(L, R, emf, pl, pmsm, di, i, w):  # pragma: no cover - compiled
     return vv, -pl * w * i if pmsm else 0.0
 
 
+@njit_cached(inline="always")
+def _still_axis(first, coef, q, out, c0, n):  # pragma: no cover - compiled
+    """Columns ``c0 .. c0 + n − 1`` of ``out`` (:func:`build_segments`'s rows) for axis ``q``
+    standing at ``first`` mm with its holding current."""
+    th = first * coef[q, C_RAD_PER_MM]
+    for c in range(c0, c0 + n):
+        out[0, q, c] = th
+        out[1, q, c] = 0.0
+        out[2, q, c] = 0.0
+        out[3, q, c] = coef[q, C_HOLD_I]
+        out[4, q, c] = coef[q, C_HOLD_V]
+        out[5, q, c] = first
+        out[6, q, c] = 0.0
+        out[7, q, c] = 0.0
+
+
+@njit_cached(inline="always")
+def _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first, v_first, a_first, coef, q, Ts, out,
+                 c0):  # pragma: no cover - compiled
+    """Samples ``k_lo..k_hi`` of a segment of ``m`` samples for moving axis ``q`` (pose row
+    ``r``) into columns ``c0 ..`` of ``out``: the inverse dynamics of
+    :mod:`planner.inverse_dynamics`. The segment's sample ``k`` is column ``a + k`` of ``pos``,
+    ``vel``, ``acc`` (its first sample ``first``, ``v_first``, ``a_first``), read one sample beyond
+    the range each side where the segment has it: di/dt is a central difference (one-sided at the
+    segment's ends), so a window's values are the whole segment's."""
+    theta, omega, alpha, cur, volt = out[0], out[1], out[2], out[3], out[4]
+    pos_mm, speed, volt_d = out[5], out[6], out[7]
+    inv2 = 0.5 / Ts
+    k_rad = coef[q, C_RAD_PER_MM]
+    J, g, B, st, kt = coef[q, C_J], coef[q, C_GRAVITY], coef[q, C_B], coef[q, C_STATIC], \
+        coef[q, C_KT]
+    L, R, emf = coef[q, C_L], coef[q, C_R], coef[q, C_EMF]
+    pl = coef[q, C_PL]
+    pmsm = coef[q, C_PMSM] != 0.0
+    mm_per_rad = coef[q, C_MM_PER_RAD]
+    k_first = max(k_lo - 1, 0)
+    # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's); the two
+    # currents and the speed before it carried in locals
+    i_1 = i_2 = w_1 = 0.0
+    for k in range(k_first, min(k_hi + 1, m - 1) + 1):
+        if k == 0:
+            p, v, ac = first, v_first, a_first
+        else:
+            p, v, ac = pos[r, a + k], vel[r, a + k], acc[r, a + k]
+        w = v * k_rad
+        al = ac * k_rad
+        torque = J * al
+        torque += g
+        torque += B * w
+        d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+        if d == 0.0:
+            d = 1.0 if al > 0.0 else (-1.0 if al < 0.0 else 0.0)
+        torque += st * d
+        i = torque / kt
+        if k <= k_hi and k >= k_lo:
+            c = c0 + k - k_lo
+            if k == m - 1:
+                pm = p
+            else:
+                pm = first + (p - first)
+            theta[q, c] = pm * k_rad
+            omega[q, c] = w
+            alpha[q, c] = al
+            pos_mm[q, c] = pm
+            cur[q, c] = i
+            speed[q, c] = w * mm_per_rad
+        if k > k_first and k - 1 >= k_lo:
+            if k == 1:
+                di = (i - i_1) / Ts
+            else:
+                di = (i - i_2) * inv2
+            c = c0 + k - 1 - k_lo
+            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, di, i_1, w_1)
+        i_2, i_1, w_1 = i_1, i, w
+    if k_hi == m - 1:
+        c = c0 + m - 1 - k_lo
+        volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm, (i_1 - i_2) / Ts, i_1, w_1)
+
+
 @njit_cached()
-def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, absent,
-                   theta, omega, alpha, cur, volt, pos_mm, speed, volt_d, still, moves_absent
+def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, moves_absent
                    ):  # pragma: no cover - compiled
     """The conventional reference of consecutive segments from one evaluated stretch of the path.
 
-    ``pos``/``vel``/``acc`` (6 × N: mm, mm/s, mm/s² of every pose row at the samples of the
-    stretch); segment ``j`` runs on samples ``lo[j]..hi[j]`` of it and gets its own ``hi − lo + 1``
-    output samples at columns ``off_j = Σ_{i<j} (hi_i − lo_i + 1)`` of the outputs (axes × total),
-    so every segment's arrays are one contiguous run. The first segment's first sample is
-    ``edge`` (3 × 6: pos, vel, acc of the previous segment's last sample) when ``patch_first``.
+    ``pva`` (3 × 6 × N: pose mm, velocity mm/s, acceleration mm/s² of every pose row at the
+    samples of the stretch); segment ``j`` runs on samples ``lo[j]..hi[j]`` of it and gets its own
+    ``hi − lo + 1`` output samples at columns ``off_j = Σ_{i<j} (hi_i − lo_i + 1)`` of the outputs
+    ``out`` (8 × axes × total: θ rad, ω rad/s, α rad/s², current A, voltage V, position mm, speed
+    mm/s, d-axis voltage V), so every segment's arrays are one contiguous run. The first segment's
+    first sample is ``edge`` (3 × 6: pos, vel, acc of the previous segment's last sample) when ``patch_first``.
 
     Per machine axis (``coef`` rows, :data:`N_COEF` columns): still (range of position and largest
     speed within ``eps``) it holds its first position with the holding current; moving, the
     inverse dynamics of :mod:`planner.inverse_dynamics` on the segment's own samples (di/dt
     one-sided at both ends of the segment), the position offset from the first sample and the
-    last sample on the segment's own end. ``moves_absent[j]``: a pose row in ``absent`` (an axis
-    the machine has not) moves in segment ``j``."""
+    last sample on the segment's own end (:func:`_moving_axis`). ``moves_absent[j]``: a pose row
+    in ``absent`` (an axis the machine has not) moves in segment ``j``."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
     n_axes = coef.shape[0]
     off = 0
-    inv2 = 0.5 / Ts
     for j in range(lo.size):
         a, b = lo[j], hi[j]
         m = b - a + 1
@@ -173,65 +252,30 @@ def build_segments(pos, vel, acc, lo, hi, edge, patch_first, coef, Ts, eps, abse
                 pmin = min(pmin, p)
                 pmax = max(pmax, p)
                 vmax = max(vmax, abs(vel[r, k]))
-            is_still = (pmax - pmin) <= eps and vmax <= eps
-            still[j, q] = is_still
-            if is_still:
-                th = first * coef[q, C_RAD_PER_MM]
-                for k in range(m):
-                    c = off + k
-                    theta[q, c] = th
-                    omega[q, c] = 0.0
-                    alpha[q, c] = 0.0
-                    cur[q, c] = coef[q, C_HOLD_I]
-                    volt[q, c] = coef[q, C_HOLD_V]
-                    pos_mm[q, c] = first
-                    speed[q, c] = 0.0
-                    volt_d[q, c] = 0.0
+            if (pmax - pmin) <= eps and vmax <= eps:
+                _still_axis(first, coef, q, out, off, m)
                 continue
-            k_rad = coef[q, C_RAD_PER_MM]
-            J, g, B, st, kt = coef[q, C_J], coef[q, C_GRAVITY], coef[q, C_B], coef[q, C_STATIC], \
-                coef[q, C_KT]
-            L, R, emf = coef[q, C_L], coef[q, C_R], coef[q, C_EMF]
-            pl = coef[q, C_PL]
-            pmsm = coef[q, C_PMSM] != 0.0
-            # one pass: sample k's current, then sample k − 1's voltage (its di/dt needs k's)
-            for k in range(m):
-                c = off + k
-                if k == 0:
-                    p, v, ac = first, v_first, edge[2, r] if (j == 0 and patch_first) else acc[r, a]
-                else:
-                    p, v, ac = pos[r, a + k], vel[r, a + k], acc[r, a + k]
-                if k == m - 1:
-                    pm = p
-                else:
-                    pm = first + (p - first)
-                w = v * k_rad
-                al = ac * k_rad
-                theta[q, c] = pm * k_rad
-                omega[q, c] = w
-                alpha[q, c] = al
-                pos_mm[q, c] = pm
-                torque = J * al
-                torque += g
-                torque += B * w
-                d = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-                if d == 0.0:
-                    d = 1.0 if al > 0.0 else (-1.0 if al < 0.0 else 0.0)
-                torque += st * d
-                cur[q, c] = torque / kt
-                speed[q, c] = w * coef[q, C_MM_PER_RAD]
-                if k >= 1:
-                    if k == 1:
-                        di = (cur[q, c] - cur[q, c - 1]) / Ts
-                    else:
-                        di = (cur[q, c] - cur[q, c - 2]) * inv2
-                    volt[q, c - 1], volt_d[q, c - 1] = _voltage(L, R, emf, pl, pmsm, di,
-                                                                cur[q, c - 1], omega[q, c - 1])
-            c = off + m - 1
-            volt[q, c], volt_d[q, c] = _voltage(L, R, emf, pl, pmsm,
-                                                (cur[q, c] - cur[q, c - 1]) / Ts, cur[q, c],
-                                                omega[q, c])
+            a_first = edge[2, r] if (j == 0 and patch_first) else acc[r, a]
+            _moving_axis(pos, vel, acc, r, a, m, 0, m - 1, first, v_first, a_first, coef, q, Ts,
+                         out, off)
         off += m
+
+
+@njit_cached()
+def build_window(pva, a, m, k_lo, k_hi, first, still, coef, Ts, out):  # pragma: no cover - compiled
+    """Samples ``k_lo..k_hi`` of one segment of ``m`` samples, as :func:`build_segments` makes
+    them, into ``out`` (8 × axes × (k_hi − k_lo + 1)): the segment's sample ``k`` is column
+    ``a + k`` of ``pva`` (present from ``k_lo − 1`` to ``k_hi + 1`` where the segment has them),
+    its first sample ``first`` (3 × 6), ``still[q]`` whether axis ``q`` stands over the whole
+    segment (:func:`build_segments`'s test, made on all of its samples)."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
+    for q in range(coef.shape[0]):
+        r = int(coef[q, C_ROW])
+        if still[q]:
+            _still_axis(first[0, r], coef, q, out, 0, k_hi - k_lo + 1)
+        else:
+            _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first[0, r], first[1, r],
+                         first[2, r], coef, q, Ts, out, 0)
 
 
 # --- the lookahead planner over a run of straight moves ------------------------------------------
@@ -852,43 +896,70 @@ def _line_line_blend(pf, pi, pv, prev, cur, b, tol_cur, tol_prev, prev_nominal, 
 
 
 @njit_cached()
-def sample_grid(k_first, Ts, t0, ta, tc, td, v0, a, vpk, length, v_end, kind, p0, u, e1, e2,
-                radius, over, rows, others, pos, vel, acc):  # pragma: no cover - compiled
-    """:func:`sample_pieces` of lines and blend arcs on the grid ``(k_first + i)·Ts`` (as
-    ``numpy.arange(...) * Ts``; each sample on the last piece starting at or before it, found by
-    one merge of the two increasing sequences), the pose rows ``rows`` only: the rows ``others``
-    hold their (constant) position; their speed and acceleration are left as they are (zero:
-    what the pieces give an axis none of them moves). A line that blends parabolically into the
-    next piece (``over`` > 0) adds its own progress to that piece's samples until it ends
-    (``planner.controller._evaluate``)."""
+def sample_grid(k_first, Ts, pf, pi, pv, rows, others, pva):  # pragma: no cover - compiled
+    """:func:`sample_pieces` of lines and blend arcs (:func:`plan_lines`'s ``pf``/``pi``/``pv``
+    rows of them) on the grid ``(k_first + i)·Ts`` (as ``numpy.arange(...) * Ts``; each sample on
+    the last piece starting at or before it, found by one merge of the two increasing sequences)
+    into ``pva`` (3 × 6 × n: pose, velocity, acceleration), the pose rows ``rows`` evaluated: the
+    rows ``others`` hold their (constant) position at no speed (what the pieces give an axis none
+    of them moves). A line that blends parabolically into the next piece (``F_OVER`` > 0) adds its
+    own progress to that piece's samples until it ends (``planner.controller._evaluate``)."""
+    pos, vel, acc = pva[0], pva[1], pva[2]
     n = pos.shape[1]
-    P = t0.size
+    P = pf.shape[0]
+    n_rows, n_others = rows.size, others.size
+    for k in range(n_others):
+        vel[others[k], :] = 0.0
+        acc[others[k], :] = 0.0
+    # the piece's numbers in locals, read when the sample moves onto it (the stores into pva
+    # would otherwise make the compiler read them again at every sample)
+    p0, d1, d2, hold = np.empty(n_rows), np.empty(n_rows), np.empty(n_rows), np.empty(n_others)
+    t0 = ta = tc = td = v0 = a = vpk = length = v_end = R = b_end = 0.0
+    line = True
+    blended = False
+    b = q = -1
     j = 0
     for i in range(n):
         x = float(k_first + i) * Ts
-        while j < P and t0[j] <= x:
+        while j < P and pf[j, F_T0] <= x:
             j += 1
-        q = min(max(j - 1, 0), P - 1)
-        s, v, at = _profile_at(x - t0[q], ta[q], tc[q], td[q], v0[q], a[q], vpk[q], length[q],
-                               v_end[q])
-        for r in others:
-            pos[r, i] = p0[q, r]
-        if kind[q] == LINE:
-            for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _line_row(p0[q, r], u[q, r], s, v, at)
+        qj = min(max(j - 1, 0), P - 1)
+        if qj != q:
+            q = qj
+            t0, ta, tc, td = pf[q, F_T0], pf[q, F_TA], pf[q, F_TC], pf[q, F_TD]
+            v0, a, vpk = pf[q, F_VSTART], pf[q, F_ACC], pf[q, F_VPK]
+            length, v_end = pf[q, F_LEN], pf[q, F_VEND]
+            line = pi[q, I_KIND] == LINE
+            R = max(pf[q, F_RAD], 1e-300)
+            for k in range(n_rows):
+                r = rows[k]
+                p0[k] = pv[q, V_P0, r]
+                d1[k] = pv[q, V_U, r] if line else pv[q, V_E1, r]
+                d2[k] = 0.0 if line else pv[q, V_E2, r]
+            for k in range(n_others):
+                hold[k] = pv[q, V_P0, others[k]]
+            b = q - 1                 # the line blending parabolically into it, if any
+            blended = b >= 0 and pf[b, F_OVER] > 0.0
+            b_end = pf[b, F_T0] + (pf[b, F_TA] + pf[b, F_TC] + pf[b, F_TD]) if blended else 0.0
+        s, v, at = _profile_at(x - t0, ta, tc, td, v0, a, vpk, length, v_end)
+        for k in range(n_others):
+            pos[others[k], i] = hold[k]
+        if line:
+            for k in range(n_rows):
+                r = rows[k]
+                pos[r, i], vel[r, i], acc[r, i] = _line_row(p0[k], d1[k], s, v, at)
         else:
-            R = radius[q]
             sn, c = sincos(s / R)
-            for r in rows:
-                pos[r, i], vel[r, i], acc[r, i] = _arc_row(p0[q, r], e1[q, r], e2[q, r], R, c, sn,
-                                                           v, at)
-        b = q - 1
-        if b >= 0 and over[b] > 0.0 and t0[q] <= x and x < t0[b] + (ta[b] + tc[b] + td[b]):
+            for k in range(n_rows):
+                r = rows[k]
+                pos[r, i], vel[r, i], acc[r, i] = _arc_row(p0[k], d1[k], d2[k], R, c, sn, v, at)
+        if blended and t0 <= x and x < b_end:
             # (only a line blends parabolically here: a blend arc is tangent to both sides)
-            s, v, at = _profile_at(x - t0[b], ta[b], tc[b], td[b], v0[b], a[b], vpk[b],
-                                   length[b], v_end[b])
+            s, v, at = _profile_at(x - pf[b, F_T0], pf[b, F_TA], pf[b, F_TC], pf[b, F_TD],
+                                   pf[b, F_VSTART], pf[b, F_ACC], pf[b, F_VPK], pf[b, F_LEN],
+                                   pf[b, F_VEND])
             for r in rows:
-                dp, dv, da = _line_row(p0[b, r], u[b, r], s, v, at)
-                pos[r, i] += dp - (p0[b, r] + u[b, r] * length[b])
+                dp, dv, da = _line_row(pv[b, V_P0, r], pv[b, V_U, r], s, v, at)
+                pos[r, i] += dp - (pv[b, V_P0, r] + pv[b, V_U, r] * pf[b, F_LEN])
                 vel[r, i] += dv
                 acc[r, i] += da

@@ -370,8 +370,8 @@ def _straight_compiled(axes, moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap
             pos[q] = s                       # standing
     out = np.empty((8, n_axes, m))
     # eps 0: a row stands where it is constant and at rest, so exactly the axes not in ``moving``
-    ck.build_segments(pos, vel, acc, _ZERO_INDEX, np.array([m - 1], dtype=np.int64), _NO_EDGE,
-                      False, _constants(axes), Ts, 0.0, _NO_ROWS, *out, _STILL, _STILL[0])
+    ck.build_segments(pose, _ZERO_INDEX, np.array([m - 1], dtype=np.int64), _NO_EDGE, False,
+                      _constants(axes), Ts, 0.0, _NO_ROWS, out, _ABSENT)
     theta, omega, alpha, cur, volt, pos_mm, speed, volt_d = out
     # the kernel's moving positions are ``first + (p − first)``: p itself where the first sample
     # is +0.0 (a canonical move); from elsewhere, the rows as moving_axes makes them
@@ -392,7 +392,7 @@ def _straight_compiled(axes, moving, Ts, delta_mm, speed_mm_s, accel_mm_s2, snap
 _ZERO_INDEX = np.zeros(1, dtype=np.int64)
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 _NO_EDGE = np.zeros((3, len(AXES)))             # (read only with patch_first)
-_STILL = np.zeros((1, len(AXES)), dtype=np.bool_)  # the kernel's verdicts, not read here
+_ABSENT = np.zeros(1, dtype=np.bool_)           # the kernel's verdict, not read here
 _CONSTANTS: "dict[tuple, tuple]" = {}
 
 

@@ -17,6 +17,7 @@ For a PMSM axis, ``current_a`` / ``voltage_v`` are the q-axis (torque-producing)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,74 @@ class AxisTrajectory:
 #: the array fields of :class:`AxisTrajectory`, in its order
 ARRAY_FIELDS = ("t_s", "theta_rad", "omega_rad_s", "alpha_rad_s2", "current_a", "voltage_v",
                 "position_mm", "speed_mm_s", "current_d_a", "voltage_d_v")
+
+
+class TrajectoryBlock:
+    """The references of consecutive segments in one array (what the blended controllers build for
+    a stretch of the path at once, ``planner.controller``): ``arrays`` is 8 × axes × samples (θ
+    rad, ω rad/s, α rad/s², current A, voltage V, position mm, speed mm/s, d-axis voltage V of
+    each axis of ``names``, ``pmsm`` saying which are PMSMs), each segment's samples one
+    contiguous run of its columns; ``t_grid`` is ``t_s`` from 0 for the longest of the segments.
+    A segment's :class:`BlockTrajectories` builds its :class:`AxisTrajectory` objects only when
+    someone asks for them."""
+
+    __slots__ = ("names", "pmsm", "arrays", "t_grid", "_rows")
+
+    def __init__(self, names: tuple, pmsm: tuple, arrays: np.ndarray, t_grid: np.ndarray):
+        self.names, self.pmsm, self.arrays, self.t_grid = names, pmsm, arrays, t_grid
+        self._rows = None
+
+    def _axis_rows(self) -> list:
+        """Per axis: its name, PMSM or not, its 1-D rows of ``arrays`` and its ``current_d_a``
+        row (zeros; None for a DC axis)."""
+        if self._rows is None:
+            zeros = None
+            if any(self.pmsm):
+                zeros = np.zeros(self.arrays.shape[2])
+                zeros.flags.writeable = False
+            self._rows = [(name, d, *self.arrays[:, q], zeros if d else None)
+                          for q, (name, d) in enumerate(zip(self.names, self.pmsm))]
+        return self._rows
+
+    def trajectories(self, off: int, samples: int) -> "dict[str, AxisTrajectory]":
+        """The :class:`AxisTrajectory` of every axis over the segment of ``samples`` samples from
+        column ``off`` (views)."""
+        t = self.t_grid[:samples]
+        w = slice(off, off + samples)
+        return {name: AxisTrajectory(t, r0[w], r1[w], r2[w], r3[w], r4[w], r5[w], r6[w],
+                                     zd[w] if d else None, r7[w] if d else None)
+                for name, d, r0, r1, r2, r3, r4, r5, r6, r7, zd in self._axis_rows()}
+
+
+class BlockTrajectories(Mapping):
+    """``{axis: AxisTrajectory}`` of one segment of a :class:`TrajectoryBlock` (columns ``off`` ..
+    ``off + samples − 1``), the objects made on first access."""
+
+    __slots__ = ("block", "off", "samples", "_axes")
+
+    def __init__(self, block: TrajectoryBlock, off: int, samples: int):
+        self.block, self.off, self.samples, self._axes = block, off, samples, None
+
+    def _built(self) -> "dict[str, AxisTrajectory]":
+        axes = self._axes
+        if axes is None:
+            axes = self._axes = self.block.trajectories(self.off, self.samples)
+        return axes
+
+    def __getitem__(self, name: str) -> AxisTrajectory:
+        return self._built()[name]
+
+    def __iter__(self):
+        return iter(self.block.names)
+
+    def __len__(self) -> int:
+        return len(self.block.names)
+
+    def __contains__(self, name) -> bool:
+        return name in self.block.names
+
+    def __repr__(self) -> str:
+        return f"BlockTrajectories({list(self.block.names)}, samples={self.samples})"
 
 
 class _Steps:

@@ -1,15 +1,17 @@
 """Long segments in pieces: a feed or arc longer than ``planner.trajectory.PIECE_STEPS`` steps is
-handed on a window at a time (``planner.conventional``) and simulated piece by piece, the drive's
-state carried from piece to piece (``energy.simulate.simulate_segment_pieces``,
-``energy.pipeline``). The reference is the same segment built and simulated whole (pieces switched
-off by raising ``PIECE_STEPS``): the same samples, the same state, the same figures to the round-off
-of summing ~10^5-10^6 steps in another order; and memory that does not grow with the duration."""
+handed on a window at a time (``planner.conventional``; ``planner.controller`` for the blending
+controllers) and simulated piece by piece, the drive's state carried from piece to piece
+(``energy.simulate.simulate_segment_pieces``, ``energy.pipeline``). The reference is the same
+segment built and simulated whole (pieces switched off by raising ``PIECE_STEPS``): the same
+samples, the same state, the same figures to the round-off of summing ~10^5-10^6 steps in another
+order; and memory that does not grow with the duration."""
 
 from __future__ import annotations
 
 import json
 import math
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,14 +123,27 @@ def _long_rapid_program() -> Source:
 PROGRAMS = {"feeds": lambda: _long_program(60.0), "rapid": _long_rapid_program}
 
 
-@pytest.mark.parametrize("program", list(PROGRAMS))
-def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, whole):
+#: exact stop, and a LinuxCNC controller blending the feeds (``planner.controller``)
+MACHINES = {"thesis-dc": "thesis-dc",
+            "lcnc-50": str(Path(__file__).parent / "linuxcnc_programs" / "lcnc-50.toml")}
+
+
+#: (the long rapid lasts under 2^15 steps of lcnc-50's 1 ms, and lcnc-50 blends it: not replanned)
+CASES = [("feeds", "thesis-dc"), ("rapid", "thesis-dc"), ("feeds", "lcnc-50")]
+
+
+@pytest.mark.parametrize("program, machine", CASES)
+def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine, whole):
     from energy.pipeline import audit
-    pieced = audit(PROGRAMS[program](), "thesis-dc")
-    long = [rec for rec in pieced.segments if rec.duration_original_s > trajectory.PIECE_STEPS * 1e-4]
+    pieced = audit(PROGRAMS[program](), MACHINES[machine])
+    Ts = load_machine(MACHINES[machine]).sample_time_s
+    long = [rec for rec in pieced.segments if rec.duration_original_s > trajectory.PIECE_STEPS * Ts]
     assert long and (program == "feeds" or any(rec.replanned for rec in long))
+    # lcnc-50's feeds are larger sums: the round-off of a difference of large terms (the shaft
+    # work, measured 1.5e-9 J) is compared to 1e-8 J there
+    atol = 1e-9 if machine == "thesis-dc" else 1e-8
     whole()
-    full = audit(PROGRAMS[program](), "thesis-dc")
+    full = audit(PROGRAMS[program](), MACHINES[machine])
 
     def flat(value, key=""):
         if isinstance(value, dict):
@@ -144,38 +159,39 @@ def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, whole):
     assert a.keys() == b.keys()
     for key, value in b.items():
         if isinstance(value, float):
-            assert a[key] == pytest.approx(value, rel=SUM_REL, abs=1e-9), key
+            assert a[key] == pytest.approx(value, rel=SUM_REL, abs=atol), key
         else:
             assert a[key] == value, key
-    assert pieced.summary["replanned_rapids"] >= 1
+    assert pieced.summary["replanned_rapids"] >= 1 or machine != "thesis-dc"
     # the per-segment table too
     ta, tb = pieced.segment_table, full.segment_table
     assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
     for column in ta.columns:
         if ta[column].dtype.kind == "f":
-            assert np.allclose(ta[column], tb[column], rtol=SUM_REL, atol=1e-9), column
+            assert np.allclose(ta[column], tb[column], rtol=SUM_REL, atol=atol), column
         else:
             assert ta[column].tolist() == tb[column].tolist(), column
 
 
-def test_an_audit_s_memory_does_not_grow_with_a_segment_s_duration():
+@pytest.mark.parametrize("machine", list(MACHINES))
+def test_an_audit_s_memory_does_not_grow_with_a_segment_s_duration(machine):
     """Feeds of 60 s and of 240 s: the larger program holds four times the samples (~15 M
     axis-samples per version), and the audit's peak of traced memory (numpy's buffers included)
     stays the same."""
     from energy.pipeline import audit
-    audit(_long_program(20.0), "thesis-dc", keep_top=0)          # warm: caches, compiled code
+    audit(_long_program(20.0), MACHINES[machine], keep_top=0)    # warm: caches, compiled code
     peaks = {}
     for seconds in (60.0, 240.0):
         tracemalloc.start()
-        audit(_long_program(seconds), "thesis-dc", keep_top=0)
+        audit(_long_program(seconds), MACHINES[machine], keep_top=0)
         peaks[seconds] = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     assert peaks[240.0] < peaks[60.0] + 10.0, peaks
     assert peaks[240.0] < 120.0, peaks            # one piece: ~25 MB of arrays (whole: ~1.5 GB)
 
 
-@pytest.mark.parametrize("program", list(PROGRAMS))
-def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, tmp_path, whole):
+@pytest.mark.parametrize("program, machine", CASES)
+def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, machine, tmp_path, whole):
     """The MCAP log receives the pieces as they are simulated: the same messages at the same
     times as when the segment is simulated whole, the cumulative energy the same to round-off."""
     from mcap_read import read_log
@@ -184,7 +200,7 @@ def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, tmp_path, w
 
     def log(path):
         with McapLogger(path) as logger:
-            result = audit(PROGRAMS[program](), "thesis-dc", on_segment=logger.on_segment)
+            result = audit(PROGRAMS[program](), MACHINES[machine], on_segment=logger.on_segment)
             logger.close(result.summary)
         return read_log(path)[1]
     def key(message):
