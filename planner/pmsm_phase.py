@@ -20,7 +20,9 @@ polygon (6.37) towards i_d,min while the voltage rides the hexagon (6.36) (field
   the accelerating and braking voltages) the braking runs until a look-ahead says that ramping the
   current to the holding current now still leaves ω >= 0 at the end of the ramp and one step later
   would not; that ramp lands the axis at rest. The landing angle grows with s, so a bisection on s
-  puts it on the target.
+  puts it on the target. A switch in the cruise (the profile's state repeats, only the angle
+  grows) lands exactly as the cruise's own landings, tabulated once per axis and direction at a
+  few fractions of a step, shifted by whole steps: they give the search its first guess.
 
 The result is checked like the NLP's (``planner.pmsm_ocp``): re-simulated from rest, current inside
 the circle at every sample, voltage inside the hexagon, ω >= 0, on target at rest. The NLP is the
@@ -54,6 +56,10 @@ LAND_TOL_E_RAD = 1e-3         # the switch's search stops this close to the targ
 LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
 CAP_MARGIN_REL = 1e-4         # the construction keeps the speed and acceleration limits this far
 CAP_SETTLE_S = 1e-3           # the speed limit is approached with this time constant
+CRUISE_REL = 1e-12            # profile steps whose state (but the angle) and input repeat this
+                              # closely (relative to I, ω, V scales) are cruise
+CRUISE_MIN_STEPS = 64         # ... when at least this many of them end the profile
+CRUISE_FRACTIONS = tuple(np.arange(8) / 8)   # the cruise's landings, switched this far into a step
 
 
 # ----------------------------------------------------------------------------------------------
@@ -389,6 +395,45 @@ class _Profile:
         self.ax, self.Ts = ax, Ts
         self.X = np.array([[0.0, ax.i_hold, 0.0, 0.0]])
         self.U = np.zeros((0, 2))
+        self.cruise: "tuple[int, float, np.ndarray] | None" = None   # see cruise_landing
+
+    def cruise_landing(self, max_steps: int) -> "tuple[int, float, np.ndarray] | None":
+        """(k, dθ, θ_land): the first step k from which the profile cruises (state and input
+        repeat, only the angle grows, by dθ electrical rad per step) and the end angles of the
+        landings switched at k + CRUISE_FRACTIONS (NaN: not landed yet, see cruise_end), or None
+        (no cruise within the profile built so far). A switch at a + f for any a >= k lands
+        exactly (a - k)·dθ further than one at k + f: the braking starts from the same state."""
+        if self.cruise is not None:
+            return self.cruise
+        X, U = self.X, self.U
+        scale = np.array([1.0, 1.0, max(abs(X[-1, 2]), 1.0)])
+        same = np.all(np.abs(X[1:len(U) + 1, :3] - X[:len(U), :3]) <= CRUISE_REL * scale, axis=1)
+        same &= np.all(np.abs(np.diff(U, axis=0, prepend=U[:1])) <= CRUISE_REL * self.ax.bv.max(), axis=1)
+        # the first step of the final run of repeating steps (more than CRUISE_MIN_STEPS of them)
+        if len(same) < CRUISE_MIN_STEPS or not same[-CRUISE_MIN_STEPS:].all():
+            return None
+        k = len(same) - int(np.argmin(same[::-1])) if not same.all() else 0
+        if k + CRUISE_MIN_STEPS >= len(same):
+            return None
+        ends = np.full(len(CRUISE_FRACTIONS), np.nan)
+        self.cruise = (k, float(X[k + 1, 3] - X[k, 3]), ends)
+        if self.cruise_end(0, max_steps) is None:
+            self.cruise = None
+        return self.cruise
+
+    def cruise_end(self, i: int, max_steps: int) -> "float | None":
+        """The end angle of the cruise's landing at fraction i (i = len: the next step's 0),
+        landed when first asked (each move asks for at most two: no move pays for the table)."""
+        k, dth, ends = self.cruise
+        if i == len(ends):
+            e0 = self.cruise_end(0, max_steps)
+            return None if e0 is None else e0 + dth
+        if np.isnan(ends[i]):
+            out = _landing(self, k + CRUISE_FRACTIONS[i], max_steps)
+            if out is None:
+                return None
+            ends[i] = out[0][-1, 3]
+        return float(ends[i])
 
     def upto(self, n: int) -> bool:
         if len(self.U) >= n:
@@ -484,6 +529,29 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
         return None
     a0, slope = guess
     max_steps = 4 * a0 + 2000
+    first = float(a0)
+    cruise = prof.cruise_landing(max_steps) if a0 > 0 else None
+    if cruise is not None and a0 > cruise[0] + 1:
+        # a switch in the cruise: the cruise's own landings, shifted, are the first guess (the
+        # quasi-steady braking distance missed by ~6 steps on the lab: 5-9 landings a move);
+        # interpolated between fractions, as the switch step's blended input is not linear
+        k, dth, ends = cruise
+        a = math.floor((theta_e - ends[0]) / dth)
+        rest = theta_e - a * dth
+        f = [*CRUISE_FRACTIONS, 1.0]
+        i = min(max(int((rest - ends[0]) / dth * len(ends)), 0), len(ends) - 1)
+        for _ in range(len(ends)):        # the fractions' interval that holds the target
+            lo_e, hi_e = prof.cruise_end(i, max_steps), prof.cruise_end(i + 1, max_steps)
+            if lo_e is None or hi_e is None or not lo_e < hi_e:
+                break
+            if rest < lo_e and i > 0:
+                i -= 1
+            elif rest > hi_e and i < len(ends) - 1:
+                i += 1
+            else:
+                first = max(k + a + float(np.interp(rest, [lo_e, hi_e], [f[i], f[i + 1]])),
+                            k + 1.0)
+                break
     memo: dict = {}
 
     def g(s):
@@ -496,13 +564,16 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     # the quasi-steady slope's secant step, 20 % long so it lands across the root (a step of
     # 1 % of a0 missed by 5x the first guess's error, 20x more than this one)
     step = max(4.0, 0.01 * a0)
-    lo = hi = float(a0)
+    lo = hi = first
     g_lo, _ = g(lo)
     if g_lo is None:
         return None
+    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
     if slope > 0.0:
         step = min(step, max(1.2 * abs(g_lo) / slope, 1e-3))
-    if g_lo < 0:
+    if abs(g_lo) <= tol:
+        g_hi = g_lo                     # on target at the first guess: no bracket, no search
+    elif g_lo < 0:
         g_hi = g_lo
         while g_hi < 0:
             lo, g_lo = hi, g_hi
@@ -523,7 +594,6 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
             if g_lo is None:
                 return None
     side = 0
-    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
     for _ in range(ROOT_ITER):
         if hi - lo < 1e-6 or min(-g_lo, g_hi) <= tol:
             break
