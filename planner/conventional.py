@@ -194,20 +194,27 @@ def _executable_limits(axis: Axis) -> "tuple[float, float, float]":
 
 def machine_axis_limits(machine: Machine, axis: Axis) -> AxisLimits:
     """:func:`axis_limits` with the machine's G00 reference (``[controller] g00_reference``)."""
-    # looked up by the axis's identity first: hashing the frozen Axis (and its motor) for
-    # axis_limits's cache costs more than the rest of the lookup, several times per segment
+    # by the axis's identity first: hashing the frozen Axis (and its motor) for axis_limits's
+    # cache costs more than the rest of the lookup, several times per segment
     reference = machine.controller.g00_reference
-    hit = _LIMITS.get((id(axis), reference))
-    if hit is not None and hit[0] is axis:
+    return _by_identity(_LIMITS, (axis,), lambda: axis_limits(axis, reference), reference)
+
+
+_LIMITS: "dict[tuple, tuple]" = {}
+
+
+def _by_identity(cache: dict, objs: tuple, make, tag=None):
+    """``make()`` for the objects ``objs`` (and ``tag``), remembered by their identities: the
+    entry holds the objects, which keeps their ids unique; at most 256 entries."""
+    key = (tag, *map(id, objs))
+    hit = cache.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], objs)):
         return hit[1]
-    limits = axis_limits(axis, reference)
-    if len(_LIMITS) >= 256:
-        _LIMITS.clear()
-    _LIMITS[(id(axis), reference)] = (axis, limits)        # (holding the axis keeps its id unique)
-    return limits
-
-
-_LIMITS: "dict[tuple[int, str], tuple[Axis, AxisLimits]]" = {}
+    value = make()
+    if len(cache) >= 256:
+        cache.clear()
+    cache[key] = (objs, value)
+    return value
 
 
 def trapezoid_time_s(distance: float, speed: float, accel: float) -> float:
@@ -400,16 +407,9 @@ def _constants(axes) -> np.ndarray:
     """:func:`planner.controller_kernels.axis_constants` of the segment's axes (row ``q`` of the
     kernel's inputs for ``axes[q]``), looked up by the axes' identities (hashing frozen Axis
     objects costs more than building a segment's rows)."""
-    objs = [a for a, _, _ in axes]
-    key = tuple(map(id, objs))
-    hit = _CONSTANTS.get(key)
-    if hit is not None and hit[0] == objs:      # (list ==: by identity first, element-wise)
-        return hit[1]
-    coef = _compiled()[0].axis_constants([(a, q) for q, a in enumerate(objs)])
-    if len(_CONSTANTS) >= 256:
-        _CONSTANTS.clear()
-    _CONSTANTS[key] = (objs, coef)              # (holding the axes keeps their ids unique)
-    return coef
+    objs = tuple(a for a, _, _ in axes)
+    return _by_identity(_CONSTANTS, objs, lambda: _compiled()[0].axis_constants(
+        [(a, q) for q, a in enumerate(objs)]))
 
 
 _COMPILED: "tuple | None" = None
