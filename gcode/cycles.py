@@ -50,13 +50,16 @@ class CycleCall:
 def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, int],
            absolute: bool, retract_to_r: bool, feed_mm_min: float, spindle: "tuple[str, float]",
            line: int, out: list, inverse_time: bool = False,
-           initial_level: "float | None" = None, runs: bool = False) -> None:
-    """Append the moves of one canned-cycle block to ``out`` and update ``pos`` (machine mm).
+           initial_level: "float | None" = None, runs: bool = False) -> tuple:
+    """Append the moves of one canned-cycle block to ``out``, update ``pos`` (machine mm) and
+    return it as a tuple (the last move's end).
 
     ``initial_level`` is the drilling-axis height before the first cycle block of the current run
     of cycle blocks (LinuxCNC 2.9's ``cycle_il``): in G98 each hole starts and ends there, even
     after a G99 hole in between; in G99 the start height is where the tool is. ``runs``: the
-    moves of a cycle that makes moves only (G73 G81 G83 G85) as one ``MoveRun``."""
+    moves of a cycle that makes moves only (G73 G81 G83 G85) as one ``MoveRun``. Every cycle's
+    holes are the same moves along the drilling axis (:func:`_hole_moves`) and events
+    (:data:`_HOLE_EVENTS`); only their positions differ."""
     a, b, c = plane_axes
     old_cc = pos[c] if retract_to_r or initial_level is None else initial_level
     polar = call.polar_radius is not None or call.polar_angle_deg is not None
@@ -86,53 +89,27 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
     if call.code in (730, 830) and call.q_mm <= 0.0:
         raise CycleError("canned cycle Q (peck depth) must be positive")
 
-    last = tuple(pos)
-    if runs and call.code in _MOVES_ONLY:
-        run = MoveRun(last, [], [], line, "cycle", inverse_time)
-        ends = run.ends
-        feeds = run.feeds
-
-        def traverse(pa: float, pb: float, pc: float) -> None:
-            pos[a] = pa
-            pos[b] = pb
-            pos[c] = pc
-            ends.append(tuple(pos))
-            feeds.append(None)
-
-        def feed(pa: float, pb: float, pc: float) -> None:
-            pos[a] = pa
-            pos[b] = pb
-            pos[c] = pc
-            ends.append(tuple(pos))
-            feeds.append(feed_mm_min)
-
-        out.append(run)
-    else:
-        def traverse(pa: float, pb: float, pc: float) -> None:
-            nonlocal last
-            pos[a] = pa
-            pos[b] = pb
-            pos[c] = pc
-            end = tuple(pos)
-            seg = new_rapid(last, end, line, "cycle")
-            out.append(seg)
-            last = end
-
-        def feed(pa: float, pb: float, pc: float) -> None:
-            nonlocal last
-            pos[a] = pa
-            pos[b] = pb
-            pos[c] = pc
-            end = tuple(pos)
-            seg = new_feed(last, end, feed_mm_min, line, "cycle", inverse_time)
-            out.append(seg)
-            last = end
-
+    code = call.code
+    if code == 840 and spindle[0] != "cw":
+        raise CycleError("G84 needs the spindle turning clockwise (M3)")
+    if code == 860 and spindle[0] == "off":
+        raise CycleError("G86 needs the spindle turning")
+    if code not in _HOLE_EVENTS:  # pragma: no cover - guarded by the caller
+        raise CycleError(f"canned cycle G{code / 10:g} is not supported")
+    start = tuple(pos)
+    # The moves come in legs: a rapid to a base pose, then moves along the drilling axis c to
+    # each of its levels (a first rapid down to R, then one leg per hole).
+    bases: list = []
+    levels: list = []
+    feeds: list = []
     if old_cc < r:
-        traverse(pos[a], pos[b], r)
+        pos[c] = r
+        bases.append(tuple(pos))
+        levels.append(())
+        feeds.append(())
         old_cc = r
     clear_cc = r if retract_to_r else old_cc
-    code = call.code
+    hole = _hole_moves(code, r, cc, clear_cc, call.q_mm, feed_mm_min)
     for _ in range(call.repeats):
         if polar and not absolute:
             pr, pa = _polar_of(aa - off[a], bb - off[b])
@@ -143,61 +120,89 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         else:
             aa += a_inc
             bb += b_inc
-        traverse(aa, bb, old_cc)
-        if old_cc != r:
-            traverse(aa, bb, r)
-        if code == 810:  # drill
-            feed(aa, bb, cc)
-            traverse(aa, bb, clear_cc)
-        elif code == 820:  # drill with dwell
-            feed(aa, bb, cc)
-            out.append(Dwell(call.dwell_s, tuple(pos), line))
-            traverse(aa, bb, clear_cc)
-        elif code == 830:  # peck drill: full retract to R between pecks
-            depth = r - call.q_mm
-            while depth > cc:
-                feed(aa, bb, depth)
-                traverse(aa, bb, r)
-                traverse(aa, bb, depth + PECK_CLEARANCE_MM)
-                depth -= call.q_mm
-            feed(aa, bb, cc)
-            traverse(aa, bb, clear_cc)
-        elif code == 730:  # chip-break peck: back off a little between pecks
-            depth = r - call.q_mm
-            while depth > cc:
-                feed(aa, bb, depth)
-                traverse(aa, bb, depth + PECK_CLEARANCE_MM)
-                depth -= call.q_mm
-            feed(aa, bb, cc)
-            traverse(aa, bb, clear_cc)
-        elif code == 840:  # right-hand tap: feed in, reverse the spindle, dwell, feed out
-            if spindle[0] != "cw":
-                raise CycleError("G84 needs the spindle turning clockwise (M3)")
-            feed(aa, bb, cc)
-            out.append(Spindle("ccw", spindle[1], line))
-            out.append(Dwell(call.dwell_s, tuple(pos), line))
-            feed(aa, bb, clear_cc)
-            out.append(Spindle(spindle[0], spindle[1], line))
-        elif code == 850:  # bore, feed out to R, rapid to the clearance height
-            feed(aa, bb, cc)
-            feed(aa, bb, r)
-            traverse(aa, bb, clear_cc)
-        elif code == 860:  # bore, spindle stop, rapid out
-            if spindle[0] == "off":
-                raise CycleError("G86 needs the spindle turning")
-            feed(aa, bb, cc)
-            out.append(Dwell(call.dwell_s, tuple(pos), line))
-            out.append(Spindle("off", spindle[1], line))
-            traverse(aa, bb, clear_cc)
-            out.append(Spindle(spindle[0], spindle[1], line))
-        elif code == 890:  # bore, dwell, feed out
-            feed(aa, bb, cc)
-            out.append(Dwell(call.dwell_s, tuple(pos), line))
-            feed(aa, bb, clear_cc)
-        else:  # pragma: no cover - guarded by the caller
-            raise CycleError(f"canned cycle G{code / 10:g} is not supported")
+        pos[a] = aa
+        pos[b] = bb
+        pos[c] = old_cc
+        bases.append(tuple(pos))
+        if old_cc != r:                        # (down to R first)
+            levels.append((r,) + hole[0])
+            feeds.append((None,) + hole[1])
+        else:
+            levels.append(hole[0])
+            feeds.append(hole[1])
         old_cc = clear_cc
     pos[c] = clear_cc
+    end = tuple(pos)
+    if runs and code in _MOVES_ONLY:
+        out.append(MoveRun(start, end, c, bases, levels, feeds, line, "cycle", inverse_time))
+        return end
+    # the segments, with a hole's events after its feed to the bottom and after its last move
+    after_bottom, after_last = _HOLE_EVENTS[code]
+    last = start
+    for base, hole_levels, hole_feeds in zip(bases, levels, feeds):
+        out.append(new_rapid(last, base, line, "cycle"))
+        last = base
+        if not hole_levels:
+            continue                           # (the rapid down to R)
+        moves = list(base)
+        bottom = len(hole_levels) - len(hole[0])   # (the hole's first move: to the bottom)
+        for k, (level, feed) in enumerate(zip(hole_levels, hole_feeds)):
+            moves[c] = level
+            end = tuple(moves)
+            out.append(new_rapid(last, end, line, "cycle") if feed is None
+                       else new_feed(last, end, feed, line, "cycle", inverse_time))
+            last = end
+            if k == bottom and after_bottom:
+                _events(after_bottom, call.dwell_s, spindle, last, line, out)
+        if after_last:
+            _events(after_last, call.dwell_s, spindle, last, line, out)
+    return last
+
+
+#: The events of a hole of each cycle (after its feed to the bottom, after its last move):
+#: "dwell" (P seconds), "reverse" (the spindle counter-clockwise), "stop" (spindle off),
+#: "restore" (the spindle as it was).
+_HOLE_EVENTS = {810: ((), ()), 730: ((), ()), 830: ((), ()), 850: ((), ()),
+                820: (("dwell",), ()), 840: (("reverse", "dwell"), ("restore",)),
+                860: (("dwell", "stop"), ("restore",)), 890: (("dwell",), ())}
+
+
+def _events(names: tuple, dwell_s: float, spindle: "tuple[str, float]", at: tuple, line: int,
+            out: list) -> None:
+    for name in names:
+        if name == "dwell":
+            out.append(Dwell(dwell_s, at, line))
+        elif name == "reverse":
+            out.append(Spindle("ccw", spindle[1], line))
+        elif name == "stop":
+            out.append(Spindle("off", spindle[1], line))
+        else:
+            out.append(Spindle(spindle[0], spindle[1], line))
+
+
+def _hole_moves(code: int, r: float, cc: float, clear_cc: float, q_mm: float,
+                feed_mm_min: float) -> tuple[tuple, tuple]:
+    """The moves of one hole from R along the drilling axis: their levels (mm) and feeds
+    (mm/min; None for a rapid), LinuxCNC's per cycle. The first move is the feed to the bottom
+    ``cc``, or to the first peck."""
+    if code == 830 or code == 730:         # peck drill: full retract to R / chip-break back-off
+        levels = []
+        depth = r - q_mm
+        while depth > cc:
+            if code == 830:
+                levels += (depth, r, depth + PECK_CLEARANCE_MM)
+            else:
+                levels += (depth, depth + PECK_CLEARANCE_MM)
+            depth -= q_mm
+        levels += (cc, clear_cc)
+        kinds = (feed_mm_min, None, None) if code == 830 else (feed_mm_min, None)
+        feeds = kinds * ((len(levels) - 2) // len(kinds)) + (feed_mm_min, None)
+        return tuple(levels), feeds
+    if code == 850:                        # bore, feed out to R, rapid to the clearance height
+        return (cc, r, clear_cc), (feed_mm_min, feed_mm_min, None)
+    if code == 840 or code == 890:         # tap / bore with dwell: feed in, feed out
+        return (cc, clear_cc), (feed_mm_min, feed_mm_min)
+    return (cc, clear_cc), (feed_mm_min, None)     # drill (G81, G82), bore (G86): rapid out
 
 
 def _polar_of(x: float, y: float) -> tuple[float, float]:

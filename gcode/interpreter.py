@@ -211,6 +211,7 @@ class Interpreter(HotPath, BlockExecution, LatheExecution, Motion, ControlFlow, 
                     if not fast(blk):
                         self.pos_t = None
                         self._execute(blk)
+                        self.pos_t = None          # (the general path keeps pos only)
                     frames = self.frames
                     if frames and frames[-1].end_line:
                         self._profile_step(n, reader)   # a G70 shape / G71-G73 profile

@@ -178,16 +178,21 @@ class ProgramEnd:
 
 @dataclass(slots=True)
 class MoveRun:
-    """The rapids and feeds of one block as columns (a drilling hole's moves), in place of their
-    :class:`Rapid` / :class:`Feed` segments: only in the stream of ``interpret(...,
+    """The rapids and feeds of one canned-cycle block as columns (its holes' moves), in place of
+    their :class:`Rapid` / :class:`Feed` segments: only in the stream of ``interpret(...,
     move_runs=True)``, for a consumer that formats many moves at once (``offcut motion``).
 
-    Move ``i`` goes from ``ends[i - 1]`` (``start`` for the first) to ``ends[i]``; it is a feed at
-    ``feeds[i]`` mm/min, or a rapid where ``feeds[i]`` is None. Every move has the block's
-    ``line``, ``origin`` and ``inverse_time``. :meth:`segments` gives the segments the stream
-    has without runs."""
+    The moves come in legs, one per pose of ``bases``: a rapid to ``bases[k]`` (from ``start``
+    for the first leg, else from the end of the leg before), then moves along the axis ``axis``
+    (an index into a pose: the drilling axis) to each level of ``levels[k]`` (mm), a feed at
+    ``feeds[k][i]`` mm/min or a rapid where that is None; the other axes stay at the base's.
+    ``end`` is the last move's end. Every move has the block's ``line``, ``origin`` and
+    ``inverse_time``. :meth:`segments` gives the segments the stream has without runs."""
     start: Pose
-    ends: list
+    end: Pose
+    axis: int
+    bases: list
+    levels: list
     feeds: list
     line: int
     origin: str
@@ -198,11 +203,15 @@ class MoveRun:
         """The moves as :class:`Rapid` / :class:`Feed` segments."""
         out = []
         last = self.start
-        line, origin, inverse = self.line, self.origin, self.inverse_time
-        for end, feed in zip(self.ends, self.feeds):
-            out.append(Rapid(last, end, line, origin) if feed is None
-                       else Feed(last, end, feed, line, origin, inverse))
-            last = end
+        line, origin, inverse, axis = self.line, self.origin, self.inverse_time, self.axis
+        for base, levels, feeds in zip(self.bases, self.levels, self.feeds):
+            out.append(Rapid(last, base, line, origin))
+            last = base
+            for level, feed in zip(levels, feeds):
+                end = base[:axis] + (level,) + base[axis + 1:]
+                out.append(Rapid(last, end, line, origin) if feed is None
+                           else Feed(last, end, feed, line, origin, inverse))
+                last = end
         return out
 
 

@@ -510,12 +510,14 @@ class Motion:
         try:
             # (as a MoveRun only where nothing reads the moves back: no compensation, no
             # lathe profile capture)
-            cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
-                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il,
-                          self.move_runs and self.comp is None and self.capture is None)
+            end = cycles.expand(call, pos, self.off, (a, b, c), self.absolute,
+                                self.retract_to_r, feed, (self.spindle_dir, self.speed),
+                                self.line, self.out, inverse, il,
+                                self.move_runs and self.comp is None and self.capture is None)
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
         self.pos = pos
+        self.pos_t = end        # (the last move's end: the next move starts at the same tuple)
         self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q, self.cycle_il = z, r, p, q, il
 
     def _cycle_rotated(self, call: "cycles.CycleCall") -> "cycles.CycleCall":

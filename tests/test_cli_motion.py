@@ -120,21 +120,36 @@ def test_templated_lines_equal_the_general_formatters(corpus):
     check([Rapid(p, q, 3), Rapid(q, p, 4, "cycle"), Feed(p, q, 100.0, 5),
            Feed(q, p, math.nan, 6, "g38.2"), Feed(p, q, math.inf, 7, "g76", True),
            Arc(p, q, q, "zx", True, 2, 50.0, 8), Arc(q, p, p, "xy", False, 1, 12.5, 9, True),
-           FeedRate(0.1, 10), FeedRate(math.nan, 11),
-           # runs: after the pose before them or not, x y shared or not, rotary axes, -0.0,
-           # NaN feeds, other origins, inverse time
-           MoveRun(p, [p, (1.0, 2.0, 3.0, 0.0, 0.0, 0.0), (1.0, 2.0, -0.0, 0.0, 0.0, 0.0)],
-                   [None, 150.0, None], 12, "cycle"),
-           MoveRun(q, [q, p, q], [20.0, 20.0, None], 13, "cycle", True),
-           MoveRun(p, [(0.0, -0.0, 1.0, 0.0, 0.0, 0.0)] * 3, [None, math.nan, 1e-5], 14,
-                   "g%d"),
-           MoveRun((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), [(1.0, 2.0, 4.0, 0.0, 0.0, 0.0)],
-                   [math.inf], 15, "cycle")])
+           FeedRate(0.1, 10), FeedRate(math.nan, 11)])
+
+    def run(start, axis, legs, line, origin="cycle", inverse=False) -> MoveRun:
+        seg = MoveRun(start, start, axis, [base for base, _, _ in legs],
+                      [levels for _, levels, _ in legs], [feeds for _, _, feeds in legs], line,
+                      origin, inverse)
+        seg.end = seg.segments()[-1].end
+        return seg
+
+    # runs: after the pose before them or not, every axis, rotary axes, -0.0 and 0.0 at the
+    # same place (a leg's template made once per shape: not for zeros), NaN and infinite
+    # values, other origins, inverse time, a leg of one rapid (down to R)
+    b = (1.5, 2.5, 5.0, 0.0, 0.0, 0.0)
+    check([run(p, 2, [(p, (), ()), ((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), (2.0, -0.0, 3.0),
+                                    (150.0, 150.0, None))], 12),
+           run(q, 0, [(q, (1.0, 2.0), (20.0, None))], 13, "cycle", True),
+           run(p, 1, [((0.0, -0.0, 1.0, 0.0, 0.0, 0.0), (-0.0, 0.0), (math.nan, 1e-5))], 14,
+               "g%d"),
+           run((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), 2, [((1.0, 2.0, 4.0, 0.0, 0.0, 0.0), (1.0,),
+                                                     (math.inf,))], 15),
+           run(b, 2, [(b, (0.0, 5.0), (90.0, None)), (b, (-0.0, 5.0), (90.0, None)),
+                      (b, (0.0, 5.0), (90.0, None)), (b, (0.0, 5.0), (0.0, None)),
+                      (b, (0.0, 5.0), (-0.0, None))], 16),
+           run(q, 2, [(q, (1.0, 2.0), (20.0, None)), (p, (1.0, 2.0), (20.0, None)),
+                      (q, (1.0, 2.0), (20.0, None))], 17, "g%d")])
     x, y = 1.5, 2.5                                   # shared x, y objects, as a hole's
     hole = [(x, y, z, 0.0, 0.0, 0.0) for z in (5.0, 2.0, -1.0, 2.0, 0.25, -2.0, 5.0)]
-    check([Rapid(p, hole[0], 16), MoveRun(hole[0], hole[1:], [None, 90.0, None, None, 90.0,
-                                                               None], 17, "cycle"),
-           Feed(hole[-1], q, 60.0, 18)])
+    repeat = [(hole[0], (2.0, -1.0, 2.0, 0.25, -2.0, 5.0), (None, 90.0, None, None, 90.0, None))]
+    check([Rapid(p, hole[0], 18), run(hole[0], 2, repeat, 19), run(hole[-1], 2, repeat, 20),
+           Feed(hole[-1], q, 60.0, 21)])
 
 
 def test_a_closed_pipe_ends_quietly_and_python_m_works(tmp_path):

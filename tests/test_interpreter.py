@@ -795,7 +795,8 @@ def _run_with_move_runs(path, **kw) -> tuple:
     try:
         for seg in interpret(path, move_runs=True, **kw):
             if seg.__class__ is MoveRun:
-                assert seg.ends and len(seg.ends) == len(seg.feeds)
+                assert seg.bases and list(map(len, seg.levels)) == list(map(len, seg.feeds))
+                assert seg.end == seg.segments()[-1].end
                 out.extend(seg.segments())
                 runs += 1
             else:

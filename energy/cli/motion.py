@@ -152,41 +152,54 @@ def text_line(seg) -> str:
     return format_segment(seg)
 
 
+#: Leg templates a cache holds before it starts again (a few kB each)
+LEG_TEMPLATES_LIMIT = 1024
+
+_TEXT_LEGS: dict = {}
+# (made into a leg's template by one %: the level's text, the feed's, the origin's)
+_RAPID_LEG_TEXT = f"%%(l)6d  {'rapid':<11} %%(p)s%s%%(q)s%s"
+_FEED_LEG_TEXT = f"%%(l)6d  {'feed':<11} %%(p)s%s%%(q)s  F%s%s"
+_AXIS_LETTER = tuple(name.upper() for name in AXES)
+
+
 def _run_text(run: MoveRun) -> str:
-    """:func:`text_line` of each move of a run: a drilling hole's moves share their x and y
-    objects, so a line's template is made once per (x, y) and takes the z only."""
-    s = run.start
-    line = run.line
+    """:func:`text_line` of each move of a run, a leg (a hole) at a time: a leg's lines are a
+    template made once per shape (:func:`_text_leg`), filled with the line number and the text
+    of the base pose before and after its value on the run's axis."""
+    axis = run.axis
+    letter = _AXIS_LETTER[axis]
+    values = {"l": run.line}
     origin = run.origin
-    head_r = f"%6d  {'rapid':<11} " % line
-    head_f = f"%6d  {'feed':<11} " % line
+    rows = []
+    for base, levels, feeds in zip(run.bases, run.levels, run.feeds):
+        key = (base[axis], levels, feeds, origin)
+        template = _TEXT_LEGS.get(key) or _text_leg(key)
+        text = _pose(base)
+        i = text.index(letter) + 1
+        j = text.find(" ", i)
+        values["p"] = text[:i]
+        values["q"] = text[j:] if j >= 0 else ""
+        rows.append(template % values)
+    return "\n".join(rows)
+
+
+def _text_leg(key: tuple) -> str:
+    """The template of a leg's lines (see :class:`MoveRun`): ``%(l)`` its line, ``%(p)`` / ``%(q)``
+    the text of its base before / after the value on the run's axis. Kept unless a value is a
+    zero (``-0.0 == 0.0``, and their texts differ)."""
+    level0, levels, feeds, origin = key
     tail_r = _suffix(origin, "g0")
     tail_f = _suffix(origin, "g1")
-    rows = []
-    append = rows.append
-    px = py = pf = feed_xy = None
-    xy = rapid = feed = ""
-    for e, f in zip(run.ends, run.feeds):
-        if e[3] or e[4] or e[5]:                  # (not in a drilling cycle: its own line)
-            append(text_line(Rapid(s, e, line, origin) if f is None
-                             else Feed(s, e, f, line, origin, run.inverse_time)))
-            s = e
-            continue
-        x = e[0]
-        y = e[1]
-        if x is not px or y is not py:
-            xy = "X%.4f Y%.4f Z%%.4f" % (x, y)
-            rapid = head_r + xy + tail_r
-            px, py = x, y
-        if f is None:
-            append(rapid % e[2])
-        else:
-            if feed_xy is not xy or f is not pf:
-                feed = head_f + xy + "  F%.4g" % f + tail_f
-                feed_xy, pf = xy, f
-            append(feed % e[2])
-        s = e
-    return "\n".join(rows)
+    rows = [_RAPID_LEG_TEXT % ("%.4f" % level0, tail_r)]
+    for level, feed in zip(levels, feeds):
+        rows.append(_RAPID_LEG_TEXT % ("%.4f" % level, tail_r) if feed is None
+                    else _FEED_LEG_TEXT % ("%.4f" % level, "%.4g" % feed, tail_f))
+    template = "\n".join(rows)
+    if not (level0 == 0.0 or 0.0 in levels or 0.0 in feeds):
+        if len(_TEXT_LEGS) >= LEG_TEMPLATES_LIMIT:
+            _TEXT_LEGS.clear()
+        _TEXT_LEGS[key] = template
+    return template
 
 
 def _suffix(origin: str, default: str) -> str:
@@ -204,6 +217,10 @@ _ARC_JSON = ('{"kind": "arc", "line": %d, "start": %s, "end": %s, "center": %s, 
              '"clockwise": %s, "turns": %d, "feed_mm_min": %s, "inverse_time": %s}')
 _FEED_RATE_JSON = '{"kind": "feed_rate", "line": %d, "feed_mm_min": %s}'
 _BOOL = {True: "true", False: "false"}
+# (made into a leg's template by one %: the line is left as %(l)d)
+_RAPID_LEG_JSON = _RAPID_JSON.replace("%d", "%%(l)d")
+_FEED_LEG_JSON = _FEED_JSON.replace("%d", "%%(l)d")
+_AXIS_JSON = tuple(f'"{name}": ' for name in AXES)
 
 
 class JsonLines:
@@ -225,6 +242,7 @@ class JsonLines:
         self._pose: "tuple | None" = None
         self._pose_text = ""
         self._strings: dict[str, str] = {}
+        self._legs: dict = {}                      # leg templates by shape (see _leg)
         self.repr = FloatTexts(float.__repr__, finite_only=True)
         # the a, b, c objects last found +0.0 (a move passes on its unmoved axes' float objects)
         self._zeros = (None, None, None)
@@ -286,45 +304,59 @@ class JsonLines:
         return json_line(seg)
 
     def _run(self, run: MoveRun) -> str:
-        """The lines of a run's moves (:meth:`pose` gives a move's end, the end before it its
-        start; the templates made once per run)."""
+        """The lines of a run's moves, a leg (a hole) at a time: a leg's lines are a template
+        made once per shape (:meth:`_leg`), filled with the line number, the text of the pose
+        before and the base's text before and after its value on the run's axis (:meth:`pose`
+        of the base, cut there: the numbers' texts have no ``"`` or ``,``)."""
         s = run.start
         start = self._pose_text if s is self._pose else self.pose(s)
-        r = self.repr
-        origin = (self._strings.get(run.origin) or self._string(run.origin)).replace("%", "%%")
-        line = "%d" % run.line
-        inverse = _BOOL[run.inverse_time]
-        rapid = f'{{"kind": "rapid", "line": {line}, "start": %s, "end": %s, "origin": {origin}}}'
-        feed = ""
-        pf = None
+        axis = run.axis
+        key_of_axis = _AXIS_JSON[axis]
+        cut = len(key_of_axis)
+        head = (run.origin, run.inverse_time)
+        templates = self._legs
         pose = self.pose
+        values = {"l": run.line}
         rows = []
-        append = rows.append
-        # (pose inlined for the moves of a hole: the x, y and +0.0 a, b, c objects of the pose
-        # before)
-        x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
-        e = s
-        for e, f in zip(run.ends, run.feeds):
-            if (e[0] is x and e[1] is y and e[3] is zeros[0] and e[4] is zeros[1]
-                    and e[5] is zeros[2]):
-                z = e[2]
-                end = xy + (r[z] or repr(z)) + _ABC_ZERO_JSON
-            else:
-                end = pose(e)
-                x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
-            if f is None:
-                append(rapid % (start, end))
-            else:
-                if f is not pf:
-                    feed = (f'{{"kind": "feed", "line": {line}, "start": %s, "end": %s, '
-                            f'"feed_mm_min": {r[f] or repr(f)}, "origin": {origin}, '
-                            f'"inverse_time": {inverse}}}')
-                    pf = f
-                append(feed % (start, end))
-            start = end
-        self._pose = e
+        for base, levels, feeds in zip(run.bases, run.levels, run.feeds):
+            key = (base[axis], levels, feeds, head)
+            leg = templates.get(key) or self._leg(key)
+            text = pose(base)
+            i = text.index(key_of_axis) + cut
+            j = text.find(",", i)
+            values["s"] = start
+            values["p"] = p = text[:i]
+            values["q"] = q = text[j:] if j >= 0 else "}"
+            rows.append(leg[0] % values)
+            start = p + leg[1] + q
+        self._pose = run.end
         self._pose_text = start
         return "\n".join(rows)
+
+    def _leg(self, key: tuple) -> tuple[str, str]:
+        """The template of a leg's lines (see :class:`MoveRun`) and the text of its last level:
+        ``%(l)`` its line, ``%(s)`` the pose before, ``%(p)`` / ``%(q)`` the base's text before /
+        after the value on the run's axis. Kept unless a value is a zero (``-0.0 == 0.0``, and
+        their texts differ)."""
+        level0, levels, feeds, (origin, inverse) = key
+        r = self.repr
+        o = (self._strings.get(origin) or self._string(origin)).replace("%", "%%")
+        inv = _BOOL[inverse]
+        last = r[level0] or repr(level0)
+        end = "%(p)s" + last + "%(q)s"
+        rows = [_RAPID_LEG_JSON % ("%(s)s", end, o)]
+        for level, feed in zip(levels, feeds):
+            last = r[level] or repr(level)
+            start, end = end, "%(p)s" + last + "%(q)s"
+            rows.append(_RAPID_LEG_JSON % (start, end, o) if feed is None
+                        else _FEED_LEG_JSON % (start, end, r[feed] or repr(feed), o, inv))
+        leg = ("\n".join(rows), last)
+        if not (level0 == 0.0 or 0.0 in levels or 0.0 in feeds):
+            templates = self._legs
+            if len(templates) >= LEG_TEMPLATES_LIMIT:
+                templates.clear()
+            templates[key] = leg
+        return leg
 
     def _string(self, text: str) -> str:
         got = self._strings.get(text)
