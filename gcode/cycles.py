@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import repeat
+from math import copysign
 
-from gcode.motion import Dwell, MoveRun, Spindle
+from gcode.motion import AxisMoves, Dwell, MoveRun, Spindle
 from gcode.segment_build import new_feed, new_rapid
 
 #: LinuxCNC's G83_RAPID_DELTA (0.010 inch): how far above the last depth a peck rapid stops (G83)
@@ -97,19 +99,16 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
     if code not in _HOLE_EVENTS:  # pragma: no cover - guarded by the caller
         raise CycleError(f"canned cycle G{code / 10:g} is not supported")
     start = tuple(pos)
-    # The moves come in legs: a rapid to a base pose, then moves along the drilling axis c to
-    # each of its levels (a first rapid down to R, then one leg per hole).
+    # The moves come in legs: a rapid to a base pose, then moves along the drilling axis c (a
+    # first rapid down to R, then one leg per hole).
     bases: list = []
-    levels: list = []
-    feeds: list = []
+    legs: list = []
     if old_cc < r:
         pos[c] = r
         bases.append(tuple(pos))
-        levels.append(())
-        feeds.append(())
+        legs.append(AxisMoves(r, (), ()))
         old_cc = r
     clear_cc = r if retract_to_r else old_cc
-    hole = _hole_moves(code, r, cc, clear_cc, call.q_mm, feed_mm_min)
     for _ in range(call.repeats):
         if polar and not absolute:
             pr, pa = _polar_of(aa - off[a], bb - off[b])
@@ -124,29 +123,24 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         pos[b] = bb
         pos[c] = old_cc
         bases.append(tuple(pos))
-        if old_cc != r:                        # (down to R first)
-            levels.append((r,) + hole[0])
-            feeds.append((None,) + hole[1])
-        else:
-            levels.append(hole[0])
-            feeds.append(hole[1])
+        legs.append(_hole_leg(code, old_cc, r, cc, clear_cc, call.q_mm, feed_mm_min))
         old_cc = clear_cc
     pos[c] = clear_cc
     end = tuple(pos)
     if runs and code in _MOVES_ONLY:
-        out.append(MoveRun(start, end, c, bases, levels, feeds, line, "cycle", inverse_time))
+        out.append(MoveRun(start, end, c, bases, legs, line, "cycle", inverse_time))
         return end
     # the segments, with a hole's events after its feed to the bottom and after its last move
     after_bottom, after_last = _HOLE_EVENTS[code]
     last = start
-    for base, hole_levels, hole_feeds in zip(bases, levels, feeds):
+    for base, leg in zip(bases, legs):
         out.append(new_rapid(last, base, line, "cycle"))
         last = base
-        if not hole_levels:
+        if not leg.levels:
             continue                           # (the rapid down to R)
         moves = list(base)
-        bottom = len(hole_levels) - len(hole[0])   # (the hole's first move: to the bottom)
-        for k, (level, feed) in enumerate(zip(hole_levels, hole_feeds)):
+        bottom = int(leg.start != r)           # (the feed to the bottom: after a rapid to R)
+        for k, (level, feed) in enumerate(zip(leg.levels, leg.feeds)):
             moves[c] = level
             end = tuple(moves)
             out.append(new_rapid(last, end, line, "cycle") if feed is None
@@ -157,6 +151,32 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         if after_last:
             _events(after_last, call.dwell_s, spindle, last, line, out)
     return last
+
+
+#: Hole legs by shape (``_hole_leg``), at most this many before the dict starts again
+HOLE_LEGS_LIMIT = 4096
+_HOLE_LEGS: dict = {}
+
+
+def _hole_leg(code: int, old_cc: float, r: float, cc: float, clear_cc: float, q_mm: float,
+              feed_mm_min: float) -> AxisMoves:
+    """The moves of one hole along the drilling axis, from the clearance height ``old_cc``
+    (down to R first if not there, then :func:`_hole_moves`): one object per shape, so that the
+    holes of a pattern share it (a writer keeps a template per object)."""
+    key = (code, old_cc, r, cc, clear_cc, q_mm, feed_mm_min)
+    if 0.0 in key:                             # (-0.0 == 0.0: the zeros' signs join the key)
+        key += tuple(map(copysign, repeat(1.0), key))
+    leg = _HOLE_LEGS.get(key)
+    if leg is None:
+        levels, feeds = _hole_moves(code, r, cc, clear_cc, q_mm, feed_mm_min)
+        if old_cc != r:
+            levels = (r,) + levels
+            feeds = (None,) + feeds
+        leg = AxisMoves(old_cc, levels, feeds)
+        if len(_HOLE_LEGS) >= HOLE_LEGS_LIMIT:
+            _HOLE_LEGS.clear()
+        _HOLE_LEGS[key] = leg
+    return leg
 
 
 #: The events of a hole of each cycle (after its feed to the bottom, after its last move):

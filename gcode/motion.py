@@ -176,24 +176,33 @@ class ProgramEnd:
     kind: str = field(default="program_end", init=False)
 
 
+@dataclass(slots=True, frozen=True, eq=False)
+class AxisMoves:
+    """The moves of one leg of a :class:`MoveRun` along its axis: from ``start`` (mm, the
+    base's value) to each of ``levels`` (mm), a feed at ``feeds[i]`` mm/min or a rapid where
+    that is None. Compared and hashed by identity: the interpreter gives the holes of one shape
+    the same object, and a writer keeps a template per object."""
+    start: float
+    levels: tuple
+    feeds: tuple
+
+
 @dataclass(slots=True)
 class MoveRun:
     """The rapids and feeds of one canned-cycle block as columns (its holes' moves), in place of
     their :class:`Rapid` / :class:`Feed` segments: only in the stream of ``interpret(...,
     move_runs=True)``, for a consumer that formats many moves at once (``offcut motion``).
 
-    The moves come in legs, one per pose of ``bases``: a rapid to ``bases[k]`` (from ``start``
-    for the first leg, else from the end of the leg before), then moves along the axis ``axis``
-    (an index into a pose: the drilling axis) to each level of ``levels[k]`` (mm), a feed at
-    ``feeds[k][i]`` mm/min or a rapid where that is None; the other axes stay at the base's.
+    The moves come in legs: a rapid to ``bases[k]`` (from ``start`` for the first leg, else
+    from the end of the leg before), then the moves ``legs[k]`` (:class:`AxisMoves`) along the
+    axis ``axis`` (an index into a pose: the drilling axis); the other axes stay at the base's.
     ``end`` is the last move's end. Every move has the block's ``line``, ``origin`` and
     ``inverse_time``. :meth:`segments` gives the segments the stream has without runs."""
     start: Pose
     end: Pose
     axis: int
     bases: list
-    levels: list
-    feeds: list
+    legs: list
     line: int
     origin: str
     inverse_time: bool = False
@@ -204,10 +213,10 @@ class MoveRun:
         out = []
         last = self.start
         line, origin, inverse, axis = self.line, self.origin, self.inverse_time, self.axis
-        for base, levels, feeds in zip(self.bases, self.levels, self.feeds):
+        for base, leg in zip(self.bases, self.legs):
             out.append(Rapid(last, base, line, origin))
             last = base
-            for level, feed in zip(levels, feeds):
+            for level, feed in zip(leg.levels, leg.feeds):
                 end = base[:axis] + (level,) + base[axis + 1:]
                 out.append(Rapid(last, end, line, origin) if feed is None
                            else Feed(last, end, feed, line, origin, inverse))

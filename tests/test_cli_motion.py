@@ -89,7 +89,7 @@ def test_templated_lines_equal_the_general_formatters(corpus):
     import math
 
     from gcode import interpret
-    from gcode.motion import Arc, Feed, FeedRate, MoveRun, Rapid, segment_dict
+    from gcode.motion import Arc, AxisMoves, Feed, FeedRate, MoveRun, Rapid, segment_dict
     from energy.cli.motion import JsonLines, _json_ready, format_segment, text_line
 
     def definition(seg) -> str:
@@ -123,32 +123,34 @@ def test_templated_lines_equal_the_general_formatters(corpus):
            FeedRate(0.1, 10), FeedRate(math.nan, 11)])
 
     def run(start, axis, legs, line, origin="cycle", inverse=False) -> MoveRun:
-        seg = MoveRun(start, start, axis, [base for base, _, _ in legs],
-                      [levels for _, levels, _ in legs], [feeds for _, _, feeds in legs], line,
-                      origin, inverse)
+        seg = MoveRun(start, start, axis, [base for base, _ in legs],
+                      [leg if isinstance(leg, AxisMoves) else AxisMoves(base[axis], *leg)
+                       for base, leg in legs], line, origin, inverse)
         seg.end = seg.segments()[-1].end
         return seg
 
     # runs: after the pose before them or not, every axis, rotary axes, -0.0 and 0.0 at the
-    # same place (a leg's template made once per shape: not for zeros), NaN and infinite
-    # values, other origins, inverse time, a leg of one rapid (down to R)
+    # same place (a leg's template is kept by leg object: equal values, other objects), NaN
+    # and infinite values, other origins, inverse time, a leg of one rapid (down to R)
     b = (1.5, 2.5, 5.0, 0.0, 0.0, 0.0)
-    check([run(p, 2, [(p, (), ()), ((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), (2.0, -0.0, 3.0),
-                                    (150.0, 150.0, None))], 12),
-           run(q, 0, [(q, (1.0, 2.0), (20.0, None))], 13, "cycle", True),
-           run(p, 1, [((0.0, -0.0, 1.0, 0.0, 0.0, 0.0), (-0.0, 0.0), (math.nan, 1e-5))], 14,
+    check([run(p, 2, [(p, ((), ())), ((1.0, 2.0, 3.0, 0.0, 0.0, 0.0),
+                                      ((2.0, -0.0, 3.0), (150.0, 150.0, None)))], 12),
+           run(q, 0, [(q, ((1.0, 2.0), (20.0, None)))], 13, "cycle", True),
+           run(p, 1, [((0.0, -0.0, 1.0, 0.0, 0.0, 0.0), ((-0.0, 0.0), (math.nan, 1e-5)))], 14,
                "g%d"),
-           run((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), 2, [((1.0, 2.0, 4.0, 0.0, 0.0, 0.0), (1.0,),
-                                                     (math.inf,))], 15),
-           run(b, 2, [(b, (0.0, 5.0), (90.0, None)), (b, (-0.0, 5.0), (90.0, None)),
-                      (b, (0.0, 5.0), (90.0, None)), (b, (0.0, 5.0), (0.0, None)),
-                      (b, (0.0, 5.0), (-0.0, None))], 16),
-           run(q, 2, [(q, (1.0, 2.0), (20.0, None)), (p, (1.0, 2.0), (20.0, None)),
-                      (q, (1.0, 2.0), (20.0, None))], 17, "g%d")])
+           run((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), 2, [((1.0, 2.0, 4.0, 0.0, 0.0, 0.0),
+                                                     ((1.0,), (math.inf,)))], 15),
+           run(b, 2, [(b, ((0.0, 5.0), (90.0, None))), (b, ((-0.0, 5.0), (90.0, None))),
+                      (b, ((0.0, 5.0), (90.0, None))), (b, ((0.0, 5.0), (0.0, None))),
+                      ((1.5, 2.5, -0.0, 0.0, 0.0, 0.0), ((0.0, 5.0), (-0.0, None)))], 16),
+           run(q, 2, [(q, ((1.0, 2.0), (20.0, None))), (p, ((1.0, 2.0), (20.0, None))),
+                      (q, ((1.0, 2.0), (20.0, None)))], 17, "g%d")])
     x, y = 1.5, 2.5                                   # shared x, y objects, as a hole's
     hole = [(x, y, z, 0.0, 0.0, 0.0) for z in (5.0, 2.0, -1.0, 2.0, 0.25, -2.0, 5.0)]
-    repeat = [(hole[0], (2.0, -1.0, 2.0, 0.25, -2.0, 5.0), (None, 90.0, None, None, 90.0, None))]
-    check([Rapid(p, hole[0], 18), run(hole[0], 2, repeat, 19), run(hole[-1], 2, repeat, 20),
+    shared = AxisMoves(5.0, (2.0, -1.0, 2.0, 0.25, -2.0, 5.0),
+                       (None, 90.0, None, None, 90.0, None))      # (a template made once)
+    check([Rapid(p, hole[0], 18), run(hole[0], 2, [(hole[0], shared)], 19),
+           run(hole[-1], 2, [(hole[0], shared), ((1.0, 2.0, 5.0, 0.0, 0.0, 0.0), shared)], 20),
            Feed(hole[-1], q, 60.0, 21)])
 
 

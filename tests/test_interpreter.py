@@ -795,7 +795,7 @@ def _run_with_move_runs(path, **kw) -> tuple:
     try:
         for seg in interpret(path, move_runs=True, **kw):
             if seg.__class__ is MoveRun:
-                assert seg.bases and list(map(len, seg.levels)) == list(map(len, seg.feeds))
+                assert seg.bases and all(len(leg.levels) == len(leg.feeds) for leg in seg.legs)
                 assert seg.end == seg.segments()[-1].end
                 out.extend(seg.segments())
                 runs += 1

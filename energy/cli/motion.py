@@ -155,11 +155,23 @@ def text_line(seg) -> str:
 #: Leg templates a cache holds before it starts again (a few kB each)
 LEG_TEMPLATES_LIMIT = 1024
 
+
 _TEXT_LEGS: dict = {}
-# (made into a leg's template by one %: the level's text, the feed's, the origin's)
-_RAPID_LEG_TEXT = f"%%(l)6d  {'rapid':<11} %%(p)s%s%%(q)s%s"
-_FEED_LEG_TEXT = f"%%(l)6d  {'feed':<11} %%(p)s%s%%(q)s  F%s%s"
+# (a line of a leg's template: the slots, \0, for its line's and base's texts; then the value's
+# and the origin's)
+_RAPID_LEG_TEXT = f"\0  {'rapid':<11} \0%s\0%s"
+_FEED_LEG_TEXT = f"\0  {'feed':<11} \0%s\0  F%s%s"
 _AXIS_LETTER = tuple(name.upper() for name in AXES)
+
+
+def _slots(text: str) -> list:
+    """A template to fill by ``parts[1::2] = values`` and ``"".join(parts)``: the pieces of
+    ``text`` between its ``\0`` slots at the even places. (Joined, the pieces are copied once:
+    ``%`` on a template of a few kB costs ten times more, per literal character.)"""
+    pieces = text.split("\0")
+    parts = [None] * (2 * len(pieces) - 1)
+    parts[0::2] = pieces
+    return parts
 
 
 def _run_text(run: MoveRun) -> str:
@@ -168,58 +180,48 @@ def _run_text(run: MoveRun) -> str:
     of the base pose before and after its value on the run's axis."""
     axis = run.axis
     letter = _AXIS_LETTER[axis]
-    values = {"l": run.line}
+    line = "%6d" % run.line
     origin = run.origin
+    if "\0" in origin:                        # (not in a template's text)
+        return format_segment(run)
+    templates = _TEXT_LEGS
+    join = "".join
     rows = []
-    for base, levels, feeds in zip(run.bases, run.levels, run.feeds):
-        key = (base[axis], levels, feeds, origin)
-        template = _TEXT_LEGS.get(key) or _text_leg(key)
+    for base, leg in zip(run.bases, run.legs):
+        parts = templates.get((leg, origin)) or _text_leg(leg, origin)
         text = _pose(base)
         i = text.index(letter) + 1
         j = text.find(" ", i)
-        values["p"] = text[:i]
-        values["q"] = text[j:] if j >= 0 else ""
-        rows.append(template % values)
+        parts[1::2] = (line, text[:i], text[j:] if j >= 0 else "") * (len(leg.levels) + 1)
+        rows.append(join(parts))
     return "\n".join(rows)
 
 
-def _text_leg(key: tuple) -> str:
-    """The template of a leg's lines (see :class:`MoveRun`): ``%(l)`` its line, ``%(p)`` / ``%(q)``
-    the text of its base before / after the value on the run's axis. Kept unless a value is a
-    zero (``-0.0 == 0.0``, and their texts differ)."""
-    level0, levels, feeds, origin = key
+def _text_leg(leg, origin: str) -> list:
+    """The template of a leg's lines (:func:`_slots`), kept by the leg (an object per shape):
+    per line, its line number, then the text of the base before and after its value on the
+    run's axis."""
     tail_r = _suffix(origin, "g0")
     tail_f = _suffix(origin, "g1")
-    rows = [_RAPID_LEG_TEXT % ("%.4f" % level0, tail_r)]
-    for level, feed in zip(levels, feeds):
+    rows = [_RAPID_LEG_TEXT % ("%.4f" % leg.start, tail_r)]
+    for level, feed in zip(leg.levels, leg.feeds):
         rows.append(_RAPID_LEG_TEXT % ("%.4f" % level, tail_r) if feed is None
                     else _FEED_LEG_TEXT % ("%.4f" % level, "%.4g" % feed, tail_f))
-    template = "\n".join(rows)
-    if not (level0 == 0.0 or 0.0 in levels or 0.0 in feeds):
-        if len(_TEXT_LEGS) >= LEG_TEMPLATES_LIMIT:
-            _TEXT_LEGS.clear()
-        _TEXT_LEGS[key] = template
-    return template
+    parts = _slots("\n".join(rows))
+    if len(_TEXT_LEGS) >= LEG_TEMPLATES_LIMIT:
+        _TEXT_LEGS.clear()
+    _TEXT_LEGS[leg, origin] = parts
+    return parts
 
 
 def _suffix(origin: str, default: str) -> str:
-    """`` (origin)`` after a move's line when it is not the default, as a template's text."""
-    return "" if origin == default else f"  ({origin})".replace("%", "%%")
+    """`` (origin)`` after a move's line when it is not the default."""
+    return "" if origin == default else f"  ({origin})"
 
 
-_POSE_JSON = '{"x": %s, "y": %s, "z": %s, "a": %s, "b": %s, "c": %s}'
-_XY_JSON = '{"x": %s, "y": %s, "z": '
+# (JsonLines writes its lines by f-strings: twice as fast as % on a line's literal text)
 _ABC_ZERO_JSON = ', "a": 0.0, "b": 0.0, "c": 0.0}'
-_RAPID_JSON = '{"kind": "rapid", "line": %d, "start": %s, "end": %s, "origin": %s}'
-_FEED_JSON = ('{"kind": "feed", "line": %d, "start": %s, "end": %s, "feed_mm_min": %s, '
-              '"origin": %s, "inverse_time": %s}')
-_ARC_JSON = ('{"kind": "arc", "line": %d, "start": %s, "end": %s, "center": %s, "plane": %s, '
-             '"clockwise": %s, "turns": %d, "feed_mm_min": %s, "inverse_time": %s}')
-_FEED_RATE_JSON = '{"kind": "feed_rate", "line": %d, "feed_mm_min": %s}'
 _BOOL = {True: "true", False: "false"}
-# (made into a leg's template by one %: the line is left as %(l)d)
-_RAPID_LEG_JSON = _RAPID_JSON.replace("%d", "%%(l)d")
-_FEED_LEG_JSON = _FEED_JSON.replace("%d", "%%(l)d")
 _AXIS_JSON = tuple(f'"{name}": ' for name in AXES)
 
 
@@ -242,7 +244,7 @@ class JsonLines:
         self._pose: "tuple | None" = None
         self._pose_text = ""
         self._strings: dict[str, str] = {}
-        self._legs: dict = {}                      # leg templates by shape (see _leg)
+        self._legs: dict = {}                      # leg templates (see _leg)
         self.repr = FloatTexts(float.__repr__, finite_only=True)
         # the a, b, c objects last found +0.0 (a move passes on its unmoved axes' float objects)
         self._zeros = (None, None, None)
@@ -262,12 +264,12 @@ class JsonLines:
             self._zeros = (a, b, c)
             if x is self._x and y is self._y:      # (a drilling cycle moves along Z only)
                 return self._xy_text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-            text = self._xy_text = _XY_JSON % (r[x] or repr(x), r[y] or repr(y))
+            text = self._xy_text = f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": '
             self._x = x
             self._y = y
             return text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-        return _POSE_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z), r[a] or repr(a),
-                             r[b] or repr(b), r[c] or repr(c))
+        return (f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": {r[z] or repr(z)}, '
+                f'"a": {r[a] or repr(a)}, "b": {r[b] or repr(b)}, "c": {r[c] or repr(c)}}}')
 
     def __call__(self, seg) -> str:
         cls = seg.__class__
@@ -281,22 +283,27 @@ class JsonLines:
                 strings = self._strings
                 if cls is Rapid:
                     o = seg.origin
-                    return _RAPID_JSON % (seg.line, start, end, strings.get(o) or self._string(o))
+                    return (f'{{"kind": "rapid", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "origin": {strings.get(o) or self._string(o)}}}')
                 f = seg.feed_mm_min
                 if cls is Feed:
                     o = seg.origin
-                    return _FEED_JSON % (seg.line, start, end, r[f] or repr(f),
-                                         strings.get(o) or self._string(o),
-                                         _BOOL[seg.inverse_time])
+                    return (f'{{"kind": "feed", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "feed_mm_min": {r[f] or repr(f)}, '
+                            f'"origin": {strings.get(o) or self._string(o)}, '
+                            f'"inverse_time": {_BOOL[seg.inverse_time]}}}')
                 if seg.turns.__class__ is int:
-                    return _ARC_JSON % (seg.line, start, end, self.pose(seg.center),
-                                        self._string(seg.plane), _BOOL[seg.clockwise],
-                                        seg.turns, r[f] or repr(f), _BOOL[seg.inverse_time])
+                    return (f'{{"kind": "arc", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "center": {self.pose(seg.center)}, '
+                            f'"plane": {self._string(seg.plane)}, '
+                            f'"clockwise": {_BOOL[seg.clockwise]}, "turns": {seg.turns}, '
+                            f'"feed_mm_min": {r[f] or repr(f)}, '
+                            f'"inverse_time": {_BOOL[seg.inverse_time]}}}')
             elif cls is MoveRun and seg.line.__class__ is int:
                 return self._run(seg)
             elif cls is FeedRate and seg.line.__class__ is int:
                 f = seg.feed_mm_min
-                return _FEED_RATE_JSON % (seg.line, self.repr[f] or repr(f))
+                return f'{{"kind": "feed_rate", "line": {seg.line}, "feed_mm_min": {self.repr[f] or repr(f)}}}'
         except NotFinite:
             self._pose = None
             if cls is MoveRun:
@@ -316,47 +323,51 @@ class JsonLines:
         head = (run.origin, run.inverse_time)
         templates = self._legs
         pose = self.pose
-        values = {"l": run.line}
+        line = "%d" % run.line
+        join = "".join
         rows = []
-        for base, levels, feeds in zip(run.bases, run.levels, run.feeds):
-            key = (base[axis], levels, feeds, head)
-            leg = templates.get(key) or self._leg(key)
+        for base, leg in zip(run.bases, run.legs):
+            template = templates.get((leg, head)) or self._leg(leg, head)
             text = pose(base)
             i = text.index(key_of_axis) + cut
             j = text.find(",", i)
-            values["s"] = start
-            values["p"] = p = text[:i]
-            values["q"] = q = text[j:] if j >= 0 else "}"
-            rows.append(leg[0] % values)
-            start = p + leg[1] + q
+            p = text[:i]
+            q = text[j:] if j >= 0 else "}"
+            parts = template[0]
+            parts[1::2] = (line, start, p, q) + (line, p, q, p, q) * len(leg.levels)
+            rows.append(join(parts))
+            start = p + template[1] + q
         self._pose = run.end
         self._pose_text = start
         return "\n".join(rows)
 
-    def _leg(self, key: tuple) -> tuple[str, str]:
-        """The template of a leg's lines (see :class:`MoveRun`) and the text of its last level:
-        ``%(l)`` its line, ``%(s)`` the pose before, ``%(p)`` / ``%(q)`` the base's text before /
-        after the value on the run's axis. Kept unless a value is a zero (``-0.0 == 0.0``, and
-        their texts differ)."""
-        level0, levels, feeds, (origin, inverse) = key
+    def _leg(self, leg, head: tuple) -> tuple:
+        """The template of a leg's lines (:func:`_slots`) and the text of its last level, kept by
+        the leg (an object per shape) and ``head``: per line, its line number, the start pose
+        (the first line's; the others' as the end's), the end pose as the text of the base
+        before and after its value on the run's axis. (A JSON text has no \\0: json.dumps
+        escapes it.)"""
+        origin, inverse = head
         r = self.repr
-        o = (self._strings.get(origin) or self._string(origin)).replace("%", "%%")
+        o = self._strings.get(origin) or self._string(origin)
         inv = _BOOL[inverse]
-        last = r[level0] or repr(level0)
-        end = "%(p)s" + last + "%(q)s"
-        rows = [_RAPID_LEG_JSON % ("%(s)s", end, o)]
-        for level, feed in zip(levels, feeds):
+        last = r[leg.start] or repr(leg.start)
+        end = "\0" + last + "\0"
+        rows = [f'{{"kind": "rapid", "line": \0, "start": \0, "end": {end}, "origin": {o}}}']
+        for level, feed in zip(leg.levels, leg.feeds):
             last = r[level] or repr(level)
-            start, end = end, "%(p)s" + last + "%(q)s"
-            rows.append(_RAPID_LEG_JSON % (start, end, o) if feed is None
-                        else _FEED_LEG_JSON % (start, end, r[feed] or repr(feed), o, inv))
-        leg = ("\n".join(rows), last)
-        if not (level0 == 0.0 or 0.0 in levels or 0.0 in feeds):
-            templates = self._legs
-            if len(templates) >= LEG_TEMPLATES_LIMIT:
-                templates.clear()
-            templates[key] = leg
-        return leg
+            start, end = end, "\0" + last + "\0"
+            rows.append(
+                f'{{"kind": "rapid", "line": \0, "start": {start}, "end": {end}, "origin": {o}}}'
+                if feed is None else
+                f'{{"kind": "feed", "line": \0, "start": {start}, "end": {end}, '
+                f'"feed_mm_min": {r[feed] or repr(feed)}, "origin": {o}, "inverse_time": {inv}}}')
+        template = (_slots("\n".join(rows)), last)
+        templates = self._legs
+        if len(templates) >= LEG_TEMPLATES_LIMIT:
+            templates.clear()
+        templates[leg, head] = template
+        return template
 
     def _string(self, text: str) -> str:
         got = self._strings.get(text)
