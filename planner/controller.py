@@ -1611,7 +1611,7 @@ class _Lookahead:
         self.edge = (k1, last)
         names, pmsm, coef = self.names, self.pmsm, self.coef
 
-        def evaluate(lo: int, hi: int) -> "dict[str, AxisTrajectory]":
+        def evaluate(lo: int, hi: int) -> "dict[str, trajectory.AxisTrajectory]":
             a, b = max(lo - 1, 0), min(hi + 1, m - 1)      # di/dt's neighbours
             out = np.empty((8, len(names), hi - lo + 1))
             ck.build_window(pva_at(k0 + a, b - a + 1), -a, m, lo, hi, first, still, coef, Ts, out)
