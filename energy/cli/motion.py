@@ -238,7 +238,10 @@ class JsonLines:
     Session 7: chunks of 4096 segments formatted column by column -- ``map(getattr, ...)`` per
     field, one ``%`` of one template per chunk, byte-identical -- were 15-40 % slower than this:
     each column pass walks the chunk's objects again. What did pay: no segment objects at all for
-    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once.)"""
+    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once. Session 8: a hole's
+    lines as one template per hole shape (:meth:`_leg`), filled by slots and a join, and the
+    lines by f-strings: ``%`` parses a template's literal text on every call, ~5 ns a character,
+    where a join copies it.)"""
 
     def __init__(self):
         self._pose: "tuple | None" = None
