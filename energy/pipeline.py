@@ -62,7 +62,7 @@ from energy.lathe_signs import LatheSigns, mill_warning
 from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.travel import BeyondReach, TravelCheck
-from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
+from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis, states_agree,
                              simulate_axis_batch, simulate_runs_in_pieces, standing_trajectory)
 from gcode.errors import GCodeError
 from gcode import grbl_rules
@@ -82,10 +82,22 @@ Progress = Callable[[int, int], None]
 class SimulationOptions:
     """How the drives are simulated. ``plant``: the true machine (same axis names) when it differs
     from the one the controller is tuned and the program planned for (see :func:`scaled_plant`);
-    ``noise``: current measurement noise; ``controller``: controller options."""
+    ``noise``: current measurement noise; ``controller``: controller options.
+
+    Two shortcuts, on by default, each off for the full simulation they are tested against:
+    ``share_versions`` — an axis whose references over a batch (or a long segment's piece) are the
+    same in both versions and whose states at its start agree to round-off
+    (``energy.simulate.states_agree``: a replanned rapid's transient has died out) is simulated
+    once and the result accounted to both: the figures of simulating it twice to round-off
+    (~1e-13 relative; the same bits where the states are). ``standing_closed_form`` — an axis that stands through a
+    long segment (``energy.simulate.standing_of``) gets the stand-still's closed form once
+    settled: its figures the sampled ones to round-off (~1e-11 relative; with current noise
+    off)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None
+    share_versions: bool = True
+    standing_closed_form: bool = True
 
 
 @dataclass(slots=True)
@@ -419,6 +431,12 @@ class _Run:
         self._batch: list[PlannedSegment] = []
         self._batch_samples = 0
         self._pieced_samples: "dict[str, int | None]" = {}    # of the long segment in hand
+        # the references made for axes a segment leaves out, by (segment, axis, position, samples):
+        # both versions standing at the same place get the same object (share_versions)
+        self._standing: "dict[tuple, object]" = {}
+        # the original version of the batch in hand, per axis: (references, state at the start,
+        # simulated segments, state at the end), which the replanned version may share
+        self._original: "dict[str, tuple]" = {}
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -454,10 +472,14 @@ class _Run:
             ref = trajs.get(name)
             if ref is None:
                 pos = last.get(name, _start_mm(ps.segment, name))
-                long = n_samples > trajectory.PIECE_STEPS + 1
-                ref = (standing_still(axis, dt, pos, n_samples - 1) if still else
-                       _standing_windows(axis, pos, n_samples, dt) if long else
-                       standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
+                key = (ps.index, name, pos, n_samples, still)
+                ref = self._standing.get(key)
+                if ref is None:
+                    long = n_samples > trajectory.PIECE_STEPS + 1
+                    ref = self._standing[key] = (
+                        standing_still(axis, dt, pos, n_samples - 1) if still else
+                        _standing_windows(axis, pos, n_samples, dt) if long else
+                        standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
             if ref.samples:
                 last[name] = float(ref.window(ref.samples - 1, ref.samples - 1).position_mm[-1]
                                    if isinstance(ref, WindowedTrajectory) else ref.position_mm[-1])
@@ -476,13 +498,23 @@ class _Run:
             for name, ref in (seg_refs or {}).items():
                 refs[name].append(ref)
         per_axis = {}
+        states = self.states[version]
         for name, axis in machine.axes.items():
             if not refs[name]:
                 continue
-            sims, self.states[version][name] = simulate_axis_batch(
-                axis, refs[name], self.states[version][name], dt_s=dt,
-                plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
-                controller=self.sim_opts.controller)
+            start = states[name]
+            twin = self._original.get(name) if version == "replanned" else None
+            if (twin is not None and self.sim_opts.share_versions and len(twin[0]) == len(refs[name])
+                    and all(a is b for a, b in zip(twin[0], refs[name]))
+                    and states_agree(twin[1], start)):
+                sims, states[name] = twin[2], twin[3]
+            else:
+                sims, states[name] = simulate_axis_batch(
+                    axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
+                    noise=self.sim_opts.noise, controller=self.sim_opts.controller,
+                    standing_closed_form=self.sim_opts.standing_closed_form)
+            if version == "original":
+                self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
         return [{name: next(it) for name, it in per_axis.items()} if sim else None
                 for sim in simulated]
@@ -502,6 +534,8 @@ class _Run:
             sims["replanned"] = self._simulate(batch, "replanned")
         for k, ps in enumerate(batch):
             self._account(ps, {v: sims[v][k] for v in VERSIONS})
+        self._original.clear()
+        self._standing.clear()
         self._store_rows()
 
     def _store_rows(self) -> None:
@@ -539,6 +573,7 @@ class _Run:
             else:
                 sims["replanned"] = trial
         self._account(ps, sims, self._pieced_samples)
+        self._standing.clear()
         self._store_rows()
 
     def _pieces(self, ps: PlannedSegment, versions: "tuple[str, ...]", *, stream: bool
@@ -559,7 +594,8 @@ class _Run:
                     (sim,), states[name] = simulate_axis_batch(
                         self.machine.axes[name], [ref], states[name], dt_s=self.dt,
                         plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
-                        controller=self.sim_opts.controller)
+                        controller=self.sim_opts.controller,
+                        standing_closed_form=self.sim_opts.standing_closed_form)
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -569,7 +605,9 @@ class _Run:
         if runs:
             results = simulate_runs_in_pieces(
                 self.machine.axes, runs, dt_s=self.dt, plants=self.plant.axes,
-                noise=self.sim_opts.noise, controller=self.sim_opts.controller)
+                noise=self.sim_opts.noise, controller=self.sim_opts.controller,
+                share=self.sim_opts.share_versions,
+                standing_closed_form=self.sim_opts.standing_closed_form)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims

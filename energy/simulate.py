@@ -50,7 +50,7 @@ zero current and do not. The speed loop's *command* is always limited to ±I_max
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -226,10 +226,15 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
                         state: "AxisState | None" = None, *, dt_s: float,
                         plant_axis: "Axis | None" = None, noise: "CurrentNoise | None" = None,
                         controller: "ControllerOptions | None" = None,
-                        engine: str = "kernel") -> "tuple[list[SimulatedAxis], AxisState]":
+                        engine: str = "kernel", standing_closed_form: bool = False
+                        ) -> "tuple[list[SimulatedAxis], AxisState]":
     """Simulate consecutive segments of one axis (the state carried from each to the next) in one
     kernel call; the same results as one :func:`simulate_axis` call per reference, in a fraction
-    of the time when segments are short. The simulated arrays are views into shared buffers."""
+    of the time when segments are short. The simulated arrays are views into shared buffers.
+    ``standing_closed_form``: a sampled reference of more than STANDING_MIN_STEPS steps that holds
+    the axis still (:func:`standing_of`) is simulated as the stand-still it is (closed form once
+    settled; its result on the reference's whole grid, :func:`_on_grid`) — its figures the sampled
+    ones to round-off (no effect with current noise)."""
     if engine not in ("kernel", "python"):
         raise ValueError(f"engine must be 'kernel' or 'python', not {engine!r}")
     nonempty = [r for r in refs if r.samples]
@@ -238,16 +243,19 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     else:
         st = state.copy()
     args = dict(dt_s=dt_s, plant_axis=plant_axis, noise=noise, controller=controller, engine=engine)
+    closed_form = standing_closed_form and not (noise is not None and noise.std_a > 0.0)
     out: "list[SimulatedAxis]" = []
     run: "list[AxisTrajectory]" = []
     for ref in refs:
-        if isinstance(ref, StandingTrajectory):
+        standing = (ref if isinstance(ref, StandingTrajectory)
+                    else standing_of(ref, dt_s) if closed_form else None)
+        if standing is not None:
             if run:
                 sims, st = _simulate_sampled(axis, run, st, **args)
                 out.extend(sims)
                 run = []
-            sim, st = _simulate_standstill(axis, ref, st, **args)
-            out.append(sim)
+            sim, st = _simulate_standstill(axis, standing, st, **args)
+            out.append(sim if standing is ref else _on_grid(sim, ref, dt_s))
         else:
             run.append(ref)
     if run or not out:
@@ -391,12 +399,83 @@ _ARRAYS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "power_w", "cu
            "voltage_d_v")
 
 
-def _settled(before: AxisState, after: AxisState) -> bool:
+#: A sampled reference that holds its axis still is treated as a stand-still (``standing_closed_form``)
+#: only beyond this many steps: a stand-still costs a few kernel calls of its own (a probe, a
+#: chunk), which a shorter reference costs less sampled in its batch's one call.
+STANDING_MIN_STEPS = 4096
+
+
+def _constant(a: np.ndarray) -> "float | None":
+    """The value of ``a`` when every element has the same bits (so +0.0 and -0.0 differ), else None."""
+    bits = a.view(np.uint64) if a.dtype == np.float64 and a.ndim == 1 else None
+    if bits is None or not len(bits) or not (bits == bits[0]).all():
+        return None
+    return float(a[0])
+
+
+def standing_of(ref: AxisTrajectory, dt_s: float) -> "StandingTrajectory | None":
+    """``ref`` as the :class:`StandingTrajectory` it is when it holds its axis still for more than
+    STANDING_MIN_STEPS steps (and at most STANDSTILL_KEEP: all its settling's samples are kept,
+    which :func:`_on_grid` needs) — the inputs the simulator reads (angle, speed, current(s),
+    voltage(s)) constant, the speed and the d-axis quantities +0.0 — so that
+    ``standing_of(ref).sampled()`` feeds the simulator the same bits as ``ref``; else None."""
+    if (isinstance(ref, StandingTrajectory)
+            or not STANDING_MIN_STEPS < ref.samples - 1 <= STANDSTILL_KEEP):
+        return None
+    if _constant(ref.omega_rad_s) != 0.0 or np.signbit(ref.omega_rad_s[0]):
+        return None
+    held = [_constant(ref.theta_rad), _constant(ref.current_a), _constant(ref.voltage_v)]
+    pmsm = ref.current_d_a is not None
+    if pmsm:
+        for arr in (ref.current_d_a, ref.voltage_d_v):
+            value = None if arr is None else _constant(arr)
+            if value != 0.0 or np.signbit(arr[0]):
+                return None
+    if any(value is None for value in held):
+        return None
+    theta, current, voltage = held
+    return StandingTrajectory(dt_s, ref.samples - 1, theta, float(ref.position_mm[0]), current, voltage,
+                              pmsm)
+
+
+def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedAxis:
+    """A stand-still's result (its settling's samples and its end point) on every sample of
+    ``ref``'s grid, as the sampled simulation would give it: the settled part holds the settled
+    state (the end point's values, constant) and the energy grows by the same amount each step
+    (linear interpolation between the last sample kept and the end point is exact for both)."""
+    steps = np.rint(sim.t_s / dt_s)
+    grid = np.arange(ref.samples, dtype=float)
+    out = SimulatedAxis.__new__(SimulatedAxis)
+    for name in SimulatedAxis.__slots__:
+        value = getattr(sim, name)
+        if isinstance(value, np.ndarray) and name != "t_s":
+            value = np.interp(grid, steps, value)
+        setattr(out, name, value)
+    out.t_s = ref.t_s
+    return out
+
+
+def states_agree(a: "AxisState | None", b: "AxisState | None") -> bool:
+    """``a`` and ``b`` differ in no state variable by more than SETTLED_TOL relative to
+    1 + |value| — round-off — and neither draws noise (``None``, at rest on the reference's start,
+    agrees only with ``None``). Two closed loops from such states follow one reference to the same
+    figures to round-off (the loop is stable: it damps a difference, never amplifies it beyond its
+    gain), which is what lets a stand-still's settled tail be extrapolated and the two versions of
+    a segment share one simulation. (Bitwise equality is rarer than it looks: the current PI's
+    integrator keeps an ulp of difference long after every other variable agrees to the bit.)"""
+    if a is None or b is None:
+        return a is b
+    if a.rng is not None or b.rng is not None:
+        return False
     for name in _STATE_FIELDS:
-        a, b = getattr(before, name), getattr(after, name)
-        if abs(b - a) > SETTLED_TOL * (1.0 + abs(b)):
+        x, y = getattr(a, name), getattr(b, name)
+        if abs(y - x) > SETTLED_TOL * (1.0 + abs(y)):
             return False
     return True
+
+
+def _settled(before: AxisState, after: AxisState) -> bool:
+    return states_agree(before, after)
 
 
 def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, dt_s: float,
@@ -432,33 +511,36 @@ def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, 
         last = sim
 
     while done < n:
+        if not noisy:     # a probe first: an axis that stood before arrives settled
+            before = st.copy()
+            (sim,), st = _simulate_sampled(axis, [probe], st, dt_s=dt_s, **args)
+            account(sim, done)
+            done += 1
+            if _settled(before, st) and done < n:
+                account(sim, STANDSTILL_KEEP, times=n - done)   # the settled steps left, per step
+                done = n
+            if done >= n:
+                break
         m = min(STANDSTILL_CHUNK, n - done)
         (sim,), st = _simulate_sampled(axis, [chunk if m == chunk.samples - 1
                                               else ref.steps(m).sampled()], st, dt_s=dt_s, **args)
         account(sim, done)
         done += m
-        if noisy or done >= n:
-            continue
-        before = st.copy()
-        (sim,), st = _simulate_sampled(axis, [probe], st, dt_s=dt_s, **args)
-        account(sim, done)
-        done += 1
-        if _settled(before, st) and done < n:
-            account(sim, STANDSTILL_KEEP, times=n - done)   # the settled steps left, per step
-            done = n
     assert last is not None
     parts = {name: [] for name in _ARRAYS}
     times, energy = [], []
     e0 = 0.0
     for j, (first_step, sim) in enumerate(kept):
-        lo = 0 if j == 0 else 1                # a chunk's first sample is the previous one's last
-        times.append((first_step + np.arange(lo, sim.samples)) * dt_s)
-        energy.append(e0 + sim.energy_j[lo:])
+        # a chunk's first sample is the previous one's last, where the voltage held after it is
+        # known: each chunk gives its samples but the last, the last chunk kept all of them
+        hi = sim.samples if j == len(kept) - 1 else sim.samples - 1
+        times.append((first_step + np.arange(hi)) * dt_s)
+        energy.append(e0 + sim.energy_j[:hi])
         e0 += float(sim.energy_j[-1])
         for name in _ARRAYS:
             arr = getattr(sim, name)
             if arr is not None:
-                parts[name].append(arr[lo:])
+                parts[name].append(arr[:hi])
     kept_steps = kept[-1][0] + kept[-1][1].samples - 1
     if kept_steps < n:                         # the end point of what was not kept
         times.append(np.array([n * dt_s]))
@@ -509,10 +591,11 @@ class _PieceTotals:
         self.energy_j = 0.0
         self.kept: "dict[str, list[np.ndarray]]" = {name: [] for name in ("t_s", "energy_j") + _ARRAYS}
 
-    def add(self, sim: SimulatedAxis, lo: int) -> None:
-        """Account the piece ``sim`` (samples ``lo..`` of the segment); its ``energy_j`` is made
-        cumulative from the segment's start (in place)."""
-        sim.energy_j += self.energy_j
+    def add(self, sim: SimulatedAxis, lo: int) -> SimulatedAxis:
+        """Account the piece ``sim`` (samples ``lo..`` of the segment); returns it with its
+        ``energy_j`` cumulative from the segment's start (a new array: ``sim`` may be another
+        run's piece too)."""
+        sim = replace(sim, energy_j=sim.energy_j + self.energy_j)
         self.energy_j = float(sim.energy_j[-1])
         for name in _SUMMED:
             self.sums[name] += getattr(sim, name)
@@ -533,6 +616,7 @@ class _PieceTotals:
             arr = getattr(sim, name)
             if arr is not None:
                 self.kept[name].append(np.asarray(arr)[rows])
+        return sim
 
     def result(self) -> SimulatedAxis:
         cat = {name: (np.concatenate(parts) if parts else None) for name, parts in self.kept.items()}
@@ -578,25 +662,39 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
                             plants: "dict[str, Axis] | None" = None,
                             noise: "CurrentNoise | None" = None,
                             controller: "ControllerOptions | None" = None,
-                            piece_steps: "int | None" = None) -> list:
+                            piece_steps: "int | None" = None, share: bool = False,
+                            standing_closed_form: bool = False) -> list:
     """:func:`simulate_segment_pieces` of several runs ``(refs, states, on_piece)`` over one
     segment (the original and the replanned program where both follow the same references), piece
     by piece together: each window of a :class:`planner.trajectory.WindowedTrajectory` is
-    evaluated once for all of them (its source keeps the last window). Returns ``(sims, states)``
-    per run."""
+    evaluated once for all of them (its source keeps the last window). ``share``: an axis whose
+    reference is the same object in two runs and whose states at a piece's start agree
+    (:func:`states_agree`) is simulated once for that piece and the result given to both (the
+    figures of simulating it twice to round-off; the same bits when the states are); a replanned
+    rapid's transient dies out during a long feed, after which the versions are one simulation. ``standing_closed_form``: as for
+    :func:`simulate_axis_batch`, piece by piece (an axis that stands during a long feed costs a
+    probe per piece once settled). Returns ``(sims, states)`` per run."""
     n = next(iter(runs[0][0].values())).samples - 1
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
     states = [dict(st) for _, st, _ in runs]
     for lo, hi in piece_bounds(n, piece_steps):
-        for (refs, _, on_piece), run_states, run_totals in zip(runs, states, totals):
+        starts = [dict(st) for st in states]
+        raw: "list[dict[str, SimulatedAxis]]" = [{} for _ in runs]
+        for r, ((refs, _, on_piece), run_states, run_totals) in enumerate(zip(runs, states, totals)):
             piece = {}
             for name, ref in refs.items():
-                (sim,), run_states[name] = simulate_axis_batch(
-                    axes[name], [ref.window(lo, hi)], run_states[name], dt_s=dt_s,
-                    plant_axis=None if plants is None else plants[name], noise=noise,
-                    controller=controller)
-                run_totals[name].add(sim, lo)
-                piece[name] = sim
+                twin = next((q for q in range(r) if runs[q][0].get(name) is ref
+                             and states_agree(starts[q][name], starts[r][name])),
+                            None) if share else None
+                if twin is not None:
+                    sim, run_states[name] = raw[twin][name], states[twin][name]
+                else:
+                    (sim,), run_states[name] = simulate_axis_batch(
+                        axes[name], [ref.window(lo, hi)], run_states[name], dt_s=dt_s,
+                        plant_axis=None if plants is None else plants[name], noise=noise,
+                        controller=controller, standing_closed_form=standing_closed_form)
+                raw[r][name] = sim
+                piece[name] = run_totals[name].add(sim, lo)
             if on_piece is not None:
                 on_piece(piece)
     return [({name: tot.result() for name, tot in run_totals.items()}, run_states)

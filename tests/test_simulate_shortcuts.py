@@ -1,0 +1,251 @@
+"""The audit's two simulation shortcuts against the full simulation they replace (the oracle:
+``SimulationOptions(share_versions=False, standing_closed_form=False)``, every axis of both
+versions simulated sample by sample):
+
+- ``share_versions``: an axis that follows the same reference in both versions from states that
+  agree to round-off (``energy.simulate.states_agree``) is simulated once and accounted to both.
+  Every figure is the full simulation's to round-off (the same bits until the versions part).
+- ``standing_closed_form``: an axis that stands through a long segment gets the stand-still's
+  closed form once settled. Its figures are the sampled ones to the round-off of multiplying the
+  settled step's energy instead of summing it (1e-11 of the segment's energies, as for a dwell).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from energy import simulate
+from energy.pipeline import SimulationOptions, audit
+from energy.simulate import (AxisState, states_agree, simulate_axis, simulate_axis_batch,
+                             simulate_runs_in_pieces, standing_of, standing_trajectory)
+from gcode import Source
+from planner import trajectory
+from simulate_refs import DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference
+
+FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
+SHARED = SimulationOptions(standing_closed_form=False)
+CLOSED = SimulationOptions(share_versions=False)
+#: the shortcuts' figures against the full simulation's: relative (as a dwell's closed form,
+#: ``tests/test_simulate_standstill.py``), and absolute for the figures that are differences of
+#: large terms (a feed's shaft or static-friction work, ~1e-5 J from sums of ~10 J: measured
+#: 3e-12 J apart), as for a segment in pieces (``tests/test_simulate_pieces.py``)
+REL = 1e-11
+ABS_J = 1e-9
+ENERGIES = ("input_energy_j", "input_energy_noregen_j", "copper_loss_j", "friction_loss_j",
+            "static_work_j", "mech_work_j", "kinetic_change_j", "magnetic_change_j")
+EXACT = ("saturated_s", "final_error_mm", "max_error_mm", "peak_current_a", "peak_voltage_v",
+         "duration_s", "samples")
+ARRAYS = ("t_s", "position_mm", "speed_mm_s", "current_a", "voltage_v", "power_w", "energy_j",
+          "current_d_a", "voltage_d_v")
+
+
+def _move(axis, X_rad: float, T_s: float, theta0: float = 0.0):
+    """A quintic move of ``X_rad`` in ``T_s`` from ``theta0`` (DC or PMSM by the axis)."""
+    if axis.motor.kind == "dc":
+        return dc_reference(axis, X_rad, T_s, theta0=theta0)
+    ref = pmsm_reference(axis, X_rad, T_s)
+    ref.theta_rad = ref.theta_rad + theta0
+    ref.position_mm = ref.position_mm + theta0 * axis.mm_per_rev / (2 * math.pi)
+    return ref
+
+
+def _axis(kind: str):
+    if kind == "dc":
+        axis = dc_axis("z", B=1e-4, static=0.02, gravity=0.1)
+    else:
+        axis = pmsm_axis("z", static=0.05, gravity=0.5)
+    return axis, _move(axis, 20.0, 0.3)
+
+
+def _assert_close(got, ref, rel=1e-11):
+    """``got`` is ``ref`` to round-off: energies to ``rel`` of the largest, extremes and sample
+    grid the same (the extremes to 1e-11 relative or 1e-12 mm, A, V: a move after a closed-form
+    stand-still or a shared segment starts from the other state to round-off), arrays to
+    round-off."""
+    scale = max(abs(ref.input_energy_j), ref.input_energy_noregen_j, ref.copper_loss_j, 1e-12)
+    for name in ENERGIES:
+        assert getattr(got, name) == pytest.approx(getattr(ref, name), rel=0,
+                                                   abs=rel * scale), name
+    for name in EXACT:
+        assert getattr(got, name) == pytest.approx(getattr(ref, name), rel=1e-11,
+                                                   abs=1e-12), name
+    for name in ARRAYS:
+        a, b = getattr(got, name), getattr(ref, name)
+        if b is None:
+            assert a is None, name
+            continue
+        assert a.shape == b.shape, name
+        assert np.allclose(a, b, rtol=1e-10, atol=rel * max(scale, float(np.abs(b).max()))), name
+
+
+def test_standing_of_recognises_a_standing_reference_only():
+    axis, move = _axis("pmsm")
+    n = simulate.STANDING_MIN_STEPS + 10
+    still = standing_trajectory(axis, 12.5, n + 1, DT, 0.3)
+    found = standing_of(still, DT)
+    assert found is not None and found.n_steps == n and found.pmsm
+    # the stand-still's own samples feed the simulator the same bits as the reference
+    for name in ("theta_rad", "omega_rad_s", "current_a", "voltage_v", "current_d_a",
+                 "voltage_d_v"):
+        assert getattr(found.sampled(), name).tobytes() == getattr(still, name).tobytes(), name
+    assert standing_of(standing_trajectory(axis, 12.5, simulate.STANDING_MIN_STEPS, DT), DT) is None
+    assert standing_of(move, DT) is None                    # it moves
+    crept = standing_trajectory(axis, 12.5, n + 1, DT)
+    crept.theta_rad = crept.theta_rad.copy()
+    crept.theta_rad[-1] = np.nextafter(crept.theta_rad[-1], 1.0)
+    assert standing_of(crept, DT) is None                   # one ulp of motion is motion
+    signed = standing_trajectory(axis, 12.5, n + 1, DT)
+    signed.omega_rad_s = -signed.omega_rad_s                # -0.0: other bits, not the same input
+    assert standing_of(signed, DT) is None
+
+
+@pytest.mark.parametrize("kind", ["dc", "pmsm"])
+def test_a_standing_reference_in_closed_form_is_the_sampled_simulation(kind):
+    """Move, stand (arriving unsettled), stand again (arriving settled), move: in one batch, with
+    and without the closed form."""
+    axis, move = _axis(kind)
+    end = float(move.position_mm[-1])
+    hold = float(move.current_a[-1])
+    stand = standing_trajectory(axis, end, 30_001, DT, hold)
+    stand2 = standing_trajectory(axis, end, 9_001, DT, hold)
+    back = _move(axis, -20.0, 0.3, float(move.theta_rad[-1]))
+    refs = [move, stand, stand2, back]
+    calls = []
+    real = simulate._simulate_sampled
+
+    def counting(axis_, run, st, **kw):
+        calls.append(sum(r.samples for r in run))
+        return real(axis_, run, st, **kw)
+    sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
+    simulate._simulate_sampled = counting
+    try:
+        closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, standing_closed_form=True)
+    finally:
+        simulate._simulate_sampled = real
+    assert sum(calls) < sum(r.samples for r in refs) - 15_000     # the settled parts not sampled
+    for got, ref in zip(closed, sampled):
+        _assert_close(got, ref)
+    for name in simulate._STATE_FIELDS:
+        assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-12)
+
+
+def test_states_agree_to_round_off_only():
+    a = AxisState(current_a=0.1, theta_rad=2.0, integrator_v=0.3)
+    assert states_agree(a, a.copy()) and states_agree(None, None)
+    assert not states_agree(a, None)
+    b = a.copy()
+    b.integrator_v = np.nextafter(0.3, 1.0)          # the ulp a PI integrator keeps
+    assert states_agree(a, b)
+    b.theta_rad = 2.0 + 1e-9                          # a nanoradian is a state of its own
+    assert not states_agree(a, b)
+    e = a.copy()
+    e.rng = np.random.default_rng(0)
+    assert not states_agree(e, e)                     # noise: each version draws its own
+
+
+@pytest.mark.parametrize("kind", ["dc", "pmsm"])
+def test_runs_in_pieces_share_an_axis_once_the_states_agree(kind, monkeypatch):
+    """Two runs of one long reference, the second from the state a different move left: shared
+    from the first piece whose start states agree, the result the unshared one's: the same bits
+    before, round-off after (the other version's integrator had an ulp more or less)."""
+    axis, move = _axis(kind)
+    monkeypatch.setattr(trajectory, "PIECE_STEPS", 2000)
+    feed = _move(axis, 60.0, 3.0, float(move.theta_rad[-1]))
+    _, st_a = simulate_axis(axis, move, dt_s=DT)
+    _, st_b = simulate_axis(axis, _move(axis, 20.0, 0.5), dt_s=DT)
+    assert not states_agree(st_a, st_b)
+    axes = {"z": axis}
+    runs = [({"z": feed}, {"z": st_a}, None), ({"z": feed}, {"z": st_b}, None)]
+    plain = simulate_runs_in_pieces(axes, runs, dt_s=DT)
+    calls = []
+    real = simulate.simulate_axis_batch
+
+    def counting(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw)
+    monkeypatch.setattr(simulate, "simulate_axis_batch", counting)
+    shared = simulate_runs_in_pieces(axes, runs, dt_s=DT, share=True)
+    pieces = math.ceil((feed.samples - 1) / 2000)
+    assert pieces < len(calls) < 2 * pieces                 # joined after a few pieces
+    for (sims_p, states_p), (sims_s, states_s) in zip(plain, shared):
+        _assert_close(sims_s["z"], sims_p["z"], rel=1e-13)
+        assert states_agree(states_s["z"], states_p["z"])
+    # the first run is simulated as without sharing: its bits
+    for name in ENERGIES + EXACT:
+        assert getattr(shared[0][0]["z"], name) == getattr(plain[0][0]["z"], name), name
+
+
+def _flat(value, key=""):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _flat(v, f"{key}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for k, v in enumerate(value):
+            yield from _flat(v, f"{key}[{k}]")
+    else:
+        yield key, value
+
+
+def _program(feed_s: float) -> Source:
+    """A replanned traverse, then a long X feed (Y and Z stand through it), a dwell, an arc, a
+    replanned traverse back: the versions differ after each traverse until the feed's transient
+    dies out."""
+    length = 5.0 * feed_s
+    text = ("G21 G90 G94\nG0 Z5\nG0 X0 Y0\nG0 X20 Y15\nG1 Z-1 F200\n"
+            f"G1 X{20 + length:.3f} F300\nG4 P0.8\nG2 X{20 + length:.3f} Y35 I0 J10 F250\n"
+            "G0 Z5\nG0 X0 Y0\nG1 X30 Y40 F900\nG1 X30 Y20 F600\nM2\n")
+    return Source.from_text(text, f"shortcuts{feed_s:g}.ngc")
+
+
+def _log(program, machine, options):
+    seen = {}
+
+    def on_segment(version, ps, t0, sims, piece=False):
+        if not piece:
+            seen[(version, ps.index)] = (t0, {a: s.copy() for a, s in sims.items()})
+    result = audit(program, machine, simulation=options, on_segment=on_segment)
+    return result, seen
+
+
+@pytest.mark.parametrize("machine, feed_s", [("thesis-dc", 12.0), ("vmc-yaskawa-sgmsh", 4.0)])
+def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, monkeypatch):
+    """Every figure of the summary and the segment table, and every segment both versions hand
+    the MCAP log and the plots: the full simulation's to round-off, with either shortcut and
+    both; the original version's figures its bits with sharing alone."""
+    monkeypatch.setattr(trajectory, "PIECE_STEPS", 1 << 14)      # the feed comes in pieces
+    full, full_log = _log(_program(feed_s), machine, FULL)
+    assert full.summary["replanned_rapids"] >= 1
+    for options in (SHARED, CLOSED, SimulationOptions()):
+        got, got_log = _log(_program(feed_s), machine, options)
+        a = dict(_flat(json.loads(json.dumps(got.summary, default=str))))
+        b = dict(_flat(json.loads(json.dumps(full.summary, default=str))))
+        assert a.keys() == b.keys()
+        for key, value in b.items():
+            if isinstance(value, float):
+                assert a[key] == pytest.approx(value, rel=REL, abs=ABS_J), (options, key)
+            else:
+                assert a[key] == value, (options, key)
+        ta, tb = got.segment_table, full.segment_table
+        assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
+        for column in ta.columns:
+            if ta[column].dtype.kind == "f":
+                assert np.allclose(ta[column], tb[column], rtol=REL, atol=ABS_J), column
+            else:
+                assert ta[column].tolist() == tb[column].tolist(), column
+        # both versions reach the log and the plots, segment by segment
+        assert got_log.keys() == full_log.keys()
+        assert {v for v, _ in got_log} == {"original", "replanned"}
+        for key, (t0, sims) in full_log.items():
+            t1, sims_got = got_log[key]
+            assert t1 == pytest.approx(t0, rel=1e-15) and sims_got.keys() == sims.keys()
+            for name, sim in sims.items():
+                if options is SHARED and key[0] == "original":      # simulated as before
+                    for field in ENERGIES + EXACT:
+                        assert getattr(sims_got[name], field) == getattr(sim, field), field
+                else:
+                    _assert_close(sims_got[name], sim, REL)
+        assert len(got.top_rapids) == len(full.top_rapids)
