@@ -5,6 +5,10 @@ simulates every segment twice, in program order, each version carrying its machi
 and plant) from one segment to the next: ``"original"`` follows the conventional trajectories (how
 the machine moves the program today), ``"replanned"`` the OT/OE plans where a rapid was replanned
 and the conventional trajectories elsewhere. The same controller with the same gains moves both.
+Where an axis follows the same reference in both versions from agreeing states (a replanned
+rapid's transient has died out, or there was none), it is simulated once and the result accounted
+to both; an axis that stands through a long segment gets the stand-still's closed form
+(:class:`SimulationOptions`: both shortcuts, the full simulation their oracle).
 
 A plan is kept only when its simulated total energy (axis + stand-by + spindle over its duration)
 is lower than the G00's (:func:`plan_loss_j`); otherwise the rapid keeps its G00 with the reason
@@ -84,15 +88,15 @@ class SimulationOptions:
     from the one the controller is tuned and the program planned for (see :func:`scaled_plant`);
     ``noise``: current measurement noise; ``controller``: controller options.
 
-    Two shortcuts, on by default, each off for the full simulation they are tested against:
-    ``share_versions`` — an axis whose references over a batch (or a long segment's piece) are the
-    same in both versions and whose states at its start agree to round-off
-    (``energy.simulate.states_agree``: a replanned rapid's transient has died out) is simulated
-    once and the result accounted to both: the figures of simulating it twice to round-off
-    (~1e-13 relative; the same bits where the states are). ``standing_closed_form`` — an axis that stands through a
-    long segment (``energy.simulate.standing_of``) gets the stand-still's closed form once
-    settled: its figures the sampled ones to round-off (~1e-11 relative; with current noise
-    off)."""
+    Two shortcuts, on by default, each off for the full simulation they are tested against
+    (``tests/test_simulate_shortcuts.py``): ``share_versions`` — an axis whose references over a
+    batch (or a long segment's piece) are the same in both versions and whose states at its start
+    agree to round-off (``energy.simulate.states_agree``: a replanned rapid's transient has died
+    out) is simulated once and the result accounted to both, the figures of simulating it twice
+    to round-off (the same bits where the states are); ``standing_closed_form`` — an axis that
+    stands through a long segment (``energy.simulate.standing_of``) gets the stand-still's closed
+    form once settled, its figures the sampled ones to round-off (1e-11 relative). Neither acts
+    with current noise (each version draws its own)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None

@@ -30,6 +30,12 @@ settled state's per-step energy times the steps left: time and memory do not gro
 duration, and the result is the sampled simulation's to round-off
 (``tests/test_simulate_standstill.py``).
 
+The same closed form serves a sampled reference that holds its axis still for long
+(``standing_closed_form``: the axes a long feed leaves standing, :func:`standing_of`), its result
+filled onto the reference's grid; and :func:`simulate_runs_in_pieces` simulates an axis once for
+two runs (the original and the replanned program) whose references are the same and whose states
+agree (:func:`states_agree`).
+
 A long segment (``planner.trajectory.PIECE_STEPS`` steps and more) is simulated in pieces by
 :func:`simulate_segment_pieces`, the state carried from piece to piece as from segment to segment:
 the same samples and state as the whole segment, its sums to round-off, in the memory of a piece
@@ -439,17 +445,23 @@ def standing_of(ref: AxisTrajectory, dt_s: float) -> "StandingTrajectory | None"
 
 
 def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedAxis:
-    """A stand-still's result (its settling's samples and its end point) on every sample of
-    ``ref``'s grid, as the sampled simulation would give it: the settled part holds the settled
-    state (the end point's values, constant) and the energy grows by the same amount each step
-    (linear interpolation between the last sample kept and the end point is exact for both)."""
-    steps = np.rint(sim.t_s / dt_s)
-    grid = np.arange(ref.samples, dtype=float)
+    """A stand-still's result (the samples of its settling, steps 0..k, and its end point) on
+    every sample of ``ref``'s grid, as the sampled simulation would give it: past step k the
+    settled state (the end point's values) and an energy growing by the same amount each step."""
+    n = ref.samples - 1
+    k = int(round(float(sim.t_s[-2]) / dt_s)) if sim.samples > 1 else 0
     out = SimulatedAxis.__new__(SimulatedAxis)
     for name in SimulatedAxis.__slots__:
         value = getattr(sim, name)
-        if isinstance(value, np.ndarray) and name != "t_s":
-            value = np.interp(grid, steps, value)
+        if isinstance(value, np.ndarray) and name != "t_s" and k < n:
+            full = np.empty(n + 1)
+            full[:k + 1] = value[:k + 1]
+            if name == "energy_j":
+                e_k, e_n = float(value[k]), float(value[-1])
+                full[k + 1:] = e_k + (e_n - e_k) * (np.arange(1, n - k + 1) / (n - k))
+            else:
+                full[k + 1:] = value[-1]
+            value = full
         setattr(out, name, value)
     out.t_s = ref.t_s
     return out

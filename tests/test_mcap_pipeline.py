@@ -53,7 +53,10 @@ def test_log_of_a_sample_matches_the_summary(tmp_path):
         moving_s = s["cycle_time_s"][version] - rapid_s - still_s
         n = counts[f"/{version}/{axes[0]}"]
         slack = 2 * s["replanned_rapids"] + 2
-        assert rapid_s * 2000 + moving_s * 200 - slack <= n
+        # the decimation to 200 Hz picks on a clock across segments: ~0.2 % fewer than 200 per
+        # second of motion (measured 28 of 18271; a settled stand-still no longer adds 0.4 s of
+        # samples to make up for them)
+        assert (rapid_s * 2000 + moving_s * 200) * 0.995 - slack <= n
         assert n <= rapid_s * 2000 + (moving_s + still_s) * 200 + slack
         assert last[f"/{version}/{axes[0]}"]["t_s"] == pytest.approx(s["cycle_time_s"][version])
     assert schemas["/toolpath"] == "foxglove.SceneUpdate"

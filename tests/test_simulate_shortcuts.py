@@ -211,7 +211,7 @@ def _log(program, machine, options):
     return result, seen
 
 
-@pytest.mark.parametrize("machine, feed_s", [("thesis-dc", 12.0), ("vmc-yaskawa-sgmsh", 4.0)])
+@pytest.mark.parametrize("machine, feed_s", [("thesis-dc", 12.0), ("thesis-pmsm-lab", 4.0)])
 def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, monkeypatch):
     """Every figure of the summary and the segment table, and every segment both versions hand
     the MCAP log and the plots: the full simulation's to round-off, with either shortcut and
@@ -219,6 +219,8 @@ def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, mon
     monkeypatch.setattr(trajectory, "PIECE_STEPS", 1 << 14)      # the feed comes in pieces
     full, full_log = _log(_program(feed_s), machine, FULL)
     assert full.summary["replanned_rapids"] >= 1
+    Ts = full.machine.sample_time_s
+    assert any(rec.duration_original_s > trajectory.PIECE_STEPS * Ts for rec in full.segments)
     for options in (SHARED, CLOSED, SimulationOptions()):
         got, got_log = _log(_program(feed_s), machine, options)
         a = dict(_flat(json.loads(json.dumps(got.summary, default=str))))
