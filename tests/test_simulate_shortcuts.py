@@ -79,7 +79,9 @@ def _assert_close(got, ref, rel=1e-11):
             assert a is None, name
             continue
         assert a.shape == b.shape, name
-        assert np.allclose(a, b, rtol=1e-10, atol=rel * max(scale, float(np.abs(b).max()))), name
+        # round-off of the array's own size, or of its units (1e-11 mm, mm/s, A, V, W, J: an axis
+        # stuck in static friction creeps at ~1e-12 mm/s, by round-off of its position error)
+        assert np.allclose(a, b, rtol=1e-10, atol=max(1e-11, rel * float(np.abs(b).max()))), name
 
 
 def test_standing_of_recognises_a_standing_reference_only():
