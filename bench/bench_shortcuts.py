@@ -32,7 +32,8 @@ CORPUS = ("linuxcnc_example_3D_Chips.ngc", "fusion360_linuxcnc_adaptive_HEMA-P01
           "cambam_ordbot_handle_helical.nc")
 FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
 LONG_FEED = "G21 G90 G94\nG1 X500 Y300 F10\nM30\n"
-LONG_FEED_AFTER_RAPID = "G21 G90 G94\nG0 Z5\nG0 X40 Y25\nG1 Z-1 F200\nG1 X500 Y300 F10\nG0 Z10\nM30\n"
+LONG_FEED_AFTER_RAPID = ("G21 G90 G94\nG0 Z5\nG0 X40 Y25\nG1 Z-1 F200\nG1 X500 Y300 F10\n"
+                         "G0 Z10\nM30\n")
 
 
 def _numbers(value, key=""):
@@ -68,7 +69,8 @@ def main() -> None:
             files = sorted(str(p) for p in (ROOT / "samples").glob("*.ngc"))
             corpus = ROOT.parent / "shared" / "corpus"
             files += [str(corpus / name) for name in CORPUS if (corpus / name).exists()]
-            for name, text in (("feed58.ngc", LONG_FEED), ("rapid_feed58.ngc", LONG_FEED_AFTER_RAPID)):
+            for name, text in (("feed58.ngc", LONG_FEED),
+                               ("rapid_feed58.ngc", LONG_FEED_AFTER_RAPID)):
                 (Path(tmp) / name).write_text(text)
                 files.append(str(Path(tmp) / name))
         print(f"{'program':42s} {'machine':18s} {'full s':>8s} {'shortcut s':>10s} {'ratio':>6s} "

@@ -508,7 +508,8 @@ class _Run:
                 continue
             start = states[name]
             twin = self._original.get(name) if version == "replanned" else None
-            if (twin is not None and self.sim_opts.share_versions and len(twin[0]) == len(refs[name])
+            if (twin is not None and self.sim_opts.share_versions
+                    and len(twin[0]) == len(refs[name])
                     and all(a is b for a, b in zip(twin[0], refs[name]))
                     and states_agree(twin[1], start)):
                 sims, states[name] = twin[2], twin[3]

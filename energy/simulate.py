@@ -405,14 +405,15 @@ _ARRAYS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "power_w", "cu
            "voltage_d_v")
 
 
-#: A sampled reference that holds its axis still is treated as a stand-still (``standing_closed_form``)
-#: only beyond this many steps: a stand-still costs a few kernel calls of its own (a probe, a
+#: A sampled reference that holds its axis still is treated as a stand-still
+#: (``standing_closed_form``) only beyond this many steps: a stand-still costs a few kernel calls of its own (a probe, a
 #: chunk), which a shorter reference costs less sampled in its batch's one call.
 STANDING_MIN_STEPS = 4096
 
 
 def _constant(a: np.ndarray) -> "float | None":
-    """The value of ``a`` when every element has the same bits (so +0.0 and -0.0 differ), else None."""
+    """The value of ``a`` when all its elements have the same bits (+0.0 and -0.0 differ), else
+    None."""
     bits = a.view(np.uint64) if a.dtype == np.float64 and a.ndim == 1 else None
     if bits is None or not len(bits) or not (bits == bits[0]).all():
         return None
@@ -440,8 +441,8 @@ def standing_of(ref: AxisTrajectory, dt_s: float) -> "StandingTrajectory | None"
     if any(value is None for value in held):
         return None
     theta, current, voltage = held
-    return StandingTrajectory(dt_s, ref.samples - 1, theta, float(ref.position_mm[0]), current, voltage,
-                              pmsm)
+    return StandingTrajectory(dt_s, ref.samples - 1, theta, float(ref.position_mm[0]), current,
+                              voltage, pmsm)
 
 
 def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedAxis:
@@ -486,10 +487,6 @@ def states_agree(a: "AxisState | None", b: "AxisState | None") -> bool:
     return True
 
 
-def _settled(before: AxisState, after: AxisState) -> bool:
-    return states_agree(before, after)
-
-
 def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, dt_s: float,
                          **args) -> "tuple[SimulatedAxis, AxisState]":
     """One stand-still (no commanded motion for ``ref.n_steps`` steps) from ``st``: sampled until the
@@ -528,7 +525,7 @@ def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, 
             (sim,), st = _simulate_sampled(axis, [probe], st, dt_s=dt_s, **args)
             account(sim, done)
             done += 1
-            if _settled(before, st) and done < n:
+            if states_agree(before, st) and done < n:
                 account(sim, STANDSTILL_KEEP, times=n - done)   # the settled steps left, per step
                 done = n
             if done >= n:
@@ -683,9 +680,9 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
     reference is the same object in two runs and whose states at a piece's start agree
     (:func:`states_agree`) is simulated once for that piece and the result given to both (the
     figures of simulating it twice to round-off; the same bits when the states are); a replanned
-    rapid's transient dies out during a long feed, after which the versions are one simulation. ``standing_closed_form``: as for
-    :func:`simulate_axis_batch`, piece by piece (an axis that stands during a long feed costs a
-    probe per piece once settled). Returns ``(sims, states)`` per run."""
+    rapid's transient dies out during a long feed, after which the versions are one simulation.
+    ``standing_closed_form``: as for :func:`simulate_axis_batch`, piece by piece (an axis that
+    stands during a long feed costs a probe per piece once settled). Returns ``(sims, states)`` per run."""
     n = next(iter(runs[0][0].values())).samples - 1
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
     states = [dict(st) for _, st, _ in runs]
