@@ -1,7 +1,8 @@
 """The audit's simulation shortcuts: CPU time of ``energy.pipeline.audit`` with both versions
 simulated in full (``SimulationOptions(share_versions=False, standing_closed_form=False)``, the
 baseline) and with the shortcuts (the default), alternating in one process, and the largest
-relative difference of the summary's figures between the two.
+relative difference of the summary's figures between the two, and the axis-samples the drive
+kernels simulated each way (a count the machine's load does not blur).
 
     .venv/bin/python bench/bench_shortcuts.py [--machine M ...] [--repeat N] [FILE ...]
 
@@ -25,6 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from energy import kernels  # noqa: E402
 from energy.pipeline import SimulationOptions, audit  # noqa: E402
 from planner import DEFAULT_MACHINE  # noqa: E402
 
@@ -50,10 +52,21 @@ def _worst_rel(a: dict, b: dict) -> float:
                default=0.0)
 
 
-def _cpu(path: str, machine: str, options) -> "tuple[float, dict]":
+SIMULATED = [0]      # axis-samples through the drive kernels
+
+
+def _counted(kernel, offsets_arg: int):
+    def run(*args):
+        SIMULATED[0] += int(args[offsets_arg][-1])
+        return kernel(*args)
+    return run
+
+
+def _cpu(path: str, machine: str, options) -> "tuple[float, dict, int]":
+    SIMULATED[0] = 0
     t0 = time.process_time()
     result = audit(path, machine, simulation=options, keep_top=10, axis_accounts=False)
-    return time.process_time() - t0, result.summary
+    return time.process_time() - t0, result.summary, SIMULATED[0]
 
 
 def main() -> None:
@@ -63,6 +76,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     machines = args.machine or [DEFAULT_MACHINE, "vmc-yaskawa-sgmsh"]
+    kernels.dc_kernel_batch = _counted(kernels.dc_kernel_batch, 4)
+    kernels.pmsm_kernel_batch = _counted(kernels.pmsm_kernel_batch, 3)
     with tempfile.TemporaryDirectory() as tmp:
         files = list(args.files)
         if not files:
@@ -73,27 +88,27 @@ def main() -> None:
                                ("rapid_feed58.ngc", LONG_FEED_AFTER_RAPID)):
                 (Path(tmp) / name).write_text(text)
                 files.append(str(Path(tmp) / name))
-        print(f"{'program':42s} {'machine':18s} {'full s':>8s} {'shortcut s':>10s} {'ratio':>6s} "
-              f"{'worst rel':>9s}")
+        print(f"{'program':38s} {'machine':18s} {'full s':>7s} {'short s':>7s} {'ratio':>5s} "
+              f"{'samples full':>13s} {'short':>12s} {'worst rel':>9s}")
         totals = {}
         for machine in machines:
             for path in files:
                 _cpu(path, machine, None)                          # warm: kernels, plans
                 best = {"full": math.inf, "fast": math.inf}
                 for _ in range(args.repeat):
-                    t, full = _cpu(path, machine, FULL)
+                    t, full, n_full = _cpu(path, machine, FULL)
                     best["full"] = min(best["full"], t)
-                    t, fast = _cpu(path, machine, None)
+                    t, fast, n_fast = _cpu(path, machine, None)
                     best["fast"] = min(best["fast"], t)
                 for k, v in best.items():
                     totals.setdefault(machine, {}).setdefault(k, 0.0)
                     totals[machine][k] += v
-                print(f"{Path(path).name[:42]:42s} {machine[:18]:18s} {best['full']:8.2f} "
-                      f"{best['fast']:10.2f} {best['full'] / best['fast']:6.2f} "
-                      f"{_worst_rel(fast, full):9.1e}", flush=True)
+                print(f"{Path(path).name[:38]:38s} {machine[:18]:18s} {best['full']:7.2f} "
+                      f"{best['fast']:7.2f} {best['full'] / best['fast']:5.2f} {n_full:13,d} "
+                      f"{n_fast:12,d} {_worst_rel(fast, full):9.1e}", flush=True)
         for machine, t in totals.items():
-            print(f"{'all':42s} {machine[:18]:18s} {t['full']:8.2f} {t['fast']:10.2f} "
-                  f"{t['full'] / t['fast']:6.2f}")
+            print(f"{'all':38s} {machine[:18]:18s} {t['full']:7.2f} {t['fast']:7.2f} "
+                  f"{t['full'] / t['fast']:5.2f}")
     print("(CPU seconds of audit(), best of --repeat; the machine may be shared)")
 
 
