@@ -441,6 +441,9 @@ class _Run:
         # the original version of the batch in hand, per axis: (references, state at the start,
         # simulated segments, state at the end), which the replanned version may share
         self._original: "dict[str, tuple]" = {}
+        # with current noise each version draws its own (a shared state would share its generator)
+        self._share = sim_opts.share_versions and not (sim_opts.noise is not None
+                                                       and sim_opts.noise.std_a > 0.0)
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -508,7 +511,7 @@ class _Run:
                 continue
             start = states[name]
             twin = self._original.get(name) if version == "replanned" else None
-            if (twin is not None and self.sim_opts.share_versions
+            if (twin is not None and self._share
                     and len(twin[0]) == len(refs[name])
                     and all(a is b for a, b in zip(twin[0], refs[name]))
                     and states_agree(twin[1], start)):

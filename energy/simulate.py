@@ -684,6 +684,7 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
     ``standing_closed_form``: as for :func:`simulate_axis_batch`, piece by piece (an axis that
     stands during a long feed costs a probe per piece once settled). Returns ``(sims, states)`` per run."""
     n = next(iter(runs[0][0].values())).samples - 1
+    share = share and not (noise is not None and noise.std_a > 0.0)   # each run draws its own
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
     states = [dict(st) for _, st, _ in runs]
     for lo, hi in piece_bounds(n, piece_steps):

@@ -253,3 +253,20 @@ def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, mon
                 else:
                     _assert_close(sims_got[name], sim, REL)
         assert len(got.top_rapids) == len(full.top_rapids)
+
+
+def test_with_current_noise_each_version_draws_its_own(monkeypatch):
+    """Noise: nothing is shared (a shared state would hand one version's noise generator to the
+    other) and nothing is in closed form: the audit is the full simulation's to the bit."""
+    from energy.simulate import CurrentNoise
+    monkeypatch.setattr(trajectory, "PIECE_STEPS", 1 << 14)
+    noise = CurrentNoise(0.01, seed=5)
+
+    def program():    # a first feed in a batch of its own: the versions' states agree at its start
+        return Source.from_text("G21 G90 G94\nG1 X10 F200\nG0 Z5\nG0 X40 Y25\nG1 Z-1 F200\n"
+                                "G1 X60 F300\nM2\n", "noisy.ngc")
+    got = audit(program(), "thesis-dc", simulation=SimulationOptions(noise=noise)).summary
+    full = audit(program(), "thesis-dc", simulation=SimulationOptions(
+        noise=noise, share_versions=False, standing_closed_form=False)).summary
+    assert full["replanned_rapids"] == 1
+    assert json.dumps(got, default=str) == json.dumps(full, default=str)
