@@ -252,7 +252,8 @@ def _build_axis(name: str, table: Any, source: str) -> Axis:
 
 def _with_base(data: dict, source: str, seen: tuple = ()) -> dict:
     """``data`` over the preset its ``base = "NAME"`` names (tables merged key by key, so a
-    machine can be a preset plus an axis); without ``base``, ``data`` itself."""
+    machine can be a preset plus an axis; every key but the preset's ``name``); without
+    ``base``, ``data`` itself."""
     if "base" not in data:
         return data
     base = data["base"]
@@ -272,6 +273,9 @@ def _with_base(data: dict, source: str, seen: tuple = ()) -> dict:
             out[key] = over(out[key], value) if isinstance(value, dict) and isinstance(
                 out.get(key), dict) else value
         return out
+    # the preset's own name is not the derived machine's: without a name of its own a file is
+    # named by its stem (an audit of my_mill.toml on a preset must not read as the preset's)
+    merged.pop("name", None)
     merged = over(merged, {k: v for k, v in data.items() if k != "base"})
     return merged
 

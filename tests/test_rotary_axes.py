@@ -74,3 +74,13 @@ def test_a_machine_without_the_axis_names_the_presets_that_have_it(corpus, tmp_p
     assert "moves axis A" in str(err) and "does not have" in str(err)
     assert (err.line, err.col) == (14, 8)            # the A word of `G0 X40 A90`
     assert PRESET in err.hint
+
+
+def test_a_file_based_on_a_preset_has_its_own_name_not_the_presets(tmp_path):
+    # an audit of my_mill.toml (base = a preset) read "machine vmc-yaskawa-sgmsh" in its header,
+    # its JSON and a library audit's machine column, mixing it up with the preset itself
+    path = tmp_path / "my_mill.toml"
+    path.write_text('base = "vmc-yaskawa-sgmsh"\n[controller]\nkind = "grbl"\n')
+    assert load_machine(path).name == "my_mill"
+    assert loads_machine('base = "vmc-yaskawa-sgmsh"\n', name="fallback").name == "fallback"
+    assert load_machine(PRESET).name == PRESET          # a preset's own name stays
