@@ -247,8 +247,9 @@ class Motion:
         if feed <= 0.0:
             if not self.lenient:
                 raise self._err("cannot do a feed move with zero feed rate (no F word yet)",
-                                hint="LinuxCNC refuses this; other controllers may use a "
-                                     "default (try --dialect grbl or fanuc)")
+                                hint="program an F word on or before this line (mm/min; "
+                                     "in/min under G20): LinuxCNC, grbl (error:22) and Fanuc "
+                                     "(alarm PS0011) refuse a feed move without one")
             if not self.warned_missing_feed:
                 self.warned_missing_feed = True
                 self.out.append(Event("F", "feed move with no feed rate programmed; using "

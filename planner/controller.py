@@ -94,7 +94,7 @@ from gcode.motion import AXES, OFFSET_EVENT, Arc, Dwell, Event, Feed, FeedRate, 
 from planner import controller_kernels as ck
 from planner.blend_arc import Circle, Line, corner_blend
 from planner.conventional import (ArcGeometry, arc_geometry, axes_of, machine_axis_limits,
-                                  path_limits, segment_trajectories)
+                                  no_feed_error, path_limits, segment_trajectories)
 from planner.controller_kernels import ARC, BLEND, LINE, build_segments, sample_pieces
 from planner.errors import MachineError
 from planner.machine import Machine
@@ -770,12 +770,8 @@ class _Lookahead:
             self.mode = _parse_blend_event(seg, self.mode)
         linear_rapid = isinstance(seg, Rapid) and self.m.g00_mode == "linear"
         if isinstance(seg, Feed) or isinstance(seg, Arc) or linear_rapid:
-            if isinstance(seg, Feed) and not seg.feed_mm_min > 0:
-                raise MachineError(f"line {seg.line}: feed move with feed {seg.feed_mm_min:g} mm/min",
-                                   source=self.m.source or self.m.name)
-            if isinstance(seg, Arc) and not seg.feed_mm_min > 0:
-                raise MachineError(f"line {seg.line}: arc with feed {seg.feed_mm_min:g} mm/min",
-                                   source=self.m.source or self.m.name)
+            if not isinstance(seg, Rapid) and not seg.feed_mm_min > 0:
+                raise no_feed_error(self.m, seg)
             self._close_previous()
             pend = self.segs[n] = _Pending(seg, True)
             self.open.append(pend)

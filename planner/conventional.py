@@ -61,6 +61,17 @@ class AxisLimits:
     ramp_s: float = 0.0
 
 
+def no_feed_error(machine: Machine, segment) -> MachineError:
+    """The error of a feed or arc ``segment`` with no feed rate (a lenient dialect read a G1
+    before any F word as F0): it cannot be moved, and what the user does about it."""
+    what = "arc" if isinstance(segment, Arc) else "feed move"
+    text = (f"line {segment.line}: {what} with feed {segment.feed_mm_min:g} mm/min: no F word "
+            "before it; add one (LinuxCNC, grbl (error:22) and Fanuc (alarm PS0011) refuse it too)"
+            if segment.feed_mm_min == 0 else
+            f"line {segment.line}: {what} with feed {segment.feed_mm_min:g} mm/min")
+    return MachineError(text, source=machine.source or machine.name)
+
+
 def _cruise_speed_rad_s(axis: Axis) -> float:
     """Highest steady speed with the voltage limit while the motor carries the current that holds
     the static + gravity + viscous torque: (5.8)'s V_max/λ
@@ -874,14 +885,12 @@ def _profile(machine: Machine, segment) -> "_Profile | tuple[float, dict[str, Ax
         if not moving:
             return 0.0, {}
         if not segment.feed_mm_min > 0:
-            raise MachineError(f"line {segment.line}: feed move with feed {segment.feed_mm_min:g} "
-                               f"mm/min", source=machine.source or machine.name)
+            raise no_feed_error(machine, segment)
         delta = np.array([e - s for _, s, e in moving])
         return _linear_profile(machine, axes, delta, moving, feed_mm_s=segment.feed_mm_min / 60.0)
     if isinstance(segment, Arc):
         if not segment.feed_mm_min > 0:
-            raise MachineError(f"line {segment.line}: arc with feed {segment.feed_mm_min:g} mm/min",
-                               source=machine.source or machine.name)
+            raise no_feed_error(machine, segment)
         return _arc_profile(machine, segment)
     return None
 

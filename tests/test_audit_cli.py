@@ -357,6 +357,20 @@ def test_errors_carry_file_line_col_and_say_what_to_do(tmp_path, capsys, text, l
     assert "Traceback" not in err and all(w in err for w in words), err
 
 
+
+@pytest.mark.parametrize("dialect", ["linuxcnc", "grbl", "fanuc"])
+@pytest.mark.parametrize("move", ["G1 X10 Y5", "G2 X10 Y0 I5 J0"])
+def test_a_feed_before_any_f_word_says_to_add_one_in_every_dialect(tmp_path, capsys, dialect, move):
+    # the linuxcnc hint once sent the user to --dialect grbl or fanuc, whose audits then stopped
+    # at the same line with "feed move with feed 0 mm/min" and no word of why; grbl (error:22)
+    # and Fanuc (alarm PS0011) refuse such a move as LinuxCNC does
+    path = tmp_path / "p.ngc"
+    path.write_text(f"G21 G90 G17\n{move}\nM30\n")
+    assert main(["audit", str(path), "--dialect", dialect]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}:2:1: "), err
+    assert "F word" in err and "--dialect" not in err and "Traceback" not in err, err
+
 COMP = """G21 G90 G17
 T1 M6
 S1000 M3
