@@ -172,6 +172,7 @@ class AuditResult:
     summary: dict
     table: "ColumnStore"                  # energy.accounts.SEGMENT_SCHEMA
     axis_rows: "ColumnStore | None" = None    # energy.accounts.ACCOUNT_SCHEMA
+    #: the replanned rapids with the largest total saving (axis + stand-by + spindle), largest first
     top_rapids: "list[tuple[PlannedSegment, dict[str, dict[str, SimulatedAxis]]]]" = \
         field(default_factory=list)
     stock: "object | None" = None       # energy.stock.StockResult when a stock was given
@@ -647,7 +648,12 @@ class _Run:
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
             replanned=ps.plan is not None, reason_code=code))
         if self.keep_top > 0 and ps.plan is not None and all(sims[v] for v in VERSIONS):
-            saving = energies["original"] - energies["replanned"]
+            # ranked by the saving a plan is kept for (axis + stand-by + spindle over its time):
+            # on a machine whose replanned rapids are faster, the axis energy alone can rise
+            saving = (segment_total_energy_j(self.machine, durations["original"],
+                                             energies["original"], self.spindle_on)
+                      - segment_total_energy_j(self.machine, durations["replanned"],
+                                               energies["replanned"], self.spindle_on))
             if len(self.top) < self.keep_top or saving > self.top[0][0]:
                 # copies: the simulated arrays are views into the batch's buffers
                 kept = {v: {a: sim.copy() for a, sim in sims[v].items()} for v in VERSIONS}

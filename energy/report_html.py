@@ -9,9 +9,9 @@ in ``data-value`` and the whole summary is embedded as JSON (``<script type="app
 id="offcut-summary">``) so a reader's tool can pick them up.
 
 Sections: headline figures; summary (original vs replanned); energy by category; time and energy per
-tool; why rapids were not replanned; the rapids with the largest saving, each with position, speed,
-current and voltage of every axis (original dashed); the per-segment table (capped for huge programs:
-the full table is the ``--csv``).
+tool; why rapids were not replanned; the replanned rapids with the largest total saving, each with
+position, speed, current and voltage of every axis (original dashed); the per-segment table (capped
+for huge programs: the full table is the ``--csv``).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from energy.accounts import segment_table as segment_table_of
+from energy.accounts import segment_total_energy_j
 from energy.stock.view import stock_section
 from energy.summary_json import jsonable  # noqa: F401 (the report's and the fleet's)
 from gcode.atomic_file import write_text_atomic
@@ -58,7 +59,8 @@ def _segment_column(df: pd.DataFrame) -> str:
     raise KeyError("accounts table has no segment index column")
 
 
-META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason")
+META_COLUMNS = ("line", "kind", "tool", "rapid_class", "replanned", "reason_code", "reason",
+                "spindle_on")
 
 
 def wide_segment_table(table: pd.DataFrame) -> pd.DataFrame:
@@ -263,49 +265,69 @@ def _rapid_figures(planned, sims_by_version: dict) -> str:
 
 
 def _top_rapids_section(result, seg_energy: "dict[tuple[str, int], float]",
-                        source_lines: "dict[int, str]") -> str:
+                        source_lines: "dict[int, str]",
+                        spindle_on: "dict[int, bool] | None" = None,
+                        seg_time: "dict[tuple[str, int], float] | None" = None) -> str:
+    """The replanned rapids ranked by their total saving — axis energy plus stand-by and spindle
+    energy over their time, what a plan is kept for — each with its axis figures beside it (on a
+    machine whose plans are faster than its G00s, the axis energy alone can rise)."""
     tops = list(getattr(result, "top_rapids", None) or [])
+    head = "<section id=\"top-rapids\"><h2>Replanned rapids with the largest saving</h2>"
     if not tops:
-        return ("<section id=\"top-rapids\"><h2>Rapids with the largest saving</h2>"
-                "<p>No rapid was replanned.</p></section>")
+        return head + "<p>No rapid was replanned.</p></section>"
+    machine = getattr(result, "machine", None)
     items = []
     for planned, sims in tops:
         idx = planned.index
         eo = seg_energy.get(("original", idx), _sim_energy(sims.get("original", {})))
         er = seg_energy.get(("replanned", idx), _sim_energy(sims.get("replanned", {})))
-        items.append((eo - er, planned, sims, eo, er))
-    items.sort(key=lambda it: -it[0])
-    out = ["<section id=\"top-rapids\"><h2>Rapids with the largest saving</h2>"
-           "<p>Simulated drive states of each axis; the original G00 dashed, the replanned move "
-           "solid. Roles: OT = optimal-time axis (sets the move time), OE = optimal-energy axes "
-           "(arrive at the same time with the least copper loss).</p>"]
-    index_rows = []
-    for rank, (saving, planned, sims, eo, er) in enumerate(items, 1):
-        pct = f"{saving / eo * 100:.1f} %" if eo else ""
-        index_rows.append(
-            f"<tr><td class=\"num\"><a href=\"#rapid-{rank}\">#{rank}</a></td>"
-            f"<td class=\"num\">{esc(planned.line)}</td><td>{esc(planned.rapid_class or '')}</td>"
-            f"{num_cell(eo, format_energy(eo))}{num_cell(er, format_energy(er))}"
-            f"{num_cell(saving, format_energy(saving))}<td class=\"num\">{esc(pct)}</td></tr>")
-    out.append("<table class=\"topindex\"><thead><tr><th>Rank</th><th>Line</th><th>Class</th>"
-               "<th>Axis energy, original</th><th>Axis energy, replanned</th><th>Saving</th>"
-               "<th>Saving %</th></tr></thead><tbody>" + "".join(index_rows) +
-               "</tbody></table>")
-    for rank, (saving, planned, sims, eo, er) in enumerate(items, 1):
         plan = getattr(planned, "plan", None)
         to = float(getattr(plan, "conventional_duration_s", 0.0) or planned.duration_s)
         tr = float(plan.duration_s) if plan is not None else to
+        to = (seg_time or {}).get(("original", idx), to)       # as simulated and accounted
+        tr = (seg_time or {}).get(("replanned", idx), tr)
+        total = eo - er
+        if machine is not None:
+            spin = bool((spindle_on or {}).get(int(idx), False))
+            total = (segment_total_energy_j(machine, to, eo, spin)
+                     - segment_total_energy_j(machine, tr, er, spin))
+        items.append((total, planned, sims, eo, er, to, tr))
+    items.sort(key=lambda it: -it[0])
+    out = [head, "<p>Ranked by the total saving: the axis energy plus the stand-by (and, while the "
+           "spindle turns, spindle) energy of the rapid's time, as a plan is kept only when that is "
+           "lower than its G00's. Simulated drive states of each axis; the original G00 dashed, the "
+           "replanned move solid. Roles: OT = optimal-time axis (sets the move time), OE = "
+           "optimal-energy axes (arrive at the same time with the least copper loss).</p>"]
+    index_rows = []
+    for rank, (total, planned, sims, eo, er, to, tr) in enumerate(items, 1):
+        axis = eo - er
+        pct = f"{axis / eo * 100:.1f} %" if eo else ""
+        index_rows.append(
+            f"<tr><td class=\"num\"><a href=\"#rapid-{rank}\">#{rank}</a></td>"
+            f"<td class=\"num\">{esc(planned.line)}</td><td>{esc(planned.rapid_class or '')}</td>"
+            f"<td class=\"num\">{esc(format_duration(to))} → {esc(format_duration(tr))}</td>"
+            f"{num_cell(eo, format_energy(eo))}{num_cell(er, format_energy(er))}"
+            f"{num_cell(axis, format_energy(axis))}<td class=\"num\">{esc(pct)}</td>"
+            f"{num_cell(total, format_energy(total))}</tr>")
+    out.append("<table class=\"topindex\"><thead><tr><th>Rank</th><th>Line</th><th>Class</th>"
+               "<th>Time</th><th>Axis energy, original</th><th>Axis energy, replanned</th>"
+               "<th>Axis saving</th><th>Axis saving %</th><th>Total saving</th></tr></thead><tbody>"
+               + "".join(index_rows) + "</tbody></table>")
+    for rank, (total, planned, sims, eo, er, to, tr) in enumerate(items, 1):
+        plan = getattr(planned, "plan", None)
+        axis = eo - er
         src = source_lines.get(planned.line)
         roles = ", ".join(f"{a.upper()} {r}" for a, r in (getattr(plan, "roles", {}) or {}).items()
                           if r != "still")
-        pct = f" ({saving / eo * 100:.1f} %)" if eo else ""
+        pct = f", {axis / eo * 100:.1f} %" if eo else ""
         out.append(
             f"<article class=\"rapid\" id=\"rapid-{rank}\"><h3>#{rank} · line {esc(planned.line)}"
             f" · {esc(planned.rapid_class or '')}</h3>"
             + (f"<pre class=\"src\">{esc(src)}</pre>" if src is not None else "") +
             f"<p class=\"facts\">time {esc(format_duration(to))} → {esc(format_duration(tr))}"
             f" · axis energy {esc(format_energy(eo))} → {esc(format_energy(er))}"
-            f" · saving <b>{esc(format_energy(saving))}{esc(pct)}</b>"
+            f" (saving {esc(format_energy(axis))}{esc(pct)})"
+            f" · total saving <b>{esc(format_energy(total))}</b> (axis, stand-by, spindle)"
             + (f" · {esc(roles)}" if roles else "") + "</p>"
             + _rapid_figures(planned, sims) + "</article>")
     out.append("</section>")
@@ -576,13 +598,18 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         table = segment_table_of(result.accounts)
     wide = wide_segment_table(table)
     tops = list(getattr(result, "top_rapids", None) or [])
-    seg_energy = {}
+    seg_energy, seg_time, spindle_on = {}, {}, {}
     for planned, _ in tops:
         if planned.index in wide.index:
             for version in VERSIONS:
                 v = float(wide.at[planned.index, f"input_energy_j_{version}"])
                 if math.isfinite(v):
                     seg_energy[(version, int(planned.index))] = v
+                t = float(wide.at[planned.index, f"duration_s_{version}"])
+                if math.isfinite(t):
+                    seg_time[(version, int(planned.index))] = t
+            if "spindle_on" in wide.columns:
+                spindle_on[int(planned.index)] = bool(wide.at[planned.index, "spindle_on"])
     indices, note = shown_segments(wide, max_rows, summary.get("segment_counts"))
     wanted = [p.line for p, _ in tops]
     if "line" in wide.columns:
@@ -619,7 +646,7 @@ def render_report(result, *, max_rows: int = MAX_TABLE_ROWS, generated: "str | N
         _tool_section(summary),
         stock_section(getattr(result, "stock", None), summary.get("stock")),
         _reasons_section(summary),
-        _top_rapids_section(result, seg_energy, source_lines),
+        _top_rapids_section(result, seg_energy, source_lines, spindle_on, seg_time),
         _segments_section(result, wide, indices, note, source_lines),
         "</main><footer>Generated by offcut from a closed-loop simulation of the axis drives at the "
         "machine's control period; the figures are model estimates, not measurements.</footer>",

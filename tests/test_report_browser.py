@@ -92,7 +92,7 @@ def test_fake_report_in_browser(browser, tmp_path):
     assert page["screenshot_png"][:8] == b"\x89PNG\r\n\x1a\n"
     text = browser.open(out.as_uri())["value"]
     assert "<script>alert('x')</script>" in text      # program text shown as text, not run
-    assert "Rapids with the largest saving" in text
+    assert "Replanned rapids with the largest saving" in text
 
 
 def test_cli_report_in_browser(browser, tmp_path):

@@ -147,7 +147,7 @@ def test_top_rapids_sorted_with_four_plots_each(page, result):
         savings.append(float(m.group(1)))
     assert savings == sorted(savings, reverse=True)
     # the fake's replanned energy per rapid is 0.7 x the original: the saving is 30 %
-    assert all("(30.0 %)" in body for _, body in articles)
+    assert all(", 30.0 %)" in body for _, body in articles)
 
 
 def test_segment_table_complete(parsed, result):
@@ -378,3 +378,34 @@ def test_progress_eta_follows_the_recent_rate_not_the_slow_start():
         bar(1 + 10 * k, 1000)
     assert bar.eta_s(now[0], 201, 1000) == pytest.approx(7.99, rel=0.05)
     assert out.getvalue().rsplit("\r", 2)[-1].endswith("ETA 8 s\x1b[K")
+
+
+def test_top_rapids_are_ranked_by_the_total_saving_a_plan_is_kept_for():
+    """On vmc-yaskawa-sgmsh a replanned traverse is faster than the executable G00 and uses more
+    axis energy: the section once headed "largest saving" listed only negative axis savings.
+    It ranks by axis + stand-by + spindle energy over each rapid's time (hand arithmetic from the
+    segment table here), every one of them positive, as a kept plan's must be."""
+    pytest.importorskip("planner.replan")
+    from energy.pipeline import audit
+    from tests.conftest import SAMPLES
+    r = audit(SAMPLES / "pocket_adaptive.ngc", "vmc-yaskawa-sgmsh", keep_top=3)
+    page = render_report(r)
+    section = page[page.index('id="top-rapids"'):page.index('id="segments"')]
+    assert "Replanned rapids with the largest saving" in section
+    rows = re.findall(r'<tr><td class="num"><a href="#rapid-\d+">#\d+</a></td>'
+                      r'<td class="num">(\d+)</td>.*?data-value="([^"]+)">[^<]*</td></tr>', section)
+    assert len(rows) == 3
+    table = r.segment_table
+    m = r.machine
+    expected = {}
+    for line, _ in rows:
+        seg = table[(table["line"] == int(line)) & (table["kind"] == "rapid")]
+        o, p = (seg[seg["version"] == v].iloc[0] for v in ("original", "replanned"))
+        power = m.standby_power_w + (m.spindle_power_w if o["spindle_on"] else 0.0)
+        expected[line] = (o["input_energy_j"] - p["input_energy_j"]
+                          + power * (o["duration_s"] - p["duration_s"]))
+        assert o["input_energy_j"] < p["input_energy_j"]          # the axes alone lose
+    totals = [float(v) for _, v in rows]
+    assert totals == sorted(totals, reverse=True) and min(totals) > 0
+    for (line, v) in rows:
+        assert float(v) == pytest.approx(expected[line], rel=1e-9)

@@ -48,8 +48,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                           "unless asked)")
     add_stock_options(p)
     p.add_argument("--top", metavar="N", type=int, default=10,
-                   help="rapids with the largest saving shown with plots in the report "
-                        "(default: %(default)s)")
+                   help="replanned rapids with the largest total saving (axis + stand-by + "
+                        "spindle) shown with plots in the report (default: %(default)s)")
     from energy.cli.audit_fleet import add_fleet_options
     add_fleet_options(p)
     p.set_defaults(func=run)
