@@ -106,6 +106,17 @@ def format_change_pct(original: float, replanned: float) -> str:
     return f"{pct:+.2f} %" if abs(pct) < 1 else f"{pct:+.1f} %"
 
 
+def _axis_saving_text(saving_pct: float) -> str:
+    """The axis energy's part of the savings line, rounded as the table's change column rounds
+    it (never a "-0.0 %" beside a "+0.03 %"), a rise said as one: on a machine whose replanned
+    rapids are faster than its G00s the axes can use more while the part uses less in total."""
+    size = abs(saving_pct)
+    if size < 0.005:
+        return "the axis energy unchanged"
+    text = f"{size:.2f} %" if size < 1 else f"{size:.1f} %"
+    return f"{text} of the axis energy" if saving_pct > 0 else f"the axis energy up {text}"
+
+
 FORMATTERS = {"time": format_duration, "energy": format_energy, "kwh": format_kwh}
 
 
@@ -172,7 +183,7 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
     if savings is not None:
         text = f"  Savings: {savings:.2f} % of the total energy"
         if axis_savings is not None:
-            text += f" ({axis_savings:.1f} % of the axis energy)"
+            text += f" ({_axis_saving_text(axis_savings)})"
         lines.append(text)
     rapids = summary.get("rapids")
     if rapids is not None:

@@ -409,3 +409,20 @@ def test_top_rapids_are_ranked_by_the_total_saving_a_plan_is_kept_for():
     assert totals == sorted(totals, reverse=True) and min(totals) > 0
     for (line, v) in rows:
         assert float(v) == pytest.approx(expected[line], rel=1e-9)
+
+
+@pytest.mark.parametrize("axis_pct, table, said", [
+    (15.857, "-15.9 %", "(15.9 % of the axis energy)"),
+    (0.1, "-0.10 %", "(0.10 % of the axis energy)"),
+    (-10.62, "+10.6 %", "(the axis energy up 10.6 %)"),
+    (-0.03, "+0.03 %", "(the axis energy up 0.03 %)"),      # was "(-0.0 % of the axis energy)"
+    (0.001, "±0 %", "(the axis energy unchanged)"),
+])
+def test_savings_line_rounds_the_axis_energy_as_the_table_does(axis_pct, table, said):
+    o = 1000.0
+    r = o * (1 - axis_pct / 100)
+    summary = {"axis_energy_j": {"original": o, "replanned": r}, "savings_pct": 1.0,
+               "axis_savings_pct": axis_pct}
+    text = format_summary(summary)
+    assert table in next(ln for ln in text.splitlines() if "Axis energy" in ln)
+    assert f"Savings: 1.00 % of the total energy {said}" in text
