@@ -26,6 +26,7 @@ the value and the accepted range; unknown keys too (a typo must not silently fal
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -343,8 +344,18 @@ def resolve(name_or_path: "str | Path") -> "tuple[Path, str]":
     path = Path(text)
     if path.exists():
         return path, text
-    names = ", ".join(n for n, _ in list_presets())
-    raise MachineError(f"no preset or file named {text!r} (presets: {names})", source=text)
+    presets = [n for n, _ in list_presets()]
+    message = f"no preset or file named {text!r} (presets: {', '.join(presets)})"
+    key = text.replace("_", "-").lower()
+    close = (difflib.get_close_matches(key, presets, n=1, cutoff=0.6)
+             or [n for n in presets if key and key in n][:1])
+    if close:
+        message += f"; did you mean {close[0]}?"
+    if text.lower() in CONTROLLER_KINDS:
+        # "--machine grbl": grbl is how a machine's controller runs the program, not a machine
+        message += (f"; {text} is a controller: a machine file with base = \"PRESET\" and "
+                    f"[controller] kind = \"{text.lower()}\" runs a preset's drives under it")
+    raise MachineError(message, source=text)
 
 
 def load_machine(name_or_path: "str | Path" = DEFAULT_MACHINE) -> Machine:

@@ -10,7 +10,7 @@ import pytest
 
 import planner
 from planner.errors import MachineError
-from planner.machine_file import loads_machine, machine_to_toml, preset_path
+from planner.machine_file import load_machine, loads_machine, machine_to_toml, preset_path
 
 MINIMAL = """
 [axes.x]
@@ -261,3 +261,17 @@ def test_preset_comments_cite_sources_by_title_not_by_a_path_on_someones_machine
     for p in presets:
         for n, line in enumerate(p.read_text().splitlines(), 1):
             assert not path.search(line), f"{p.name}:{n}: {line}"
+
+
+@pytest.mark.parametrize("typed, says", [
+    ("vmc_yaskawa_sgmsh", "did you mean vmc-yaskawa-sgmsh?"),
+    ("lathe", "did you mean lathe-yaskawa-sgmsh?"),
+    ("grbl", '[controller] kind = "grbl"'),
+])
+def test_a_mistyped_machine_name_gets_the_preset_it_is_closest_to(typed, says):
+    with pytest.raises(MachineError, match="no preset or file named") as err:
+        load_machine(typed)
+    assert says in str(err.value)
+    with pytest.raises(MachineError) as err:
+        load_machine("foo")
+    assert "did you mean" not in str(err.value)
