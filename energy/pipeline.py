@@ -369,6 +369,11 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     summary["moves"] = counts["moves"]
     summary["segment_counts"] = counts
     summary["samples_simulated"] = run.samples
+    if not counts["moves"] and not summary["cycle_time_s"]["original"]:
+        # an empty file, or one of comments only, audits to zeros: say so rather than print
+        # a table of them as if the part took no energy
+        summary["warnings"].append("the program has no moves (no G0, G1, G2/G3 or cycle): "
+                                   "its figures are all zero; is it the file you meant?")
     if progress is not None:
         done = max(total_lines, run.last_line)
         progress(done, done)

@@ -273,6 +273,7 @@ def test_program_without_motion(tmp_path, capsys):
                  str(tmp_path / "e.html")]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["rapids"] == 0 and s["total_energy_j"] == {"original": 0.0, "replanned": 0.0}
+    assert [w for w in s["warnings"] if w.startswith("the program has no moves")], s["warnings"]
     assert "No rapid was replanned" in (tmp_path / "e.html").read_text(encoding="utf-8")
     assert (tmp_path / "e.csv").read_text().startswith("segment,version")
 
