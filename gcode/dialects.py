@@ -20,7 +20,8 @@ SCAN_BYTES = 256 * 1024
 
 _COMMENTS = re.compile(rb"\([^()\r\n]*\)|;[^\r\n]*")
 _FANUC_SIGNS = [
-    (re.compile(rb"(?im)^[ \t]*(?:N\d+[ \t]*)?[O:][ \t]*\d+[ \t]*(?:\(.*)?$"), "program number line"),
+    # \r?$: a CRLF file's line ends in \r, which (?m)$ does not take for the end
+    (re.compile(rb"(?im)^[ \t]*(?:N\d+[ \t]*)?[O:][ \t]*\d+[ \t]*(?:\(.*)?\r?$"), "program number line"),
     (re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*(98|99|97)(?![\d.])"), "M98/M99/M97 subprogram"),
     (re.compile(rb"(?i)(?<![A-Z#\d.])G[ \t]*65(?![\d.])"), "G65 macro call"),
     (re.compile(rb"(?i)\bIF[ \t]*\[.*\][ \t]*(GOTO|THEN)"), "IF [..] GOTO/THEN"),

@@ -1075,3 +1075,13 @@ def test_line_shapes_read_what_the_parser_reads(corpus):
                         or blk.macro or blk.special or blk.tape_mark), text
             comments += 1
     assert comments > 10_000
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n"])
+def test_a_program_number_line_is_a_fanuc_sign_with_either_line_end(end):
+    # Fusion's Haas posts write CRLF files starting "%", "O01023": (?m)$ did not match before
+    # the \r, so fusion360_haas_desktop_rebels5.nc was read as linuxcnc "(no Fanuc/Haas signs)"
+    from gcode import dialects
+    text = end.join(["%", "O01023", "(Using high feed G1 F140. instead of G0.)", "G20 G90",
+                     "G0 X1", "M30", "%", ""])
+    assert dialects.detect(text.encode()) == ("fanuc", "program number line")
