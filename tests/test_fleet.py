@@ -162,7 +162,7 @@ def test_library_rows_match_single_audits(library, in_process_run):
         assert row["bytes"] == len(data) and row["lines"] == data.count(b"\n")
         import hashlib
         assert row["sha256"] == hashlib.sha256(data).hexdigest()
-    assert "Library audit: 4 programs x 1 machines = 4 audits, 3 ok, 1 failed" in stdout
+    assert "Library audit: 4 programs x 1 machine = 4 audits, 3 ok, 1 failed" in stdout
 
 
 def test_rapids_table(in_process_run):

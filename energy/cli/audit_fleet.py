@@ -132,8 +132,11 @@ def format_library(frame, top: int = 10) -> str:
     s = fleet_summary(frame, Counter(), Counter(), wall_s=0.0)
     e = s["total_energy_j"]
     rate = s["plan_cache"]["hit_rate"]
-    lines = [f"Library audit: {s['programs']} programs x {len(s['machines'])} machines = "
-             f"{s['tasks']} audits, {s['ok']} ok, {s['failed']} failed",
+    def count(n: int, word: str) -> str:
+        return f"{n} {word}{'' if n == 1 else 's'}"
+    lines = [f"Library audit: {count(s['programs'], 'program')} x "
+             f"{count(len(s['machines']), 'machine')} = {count(s['tasks'], 'audit')}, "
+             f"{s['ok']} ok, {s['failed']} failed",
              f"  Total energy: {format_kwh(e['original'] / 3.6e6)} -> "
              f"{format_kwh(e['replanned'] / 3.6e6)}  (saving {format_energy(s['saving_j'])}, "
              f"{s['savings_pct']:.2f} %)",
