@@ -248,8 +248,15 @@ class _Stream:
 @dataclass(slots=True)
 class _Clock:
     """Where the decimation of one version stands (its axis and tool channels move together)."""
-    next_t_s: float = 0.0             # machine time of the next grid point to serve
+    #: machine time of the last sample logged (None: none yet). The grid points still to serve
+    #: are counted from it at each segment's own rate: kept as "the next grid point" of the rate
+    #: before, a 1 kHz rapid after a 20 Hz feed lost its first up to 50 ms to the coarse grid
+    last_t_s: "float | None" = None
     end_written: bool = False         # the previous segment's last sample was written
+
+    def first_grid(self, rate_hz: float) -> int:
+        """The first grid point m (time m / rate_hz) not served yet."""
+        return 0 if self.last_t_s is None else math.floor(self.last_t_s * rate_hz + 1e-9) + 1
 
 
 #: At most this many messages of a segment are packed one by one (``struct``); more, as one numpy
@@ -270,15 +277,15 @@ class _Path:
 
 def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> "np.ndarray | list[int]":
     """The samples of a segment to log (indices into ``times_s``, machine time, s), moving the
-    stream on. Decimated: the first sample at or after each grid point m / rate_hz from
-    ``stream.next_t`` on (one pick may serve several grid points of a sparse stand-still); full
+    stream on. Decimated: the first sample at or after each grid point m / rate_hz after the
+    last sample logged (one pick may serve several grid points of a sparse stand-still); full
     rate: every sample but the first when the previous segment's last (the same instant) was
     written. Segments of different rates follow each other on one stream."""
     n = len(times_s)
     if rate_hz is None:
-        stream.next_t_s = float(times_s[-1]) + 1e-9
+        stream.last_t_s = float(times_s[-1])
         return np.arange(1 if stream.end_written else 0, n)
-    first = math.ceil(stream.next_t_s * rate_hz - 1e-9)      # the first grid point not served
+    first = stream.first_grid(rate_hz)
     last = math.floor(times_s[-1] * rate_hz + 1e-9)
     if last - first < FEW:            # few grid points: bisect each, the same rule without numpy
         def grid_of(t: float) -> int:
@@ -289,7 +296,7 @@ def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> "np.n
             if not picks or k != picks[-1]:
                 picks.append(k)
         if picks:
-            stream.next_t_s = (grid_of(times_s[picks[-1]]) + 1) / rate_hz
+            stream.last_t_s = float(times_s[picks[-1]])
         return picks
     grid = np.floor(times_s * rate_hz + 1e-9).astype(np.int64)
     prev = np.empty(n, dtype=np.int64)
@@ -297,7 +304,7 @@ def _rows(times_s: np.ndarray, stream: _Clock, rate_hz: "float | None") -> "np.n
     prev[1:] = grid[:-1]
     rows = np.flatnonzero((grid >= first) & (grid > prev))
     if len(rows):
-        stream.next_t_s = (int(grid[rows[-1]]) + 1) / rate_hz
+        stream.last_t_s = float(times_s[rows[-1]])
     return rows
 
 
@@ -421,8 +428,7 @@ class McapLogger:
         """The samples of one segment to log and whether its last is one of them (otherwise the
         last is left pending on every stream)."""
         n = len(times_s)
-        if rate is not None and math.floor(times_s[-1] * rate + 1e-9) < \
-                math.ceil(clock.next_t_s * rate - 1e-9):
+        if rate is not None and math.floor(times_s[-1] * rate + 1e-9) < clock.first_grid(rate):
             picks = []                    # a short segment between two grid points: no numpy
         else:
             picks = _rows(times_s, clock, rate)

@@ -214,3 +214,36 @@ def test_the_tool_spheres_follow_a_rapid_at_most_at_their_own_rate(tmp_path):
         assert len(in_rapid) >= 0.35 * DEFAULT_RAPID_RATE_HZ
         assert 0.35 * TOOL_MAX_RATE_HZ - 1 <= len(tool_in_rapid) <= 0.35 * TOOL_MAX_RATE_HZ + 2
         assert [t for t in tool if t > rapid_ns] == [t for t in axis if t > rapid_ns]
+
+
+def test_a_replanned_rapid_after_a_decimated_feed_is_logged_at_its_rate_from_its_start(tmp_path):
+    """A 1.234 s feed at 20 Hz, then a 0.1 s replanned rapid at 1 kHz: the rapid's samples start
+    at its first millisecond. The stream's "next grid point" was kept on the 20 Hz grid (1.25 s),
+    so the rapid's first 16 ms — up to 50 ms of a rapid, its acceleration — were never logged."""
+    from energy.mcap_log import DEFAULT_RAPID_RATE_HZ, DEFAULT_RATE_HZ
+    feed = Feed(start=(0, 0, 5, 0, 0, 0), end=(40, 0, 5, 0, 0, 0), feed_mm_min=1945, line=3)
+    rapid = Rapid(start=(40, 0, 5, 0, 0, 0), end=(0, 30, 5, 0, 0, 0), line=4)
+    plan = RapidPlan(start_mm={}, end_mm={}, duration_s=0.1, roles={"x": "OT", "y": "OE"},
+                     trajectories={}, copper_loss_j={}, conventional_duration_s=0.1)
+    segs = [(PlannedSegment(index=0, segment=feed, conventional={}, duration_s=1.234, tool=1,
+                            rapid_class=None, eligible=False, reason="", plan=None), 1.234),
+            (PlannedSegment(index=1, segment=rapid, conventional={}, duration_s=0.1, tool=1,
+                            rapid_class="traverse", eligible=True, reason="", plan=plan), 0.1)]
+    path = tmp_path / "after_feed.mcap"
+    logger = McapLogger(path, rate_hz=DEFAULT_RATE_HZ, rapid_rate_hz=DEFAULT_RAPID_RATE_HZ)
+    for version in ("original", "replanned"):
+        t0 = 0.0
+        for planned, d in segs:
+            seg = planned.segment
+            logger.on_segment(version, planned, t0,
+                              {a: _sim(d, seg.start[i], seg.end[i], 5.0) for i, a in enumerate("xy")})
+            t0 += d
+    logger.close({"cycle_time_s": {"original": 1.334, "replanned": 1.334}})
+    by_topic = _by_topic(_read(path)[1])
+    for version in ("original", "replanned"):
+        times = np.array([t for t, _ in by_topic[f"/{version}/x"]]) / 1e9
+        in_rapid = times[times > 1.234 + 1e-9]
+        assert in_rapid[0] <= 1.234 + 1.0 / DEFAULT_RAPID_RATE_HZ + 1e-9, in_rapid[:3]
+        assert len(in_rapid) >= 0.1 * DEFAULT_RAPID_RATE_HZ
+        before = times[times <= 1.234 + 1e-9]
+        assert len(before) <= 1.234 * DEFAULT_RATE_HZ + 2        # the feed stays decimated
