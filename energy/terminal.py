@@ -46,34 +46,52 @@ def format_duration(seconds: float) -> str:
     return f"{sign}{h} h {r // 60:02d} min"
 
 
-def format_energy(joules: float) -> str:
-    """``812 J``, ``12.3 kJ``, ``4.56 MJ``, ``3.55 mJ`` (three significant figures at least,
-    never scientific notation)."""
+_ENERGY_UNITS = ((1e6, "MJ"), (1e3, "kJ"), (1.0, "J"), (1e-3, "mJ"), (1e-6, "µJ"))
+
+
+def format_energy(joules: float, digits: int = 3) -> str:
+    """``812 J``, ``12.3 kJ``, ``4.56 MJ``, ``3.55 mJ`` (``digits`` significant figures at least,
+    three by default, never scientific notation)."""
     if joules is None or not math.isfinite(joules):
         return "-"
     a = abs(joules)
     if a < 1e-9:                 # float noise of a balance, not an energy
         return "0 J"
-    for scale, unit in ((1e6, "MJ"), (1e3, "kJ"), (1.0, "J"), (1e-3, "mJ")):
+    for scale, unit in _ENERGY_UNITS[:-1]:
         if a >= scale:
-            return _sig(joules / scale, unit)
-    return _sig(joules / 1e-6, "µJ")
+            return _sig(joules / scale, unit, digits)
+    return _sig(joules / 1e-6, "µJ", digits)
 
 
-def _sig(value: float, unit: str) -> str:
-    """At least three significant figures, never scientific notation."""
+def _sig(value: float, unit: str, digits: int = 3) -> str:
+    """At least ``digits`` significant figures, never scientific notation."""
     a = abs(value)
-    if a >= 100:
-        text = f"{value:.0f}"
-    elif a >= 10:
-        text = f"{value:.1f}"
-    elif a >= 1:
-        text = f"{value:.2f}"
+    if a >= 1:
+        places = max(digits - (3 if a >= 100 else 2 if a >= 10 else 1), 0)
+        text = f"{value:.{places}f}"
     elif a == 0:
         text = "0"
     else:
-        text = f"{value:.3g}"
+        text = f"{value:.{digits}g}"
     return f"{text} {unit}"
+
+
+def energy_pair(original: float, replanned: float) -> "tuple[str, str]":
+    """Both energies of a row, with more significant figures where three would misstate their
+    difference (1.2949 and 1.2947 MJ read "1.30 MJ", "1.29 MJ" beside a -0.02 % change): the
+    fewest, up to six, at which the two read the same or their shown difference is within half
+    of the true one."""
+    texts = format_energy(original), format_energy(replanned)
+    if texts[0] == texts[1] or not (math.isfinite(original) and math.isfinite(replanned)):
+        return texts
+    true = replanned - original
+    for digits in range(3, 7):
+        texts = format_energy(original, digits), format_energy(replanned, digits)
+        shown = [float(t.split()[0]) * dict((u, k) for k, u in _ENERGY_UNITS)[t.split()[1]]
+                 for t in texts]
+        if texts[0] == texts[1] or abs((shown[1] - shown[0]) - true) <= 0.5 * abs(true):
+            return texts
+    return texts
 
 
 def format_kwh(kwh: float) -> str:
@@ -173,7 +191,8 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
         if pair is None:
             continue
         fmt = FORMATTERS[kind]
-        rows.append((label, fmt(pair[0]), fmt(pair[1]), format_change_pct(*pair)))
+        shown = energy_pair(*pair) if kind == "energy" else (fmt(pair[0]), fmt(pair[1]))
+        rows.append((label, *shown, format_change_pct(*pair)))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     for r in rows:
         lines.append(f"  {r[0]:<{widths[0]}}  {r[1]:>{widths[1]}}  {r[2]:>{widths[2]}}  "

@@ -426,3 +426,18 @@ def test_savings_line_rounds_the_axis_energy_as_the_table_does(axis_pct, table, 
     text = format_summary(summary)
     assert table in next(ln for ln in text.splitlines() if "Axis energy" in ln)
     assert f"Savings: 1.00 % of the total energy {said}" in text
+
+
+def test_summary_energies_get_the_digits_their_difference_needs():
+    from energy.terminal import energy_pair, format_energy
+    # the corpus's polarization program on vmc-yaskawa-sgmsh read "1.30 MJ  1.29 MJ  -0.02 %"
+    o, r = 1_295_100.0, 1_294_800.0
+    assert (format_energy(o), format_energy(r)) == ("1.30 MJ", "1.29 MJ")
+    assert energy_pair(o, r) == ("1.295 MJ", "1.295 MJ")
+    assert energy_pair(1_295_100.0, 1_294_100.0) == ("1.295 MJ", "1.294 MJ")
+    assert energy_pair(9643.3, 9646.6) == ("9.643 kJ", "9.647 kJ")    # not 9.64 -> 9.65: +0.1 %
+    assert energy_pair(285.35, 240.10) == ("285 J", "240 J")          # three figures suffice
+    assert energy_pair(17486.6, 17493.2) == ("17.5 kJ", "17.5 kJ")
+    assert format_energy(1234.5) == "1.23 kJ" and format_energy(0.00355) == "3.55 mJ"
+    text = format_summary({"total_energy_j": {"original": o, "replanned": r}})
+    assert "1.30 MJ" not in text and "1.295 MJ" in text
