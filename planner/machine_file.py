@@ -26,6 +26,7 @@ the value and the accepted range; unknown keys too (a typo must not silently fal
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -252,7 +253,8 @@ def _build_axis(name: str, table: Any, source: str) -> Axis:
 
 def _with_base(data: dict, source: str, seen: tuple = ()) -> dict:
     """``data`` over the preset its ``base = "NAME"`` names (tables merged key by key, so a
-    machine can be a preset plus an axis); without ``base``, ``data`` itself."""
+    machine can be a preset plus an axis; every key but the preset's ``name``); without
+    ``base``, ``data`` itself."""
     if "base" not in data:
         return data
     base = data["base"]
@@ -272,6 +274,9 @@ def _with_base(data: dict, source: str, seen: tuple = ()) -> dict:
             out[key] = over(out[key], value) if isinstance(value, dict) and isinstance(
                 out.get(key), dict) else value
         return out
+    # the preset's own name is not the derived machine's: without a name of its own a file is
+    # named by its stem (an audit of my_mill.toml on a preset must not read as the preset's)
+    merged.pop("name", None)
     merged = over(merged, {k: v for k, v in data.items() if k != "base"})
     return merged
 
@@ -339,8 +344,18 @@ def resolve(name_or_path: "str | Path") -> "tuple[Path, str]":
     path = Path(text)
     if path.exists():
         return path, text
-    names = ", ".join(n for n, _ in list_presets())
-    raise MachineError(f"no preset or file named {text!r} (presets: {names})", source=text)
+    presets = [n for n, _ in list_presets()]
+    message = f"no preset or file named {text!r} (presets: {', '.join(presets)})"
+    key = text.replace("_", "-").lower()
+    close = (difflib.get_close_matches(key, presets, n=1, cutoff=0.6)
+             or [n for n in presets if key and key in n][:1])
+    if close:
+        message += f"; did you mean {close[0]}?"
+    if text.lower() in CONTROLLER_KINDS:
+        # "--machine grbl": grbl is how a machine's controller runs the program, not a machine
+        message += (f"; {text} is a controller: a machine file with base = \"PRESET\" and "
+                    f"[controller] kind = \"{text.lower()}\" runs a preset's drives under it")
+    raise MachineError(message, source=text)
 
 
 def load_machine(name_or_path: "str | Path" = DEFAULT_MACHINE) -> Machine:
