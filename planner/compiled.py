@@ -33,10 +33,46 @@ class Tiered:
         return self.compiled(*args)
 
 
+_NOTICE = {"text": None, "listening": False}
+
+
+def announce_compiles(text: str) -> None:
+    """Print ``text`` on stderr (a terminal's), once per process, when numba starts compiling a function (a
+    fresh install, or code changed since the cache was written); never when every function comes
+    from the disk cache. Hooked in when numba is first used here: asking costs no numba import."""
+    _NOTICE["text"] = text
+    import sys
+    if "numba" in sys.modules:
+        _listen()
+
+
+def _listen() -> None:
+    if _NOTICE["listening"] or _NOTICE["text"] is None:
+        return
+    import sys
+
+    from numba.core import event
+
+    class _Once(event.Listener):
+        def on_start(self, ev):
+            text, _NOTICE["text"] = _NOTICE["text"], None
+            if text is not None:            # (a progress bar's line cleared first: a terminal)
+                print("\r\x1b[K" + text, file=sys.stderr, flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    # "numba:compile" fires only on a real compile, after the disk cache was asked
+    event.register("numba:compile", _Once())
+    _NOTICE["listening"] = True
+
+
 def njit_cached(**options):
     """``numba.njit(cache=True, no_cfunc_wrapper=True, **options)`` as a decorator, without the
     cache when numba finds nowhere to write it."""
     from numba import njit
+
+    _listen()
 
     options = {"no_cfunc_wrapper": True, **options}
 

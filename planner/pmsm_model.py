@@ -245,7 +245,10 @@ def state_derivative(x, vd, vq, pv, decouple):
 def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
     n = vd_a.shape[0]
     X = np.empty((n + 1, 4))
-    X[0] = x0
+    # element by element: a row assignment (X[k] = x) compiles numba's shape-mismatch
+    # message, string formatting included (~4 s of a fresh install's first audit)
+    for j in range(4):
+        X[0, j] = x0[j]
     x = x0.copy()
     sq = 0.0                            # ∫(i_d² + i_q²) dt, trapezoidal over the substeps
     for k in range(n):
@@ -268,5 +271,6 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
             sq += 0.5 * h * (x[0] * x[0] + x[1] * x[1] + x_next[0] * x_next[0]
                              + x_next[1] * x_next[1])
             x = x_next
-        X[k + 1] = x
+        for j in range(4):
+            X[k + 1, j] = x[j]
     return X, sq

@@ -305,7 +305,10 @@ def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s, w_cap, ta
     along the boundary, which is spare only before the boundary is reached)."""
     X = np.empty((n + 1, 4))
     U = np.empty((n, 2))
-    X[0] = x0
+    # element by element: a row assignment (X[k] = x) compiles numba's shape-mismatch
+    # message, string formatting included (~4 s of a fresh install's first audit)
+    for j in range(4):
+        X[0, j] = x0[j]
     x = x0.copy()
     R, L, lam, kq, bj, pj, ts, tg, eps = pv
     for k in range(n):
@@ -326,7 +329,8 @@ def _accelerate(x0, n, pv, Ai, bi, Av, bv, w_grid, acc, Ts, S, lead_s, w_cap, ta
             return X[:k + 1], U[:k], False
         U[k, 0], U[k, 1] = u0, u1
         x = _rk4(x, u0, u1, pv, Ts, S)
-        X[k + 1] = x
+        for j in range(4):
+            X[k + 1, j] = x[j]
     return X, U, True
 
 
@@ -350,7 +354,8 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
     (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
     X = np.empty((max_steps + 1, 4))
     U = np.empty((max_steps, 2))
-    X[0] = x0
+    for j in range(4):
+        X[0, j] = x0[j]
     x = x0.copy()
     k = 0
     ramp = False
@@ -377,7 +382,8 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
             return X[:k + 1], U[:k], False
         U[k, 0], U[k, 1] = u0, u1
         x = _rk4(x, u0, u1, pv, Ts, S)
-        X[k + 1] = x
+        for j in range(4):
+            X[k + 1, j] = x[j]
         k += 1
         if x[2] < 0.0:
             return X[:k + 1], U[:k], False

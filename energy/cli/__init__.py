@@ -142,7 +142,16 @@ def main(argv: "list[str] | None" = None) -> int:
         signal.signal(signal.SIGTERM, previous)
 
 
+#: Said once on a terminal's stderr when a run compiles (a fresh install, or the code changed):
+#: otherwise the first audit on a PMSM machine sits silent for tens of seconds.
+COMPILE_NOTICE = ("offcut: compiling the numba kernels this run needs, once per install "
+                  "(seconds; ~30 s CPU on a PMSM machine)...")
+
+
 def _run(args) -> int:
+    if sys.stderr is not None and sys.stderr.isatty():
+        from planner.compiled import announce_compiles
+        announce_compiles(COMPILE_NOTICE)
     try:
         return int(args.func(args) or 0)
     except (GCodeError, UsageError, StockError) as exc:
