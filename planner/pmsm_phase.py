@@ -67,6 +67,18 @@ CRUISE_FRACTIONS = tuple(np.arange(8) / 8)   # the cruise's landings, switched t
 
 
 @njit_cached()
+def _abs_max(v):
+    """``np.max(np.abs(v))`` (NaN too) as a loop: numpy's reduction would compile its own
+    kernels into every caller (~1 s of a fresh install's first PMSM audit)."""
+    m = abs(v[0])
+    for r in range(1, v.shape[0]):
+        a = abs(v[r])
+        if a > m or a != a:
+            m = a
+    return m
+
+
+@njit_cached()
 def _feasible(G, g, u, tol):
     for r in range(G.shape[0]):
         if G[r, 0] * u[0] + G[r, 1] * u[1] > g[r] + tol:
@@ -88,7 +100,7 @@ def _vertex(G, g, r, s, tol):
 @njit_cached()
 def _project(G, g, p0, p1):
     """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
-    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    tol = 1e-9 * (1.0 + _abs_max(g))
     u = np.array([p0, p1])
     if _feasible(G, g, u, tol):
         return p0, p1, True
@@ -116,7 +128,7 @@ def _project(G, g, p0, p1):
 @njit_cached()
 def _lp_max(G, g, c0, c1):
     """max c·x over {G x <= g} (2-D, bounded) by its vertices: (x0, x1, ok)."""
-    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    tol = 1e-9 * (1.0 + _abs_max(g))
     best = -np.inf
     b0 = b1 = 0.0
     m = G.shape[0]
@@ -147,7 +159,7 @@ def _boundary(Ai, bi, Av, bv, pv, w_grid, braking, q_cap):
     G = np.zeros((Ai.shape[0] + Av.shape[0] + 1, 2))
     g = np.zeros(G.shape[0])
     sgn = -1.0 if braking else 1.0
-    q_big = np.max(np.abs(bi)) * 4.0        # a bound the polygon makes redundant
+    q_big = _abs_max(bi) * 4.0        # a bound the polygon makes redundant
     for k in range(n):
         w = w_grid[k]
         # the configured acceleration: sgn·i_q <= q_cap[k] (inf: no row)

@@ -70,3 +70,31 @@ def test_sincos_is_sin_and_cos_bit_for_bit():
     s, c, s_ref, c_ref = (np.empty_like(x) for _ in range(4))
     both(x, s, c, s_ref, c_ref)
     assert np.array_equal(s, s_ref) and np.array_equal(c, c_ref)
+
+
+NOTICE_SCRIPT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from planner.compiled import announce_compiles
+announce_compiles("compiling, once")
+import twice                                      # a module of one compiled function
+print(twice.twice(2.5))
+"""
+
+
+def test_a_compile_is_announced_once_and_a_cached_load_not(tmp_path):
+    """``announce_compiles``: its text on stderr at the first real compile of a process, once;
+    nothing when the function comes from numba's disk cache (a later run)."""
+    (tmp_path / "twice.py").write_text(
+        "from planner.compiled import njit_cached\n\n\n@njit_cached()\n"
+        "def twice(x):\n    return 2.0 * x\n\n\n@njit_cached()\ndef thrice(x):\n    return 3.0 * x\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", NOTICE_SCRIPT + ("print(twice.thrice(1.0))\n" if
+                                                                     first else ""), str(tmp_path)],
+                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+            for first in (True, False)]
+    for out in runs:
+        assert out.returncode == 0, out.stderr
+    assert runs[0].stdout.split() == ["5.0", "3.0"] and runs[1].stdout.split() == ["5.0"]
+    assert runs[0].stderr.count("compiling, once") == 1          # two compiles, one notice
+    assert "compiling" not in runs[1].stderr                     # from the cache: silent
