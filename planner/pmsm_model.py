@@ -228,17 +228,40 @@ except ImportError:                     # pragma: no cover - numba is a runtime 
 
 
 @njit_cached()
-def state_derivative(x, vd, vq, pv, decouple):
+def derivative(i_d, i_q, w, vd, vq, pv, decouple):
+    """(6.14) in scalars: (di_d/dt, di_q/dt, dω/dt, dθ/dt) at (i_d, i_q, ω) under (v_d, v_q)
+    (``decouple``: v_d = -ω L i_q instead), ``pv`` from :func:`param_vector`. The compiled loops
+    take millions of these: scalars, not small arrays, keep them free of allocations."""
     R, L, lam, kq, bj, pj, ts, tg, eps = pv
-    i_d, i_q, w = x[0], x[1], x[2]
     if decouple:
         vd = -w * L * i_q
+    return ((-R * i_d + w * L * i_q + vd) / L,
+            (-R * i_q - w * L * i_d - w * lam + vq) / L,
+            kq * i_q - bj * w - pj * (ts * w / (abs(w) + eps) + tg),
+            w)
+
+
+@njit_cached()
+def state_derivative(x, vd, vq, pv, decouple):
+    """:func:`derivative` of the state array x (4,), as an array."""
     out = np.empty(4)
-    out[0] = (-R * i_d + w * L * i_q + vd) / L
-    out[1] = (-R * i_q - w * L * i_d - w * lam + vq) / L
-    out[2] = kq * i_q - bj * w - pj * (ts * w / (abs(w) + eps) + tg)
-    out[3] = w
+    out[0], out[1], out[2], out[3] = derivative(x[0], x[1], x[2], vd, vq, pv, decouple)
     return out
+
+
+@njit_cached()
+def rk4_step(x0, x1, x2, x3, d0, q0, dm, qm, d1, q1, h, pv, decouple):
+    """One classic RK4 step of length h from the state (x0..x3), with the inputs (v_d, v_q) at
+    the step's start (d0, q0), middle and end: the next state."""
+    a0, a1, a2, a3 = derivative(x0, x1, x2, d0, q0, pv, decouple)
+    b0, b1, b2, b3 = derivative(x0 + 0.5 * h * a0, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2,
+                                dm, qm, pv, decouple)
+    c0, c1, c2, c3 = derivative(x0 + 0.5 * h * b0, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2,
+                                dm, qm, pv, decouple)
+    e0, e1, e2, e3 = derivative(x0 + h * c0, x1 + h * c1, x2 + h * c2, d1, q1, pv, decouple)
+    k = h / 6.0
+    return (x0 + k * (a0 + 2.0 * b0 + 2.0 * c0 + e0), x1 + k * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+            x2 + k * (a2 + 2.0 * b2 + 2.0 * c2 + e2), x3 + k * (a3 + 2.0 * b3 + 2.0 * c3 + e3))
 
 
 @njit_cached()
@@ -246,7 +269,7 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
     n = vd_a.shape[0]
     X = np.empty((n + 1, 4))
     X[0] = x0
-    x = x0.copy()
+    s0, s1, s2, s3 = x0[0], x0[1], x0[2], x0[3]
     sq = 0.0                            # ∫(i_d² + i_q²) dt, trapezoidal over the substeps
     for k in range(n):
         h = hs[k] / substeps
@@ -260,13 +283,8 @@ def _simulate(x0, vd_a, vd_b, vq_a, vq_b, hs, substeps, pv, decouple):
             q0 = vq_a[k] + (vq_b[k] - vq_a[k]) * f0
             qm = vq_a[k] + (vq_b[k] - vq_a[k]) * fm
             q1 = vq_a[k] + (vq_b[k] - vq_a[k]) * f1
-            k1 = state_derivative(x, d0, q0, pv, decouple)
-            k2 = state_derivative(x + 0.5 * h * k1, dm, qm, pv, decouple)
-            k3 = state_derivative(x + 0.5 * h * k2, dm, qm, pv, decouple)
-            k4 = state_derivative(x + h * k3, d1, q1, pv, decouple)
-            x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            sq += 0.5 * h * (x[0] * x[0] + x[1] * x[1] + x_next[0] * x_next[0]
-                             + x_next[1] * x_next[1])
-            x = x_next
-        X[k + 1] = x
+            n0, n1, n2, n3 = rk4_step(s0, s1, s2, s3, d0, q0, dm, qm, d1, q1, h, pv, decouple)
+            sq += 0.5 * h * (s0 * s0 + s1 * s1 + n0 * n0 + n1 * n1)
+            s0, s1, s2, s3 = n0, n1, n2, n3
+        X[k + 1, 0], X[k + 1, 1], X[k + 1, 2], X[k + 1, 3] = s0, s1, s2, s3
     return X, sq

@@ -40,7 +40,7 @@ import numpy as np
 
 from planner.compiled import njit_cached
 from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
-                                state_derivative, voltage_hexagon)
+                                derivative, rk4_step, voltage_hexagon)
 
 CURRENT_MARGIN_REL = 5e-4     # the controller keeps the predicted current this far inside the
                               # polygon (the frozen-ω prediction is off by ~1e-5 of I_max)
@@ -52,7 +52,12 @@ ROOT_ITER = 40
 LAND_TOL_E_RAD = 1e-3         # the switch's search stops this close to the target (electrical rad:
                               # 0.4-0.5 µm on the presets, spread over the move by the caller's end
                               # correction); at 1e-9 x the distance the last two of six landings
-                              # crept from 2e-3 to 0 rad through the landing's step-wise kinks
+                              # crept from 2e-3 to 0 rad through the landing's step-wise kinks ...
+LAND_TOL_REL = 1e-4           # ... or this x the distance, up to LAND_TOL_MAX_E_RAD: the landing
+LAND_TOL_MAX_E_RAD = 1e-2     # angle jumps by ~1e-4 x the distance between switches a hundredth of
+                              # a step apart (the ramp starts at a whole step), so on the lab's
+                              # 40-80 mm moves the search chased 1e-3 through 5-8 landings of noise
+                              # (the check allows 2e-3 x the distance; 1e-2 rad is 5 µm on the lab)
 LEAD_ACC_S = 5e-4             # the accelerating reference: the boundary this far ahead
 CAP_MARGIN_REL = 1e-4         # the construction keeps the speed and acceleration limits this far
 CAP_SETTLE_S = 1e-3           # the speed limit is approached with this time constant
@@ -67,11 +72,20 @@ CRUISE_FRACTIONS = tuple(np.arange(8) / 8)   # the cruise's landings, switched t
 
 
 @njit_cached()
-def _feasible(G, g, u, tol):
+def _feasible(G, g, u0, u1, tol):
     for r in range(G.shape[0]):
-        if G[r, 0] * u[0] + G[r, 1] * u[1] > g[r] + tol:
+        if G[r, 0] * u0 + G[r, 1] * u1 > g[r] + tol:
             return False
     return True
+
+
+@njit_cached()
+def _tolerance(g):
+    """1e-9 x (1 + max |g|): the rows' feasibility tolerance."""
+    top = 0.0
+    for r in range(g.shape[0]):
+        top = max(top, abs(g[r]))
+    return 1e-9 * (1.0 + top)
 
 
 @njit_cached()
@@ -80,17 +94,16 @@ def _vertex(G, g, r, s, tol):
     det = G[r, 0] * G[s, 1] - G[r, 1] * G[s, 0]
     if abs(det) < 1e-14:
         return 0.0, 0.0, False
-    x = np.array([(g[r] * G[s, 1] - G[r, 1] * g[s]) / det,
-                  (G[r, 0] * g[s] - g[r] * G[s, 0]) / det])
-    return x[0], x[1], _feasible(G, g, x, tol)
+    x0 = (g[r] * G[s, 1] - G[r, 1] * g[s]) / det
+    x1 = (G[r, 0] * g[s] - g[r] * G[s, 0]) / det
+    return x0, x1, _feasible(G, g, x0, x1, tol)
 
 
 @njit_cached()
 def _project(G, g, p0, p1):
     """Euclidean projection of (p0, p1) onto {u: G u <= g} (2-D, a few rows): (u0, u1, ok)."""
-    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
-    u = np.array([p0, p1])
-    if _feasible(G, g, u, tol):
+    tol = _tolerance(g)
+    if _feasible(G, g, p0, p1, tol):
         return p0, p1, True
     best = np.inf
     b0, b1 = p0, p1
@@ -98,11 +111,11 @@ def _project(G, g, p0, p1):
     for r in range(m):
         n2 = G[r, 0] ** 2 + G[r, 1] ** 2
         t = (G[r, 0] * p0 + G[r, 1] * p1 - g[r]) / n2
-        c = np.array([p0 - t * G[r, 0], p1 - t * G[r, 1]])
-        if _feasible(G, g, c, tol):
-            d = (c[0] - p0) ** 2 + (c[1] - p1) ** 2
+        c0, c1 = p0 - t * G[r, 0], p1 - t * G[r, 1]
+        if _feasible(G, g, c0, c1, tol):
+            d = (c0 - p0) ** 2 + (c1 - p1) ** 2
             if d < best:
-                best, b0, b1 = d, c[0], c[1]
+                best, b0, b1 = d, c0, c1
     for r in range(m):
         for s in range(r + 1, m):
             x0, x1, ok = _vertex(G, g, r, s, tol)
@@ -116,7 +129,7 @@ def _project(G, g, p0, p1):
 @njit_cached()
 def _lp_max(G, g, c0, c1):
     """max c·x over {G x <= g} (2-D, bounded) by its vertices: (x0, x1, ok)."""
-    tol = 1e-9 * (1.0 + np.max(np.abs(g)))
+    tol = _tolerance(g)
     best = -np.inf
     b0 = b1 = 0.0
     m = G.shape[0]
@@ -219,13 +232,12 @@ def axis_data(p: PMSMParams, direction: float) -> _Axis:
 @njit_cached()
 def _rk4(x, vd, vq, pv, Ts, S):
     h = Ts / S
+    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
     for _ in range(S):
-        k1 = state_derivative(x, vd, vq, pv, False)
-        k2 = state_derivative(x + 0.5 * h * k1, vd, vq, pv, False)
-        k3 = state_derivative(x + 0.5 * h * k2, vd, vq, pv, False)
-        k4 = state_derivative(x + h * k3, vd, vq, pv, False)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+        x0, x1, x2, x3 = rk4_step(x0, x1, x2, x3, vd, vq, vd, vq, vd, vq, h, pv, False)
+    out = np.empty(4)
+    out[0], out[1], out[2], out[3] = x0, x1, x2, x3
+    return out
 
 
 @njit_cached()
@@ -247,7 +259,7 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
     R, L, lam = pv[0], pv[1], pv[2]
     # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
     # hard at speed
-    w = x[2] + 0.5 * Ts * state_derivative(x, 0.0, 0.0, pv, False)[2]
+    w = x[2] + 0.5 * Ts * derivative(x[0], x[1], x[2], 0.0, 0.0, pv, False)[2]
     s = complex(-R / L, -w)
     E = np.exp(s * Ts)
     z = complex(x[0], x[1])
@@ -519,6 +531,11 @@ def _first_guess(prof: _Profile, theta_e: float) -> "tuple[int, float] | None":
         n *= 2
 
 
+def land_tolerance_e_rad(theta_e: float) -> float:
+    """How close to ``theta_e`` (electrical rad) the switch's search lands a move."""
+    return min(max(LAND_TOL_REL * theta_e, LAND_TOL_E_RAD), LAND_TOL_MAX_E_RAD)
+
+
 def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "PhaseMove | None":
     """The constructed OT move over ``theta_e`` (electrical rad) or None."""
     if not p.field_weakening or p.constraints != "polygon":
@@ -568,7 +585,7 @@ def phase_ot(p: PMSMParams, theta_e: float, direction: float, Ts: float) -> "Pha
     g_lo, _ = g(lo)
     if g_lo is None:
         return None
-    tol = max(1e-9 * theta_e, LAND_TOL_E_RAD)
+    tol = land_tolerance_e_rad(theta_e)
     if slope > 0.0:
         step = min(step, max(1.2 * abs(g_lo) / slope, 1e-3))
     if abs(g_lo) <= tol:

@@ -139,7 +139,7 @@ def test_cruise_switch_starts_from_the_cruises_landing_and_finds_the_same_move(m
     slow = pmsm_phase.phase_ot(p, theta_e, 1.0, TS)
     assert fast.n_steps == slow.n_steps
     for mv in (fast, slow):
-        assert abs(mv.X[-1, 3] - theta_e) <= pmsm_phase.LAND_TOL_E_RAD
+        assert abs(mv.X[-1, 3] - theta_e) <= pmsm_phase.land_tolerance_e_rad(theta_e)
         assert abs(mv.X[-1, 2]) < 1e-2 * p.base_speed_e
     if mm < 200.0:
         n_nlp = pmsm_ocp.nlp_min_steps(ax, mm * ax.rad_per_mm, TS)
