@@ -338,7 +338,7 @@ def solve_active_set(p: DCPlant, Ts: float, X: float, n_steps: int, i_start: np.
 
 
 def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
-                    method: str = "auto"):
+                    method: str = "auto", riccati_iter: "int | None" = None):
     """OE states (N+1,3) and inputs (N,) in the move's own sign, θ from 0; and the solver name.
 
     ``method``: "auto" — when N is this axis's own OT horizon, the OT trajectory (the feasible set
@@ -348,7 +348,8 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
     not know the configured speed/acceleration caps only for an axis without them. "sparse" is
     that chain without the Riccati path (the benchmark's baseline); "riccati", "fast",
     "active-set", "clarabel" and "osqp" force one solver (the tests' oracles). Raises
-    RuntimeError when nothing works.
+    RuntimeError when nothing works. ``riccati_iter``: the Riccati active set's iterations before
+    it hands over to its interior point (default ``dc_riccati.MAX_ITER``).
     """
     p, sgn = oriented_plant(axis, distance_rad)
     X = abs(distance_rad)
@@ -366,7 +367,7 @@ def solve_oe_states(axis: Axis, distance_rad: float, n_steps: int, Ts: float, *,
         out = dc_ot.ot_states(p, Ts, X, N)
         name = "oe-at-ot-horizon"
     if out is None and method in ("auto", "riccati"):
-        out = dc_riccati.solve(p, float(Ts), X, N)
+        out = dc_riccati.solve(p, float(Ts), X, N, max_iter=riccati_iter or dc_riccati.MAX_ITER)
         name = "oe-riccati"
     if method == "sparse":                      # the same chain without the Riccati path
         auto = True

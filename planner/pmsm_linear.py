@@ -52,6 +52,11 @@ OMEGA_TOL_REL = 1e-9
 CAP_TOL_REL = 1e-6
 CAP_SHRINK = 1e-4               # the DC solvers keep the speed/acceleration limits this far inside
                                 # (the nonlinear re-simulation differs from their model slightly)
+RICCATI_ITER = 12               # the OE's Riccati active set hands over to its interior point after
+                                # this many iterations: on 400 bench rapids of the lab and the mill
+                                # it settled within 7 or crept on for all 60 (dc_riccati.MAX_ITER;
+                                # the box binds over stretches): 124 of the lab's 301 OE solves
+                                # and 258 of the mill's 364, 10-20 ms each
 OT_BOX_SHARES = (1.0, 0.995, 0.99)  # the OT's q box as shares of V_max, tried in turn while ...
 OT_RETRY_EXCESS_REL = 1e-2      # ... the held voltages leave the limit set by at most this x V_max
 
@@ -132,7 +137,8 @@ def _solve_and_drive(axis: Axis, p: PMSMParams, direction: float, v_box: float, 
         # these horizons): where it gives up, the current-form dual took 0.1-0.2 s on 80-160
         # steps (12 s on 5300) and none of its moves in 400 bench rapids was certified (the box
         # binds at speed: field weakening), so planner.pmsm_scp answers at once
-        S, U, name = dc_oe.solve_oe_states(dc, theta_m, n_steps, Ts, method="riccati")
+        S, U, name = dc_oe.solve_oe_states(dc, theta_m, n_steps, Ts, method="riccati",
+                                           riccati_iter=RICCATI_ITER)
         n, i_dc, v_dc = n_steps, S[:, 0], np.append(U, U[-1] if len(U) else 0.0)
     c = C_SCALE
     vq = v_dc / c
