@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from planner.compiled import njit_cached
 from planner.pmsm_check import CURRENT_MARGIN_REL as CHECK_MARGIN_REL
 from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
-                                simulate_zoh, voltage_hexagon)
+                                rk4_step, simulate_zoh, voltage_hexagon)
 
 SUBSTEPS = 4                # RK4 steps per Ts, as the re-simulation check (FINE_SUBSTEPS)
 MAX_ITER = 10
@@ -133,6 +133,22 @@ def _linearise(X, U, steps, pv, Ts, S):
         A[k] = Sm[:, :4]
         B[k] = Sm[:, 4:]
     return Fx, A, B
+
+
+@njit_cached()
+def _shoot(X, U, steps, pv, Ts, S):
+    """F(x_k, u_k) (M, 4) alone, as :func:`_linearise` computes it (the same RK4, bit for bit),
+    without the sensitivities: the defects of an iterate that may be the answer."""
+    M = U.shape[0]
+    Fx = np.empty((M, 4))
+    h = Ts / S
+    for k in range(M):
+        x0, x1, x2, x3 = X[k, 0], X[k, 1], X[k, 2], X[k, 3]
+        vd, vq = U[k, 0], U[k, 1]
+        for _ in range(S * steps[k]):
+            x0, x1, x2, x3 = rk4_step(x0, x1, x2, x3, vd, vq, vd, vq, vd, vq, h, pv, False)
+        Fx[k, 0], Fx[k, 1], Fx[k, 2], Fx[k, 3] = x0, x1, x2, x3
+    return Fx
 
 
 class _Structure:
@@ -350,11 +366,13 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         X = np.vstack([x_first, z[:nx].reshape(M, 4) * xs])
         U = z[nx:].reshape(M, 2) * us
         cost = _cost(X, steps)
-        Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
+        # the defects first (no sensitivities): an iterate that is the answer needs no Jacobians
+        Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
         defect = np.max(np.abs(Fx - X[1:]) / xs)
         settled = abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
         prev_cost = cost
         if not (settled and defect <= DEFECT_TOL_REL):
+            Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
             continue
         Uf = np.repeat(U, steps, axis=0)
         Xf = simulate_zoh(p, x_first, Uf[:, 0], Uf[:, 1], Ts, SUBSTEPS, direction)
@@ -369,6 +387,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             relaid = layout = True
         else:
             tight += pull
+            Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
     return None
 
 
