@@ -144,3 +144,40 @@ def test_cruise_switch_starts_from_the_cruises_landing_and_finds_the_same_move(m
     if mm < 200.0:
         n_nlp = pmsm_ocp.nlp_min_steps(ax, mm * ax.rad_per_mm, TS)
         assert abs(fast.n_steps - n_nlp) <= max(1, 0.002 * n_nlp), (fast.n_steps, n_nlp)
+
+
+@pytest.mark.parametrize("mm", [30.0, 55.0, 80.0])
+def test_medium_lab_ot_lands_in_few_landings_with_the_horizon_of_a_tight_search(mm, monkeypatch):
+    """A lab OT that switches before the cruise: the switch search stops within its tolerance
+    (1e-4 x the distance) after at most 4 landings, and the horizon is the one a search held to
+    1e-3 rad finds (that one chased the landing's step-wise noise through up to 11 landings)."""
+    from planner import pmsm_phase
+    ax = load_machine(LAB).axes["x"]
+    p = params_of(ax)
+    theta_e = mm * ax.rad_per_mm * p.pole_pairs
+    landings = []
+    real = pmsm_phase._landing
+    monkeypatch.setattr(pmsm_phase, "_landing", lambda *a: landings.append(a[1]) or real(*a))
+    mv = pmsm_phase.phase_ot(p, theta_e, 1.0, TS)
+    assert len(landings) <= 4
+    assert abs(mv.X[-1, 3] - theta_e) <= pmsm_phase.land_tolerance_e_rad(theta_e)
+    monkeypatch.setattr(pmsm_phase, "LAND_TOL_REL", 0.0)
+    tight = pmsm_phase.phase_ot(p, theta_e, 1.0, TS)
+    assert abs(tight.X[-1, 3] - theta_e) <= pmsm_phase.LAND_TOL_E_RAD
+    assert abs(mv.n_steps - tight.n_steps) <= 1
+
+
+def test_oe_riccati_budget_gives_the_same_answer():
+    """The i_d = 0 OE's Riccati active set handed to the interior point after RICCATI_ITER
+    iterations: the same states and inputs as after dc_riccati's full MAX_ITER, on a lab move where
+    it creeps (the voltage box binds over stretches)."""
+    from planner import dc_oe, dc_riccati, pmsm_linear
+    ax = load_machine(LAB).axes["x"]
+    p = params_of(ax)
+    dc = pmsm_linear.dc_equivalent(ax, p, 1.0, p.V_max_v * (1.0 - pmsm_linear.OE_BOX_MARGIN))
+    dc_riccati.STATS.reset()
+    S, U, _ = dc_oe.solve_oe_states(dc, 29.6 * ax.rad_per_mm, 3647, TS, method="riccati",
+                                    riccati_iter=pmsm_linear.RICCATI_ITER)
+    assert dc_riccati.STATS.active_set == 0 and dc_riccati.STATS.interior == 1
+    S60, U60, _ = dc_oe.solve_oe_states(dc, 29.6 * ax.rad_per_mm, 3647, TS, method="riccati")
+    assert np.array_equal(S, S60) and np.array_equal(U, U60)

@@ -209,3 +209,21 @@ def test_scp_stopping_rule_costs_no_copper(monkeypatch):
     _fresh()
     assert fast.solver == tight.solver == "scp"
     assert abs(fast.copper_loss_j / tight.copper_loss_j - 1.0) <= tol
+
+
+def test_scp_shooting_pass_is_the_linearisations_state_map():
+    """pmsm_scp._shoot (the defects of a candidate, no sensitivities) gives the F(x_k, u_k) of
+    _linearise bit for bit, and both are planner.pmsm_model.simulate_zoh's RK4 over each block."""
+    from planner import pmsm_scp
+    from planner.pmsm_model import param_vector, simulate_zoh
+    p = params_of(load_machine("thesis-pmsm-lab").axes["x"])
+    pv = param_vector(p, 1.0)
+    rng = np.random.default_rng(3)
+    steps = rng.integers(1, 20, size=50).astype(np.int64)
+    X = rng.normal(size=(51, 4)) * np.array([2.0, 2.0, 300.0, 10.0])
+    U = rng.normal(size=(50, 2)) * 30.0
+    F = pmsm_scp._shoot(X, U, steps, pv, 1e-4, 4)
+    assert np.array_equal(F, pmsm_scp._linearise(X, U, steps, pv, 1e-4, 4)[0])
+    for k in (0, 17, 49):
+        ref = simulate_zoh(p, X[k], np.full(steps[k], U[k, 0]), np.full(steps[k], U[k, 1]), 1e-4, 4)
+        assert np.array_equal(F[k], ref[-1])
