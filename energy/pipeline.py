@@ -5,6 +5,10 @@ simulates every segment twice, in program order, each version carrying its machi
 and plant) from one segment to the next: ``"original"`` follows the conventional trajectories (how
 the machine moves the program today), ``"replanned"`` the OT/OE plans where a rapid was replanned
 and the conventional trajectories elsewhere. The same controller with the same gains moves both.
+Where an axis follows the same reference in both versions from agreeing states (a replanned
+rapid's transient has died out, or there was none), it is simulated once and the result accounted
+to both; an axis that stands through a long segment gets the stand-still's closed form
+(:class:`SimulationOptions`: both shortcuts, the full simulation their oracle).
 
 A plan is kept only when its simulated total energy (axis + stand-by + spindle over its duration)
 is lower than the G00's (:func:`plan_loss_j`); otherwise the rapid keeps its G00 with the reason
@@ -62,7 +66,7 @@ from energy.lathe_signs import LatheSigns, mill_warning
 from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.travel import BeyondReach, TravelCheck
-from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis,
+from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis, states_agree,
                              simulate_axis_batch, simulate_runs_in_pieces, standing_trajectory)
 from gcode.errors import GCodeError
 from gcode import grbl_rules
@@ -82,10 +86,22 @@ Progress = Callable[[int, int], None]
 class SimulationOptions:
     """How the drives are simulated. ``plant``: the true machine (same axis names) when it differs
     from the one the controller is tuned and the program planned for (see :func:`scaled_plant`);
-    ``noise``: current measurement noise; ``controller``: controller options."""
+    ``noise``: current measurement noise; ``controller``: controller options.
+
+    Two shortcuts, on by default, each off for the full simulation they are tested against
+    (``tests/test_simulate_shortcuts.py``): ``share_versions`` — an axis whose references over a
+    batch (or a long segment's piece) are the same in both versions and whose states at its start
+    agree to round-off (``energy.simulate.states_agree``: a replanned rapid's transient has died
+    out) is simulated once and the result accounted to both, the figures of simulating it twice
+    to round-off (the same bits where the states are); ``standing_closed_form`` — an axis that
+    stands through a long segment (``energy.simulate.standing_of``) gets the stand-still's closed
+    form once settled, its figures the sampled ones to round-off (1e-11 relative). Neither acts
+    with current noise (each version draws its own)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None
+    share_versions: bool = True
+    standing_closed_form: bool = True
 
 
 @dataclass(slots=True)
@@ -172,6 +188,7 @@ class AuditResult:
     summary: dict
     table: "ColumnStore"                  # energy.accounts.SEGMENT_SCHEMA
     axis_rows: "ColumnStore | None" = None    # energy.accounts.ACCOUNT_SCHEMA
+    #: the replanned rapids with the largest total saving (axis + stand-by + spindle), largest first
     top_rapids: "list[tuple[PlannedSegment, dict[str, dict[str, SimulatedAxis]]]]" = \
         field(default_factory=list)
     stock: "object | None" = None       # energy.stock.StockResult when a stock was given
@@ -368,6 +385,11 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     summary["moves"] = counts["moves"]
     summary["segment_counts"] = counts
     summary["samples_simulated"] = run.samples
+    if not counts["moves"] and not summary["cycle_time_s"]["original"]:
+        # an empty file, or one of comments only, audits to zeros: say so rather than print
+        # a table of them as if the part took no energy
+        summary["warnings"].append("the program has no moves (no G0, G1, G2/G3 or cycle): "
+                                   "its figures are all zero; is it the file you meant?")
     if progress is not None:
         done = max(total_lines, run.last_line)
         progress(done, done)
@@ -419,6 +441,15 @@ class _Run:
         self._batch: list[PlannedSegment] = []
         self._batch_samples = 0
         self._pieced_samples: "dict[str, int | None]" = {}    # of the long segment in hand
+        # the references made for axes a segment leaves out, by (segment, axis, position, samples):
+        # both versions standing at the same place get the same object (share_versions)
+        self._standing: "dict[tuple, object]" = {}
+        # the original version of the batch in hand, per axis: (references, state at the start,
+        # simulated segments, state at the end), which the replanned version may share
+        self._original: "dict[str, tuple]" = {}
+        # with current noise each version draws its own (a shared state would share its generator)
+        self._share = sim_opts.share_versions and not (sim_opts.noise is not None
+                                                       and sim_opts.noise.std_a > 0.0)
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -454,10 +485,14 @@ class _Run:
             ref = trajs.get(name)
             if ref is None:
                 pos = last.get(name, _start_mm(ps.segment, name))
-                long = n_samples > trajectory.PIECE_STEPS + 1
-                ref = (standing_still(axis, dt, pos, n_samples - 1) if still else
-                       _standing_windows(axis, pos, n_samples, dt) if long else
-                       standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
+                key = (ps.index, name, pos, n_samples, still)
+                ref = self._standing.get(key)
+                if ref is None:
+                    long = n_samples > trajectory.PIECE_STEPS + 1
+                    ref = self._standing[key] = (
+                        standing_still(axis, dt, pos, n_samples - 1) if still else
+                        _standing_windows(axis, pos, n_samples, dt) if long else
+                        standing_trajectory(axis, pos, n_samples, dt, _hold_current_a(axis)))
             if ref.samples:
                 last[name] = float(ref.window(ref.samples - 1, ref.samples - 1).position_mm[-1]
                                    if isinstance(ref, WindowedTrajectory) else ref.position_mm[-1])
@@ -476,13 +511,24 @@ class _Run:
             for name, ref in (seg_refs or {}).items():
                 refs[name].append(ref)
         per_axis = {}
+        states = self.states[version]
         for name, axis in machine.axes.items():
             if not refs[name]:
                 continue
-            sims, self.states[version][name] = simulate_axis_batch(
-                axis, refs[name], self.states[version][name], dt_s=dt,
-                plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
-                controller=self.sim_opts.controller)
+            start = states[name]
+            twin = self._original.get(name) if version == "replanned" else None
+            if (twin is not None and self._share
+                    and len(twin[0]) == len(refs[name])
+                    and all(a is b for a, b in zip(twin[0], refs[name]))
+                    and states_agree(twin[1], start)):
+                sims, states[name] = twin[2], twin[3]
+            else:
+                sims, states[name] = simulate_axis_batch(
+                    axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
+                    noise=self.sim_opts.noise, controller=self.sim_opts.controller,
+                    standing_closed_form=self.sim_opts.standing_closed_form)
+            if version == "original":
+                self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
         return [{name: next(it) for name, it in per_axis.items()} if sim else None
                 for sim in simulated]
@@ -502,6 +548,8 @@ class _Run:
             sims["replanned"] = self._simulate(batch, "replanned")
         for k, ps in enumerate(batch):
             self._account(ps, {v: sims[v][k] for v in VERSIONS})
+        self._original.clear()
+        self._standing.clear()
         self._store_rows()
 
     def _store_rows(self) -> None:
@@ -539,6 +587,7 @@ class _Run:
             else:
                 sims["replanned"] = trial
         self._account(ps, sims, self._pieced_samples)
+        self._standing.clear()
         self._store_rows()
 
     def _pieces(self, ps: PlannedSegment, versions: "tuple[str, ...]", *, stream: bool
@@ -559,7 +608,8 @@ class _Run:
                     (sim,), states[name] = simulate_axis_batch(
                         self.machine.axes[name], [ref], states[name], dt_s=self.dt,
                         plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
-                        controller=self.sim_opts.controller)
+                        controller=self.sim_opts.controller,
+                        standing_closed_form=self.sim_opts.standing_closed_form)
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -569,7 +619,9 @@ class _Run:
         if runs:
             results = simulate_runs_in_pieces(
                 self.machine.axes, runs, dt_s=self.dt, plants=self.plant.axes,
-                noise=self.sim_opts.noise, controller=self.sim_opts.controller)
+                noise=self.sim_opts.noise, controller=self.sim_opts.controller,
+                share=self.sim_opts.share_versions,
+                standing_closed_form=self.sim_opts.standing_closed_form)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims
@@ -647,7 +699,12 @@ class _Run:
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
             replanned=ps.plan is not None, reason_code=code))
         if self.keep_top > 0 and ps.plan is not None and all(sims[v] for v in VERSIONS):
-            saving = energies["original"] - energies["replanned"]
+            # ranked by the saving a plan is kept for (axis + stand-by + spindle over its time):
+            # on a machine whose replanned rapids are faster, the axis energy alone can rise
+            saving = (segment_total_energy_j(self.machine, durations["original"],
+                                             energies["original"], self.spindle_on)
+                      - segment_total_energy_j(self.machine, durations["replanned"],
+                                               energies["replanned"], self.spindle_on))
             if len(self.top) < self.keep_top or saving > self.top[0][0]:
                 # copies: the simulated arrays are views into the batch's buffers
                 kept = {v: {a: sim.copy() for a, sim in sims[v].items()} for v in VERSIONS}
