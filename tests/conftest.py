@@ -46,3 +46,42 @@ from hypothesis import settings as _hsettings  # noqa: E402
 _hsettings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     _hsettings.load_profile("ci")
+
+
+# The live LinuxCNC runs (tests/linuxcnc_live.py): started as soon as the tests are collected, and
+# their tests moved to the end, so that the ~3.5 minutes the simulator waits for the clock overlap
+# the other tests instead of adding to them. Under pytest-xdist the controller process runs them
+# (it starts them when the first worker has collected) and the workers wait for their files.
+import linuxcnc_live  # noqa: E402
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items):
+    # (a stable sort: the order within each part is kept)
+    items.sort(key=lambda item: item.path.name == linuxcnc_live.MODULE)
+
+
+def pytest_configure(config):
+    if hasattr(config, "workerinput"):
+        linuxcnc_live.use_folder(config.workerinput[linuxcnc_live.WORKER_KEY])
+
+
+def pytest_collection_finish(session):
+    if not hasattr(session.config, "workerinput") and not session.config.option.collectonly:
+        linuxcnc_live.start(linuxcnc_live.names_of([item.nodeid for item in session.items]))
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):                    # xdist controller: a worker is starting
+    node.workerinput[linuxcnc_live.WORKER_KEY] = str(linuxcnc_live.folder())
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids):   # xdist controller
+    if not node.config.option.collectonly:
+        linuxcnc_live.start(linuxcnc_live.names_of(ids))
+
+
+def pytest_sessionfinish(session):
+    if not hasattr(session.config, "workerinput"):
+        linuxcnc_live.finish()

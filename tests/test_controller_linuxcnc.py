@@ -12,20 +12,17 @@ offcut machine file says) and through :func:`planner.controller.conventional_str
 * peak axis speed and acceleration: offcut's within the limits, and at LinuxCNC's;
 * G0: offcut's rest-to-rest rapids on the straight line, as LinuxCNC's.
 
-Nothing LinuxCNC writes is kept: every run of this file asks LinuxCNC again (about 3 minutes of
-wall time in all: each run is its cycle time plus ~9 s of start-up). Skipped without LinuxCNC or without
-``../shared``.
+Nothing LinuxCNC writes is kept: every session asks LinuxCNC again (about 3 minutes of wall time in
+all: each run is its cycle time plus ~9 s of start-up; ``linuxcnc_live`` starts them in the
+background when the tests are collected and runs this file last, so that the wait overlaps the other
+tests). Skipped without LinuxCNC or without ``../shared``.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import shutil
-import subprocess
-from pathlib import Path
 
+import linuxcnc_live
 import numpy as np
 import pytest
 
@@ -34,9 +31,7 @@ import planner
 from gcode.motion import AXES, Rapid
 from planner.controller import conventional_stream
 
-HERE = Path(__file__).resolve().parent
-PROGRAMS = HERE / "linuxcnc_programs"
-HARNESS = HERE.parent / ".." / "shared" / "tools" / "linuxcnc-tp" / "run_program.sh"
+PROGRAMS = linuxcnc_live.PROGRAMS
 LIMIT_V_MM_S = 50.0
 LIMIT_A_MM_S2 = 500.0
 PATH_TOL_NO_P_MM = 0.05
@@ -55,12 +50,8 @@ CASES = {            # program: G64 P tolerance it runs with (None: no P)
     "g10_tools": None,
     "arc_end": None,
 }
-def _linuxcnc_available() -> bool:
-    return HARNESS.exists() and (shutil.which("milltask") is not None
-                                 or Path("/usr/bin/linuxcnc").exists())
 
-
-pytestmark = pytest.mark.skipif(not _linuxcnc_available(),
+pytestmark = pytest.mark.skipif(not linuxcnc_live.available(),
                                 reason="needs LinuxCNC (milltask) and ../shared/tools/linuxcnc-tp")
 
 
@@ -70,22 +61,17 @@ def machine():
 
 
 @pytest.fixture(scope="module")
-def linuxcnc_runs(tmp_path_factory):
-    """Run every program through LinuxCNC once (sequentially: one simulator per machine)."""
-    out = tmp_path_factory.mktemp("linuxcnc")
-    runs = {}
-    env = dict(os.environ, LCNC_MDI="G64", LCNC_TIMEOUT="120")
-    for name in CASES:
-        tsv = out / f"{name}.tsv"
-        proc = subprocess.run([str(HARNESS), str(PROGRAMS / f"{name}.ngc"), str(tsv)], env=env,
-                              capture_output=True, text=True, timeout=300)
-        if proc.returncode == 75:
+def linuxcnc_runs():
+    """Every program run through LinuxCNC once (in the background from the session's start, one
+    after the other: one simulator per machine; ``linuxcnc_live``)."""
+    done, failure = linuxcnc_live.results(list(CASES))
+    if failure is not None:
+        name, rc, stderr = failure
+        if rc == linuxcnc_live.LOCKED:
             pytest.skip("another LinuxCNC simulator is running on this machine")
-        assert proc.returncode == 0, f"{name}: run_program.sh exit {proc.returncode}: {proc.stderr[-2000:]}"
-        summary = json.loads(Path(str(tsv) + ".summary.json").read_text())
-        data = np.loadtxt(tsv, comments="#", skiprows=2)
-        runs[name] = (summary, data)
-    return runs
+        pytest.fail(f"{name}: run_program.sh exit {rc}: {stderr[-2000:]}")
+    return {name: (summary, np.loadtxt(tsv, comments="#", skiprows=2))
+            for name, (summary, tsv) in done.items()}
 
 
 def _offcut(machine, name):
