@@ -247,8 +247,9 @@ class Motion:
         if feed <= 0.0:
             if not self.lenient:
                 raise self._err("cannot do a feed move with zero feed rate (no F word yet)",
-                                hint="LinuxCNC refuses this; other controllers may use a "
-                                     "default (try --dialect grbl or fanuc)")
+                                hint="program an F word on or before this line (mm/min; "
+                                     "in/min under G20): LinuxCNC, grbl (error:22) and Fanuc "
+                                     "(alarm PS0011) refuse a feed move without one")
             if not self.warned_missing_feed:
                 self.warned_missing_feed = True
                 self.out.append(Event("F", "feed move with no feed rate programmed; using "
@@ -510,12 +511,14 @@ class Motion:
         try:
             # (as a MoveRun only where nothing reads the moves back: no compensation, no
             # lathe profile capture)
-            cycles.expand(call, pos, self.off, (a, b, c), self.absolute, self.retract_to_r,
-                          feed, (self.spindle_dir, self.speed), self.line, self.out, inverse, il,
-                          self.move_runs and self.comp is None and self.capture is None)
+            end = cycles.expand(call, pos, self.off, (a, b, c), self.absolute,
+                                self.retract_to_r, feed, (self.spindle_dir, self.speed),
+                                self.line, self.out, inverse, il,
+                                self.move_runs and self.comp is None and self.capture is None)
         except cycles.CycleError as exc:
             raise self._err(str(exc)) from None
         self.pos = pos
+        self.pos_t = end        # (the last move's end: the next move starts at the same tuple)
         self.cycle_z, self.cycle_r, self.cycle_p, self.cycle_q, self.cycle_il = z, r, p, q, il
 
     def _cycle_rotated(self, call: "cycles.CycleCall") -> "cycles.CycleCall":

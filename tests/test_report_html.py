@@ -147,7 +147,7 @@ def test_top_rapids_sorted_with_four_plots_each(page, result):
         savings.append(float(m.group(1)))
     assert savings == sorted(savings, reverse=True)
     # the fake's replanned energy per rapid is 0.7 x the original: the saving is 30 %
-    assert all("(30.0 %)" in body for _, body in articles)
+    assert all(", 30.0 %)" in body for _, body in articles)
 
 
 def test_segment_table_complete(parsed, result):
@@ -378,3 +378,66 @@ def test_progress_eta_follows_the_recent_rate_not_the_slow_start():
         bar(1 + 10 * k, 1000)
     assert bar.eta_s(now[0], 201, 1000) == pytest.approx(7.99, rel=0.05)
     assert out.getvalue().rsplit("\r", 2)[-1].endswith("ETA 8 s\x1b[K")
+
+
+def test_top_rapids_are_ranked_by_the_total_saving_a_plan_is_kept_for():
+    """On vmc-yaskawa-sgmsh a replanned traverse is faster than the executable G00 and uses more
+    axis energy: the section once headed "largest saving" listed only negative axis savings.
+    It ranks by axis + stand-by + spindle energy over each rapid's time (hand arithmetic from the
+    segment table here), every one of them positive, as a kept plan's must be."""
+    pytest.importorskip("planner.replan")
+    from energy.pipeline import audit
+    from tests.conftest import SAMPLES
+    r = audit(SAMPLES / "pocket_adaptive.ngc", "vmc-yaskawa-sgmsh", keep_top=3)
+    page = render_report(r)
+    section = page[page.index('id="top-rapids"'):page.index('id="segments"')]
+    assert "Replanned rapids with the largest saving" in section
+    rows = re.findall(r'<tr><td class="num"><a href="#rapid-\d+">#\d+</a></td>'
+                      r'<td class="num">(\d+)</td>.*?data-value="([^"]+)">[^<]*</td></tr>', section)
+    assert len(rows) == 3
+    table = r.segment_table
+    m = r.machine
+    expected = {}
+    for line, _ in rows:
+        seg = table[(table["line"] == int(line)) & (table["kind"] == "rapid")]
+        o, p = (seg[seg["version"] == v].iloc[0] for v in ("original", "replanned"))
+        power = m.standby_power_w + (m.spindle_power_w if o["spindle_on"] else 0.0)
+        expected[line] = (o["input_energy_j"] - p["input_energy_j"]
+                          + power * (o["duration_s"] - p["duration_s"]))
+        assert o["input_energy_j"] < p["input_energy_j"]          # the axes alone lose
+    totals = [float(v) for _, v in rows]
+    assert totals == sorted(totals, reverse=True) and min(totals) > 0
+    for (line, v) in rows:
+        assert float(v) == pytest.approx(expected[line], rel=1e-9)
+
+
+@pytest.mark.parametrize("axis_pct, table, said", [
+    (15.857, "-15.9 %", "(15.9 % of the axis energy)"),
+    (0.1, "-0.10 %", "(0.10 % of the axis energy)"),
+    (-10.62, "+10.6 %", "(the axis energy up 10.6 %)"),
+    (-0.03, "+0.03 %", "(the axis energy up 0.03 %)"),      # was "(-0.0 % of the axis energy)"
+    (0.001, "±0 %", "(the axis energy unchanged)"),
+])
+def test_savings_line_rounds_the_axis_energy_as_the_table_does(axis_pct, table, said):
+    o = 1000.0
+    r = o * (1 - axis_pct / 100)
+    summary = {"axis_energy_j": {"original": o, "replanned": r}, "savings_pct": 1.0,
+               "axis_savings_pct": axis_pct}
+    text = format_summary(summary)
+    assert table in next(ln for ln in text.splitlines() if "Axis energy" in ln)
+    assert f"Savings: 1.00 % of the total energy {said}" in text
+
+
+def test_summary_energies_get_the_digits_their_difference_needs():
+    from energy.terminal import energy_pair, format_energy
+    # the corpus's polarization program on vmc-yaskawa-sgmsh read "1.30 MJ  1.29 MJ  -0.02 %"
+    o, r = 1_295_100.0, 1_294_800.0
+    assert (format_energy(o), format_energy(r)) == ("1.30 MJ", "1.29 MJ")
+    assert energy_pair(o, r) == ("1.295 MJ", "1.295 MJ")
+    assert energy_pair(1_295_100.0, 1_294_100.0) == ("1.295 MJ", "1.294 MJ")
+    assert energy_pair(9643.3, 9646.6) == ("9.643 kJ", "9.647 kJ")    # not 9.64 -> 9.65: +0.1 %
+    assert energy_pair(285.35, 240.10) == ("285 J", "240 J")          # three figures suffice
+    assert energy_pair(17486.6, 17493.2) == ("17.5 kJ", "17.5 kJ")
+    assert format_energy(1234.5) == "1.23 kJ" and format_energy(0.00355) == "3.55 mJ"
+    text = format_summary({"total_energy_j": {"original": o, "replanned": r}})
+    assert "1.30 MJ" not in text and "1.295 MJ" in text

@@ -152,58 +152,77 @@ def text_line(seg) -> str:
     return format_segment(seg)
 
 
+#: Leg templates a cache holds before it starts again (a few kB each)
+LEG_TEMPLATES_LIMIT = 1024
+
+
+_TEXT_LEGS: dict = {}
+# (a line of a leg's template: the slots, \0, for its line's and base's texts; then the value's
+# and the origin's)
+_RAPID_LEG_TEXT = f"\0  {'rapid':<11} \0%s\0%s"
+_FEED_LEG_TEXT = f"\0  {'feed':<11} \0%s\0  F%s%s"
+_AXIS_LETTER = tuple(name.upper() for name in AXES)
+
+
+def _slots(text: str) -> list:
+    """A template to fill by ``parts[1::2] = values`` and ``"".join(parts)``: the pieces of
+    ``text`` between its ``\0`` slots at the even places. (Joined, the pieces are copied once:
+    ``%`` on a template of a few kB costs ten times more, per literal character.)"""
+    pieces = text.split("\0")
+    parts = [None] * (2 * len(pieces) - 1)
+    parts[0::2] = pieces
+    return parts
+
+
 def _run_text(run: MoveRun) -> str:
-    """:func:`text_line` of each move of a run: a drilling hole's moves share their x and y
-    objects, so a line's template is made once per (x, y) and takes the z only."""
-    s = run.start
-    line = run.line
+    """:func:`text_line` of each move of a run, a leg (a hole) at a time: a leg's lines are a
+    template made once per shape (:func:`_text_leg`), filled with the line number and the text
+    of the base pose before and after its value on the run's axis."""
+    axis = run.axis
+    letter = _AXIS_LETTER[axis]
+    line = "%6d" % run.line
     origin = run.origin
-    head_r = f"%6d  {'rapid':<11} " % line
-    head_f = f"%6d  {'feed':<11} " % line
-    tail_r = _suffix(origin, "g0")
-    tail_f = _suffix(origin, "g1")
+    if "\0" in origin:                        # (not in a template's text)
+        return format_segment(run)
+    templates = _TEXT_LEGS
+    join = "".join
     rows = []
-    append = rows.append
-    px = py = pf = feed_xy = None
-    xy = rapid = feed = ""
-    for e, f in zip(run.ends, run.feeds):
-        if e[3] or e[4] or e[5]:                  # (not in a drilling cycle: its own line)
-            append(text_line(Rapid(s, e, line, origin) if f is None
-                             else Feed(s, e, f, line, origin, run.inverse_time)))
-            s = e
-            continue
-        x = e[0]
-        y = e[1]
-        if x is not px or y is not py:
-            xy = "X%.4f Y%.4f Z%%.4f" % (x, y)
-            rapid = head_r + xy + tail_r
-            px, py = x, y
-        if f is None:
-            append(rapid % e[2])
-        else:
-            if feed_xy is not xy or f is not pf:
-                feed = head_f + xy + "  F%.4g" % f + tail_f
-                feed_xy, pf = xy, f
-            append(feed % e[2])
-        s = e
+    for base, leg in zip(run.bases, run.legs):
+        parts = templates.get((leg, origin)) or _text_leg(leg, origin)
+        text = _pose(base)
+        i = text.index(letter) + 1
+        j = text.find(" ", i)
+        parts[1::2] = (line, text[:i], text[j:] if j >= 0 else "") * (len(leg.levels) + 1)
+        rows.append(join(parts))
     return "\n".join(rows)
 
 
+def _text_leg(leg, origin: str) -> list:
+    """The template of a leg's lines (:func:`_slots`), kept by the leg (an object per shape):
+    per line, its line number, then the text of the base before and after its value on the
+    run's axis."""
+    tail_r = _suffix(origin, "g0")
+    tail_f = _suffix(origin, "g1")
+    rows = [_RAPID_LEG_TEXT % ("%.4f" % leg.start, tail_r)]
+    for level, feed in zip(leg.levels, leg.feeds):
+        rows.append(_RAPID_LEG_TEXT % ("%.4f" % level, tail_r) if feed is None
+                    else _FEED_LEG_TEXT % ("%.4f" % level, "%.4g" % feed, tail_f))
+    parts = _slots("\n".join(rows))
+    if len(_TEXT_LEGS) >= LEG_TEMPLATES_LIMIT:
+        _TEXT_LEGS.clear()
+    _TEXT_LEGS[leg, origin] = parts
+    return parts
+
+
 def _suffix(origin: str, default: str) -> str:
-    """`` (origin)`` after a move's line when it is not the default, as a template's text."""
-    return "" if origin == default else f"  ({origin})".replace("%", "%%")
+    """`` (origin)`` after a move's line when it is not the default."""
+    return "" if origin == default else f"  ({origin})"
 
 
-_POSE_JSON = '{"x": %s, "y": %s, "z": %s, "a": %s, "b": %s, "c": %s}'
-_XY_JSON = '{"x": %s, "y": %s, "z": '
+# (JsonLines writes its lines by f-strings: twice as fast as % on a line's literal text)
 _ABC_ZERO_JSON = ', "a": 0.0, "b": 0.0, "c": 0.0}'
-_RAPID_JSON = '{"kind": "rapid", "line": %d, "start": %s, "end": %s, "origin": %s}'
-_FEED_JSON = ('{"kind": "feed", "line": %d, "start": %s, "end": %s, "feed_mm_min": %s, '
-              '"origin": %s, "inverse_time": %s}')
-_ARC_JSON = ('{"kind": "arc", "line": %d, "start": %s, "end": %s, "center": %s, "plane": %s, '
-             '"clockwise": %s, "turns": %d, "feed_mm_min": %s, "inverse_time": %s}')
-_FEED_RATE_JSON = '{"kind": "feed_rate", "line": %d, "feed_mm_min": %s}'
 _BOOL = {True: "true", False: "false"}
+_AXIS_JSON = tuple(f'"{name}": ' for name in AXES)
 
 
 class JsonLines:
@@ -219,12 +238,16 @@ class JsonLines:
     Session 7: chunks of 4096 segments formatted column by column -- ``map(getattr, ...)`` per
     field, one ``%`` of one template per chunk, byte-identical -- were 15-40 % slower than this:
     each column pass walks the chunk's objects again. What did pay: no segment objects at all for
-    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once.)"""
+    a drilling hole's moves, :class:`MoveRun`, and its x, y text made once. Session 8: a hole's
+    lines as one template per hole shape (:meth:`_leg`), filled by slots and a join, and the
+    lines by f-strings: ``%`` parses a template's literal text on every call, ~5 ns a character,
+    where a join copies it.)"""
 
     def __init__(self):
         self._pose: "tuple | None" = None
         self._pose_text = ""
         self._strings: dict[str, str] = {}
+        self._legs: dict = {}                      # leg templates (see _leg)
         self.repr = FloatTexts(float.__repr__, finite_only=True)
         # the a, b, c objects last found +0.0 (a move passes on its unmoved axes' float objects)
         self._zeros = (None, None, None)
@@ -244,12 +267,12 @@ class JsonLines:
             self._zeros = (a, b, c)
             if x is self._x and y is self._y:      # (a drilling cycle moves along Z only)
                 return self._xy_text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-            text = self._xy_text = _XY_JSON % (r[x] or repr(x), r[y] or repr(y))
+            text = self._xy_text = f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": '
             self._x = x
             self._y = y
             return text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-        return _POSE_JSON % (r[x] or repr(x), r[y] or repr(y), r[z] or repr(z), r[a] or repr(a),
-                             r[b] or repr(b), r[c] or repr(c))
+        return (f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": {r[z] or repr(z)}, '
+                f'"a": {r[a] or repr(a)}, "b": {r[b] or repr(b)}, "c": {r[c] or repr(c)}}}')
 
     def __call__(self, seg) -> str:
         cls = seg.__class__
@@ -263,22 +286,27 @@ class JsonLines:
                 strings = self._strings
                 if cls is Rapid:
                     o = seg.origin
-                    return _RAPID_JSON % (seg.line, start, end, strings.get(o) or self._string(o))
+                    return (f'{{"kind": "rapid", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "origin": {strings.get(o) or self._string(o)}}}')
                 f = seg.feed_mm_min
                 if cls is Feed:
                     o = seg.origin
-                    return _FEED_JSON % (seg.line, start, end, r[f] or repr(f),
-                                         strings.get(o) or self._string(o),
-                                         _BOOL[seg.inverse_time])
+                    return (f'{{"kind": "feed", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "feed_mm_min": {r[f] or repr(f)}, '
+                            f'"origin": {strings.get(o) or self._string(o)}, '
+                            f'"inverse_time": {_BOOL[seg.inverse_time]}}}')
                 if seg.turns.__class__ is int:
-                    return _ARC_JSON % (seg.line, start, end, self.pose(seg.center),
-                                        self._string(seg.plane), _BOOL[seg.clockwise],
-                                        seg.turns, r[f] or repr(f), _BOOL[seg.inverse_time])
+                    return (f'{{"kind": "arc", "line": {seg.line}, "start": {start}, '
+                            f'"end": {end}, "center": {self.pose(seg.center)}, '
+                            f'"plane": {self._string(seg.plane)}, '
+                            f'"clockwise": {_BOOL[seg.clockwise]}, "turns": {seg.turns}, '
+                            f'"feed_mm_min": {r[f] or repr(f)}, '
+                            f'"inverse_time": {_BOOL[seg.inverse_time]}}}')
             elif cls is MoveRun and seg.line.__class__ is int:
                 return self._run(seg)
             elif cls is FeedRate and seg.line.__class__ is int:
                 f = seg.feed_mm_min
-                return _FEED_RATE_JSON % (seg.line, self.repr[f] or repr(f))
+                return f'{{"kind": "feed_rate", "line": {seg.line}, "feed_mm_min": {self.repr[f] or repr(f)}}}'
         except NotFinite:
             self._pose = None
             if cls is MoveRun:
@@ -286,45 +314,63 @@ class JsonLines:
         return json_line(seg)
 
     def _run(self, run: MoveRun) -> str:
-        """The lines of a run's moves (:meth:`pose` gives a move's end, the end before it its
-        start; the templates made once per run)."""
+        """The lines of a run's moves, a leg (a hole) at a time: a leg's lines are a template
+        made once per shape (:meth:`_leg`), filled with the line number, the text of the pose
+        before and the base's text before and after its value on the run's axis (:meth:`pose`
+        of the base, cut there: the numbers' texts have no ``"`` or ``,``)."""
         s = run.start
         start = self._pose_text if s is self._pose else self.pose(s)
-        r = self.repr
-        origin = (self._strings.get(run.origin) or self._string(run.origin)).replace("%", "%%")
-        line = "%d" % run.line
-        inverse = _BOOL[run.inverse_time]
-        rapid = f'{{"kind": "rapid", "line": {line}, "start": %s, "end": %s, "origin": {origin}}}'
-        feed = ""
-        pf = None
+        axis = run.axis
+        key_of_axis = _AXIS_JSON[axis]
+        cut = len(key_of_axis)
+        head = (run.origin, run.inverse_time)
+        templates = self._legs
         pose = self.pose
+        line = "%d" % run.line
+        join = "".join
         rows = []
-        append = rows.append
-        # (pose inlined for the moves of a hole: the x, y and +0.0 a, b, c objects of the pose
-        # before)
-        x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
-        e = s
-        for e, f in zip(run.ends, run.feeds):
-            if (e[0] is x and e[1] is y and e[3] is zeros[0] and e[4] is zeros[1]
-                    and e[5] is zeros[2]):
-                z = e[2]
-                end = xy + (r[z] or repr(z)) + _ABC_ZERO_JSON
-            else:
-                end = pose(e)
-                x, y, xy, zeros = self._x, self._y, self._xy_text, self._zeros
-            if f is None:
-                append(rapid % (start, end))
-            else:
-                if f is not pf:
-                    feed = (f'{{"kind": "feed", "line": {line}, "start": %s, "end": %s, '
-                            f'"feed_mm_min": {r[f] or repr(f)}, "origin": {origin}, '
-                            f'"inverse_time": {inverse}}}')
-                    pf = f
-                append(feed % (start, end))
-            start = end
-        self._pose = e
+        for base, leg in zip(run.bases, run.legs):
+            template = templates.get((leg, head)) or self._leg(leg, head)
+            text = pose(base)
+            i = text.index(key_of_axis) + cut
+            j = text.find(",", i)
+            p = text[:i]
+            q = text[j:] if j >= 0 else "}"
+            parts = template[0]
+            parts[1::2] = (line, start, p, q) + (line, p, q, p, q) * len(leg.levels)
+            rows.append(join(parts))
+            start = p + template[1] + q
+        self._pose = run.end
         self._pose_text = start
         return "\n".join(rows)
+
+    def _leg(self, leg, head: tuple) -> tuple:
+        """The template of a leg's lines (:func:`_slots`) and the text of its last level, kept by
+        the leg (an object per shape) and ``head``: per line, its line number, the start pose
+        (the first line's; the others' as the end's), the end pose as the text of the base
+        before and after its value on the run's axis. (A JSON text has no \\0: json.dumps
+        escapes it.)"""
+        origin, inverse = head
+        r = self.repr
+        o = self._strings.get(origin) or self._string(origin)
+        inv = _BOOL[inverse]
+        last = r[leg.start] or repr(leg.start)
+        end = "\0" + last + "\0"
+        rows = [f'{{"kind": "rapid", "line": \0, "start": \0, "end": {end}, "origin": {o}}}']
+        for level, feed in zip(leg.levels, leg.feeds):
+            last = r[level] or repr(level)
+            start, end = end, "\0" + last + "\0"
+            rows.append(
+                f'{{"kind": "rapid", "line": \0, "start": {start}, "end": {end}, "origin": {o}}}'
+                if feed is None else
+                f'{{"kind": "feed", "line": \0, "start": {start}, "end": {end}, '
+                f'"feed_mm_min": {r[feed] or repr(feed)}, "origin": {o}, "inverse_time": {inv}}}')
+        template = (_slots("\n".join(rows)), last)
+        templates = self._legs
+        if len(templates) >= LEG_TEMPLATES_LIMIT:
+            templates.clear()
+        templates[leg, head] = template
+        return template
 
     def _string(self, text: str) -> str:
         got = self._strings.get(text)
