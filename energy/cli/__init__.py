@@ -145,7 +145,7 @@ def main(argv: "list[str] | None" = None) -> int:
 #: Said once on a terminal's stderr when a run compiles (a fresh install, or the code changed):
 #: otherwise the first audit on a PMSM machine sits silent for tens of seconds.
 COMPILE_NOTICE = ("offcut: compiling the numba kernels this run needs, once per install "
-                  "(seconds; ~30 s CPU on a PMSM machine)...")
+                  "(seconds; ~40 s on a PMSM machine)...")
 
 
 def _run(args) -> int:
