@@ -133,6 +133,11 @@ def _solve_and_drive(axis: Axis, p: PMSMParams, direction: float, v_box: float, 
         sol = dc_ot.solve_ot(dc, theta_m, Ts)
         n, i_dc, v_dc, name = sol.n_steps, sol.trajectory.current_a, sol.trajectory.voltage_v, sol.solver
     else:
+        if beyond_reach(dc, theta_m, n_steps * Ts):
+            # the interior point behind the Riccati path took 0.2-0.3 s to give up on these
+            # (4 of 200 lab rapids); the SCP then starts from the axis's own OT move
+            raise ValueError(f"axis {axis.name}: {theta_m:.6g} rad is beyond the i_d = 0 "
+                             f"axis's reach in {n_steps} steps")
         # the DC solver's Riccati active set only (its interior-point fallbacks take ~0.3 s at
         # these horizons): where it gives up, the current-form dual took 0.1-0.2 s on 80-160
         # steps (12 s on 5300) and none of its moves in 400 bench rapids was certified (the box
@@ -146,6 +151,26 @@ def _solve_and_drive(axis: Axis, p: PMSMParams, direction: float, v_box: float, 
                              _fine_substeps(), direction, decouple_d=True, copper=True)
     vd = -X[:, 2] * p.L_h * X[:, 1]
     return n, X, vd, vq, name, copper
+
+
+def beyond_reach(dc: Axis, theta_m: float, duration_s: float) -> bool:
+    """Whether the DC axis ``dc`` cannot cover ``theta_m`` (rad, > 0) from rest to rest within
+    ``duration_s``: the time at top speed and top acceleration alone (a trapezoid) is longer. Top
+    speed: full voltage against the disturbance torque's current, viscous friction left out (a
+    higher speed than the axis reaches); top acceleration: full current against that torque, the
+    same friction left out; each capped by the axis's configured limit. The rest-to-rest move of
+    the QP (5.16) is slower still (the current ramps, the braking), so the bound fails only on
+    speed overshoots of the electrical transient; a move wrongly called beyond reach costs the
+    SCP its better start (planner.pmsm_fast), never a wrong answer."""
+    from planner.dc_common import oriented_plant
+    pl, _ = oriented_plant(dc, theta_m)
+    X = abs(theta_m)
+    w_top = min((pl.V_max_v - pl.R_ohm * pl.T_dist_n_m / pl.lam) / pl.lam, pl.omega_cap_rad_s)
+    a_top = min((pl.lam * pl.I_max_a - pl.T_dist_n_m) / pl.J_kg_m2, pl.alpha_cap_rad_s2)
+    if w_top <= 0.0 or a_top <= 0.0:
+        return True
+    t_min = X / w_top + w_top / a_top if X >= w_top ** 2 / a_top else 2.0 * math.sqrt(X / a_top)
+    return t_min > duration_s
 
 
 def _fine_substeps() -> int:

@@ -42,6 +42,10 @@ from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, 
                                 rk4_step, simulate_zoh, voltage_hexagon)
 
 SUBSTEPS = 4                # RK4 steps per Ts, as the re-simulation check (FINE_SUBSTEPS)
+JAC_SUBSTEPS = 1            # ... and for the Jacobians alone: the step (0.1 ms) is 1/70 of the
+                            # electrical time constant and ω_e Ts <= 0.2, so RK4 over Ts gives
+                            # them to ~1e-6 relative; the defects, hence the answer's dynamics,
+                            # stay at SUBSTEPS (_shoot). A quarter of _linearise's cost
 MAX_ITER = 10
 DEFECT_TOL_REL = 1e-6       # a candidate: largest defect below this x the state scale ...
 COST_TOL_REL = 5e-4         # ... and the copper loss changed by less than this (the re-simulation
@@ -149,6 +153,12 @@ def _shoot(X, U, steps, pv, Ts, S):
             x0, x1, x2, x3 = rk4_step(x0, x1, x2, x3, vd, vq, vd, vq, vd, vq, h, pv, False)
         Fx[k, 0], Fx[k, 1], Fx[k, 2], Fx[k, 3] = x0, x1, x2, x3
     return Fx
+
+
+def _jacobians(X, U, steps, pv, Ts: float):
+    """A_k, B_k of :func:`_linearise` at JAC_SUBSTEPS (F itself comes from :func:`_shoot`)."""
+    _, A, B = _linearise(X, U, steps, pv, Ts, JAC_SUBSTEPS)
+    return A, B
 
 
 class _Structure:
@@ -339,7 +349,8 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             # (the i_d = 0 move where field weakening lends little; a relaid candidate) passes
             # after one QP, not two
             prev_cost = _cost(X, steps)
-            Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
+            Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
+            A, B = _jacobians(X, U, steps, pv, float(Ts))
             layout = False
         # scaled: x = xs·x̃, u = us·ũ.  x̃_{k+1} - Ã_k x̃_k - B̃_k ũ_k = c̃_k
         At = A * (1.0 / xs)[None, :, None] * xs[None, None, :]
@@ -372,7 +383,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         settled = abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
         prev_cost = cost
         if not (settled and defect <= DEFECT_TOL_REL):
-            Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
+            A, B = _jacobians(X, U, steps, pv, float(Ts))
             continue
         Uf = np.repeat(U, steps, axis=0)
         Xf = simulate_zoh(p, x_first, Uf[:, 0], Uf[:, 1], Ts, SUBSTEPS, direction)
@@ -387,7 +398,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             relaid = layout = True
         else:
             tight += pull
-            Fx, A, B = _linearise(X, U, steps, pv, float(Ts), SUBSTEPS)
+            A, B = _jacobians(X, U, steps, pv, float(Ts))
     return None
 
 
