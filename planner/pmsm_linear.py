@@ -155,21 +155,27 @@ def _solve_and_drive(axis: Axis, p: PMSMParams, direction: float, v_box: float, 
 
 def beyond_reach(dc: Axis, theta_m: float, duration_s: float) -> bool:
     """Whether the DC axis ``dc`` cannot cover ``theta_m`` (rad, > 0) from rest to rest within
-    ``duration_s``: the time at top speed and top acceleration alone (a trapezoid) is longer. Top
-    speed: full voltage against the disturbance torque's current, viscous friction left out (a
-    higher speed than the axis reaches); top acceleration: full current against that torque, the
-    same friction left out; each capped by the axis's configured limit. The rest-to-rest move of
-    the QP (5.16) is slower still (the current ramps, the braking), so the bound fails only on
-    speed overshoots of the electrical transient; a move wrongly called beyond reach costs the
-    SCP its better start (planner.pmsm_fast), never a wrong answer."""
+    ``duration_s``: the time at top speed, top acceleration and top deceleration alone (a
+    trapezoid or a triangle) is longer. Top speed: full voltage against the disturbance torque's
+    current; top acceleration (deceleration): full current against (with) that torque; viscous
+    friction left out of all three (each higher than the axis reaches), each capped by the axis's
+    configured limit. The rest-to-rest move of the QP (5.16) is slower still (the current ramps),
+    so the bound fails only on speed overshoots of the electrical transient; a move wrongly called
+    beyond reach costs the SCP its better start (planner.pmsm_fast), never a wrong answer."""
     from planner.dc_common import oriented_plant
     pl, _ = oriented_plant(dc, theta_m)
     X = abs(theta_m)
-    w_top = min((pl.V_max_v - pl.R_ohm * pl.T_dist_n_m / pl.lam) / pl.lam, pl.omega_cap_rad_s)
-    a_top = min((pl.lam * pl.I_max_a - pl.T_dist_n_m) / pl.J_kg_m2, pl.alpha_cap_rad_s2)
-    if w_top <= 0.0 or a_top <= 0.0:
+    T, lam = pl.T_dist_n_m, pl.lam
+    w = min((pl.V_max_v - pl.R_ohm * T / lam) / lam, pl.omega_cap_rad_s)
+    a_up = min((lam * pl.I_max_a - T) / pl.J_kg_m2, pl.alpha_cap_rad_s2)
+    a_down = min((lam * pl.I_max_a + T) / pl.J_kg_m2, pl.alpha_cap_rad_s2)
+    if w <= 0.0 or a_up <= 0.0 or a_down <= 0.0:
         return True
-    t_min = X / w_top + w_top / a_top if X >= w_top ** 2 / a_top else 2.0 * math.sqrt(X / a_top)
+    ramps = 0.5 * (1.0 / a_up + 1.0 / a_down)          # distance of the ramps to w: w² x this
+    if X >= w * w * ramps:
+        t_min = X / w + w * ramps
+    else:
+        t_min = 2.0 * math.sqrt(X * ramps)              # peak speed sqrt(X / ramps), 2x ramps
     return t_min > duration_s
 
 

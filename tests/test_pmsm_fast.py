@@ -181,3 +181,22 @@ def test_oe_riccati_budget_gives_the_same_answer():
     assert dc_riccati.STATS.active_set == 0 and dc_riccati.STATS.interior == 1
     S60, U60, _ = dc_oe.solve_oe_states(dc, 29.6 * ax.rad_per_mm, 3647, TS, method="riccati")
     assert np.array_equal(S, S60) and np.array_equal(U, U60)
+
+
+@pytest.mark.parametrize("preset,axis,direction", [(LAB, "x", 1.0), (LAB, "z", -1.0),
+                                                   ("vmc-yaskawa-sgmsh", "z", 1.0)])
+def test_oe_reach_bound_is_below_the_dc_equivalents_ot_time(preset, axis, direction):
+    """pmsm_linear.beyond_reach (the i_d = 0 OE's QP skipped as infeasible) never calls a horizon
+    beyond reach that the exact OT of the DC-equivalent axis (dc_ot.min_steps, its LP) meets, and
+    it calls beyond reach the horizons 2 % shorter than that on long moves (where it saves the
+    interior point's 0.2-0.3 s failure)."""
+    from planner import dc_ot, pmsm_linear
+    ax = load_machine(preset).axes[axis]
+    p = params_of(ax)
+    dc = pmsm_linear.dc_equivalent(ax, p, direction, p.V_max_v * (1.0 - pmsm_linear.OE_BOX_MARGIN))
+    for mm in (0.05, 1.0, 20.0, 150.0, 400.0):
+        theta_m = mm * ax.rad_per_mm
+        t_ot = dc_ot.min_steps(dc, theta_m, TS) * TS
+        assert not pmsm_linear.beyond_reach(dc, theta_m, t_ot)
+        if mm >= 150.0:
+            assert pmsm_linear.beyond_reach(dc, theta_m, 0.98 * t_ot)
