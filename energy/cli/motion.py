@@ -257,22 +257,31 @@ class JsonLines:
         self._xy_text = ""
 
     def pose(self, p) -> str:
-        """A pose as JSON (finite numbers only: else :class:`NotFinite`)."""
-        r = self.repr
+        """A pose as JSON (finite floats only: else :class:`NotFinite`).
+
+        Each number by ``repr`` (what ``json`` writes), not from a :class:`FloatTexts`: a
+        pose's numbers are new as often as not (a pocket's every Y, an arc's end and centre),
+        and a miss, a call of ``__missing__``, costs twice a ``repr`` (session 9: poses by
+        ``repr`` took half the time on the 300k-line program's arcs). The sum of the six finds
+        a NaN or infinity (a huge sum of finite values too: that pose is written by ``json``,
+        the same text) and a value that is not a float (its sum is not: a numpy float's repr
+        is not json's)."""
         x, y, z, a, b, c = p
+        s = x + y + z + a + b + c
+        if s - s != 0.0 or s.__class__ is not float:
+            raise NotFinite(s)
         zeros = self._zeros
         if (a is zeros[0] and b is zeros[1] and c is zeros[2]) or (
                 not (a or b or c)
                 and copysign(1.0, a) + copysign(1.0, b) + copysign(1.0, c) == 3.0):
             self._zeros = (a, b, c)
             if x is self._x and y is self._y:      # (a drilling cycle moves along Z only)
-                return self._xy_text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-            text = self._xy_text = f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": '
+                return f"{self._xy_text}{z!r}{_ABC_ZERO_JSON}"
+            text = self._xy_text = f'{{"x": {x!r}, "y": {y!r}, "z": '
             self._x = x
             self._y = y
-            return text + (r[z] or repr(z)) + _ABC_ZERO_JSON
-        return (f'{{"x": {r[x] or repr(x)}, "y": {r[y] or repr(y)}, "z": {r[z] or repr(z)}, '
-                f'"a": {r[a] or repr(a)}, "b": {r[b] or repr(b)}, "c": {r[c] or repr(c)}}}')
+            return f"{text}{z!r}{_ABC_ZERO_JSON}"
+        return f'{{"x": {x!r}, "y": {y!r}, "z": {z!r}, "a": {a!r}, "b": {b!r}, "c": {c!r}}}'
 
     def __call__(self, seg) -> str:
         cls = seg.__class__
@@ -298,7 +307,7 @@ class JsonLines:
                 if seg.turns.__class__ is int:
                     return (f'{{"kind": "arc", "line": {seg.line}, "start": {start}, '
                             f'"end": {end}, "center": {self.pose(seg.center)}, '
-                            f'"plane": {self._string(seg.plane)}, '
+                            f'"plane": {strings.get(seg.plane) or self._string(seg.plane)}, '
                             f'"clockwise": {_BOOL[seg.clockwise]}, "turns": {seg.turns}, '
                             f'"feed_mm_min": {r[f] or repr(f)}, '
                             f'"inverse_time": {_BOOL[seg.inverse_time]}}}')
