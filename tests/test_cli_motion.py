@@ -152,6 +152,12 @@ def test_templated_lines_equal_the_general_formatters(corpus):
     check([Rapid(p, hole[0], 18), run(hole[0], 2, [(hole[0], shared)], 19),
            run(hole[-1], 2, [(hole[0], shared), ((1.0, 2.0, 5.0, 0.0, 0.0, 0.0), shared)], 20),
            Feed(hole[-1], q, 60.0, 21)])
+    # a float subclass whose repr is not json's (numpy's): JsonLines writes it as json does
+    np = pytest.importorskip("numpy")
+    odd = (np.float64(1.5), 2.0, -0.0, 0.0, 0.0, 0.0)
+    fast = JsonLines()
+    for seg in (Rapid(p, odd, 22), Feed(odd, q, 10.0, 23), Arc(q, p, odd, "xy", True, 1, 5.0, 24)):
+        assert fast(seg) == definition(seg)
 
 
 def test_a_closed_pipe_ends_quietly_and_python_m_works(tmp_path):
