@@ -241,7 +241,8 @@ class JsonLines:
     a drilling hole's moves, :class:`MoveRun`, and its x, y text made once. Session 8: a hole's
     lines as one template per hole shape (:meth:`_leg`), filled by slots and a join, and the
     lines by f-strings: ``%`` parses a template's literal text on every call, ~5 ns a character,
-    where a join copies it.)"""
+    where a join copies it. Session 9: a pose's numbers by ``repr``, not from the
+    :class:`FloatTexts` (which keeps the feeds' and legs' texts): -15 % CPU end to end.)"""
 
     def __init__(self):
         self._pose: "tuple | None" = None
