@@ -3,6 +3,7 @@ planner's code: inverse dynamics written out here from (5.5) and (6.14))."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -108,3 +109,18 @@ def trapezoid_reference(axis: Axis, X_rad: float, V: float, A: float, n: "int | 
     v = m.R_ohm * i + m.L_h * di + m.lambda_v_s_rad * w
     k = axis.mm_per_rev / (2 * math.pi)
     return AxisTrajectory(t, th, w, a, i, v, th * k, w * k)
+
+
+def summary_items(summary: dict) -> dict:
+    """An audit summary as ``{dotted.key[i]: value}`` (through JSON, as the CLI writes it), for
+    comparing two summaries figure by figure."""
+    def flat(value, key=""):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                yield from flat(v, f"{key}.{k}")
+        elif isinstance(value, (list, tuple)):
+            for k, v in enumerate(value):
+                yield from flat(v, f"{key}[{k}]")
+        else:
+            yield key, value
+    return dict(flat(json.loads(json.dumps(summary, default=str))))

@@ -8,7 +8,6 @@ order; and memory that does not grow with the duration."""
 
 from __future__ import annotations
 
-import json
 import math
 import tracemalloc
 from pathlib import Path
@@ -22,7 +21,8 @@ from gcode import Source
 from gcode.motion import Arc, Feed
 from planner import conventional, load_machine, trajectory
 from planner.trajectory import WindowedTrajectory
-from simulate_refs import DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference
+from simulate_refs import (DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference,
+                           summary_items)
 
 ENERGIES = ("input_energy_j", "input_energy_noregen_j", "copper_loss_j", "friction_loss_j",
             "static_work_j", "mech_work_j", "kinetic_change_j", "magnetic_change_j")
@@ -145,17 +145,8 @@ def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine
     whole()
     full = audit(PROGRAMS[program](), MACHINES[machine])
 
-    def flat(value, key=""):
-        if isinstance(value, dict):
-            for k, v in value.items():
-                yield from flat(v, f"{key}.{k}")
-        elif isinstance(value, (list, tuple)):
-            for k, v in enumerate(value):
-                yield from flat(v, f"{key}[{k}]")
-        else:
-            yield key, value
-    a = dict(flat(json.loads(json.dumps(pieced.summary, default=str))))
-    b = dict(flat(json.loads(json.dumps(full.summary, default=str))))
+    a = summary_items(pieced.summary)
+    b = summary_items(full.summary)
     assert a.keys() == b.keys()
     for key, value in b.items():
         if isinstance(value, float):

@@ -24,7 +24,8 @@ from energy.simulate import (AxisState, states_agree, simulate_axis, simulate_ax
                              simulate_runs_in_pieces, standing_of, standing_trajectory)
 from gcode import Source
 from planner import trajectory
-from simulate_refs import DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference
+from simulate_refs import (DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference,
+                           summary_items)
 
 FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
 SHARED = SimulationOptions(standing_closed_form=False)
@@ -181,17 +182,6 @@ def test_runs_in_pieces_share_an_axis_once_the_states_agree(kind, monkeypatch):
         assert getattr(shared[0][0]["z"], name) == getattr(plain[0][0]["z"], name), name
 
 
-def _flat(value, key=""):
-    if isinstance(value, dict):
-        for k, v in value.items():
-            yield from _flat(v, f"{key}.{k}")
-    elif isinstance(value, (list, tuple)):
-        for k, v in enumerate(value):
-            yield from _flat(v, f"{key}[{k}]")
-    else:
-        yield key, value
-
-
 def _program(feed_s: float) -> Source:
     """A replanned traverse, then a long X feed (Y and Z stand through it), a dwell, an arc, a
     replanned traverse back: the versions differ after each traverse until the feed's transient
@@ -225,8 +215,8 @@ def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, mon
     assert any(rec.duration_original_s > trajectory.PIECE_STEPS * Ts for rec in full.segments)
     for options in (SHARED, CLOSED, SimulationOptions()):
         got, got_log = _log(_program(feed_s), machine, options)
-        a = dict(_flat(json.loads(json.dumps(got.summary, default=str))))
-        b = dict(_flat(json.loads(json.dumps(full.summary, default=str))))
+        a = summary_items(got.summary)
+        b = summary_items(full.summary)
         assert a.keys() == b.keys()
         for key, value in b.items():
             if isinstance(value, float):
