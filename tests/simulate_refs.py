@@ -124,3 +124,14 @@ def summary_items(summary: dict) -> dict:
         else:
             yield key, value
     return dict(flat(json.loads(json.dumps(summary, default=str))))
+
+
+def assert_tables_close(ta, tb, *, rtol: float, atol: float) -> None:
+    """Two audits' segment tables (pandas) alike: the same columns and rows, float columns within
+    ``rtol``/``atol``, the others equal."""
+    assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
+    for column in ta.columns:
+        if ta[column].dtype.kind == "f":
+            assert np.allclose(ta[column], tb[column], rtol=rtol, atol=atol), column
+        else:
+            assert ta[column].tolist() == tb[column].tolist(), column

@@ -22,7 +22,7 @@ from gcode.motion import Arc, Feed
 from planner import conventional, load_machine, trajectory
 from planner.trajectory import WindowedTrajectory
 from simulate_refs import (DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference,
-                           summary_items)
+                           assert_tables_close, summary_items)
 
 ENERGIES = ("input_energy_j", "input_energy_noregen_j", "copper_loss_j", "friction_loss_j",
             "static_work_j", "mech_work_j", "kinetic_change_j", "magnetic_change_j")
@@ -155,13 +155,7 @@ def test_an_audit_with_long_segments_is_the_whole_segment_audit(program, machine
             assert a[key] == value, key
     assert pieced.summary["replanned_rapids"] >= 1 or machine != "thesis-dc"
     # the per-segment table too
-    ta, tb = pieced.segment_table, full.segment_table
-    assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
-    for column in ta.columns:
-        if ta[column].dtype.kind == "f":
-            assert np.allclose(ta[column], tb[column], rtol=SUM_REL, atol=atol), column
-        else:
-            assert ta[column].tolist() == tb[column].tolist(), column
+    assert_tables_close(pieced.segment_table, full.segment_table, rtol=SUM_REL, atol=atol)
 
 
 @pytest.mark.parametrize("machine", list(MACHINES))

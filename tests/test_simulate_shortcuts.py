@@ -25,7 +25,7 @@ from energy.simulate import (AxisState, states_agree, simulate_axis, simulate_ax
 from gcode import Source
 from planner import trajectory
 from simulate_refs import (DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference,
-                           summary_items)
+                           assert_tables_close, summary_items)
 
 FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
 SHARED = SimulationOptions(standing_closed_form=False)
@@ -223,13 +223,7 @@ def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, mon
                 assert a[key] == pytest.approx(value, rel=REL, abs=ABS_J), (options, key)
             else:
                 assert a[key] == value, (options, key)
-        ta, tb = got.segment_table, full.segment_table
-        assert list(ta.columns) == list(tb.columns) and len(ta) == len(tb)
-        for column in ta.columns:
-            if ta[column].dtype.kind == "f":
-                assert np.allclose(ta[column], tb[column], rtol=REL, atol=ABS_J), column
-            else:
-                assert ta[column].tolist() == tb[column].tolist(), column
+        assert_tables_close(got.segment_table, full.segment_table, rtol=REL, atol=ABS_J)
         # both versions reach the log and the plots, segment by segment
         assert got_log.keys() == full_log.keys()
         assert {v for v, _ in got_log} == {"original", "replanned"}
