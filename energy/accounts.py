@@ -275,6 +275,17 @@ def segment_total_energy_j(machine, duration_s: float, axis_energy_j: float,
             + (machine.spindle_power_w * duration_s if spindle_on else 0.0))
 
 
+def segment_saving_j(machine, duration_s: "dict[str, float]", axis_energy_j: "dict[str, float]",
+                     spindle_on: bool) -> float:
+    """What a segment's replanned version saves in total energy against its original (J,
+    negative when it costs more): :func:`segment_total_energy_j` of each version
+    (``duration_s`` / ``axis_energy_j`` per version), the figure a plan is kept and ranked by."""
+    return (segment_total_energy_j(machine, duration_s["original"], axis_energy_j["original"],
+                                   spindle_on)
+            - segment_total_energy_j(machine, duration_s["replanned"], axis_energy_j["replanned"],
+                                     spindle_on))
+
+
 def _pair(values: dict) -> dict:
     return {v: float(values.get(v, 0.0)) for v in VERSIONS}
 

@@ -60,7 +60,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from energy.accounts import (VERSIONS, AccountsBuilder, ReasonGroups, SegmentTableBuilder,
-                             StringColumn, axis_account, segment_total_energy_j, summarize)
+                             StringColumn, axis_account, segment_saving_j, summarize)
 from energy.columns import ColumnStore
 from energy.lathe_signs import LatheSigns, mill_warning
 from energy.not_simulated import NotSimulatedTally, warning_text
@@ -701,10 +701,7 @@ class _Run:
         if self.keep_top > 0 and ps.plan is not None and all(sims[v] for v in VERSIONS):
             # ranked by the saving a plan is kept for (axis + stand-by + spindle over its time):
             # on a machine whose replanned rapids are faster, the axis energy alone can rise
-            saving = (segment_total_energy_j(self.machine, durations["original"],
-                                             energies["original"], self.spindle_on)
-                      - segment_total_energy_j(self.machine, durations["replanned"],
-                                               energies["replanned"], self.spindle_on))
+            saving = segment_saving_j(self.machine, durations, energies, self.spindle_on)
             if len(self.top) < self.keep_top or saving > self.top[0][0]:
                 # copies: the simulated arrays are views into the batch's buffers
                 kept = {v: {a: sim.copy() for a, sim in sims[v].items()} for v in VERSIONS}
@@ -773,11 +770,8 @@ def plan_loss_j(machine: Machine, spindle_on: bool, duration_s: "dict[str, float
     (axis input + stand-by + spindle over its duration, :func:`energy.accounts.segment_total_energy_j`)
     is lower than the G00's, else the energy it would cost more (J, >= 0). A slower plan is kept
     only when it is cheaper in total. ``duration_s`` / ``axis_energy_j``: per version."""
-    total = {v: segment_total_energy_j(machine, duration_s[v], axis_energy_j[v], spindle_on)
-             for v in VERSIONS}
-    if total["replanned"] < total["original"]:
-        return None
-    return total["replanned"] - total["original"]
+    saving = segment_saving_j(machine, duration_s, axis_energy_j, spindle_on)
+    return None if saving > 0.0 else -saving
 
 
 def refuse_no_saving(ps: PlannedSegment, loss_j: float) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from energy.accounts import segment_table as segment_table_of
-from energy.accounts import segment_total_energy_j
+from energy.accounts import segment_saving_j
 from energy.stock.view import stock_section
 from energy.summary_json import jsonable  # noqa: F401 (the report's and the fleet's)
 from gcode.atomic_file import write_text_atomic
@@ -289,8 +289,8 @@ def _top_rapids_section(result, seg_energy: "dict[tuple[str, int], float]",
         total = eo - er
         if machine is not None:
             spin = bool((spindle_on or {}).get(int(idx), False))
-            total = (segment_total_energy_j(machine, to, eo, spin)
-                     - segment_total_energy_j(machine, tr, er, spin))
+            total = segment_saving_j(machine, {"original": to, "replanned": tr},
+                                     {"original": eo, "replanned": er}, spin)
         items.append((total, planned, sims, eo, er, to, tr))
     items.sort(key=lambda it: -it[0])
     out = [head, "<p>Ranked by the total saving: the axis energy plus the stand-by (and, while the "
