@@ -66,8 +66,9 @@ from energy.lathe_signs import LatheSigns, mill_warning
 from energy.not_simulated import NotSimulatedTally, warning_text
 from energy.segment_counts import segment_counts
 from energy.travel import BeyondReach, TravelCheck
-from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis, states_agree,
-                             simulate_axis_batch, simulate_runs_in_pieces, standing_trajectory)
+from energy.simulate import (ControllerOptions, CurrentNoise, SimulatedAxis, draws_noise,
+                             simulate_axis_batch, simulate_runs_in_pieces, standing_trajectory,
+                             states_agree)
 from gcode.errors import GCodeError
 from gcode import grbl_rules
 from planner.errors import MachineError
@@ -448,8 +449,7 @@ class _Run:
         # simulated segments, state at the end), which the replanned version may share
         self._original: "dict[str, tuple]" = {}
         # with current noise each version draws its own (a shared state would share its generator)
-        self._share = sim_opts.share_versions and not (sim_opts.noise is not None
-                                                       and sim_opts.noise.std_a > 0.0)
+        self._share = sim_opts.share_versions and not draws_noise(sim_opts.noise)
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):

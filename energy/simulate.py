@@ -97,6 +97,12 @@ class CurrentNoise:
     seed: int = 0
 
 
+def draws_noise(noise: "CurrentNoise | None") -> bool:
+    """Whether ``noise`` draws anything (a simulation with it is not repeatable from the state
+    alone: no shortcut that reuses or extrapolates one applies)."""
+    return noise is not None and noise.std_a > 0.0
+
+
 @dataclass(slots=True)
 class AxisState:
     """What one axis carries from one segment to the next: plant state (current(s), mechanical speed
@@ -249,7 +255,7 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     else:
         st = state.copy()
     args = dict(dt_s=dt_s, plant_axis=plant_axis, noise=noise, controller=controller, engine=engine)
-    closed_form = standing_closed_form and not (noise is not None and noise.std_a > 0.0)
+    closed_form = standing_closed_form and not draws_noise(noise)
     out: "list[SimulatedAxis]" = []
     run: "list[AxisTrajectory]" = []
     for ref in refs:
@@ -287,9 +293,9 @@ def _simulate_sampled(axis: Axis, refs: "list[AxisTrajectory]", st: AxisState, *
     np.cumsum(counts, out=offsets[1:])
     N = int(offsets[-1])
     ctrl = _controller_vector(axis, dt_s, options)
-    if noise is not None and noise.std_a > 0.0 and st.rng is None:
+    if draws_noise(noise) and st.rng is None:
         st.rng = np.random.default_rng(noise.seed)
-    noisy = st.rng is not None and noise is not None and noise.std_a > 0.0
+    noisy = st.rng is not None and draws_noise(noise)
     pm = plant.motor
     totals = np.zeros((len(nonempty), 11))
     mm_per_rad = plant.mm_per_rev / (2.0 * math.pi)
@@ -494,7 +500,7 @@ def _simulate_standstill(axis: Axis, ref: StandingTrajectory, st: AxisState, *, 
     STANDSTILL_KEEP steps) and the segment's end point; its totals are those of the whole
     duration. With current noise there is no rest state: it is simulated in chunks throughout."""
     noise = args.get("noise")
-    noisy = noise is not None and noise.std_a > 0.0
+    noisy = draws_noise(noise)
     n = ref.n_steps
     chunk = ref.steps(min(STANDSTILL_CHUNK, n)).sampled()
     probe = ref.steps(1).sampled()
@@ -684,7 +690,7 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
     ``standing_closed_form``: as for :func:`simulate_axis_batch`, piece by piece (an axis that
     stands during a long feed costs a probe per piece once settled). Returns ``(sims, states)`` per run."""
     n = next(iter(runs[0][0].values())).samples - 1
-    share = share and not (noise is not None and noise.std_a > 0.0)   # each run draws its own
+    share = share and not draws_noise(noise)   # each run draws its own
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
     states = [dict(st) for _, st, _ in runs]
     for lo, hi in piece_bounds(n, piece_steps):
