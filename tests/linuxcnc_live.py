@@ -23,6 +23,8 @@ import threading
 import time
 from pathlib import Path
 
+from gcode.atomic_file import write_text_atomic
+
 HERE = Path(__file__).resolve().parent
 PROGRAMS = HERE / "linuxcnc_programs"
 HARNESS = HERE.parent / ".." / "shared" / "tools" / "linuxcnc-tp" / "run_program.sh"
@@ -99,9 +101,7 @@ class Runs:
 
 
 def _write_json(path: Path, value) -> None:
-    staged = path.with_name(path.name + ".part")
-    staged.write_text(json.dumps(value))
-    os.replace(staged, path)                # a reader sees the whole file or none
+    write_text_atomic(path, json.dumps(value))     # a reader sees the whole file or none
 
 
 _folder: "Path | None" = None       # this session's runs (this process's, or the controller's)
