@@ -80,12 +80,19 @@ def _feasible(G, g, u0, u1, tol):
 
 
 @njit_cached()
-def _tolerance(g):
-    """1e-9 x (1 + max |g|): the rows' feasibility tolerance."""
+def _max_abs(g):
+    """max |g| of a 1-D array (0 when empty), by a loop: numpy's reduction compiles its own
+    kernels (~1 s of a fresh install's first audit)."""
     top = 0.0
     for r in range(g.shape[0]):
         top = max(top, abs(g[r]))
-    return 1e-9 * (1.0 + top)
+    return top
+
+
+@njit_cached()
+def _tolerance(g):
+    """1e-9 x (1 + max |g|): the rows' feasibility tolerance."""
+    return 1e-9 * (1.0 + _max_abs(g))
 
 
 @njit_cached()
@@ -160,10 +167,7 @@ def _boundary(Ai, bi, Av, bv, pv, w_grid, braking, q_cap):
     G = np.zeros((Ai.shape[0] + Av.shape[0] + 1, 2))
     g = np.zeros(G.shape[0])
     sgn = -1.0 if braking else 1.0
-    q_big = 0.0                             # 4 max |bi|: a bound the polygon makes redundant
-    for r in range(bi.shape[0]):            # (a loop: numpy's reduction compiles its own kernels)
-        q_big = max(q_big, abs(bi[r]))
-    q_big *= 4.0
+    q_big = _max_abs(bi) * 4.0              # a bound the polygon makes redundant
     for k in range(n):
         w = w_grid[k]
         # the configured acceleration: sgn·i_q <= q_cap[k] (inf: no row)
