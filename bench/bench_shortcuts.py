@@ -1,5 +1,6 @@
 """The audit's simulation shortcuts: CPU time of ``energy.pipeline.audit`` with both versions
-simulated in full (``SimulationOptions(share_versions=False, standing_closed_form=False)``, the
+simulated in full (``SimulationOptions(share_versions=False, standing_closed_form=False,
+cruise_closed_form=False)``, the
 baseline) and with the shortcuts (the default), alternating in one process, and the largest
 relative difference of the summary's figures between the two, and the axis-samples the drive
 kernels simulated each way (a count the machine's load does not blur).
@@ -32,7 +33,8 @@ from planner import DEFAULT_MACHINE  # noqa: E402
 
 CORPUS = ("linuxcnc_example_3D_Chips.ngc", "fusion360_linuxcnc_adaptive_HEMA-P016.ngc",
           "cambam_ordbot_handle_helical.nc")
-FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
+FULL = SimulationOptions(share_versions=False, standing_closed_form=False,
+                         cruise_closed_form=False)
 LONG_FEED = "G21 G90 G94\nG1 X500 Y300 F10\nM30\n"
 LONG_FEED_AFTER_RAPID = ("G21 G90 G94\nG0 Z5\nG0 X40 Y25\nG1 Z-1 F200\nG1 X500 Y300 F10\n"
                          "G0 Z10\nM30\n")

@@ -96,13 +96,17 @@ class SimulationOptions:
     out) is simulated once and the result accounted to both, the figures of simulating it twice
     to round-off (the same bits where the states are); ``standing_closed_form`` — an axis that
     stands through a long segment (``energy.simulate.standing_of``) gets the stand-still's closed
-    form once settled, its figures the sampled ones to round-off (1e-11 relative). Neither acts
-    with current noise (each version draws its own)."""
+    form once settled, its figures the sampled ones to round-off (1e-11 relative);
+    ``cruise_closed_form`` — an axis that cruises through a long stretch of a segment (constant
+    speed, current and voltage: ``energy.simulate.cruise_of``) is simulated until the loop has
+    settled on the cruise and the settled step repeated for the rest, its figures the sampled ones
+    to round-off. None acts with current noise (each version draws its own)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None
     share_versions: bool = True
     standing_closed_form: bool = True
+    cruise_closed_form: bool = True
 
 
 @dataclass(slots=True)
@@ -526,7 +530,8 @@ class _Run:
                 sims, states[name] = simulate_axis_batch(
                     axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
                     noise=self.sim_opts.noise, controller=self.sim_opts.controller,
-                    standing_closed_form=self.sim_opts.standing_closed_form)
+                    standing_closed_form=self.sim_opts.standing_closed_form,
+                    cruise_closed_form=self.sim_opts.cruise_closed_form)
             if version == "original":
                 self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
@@ -609,7 +614,8 @@ class _Run:
                         self.machine.axes[name], [ref], states[name], dt_s=self.dt,
                         plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
                         controller=self.sim_opts.controller,
-                        standing_closed_form=self.sim_opts.standing_closed_form)
+                        standing_closed_form=self.sim_opts.standing_closed_form,
+                        cruise_closed_form=self.sim_opts.cruise_closed_form)
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -621,7 +627,8 @@ class _Run:
                 self.machine.axes, runs, dt_s=self.dt, plants=self.plant.axes,
                 noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                 share=self.sim_opts.share_versions,
-                standing_closed_form=self.sim_opts.standing_closed_form)
+                standing_closed_form=self.sim_opts.standing_closed_form,
+                cruise_closed_form=self.sim_opts.cruise_closed_form)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims

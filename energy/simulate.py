@@ -238,7 +238,8 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
                         state: "AxisState | None" = None, *, dt_s: float,
                         plant_axis: "Axis | None" = None, noise: "CurrentNoise | None" = None,
                         controller: "ControllerOptions | None" = None,
-                        engine: str = "kernel", standing_closed_form: bool = False
+                        engine: str = "kernel", standing_closed_form: bool = False,
+                        cruise_closed_form: bool = False
                         ) -> "tuple[list[SimulatedAxis], AxisState]":
     """Simulate consecutive segments of one axis (the state carried from each to the next) in one
     kernel call; the same results as one :func:`simulate_axis` call per reference, in a fraction
@@ -246,7 +247,10 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     ``standing_closed_form``: a sampled reference of more than STANDING_MIN_STEPS steps that holds
     the axis still (:func:`standing_of`) is simulated as the stand-still it is (closed form once
     settled; its result on the reference's whole grid, :func:`_on_grid`) — its figures the sampled
-    ones to round-off (no effect with current noise)."""
+    ones to round-off (no effect with current noise). ``cruise_closed_form``: the same for a
+    sampled reference whose axis cruises (:func:`cruise_of`: constant speed, current and voltage
+    for more than CRUISE_MIN_STEPS steps): sampled until the loop has settled on the cruise, the
+    rest of it the settled step repeated (:func:`_simulate_cruise`), on the reference's grid."""
     if engine not in ("kernel", "python"):
         raise ValueError(f"engine must be 'kernel' or 'python', not {engine!r}")
     nonempty = [r for r in refs if r.samples]
@@ -256,16 +260,22 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
         st = state.copy()
     args = dict(dt_s=dt_s, plant_axis=plant_axis, noise=noise, controller=controller, engine=engine)
     closed_form = standing_closed_form and not draws_noise(noise)
+    cruising = cruise_closed_form and not draws_noise(noise)
     out: "list[SimulatedAxis]" = []
     run: "list[AxisTrajectory]" = []
     for ref in refs:
         standing = (ref if isinstance(ref, StandingTrajectory)
                     else standing_of(ref, dt_s) if closed_form else None)
-        if standing is not None:
+        cruise = cruise_of(ref) if cruising and standing is None else None
+        if standing is not None or cruise is not None:
             if run:
                 sims, st = _simulate_sampled(axis, run, st, **args)
                 out.extend(sims)
                 run = []
+            if cruise is not None:
+                sim, st = _simulate_cruise(axis, ref, cruise, st, **args)
+                out.append(sim)
+                continue
             sim, st = _simulate_standstill(axis, standing, st, **args)
             out.append(sim if standing is ref else _on_grid(sim, ref, dt_s))
         else:
@@ -474,6 +484,179 @@ def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedA
     return out
 
 
+#: A sampled reference is simulated as a cruise (``cruise_closed_form``) only where it holds its
+#: speed, current(s) and voltage(s) for more than this many steps (a cruise costs kernel calls of
+#: its own, one per CRUISE_CHUNK steps until settled; a short one costs less sampled in its
+#: batch's one call). It is sampled in chunks of CRUISE_CHUNK steps until two in a row agree.
+CRUISE_MIN_STEPS = 4096
+CRUISE_CHUNK = 1024
+#: The cruise's angle must advance by the same step throughout to this relative tolerance (the
+#: reference's round-off; a reference that accelerates by any amount is not a cruise).
+CRUISE_LINEAR_TOL = 1e-12
+#: Settled on a cruise: two consecutive chunks' energies per step (every summed figure) agree to
+#: this, relative to the chunk's input energy, and the state (the angle relative to the
+#: reference's) changed over the chunk by no more than CRUISE_STATE_TOL relative to 1 + |value|.
+#: Per chunk, not per step: the state jitters by round-off of the reference's angle (a few 1e-14
+#: at 100 rad), which a chunk's sums average out and a step's change does not. Measured on 6 s
+#: trapezoids (DC and PMSM): the repeated step's energies 1e-12 of the sampled ones.
+CRUISE_SETTLED_TOL = 1e-12
+CRUISE_STATE_TOL = 1e-11
+
+
+def _same_bits(a: np.ndarray) -> np.ndarray:
+    """Per step k (``len(a) − 1`` of them): whether ``a[k]`` has the bits of ``a[k + 1]``."""
+    bits = a.view(np.uint64)
+    return bits[1:] == bits[:-1]
+
+
+def cruise_of(ref: AxisTrajectory) -> "tuple[int, int] | None":
+    """The longest run of samples ``a..b`` of ``ref`` over which every input of the simulator
+    but the angle holds its bits (speed, current(s), voltage(s)), the speed not zero and the
+    angle advancing by one step (to CRUISE_LINEAR_TOL), when it is more than CRUISE_MIN_STEPS
+    steps long; else None. Over such a run the closed loop sees the same inputs at every step
+    relative to the reference's angle, and its state relative to that angle settles."""
+    n = ref.samples - 1
+    if isinstance(ref, StandingTrajectory) or n <= CRUISE_MIN_STEPS:
+        return None
+    w = ref.omega_rad_s
+    if w.dtype != np.float64 or not (w[0] != 0.0 or w[n // 2] != 0.0 or w[-1] != 0.0):
+        return None
+    same = _same_bits(w)
+    for arr in (ref.current_a, ref.voltage_v, ref.current_d_a, ref.voltage_d_v):
+        if arr is not None:
+            same &= _same_bits(np.asarray(arr, dtype=float))
+    same &= w[:-1] != 0.0
+    # runs of steps k whose sample k has the bits of k + 1: samples a..b, b − a steps
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], same.view(np.int8), [0]))))
+    if not len(edges):
+        return None
+    starts, ends = edges[0::2], edges[1::2]
+    j = int(np.argmax(ends - starts))
+    a, b = int(starts[j]), int(ends[j])
+    if b - a <= CRUISE_MIN_STEPS:
+        return None
+    th = ref.theta_rad[a:b + 1]
+    step = (float(th[-1]) - float(th[0])) / (b - a)
+    if step == 0.0:
+        return None
+    drift = th - (float(th[0]) + step * np.arange(b - a + 1))
+    scale = max(abs(float(th[0])), abs(float(th[-1])), 1.0)
+    if float(np.abs(drift).max()) > CRUISE_LINEAR_TOL * scale:
+        return None
+    return a, b
+
+
+def _cruise_settled(prev: SimulatedAxis, chunk: SimulatedAxis, before: AxisState,
+                    after: AxisState, ref_before: float, ref_after: float) -> bool:
+    """Two consecutive chunks of a cruise of the same length, ``prev`` and ``chunk`` (from state
+    ``before`` to ``after``, the reference's angle ``ref_before`` to ``ref_after``), show the loop
+    settled (CRUISE_SETTLED_TOL, CRUISE_STATE_TOL)."""
+    scale = CRUISE_SETTLED_TOL * max(abs(chunk.input_energy_j), chunk.input_energy_noregen_j,
+                                     chunk.copper_loss_j, 1e-300)
+    for name in _SUMMED + ("saturated_s",):
+        if abs(getattr(chunk, name) - getattr(prev, name)) > scale:
+            return False
+    for name in _STATE_FIELDS:
+        if name == "theta_rad":
+            x, y = ref_before - before.theta_rad, ref_after - after.theta_rad
+        else:
+            x, y = getattr(before, name), getattr(after, name)
+        if abs(y - x) > CRUISE_STATE_TOL * (1.0 + abs(y)):
+            return False
+    return True
+
+
+def _settled_cruise(chunk: SimulatedAxis, ref: AxisTrajectory, lo: int, hi: int,
+                    error_rad: float, mm_per_rad: float) -> SimulatedAxis:
+    """Samples ``lo..hi`` of a cruise on which the closed loop has settled (``chunk``: the steps
+    before ``lo``, the last of those that showed it; ``error_rad`` the reference's angle less the
+    simulated one at ``lo``): every step the chunk's mean step, the samples the chunk's last,
+    the angle the reference's less that error, the energy growing by the mean step."""
+    m = hi - lo
+    per = m / (chunk.samples - 1)
+    th_ref = ref.theta_rad
+
+    def held(arr):
+        return None if arr is None else np.full(m + 1, float(arr[-1]))
+    return SimulatedAxis(
+        chunk.axis, ref.t_s[lo:hi + 1], (np.asarray(th_ref[lo:hi + 1]) - error_rad) * mm_per_rad,
+        held(chunk.speed_mm_s), held(chunk.current_a), held(chunk.voltage_v),
+        held(chunk.power_w),
+        chunk.input_energy_j / (chunk.samples - 1) * np.arange(m + 1, dtype=float),
+        held(chunk.current_d_a), held(chunk.voltage_d_v),
+        *(per * getattr(chunk, name) for name in _SUMMED), 0.0, 0.0, per * chunk.saturated_s,
+        error_rad * mm_per_rad, chunk.max_error_mm, chunk.peak_current_a, chunk.peak_voltage_v)
+
+
+def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]", st: AxisState,
+                     *, dt_s: float, **args) -> "tuple[SimulatedAxis, AxisState]":
+    """``ref`` whose samples ``a..b`` are a cruise (:func:`cruise_of`) from ``st``: sampled up to
+    ``a``, then in chunks of CRUISE_CHUNK steps until two in a row show the loop settled
+    (:func:`_cruise_settled`); the rest of the cruise is the last chunk's mean step repeated
+    (:func:`_settled_cruise`), the state carried to ``b`` with the angle advanced by the
+    reference's; then sampled to the end. The result is on the reference's whole grid."""
+    a, b = cruise
+    n = ref.samples - 1
+    mm_per_rad = (args.get("plant_axis") or axis).mm_per_rev / (2.0 * math.pi)
+    parts: "list[SimulatedAxis]" = []
+
+    def sampled(lo: int, hi: int) -> SimulatedAxis:
+        nonlocal st
+        (sim,), st = _simulate_sampled(axis, [ref.window(lo, hi)], st, dt_s=dt_s, **args)
+        parts.append(sim)
+        return sim
+
+    if a > 0:
+        sampled(0, a)
+    k, prev = a, None
+    th_ref = ref.theta_rad
+    while k < b:
+        m = min(CRUISE_CHUNK, b - k)
+        before = st.copy()
+        chunk = sampled(k, k + m)
+        k += m
+        if (prev is not None and m == CRUISE_CHUNK and k < b
+                and _cruise_settled(prev, chunk, before, st, float(th_ref[k - m]),
+                                    float(th_ref[k]))):
+            error_rad = float(th_ref[k]) - st.theta_rad
+            parts.append(_settled_cruise(chunk, ref, k, b, error_rad, mm_per_rad))
+            st.theta_rad = float(th_ref[b]) - error_rad
+            k = b
+        prev = chunk
+    if b < n:
+        sampled(b, n)
+    return _joined(parts), st
+
+
+def _joined(parts: "list[SimulatedAxis]") -> SimulatedAxis:
+    """Consecutive pieces of one segment (each piece's first sample the previous one's last) as
+    the segment's one :class:`SimulatedAxis`: arrays end to end (each piece's last sample left to
+    the next, whose first holds the voltage held after it), energy cumulative, sums summed,
+    extremes the largest."""
+    if len(parts) == 1:
+        return parts[0]
+    arrays = {name: [] for name in ("t_s",) + _ARRAYS}
+    energy, e0 = [], 0.0
+    for j, sim in enumerate(parts):
+        hi = sim.samples if j == len(parts) - 1 else sim.samples - 1
+        for name, chunks in arrays.items():
+            arr = getattr(sim, name)
+            if arr is not None:
+                chunks.append(arr[:hi])
+        energy.append(e0 + sim.energy_j[:hi])
+        e0 += float(sim.energy_j[-1])
+    cat = {name: (np.concatenate(chunks) if chunks else None) for name, chunks in arrays.items()}
+    last = parts[-1]
+    return SimulatedAxis(
+        last.axis, cat["t_s"], cat["position_mm"], cat["speed_mm_s"], cat["current_a"],
+        cat["voltage_v"], cat["power_w"], np.concatenate(energy), cat["current_d_a"],
+        cat["voltage_d_v"], *(math.fsum(getattr(p, name) for p in parts) for name in _SUMMED),
+        sum(p.kinetic_change_j for p in parts), sum(p.magnetic_change_j for p in parts),
+        sum(p.saturated_s for p in parts), last.final_error_mm,
+        max(p.max_error_mm for p in parts), max(p.peak_current_a for p in parts),
+        max(p.peak_voltage_v for p in parts))
+
+
 def states_agree(a: "AxisState | None", b: "AxisState | None") -> bool:
     """``a`` and ``b`` differ in no state variable by more than SETTLED_TOL relative to
     1 + |value| — round-off — and neither draws noise (``None``, at rest on the reference's start,
@@ -678,7 +861,8 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
                             noise: "CurrentNoise | None" = None,
                             controller: "ControllerOptions | None" = None,
                             piece_steps: "int | None" = None, share: bool = False,
-                            standing_closed_form: bool = False) -> list:
+                            standing_closed_form: bool = False,
+                            cruise_closed_form: bool = False) -> list:
     """:func:`simulate_segment_pieces` of several runs ``(refs, states, on_piece)`` over one
     segment (the original and the replanned program where both follow the same references), piece
     by piece together: each window of a :class:`planner.trajectory.WindowedTrajectory` is
@@ -688,7 +872,9 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
     figures of simulating it twice to round-off; the same bits when the states are); a replanned
     rapid's transient dies out during a long feed, after which the versions are one simulation.
     ``standing_closed_form``: as for :func:`simulate_axis_batch`, piece by piece (an axis that
-    stands during a long feed costs a probe per piece once settled). Returns ``(sims, states)`` per run."""
+    stands during a long feed costs a probe per piece once settled); ``cruise_closed_form``
+    likewise (an axis that cruises through a piece from a settled state: a probe). Returns
+    ``(sims, states)`` per run."""
     n = next(iter(runs[0][0].values())).samples - 1
     share = share and not draws_noise(noise)   # each run draws its own
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
@@ -708,7 +894,8 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
                     (sim,), run_states[name] = simulate_axis_batch(
                         axes[name], [ref.window(lo, hi)], run_states[name], dt_s=dt_s,
                         plant_axis=None if plants is None else plants[name], noise=noise,
-                        controller=controller, standing_closed_form=standing_closed_form)
+                        controller=controller, standing_closed_form=standing_closed_form,
+                        cruise_closed_form=cruise_closed_form)
                 raw[r][name] = sim
                 piece[name] = run_totals[name].add(sim, lo)
             if on_piece is not None:

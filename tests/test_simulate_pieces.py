@@ -188,7 +188,8 @@ def test_the_log_of_a_long_segment_is_the_whole_segment_log(program, machine, tm
     def log(path):
         # the full simulation (no shortcuts): pieces against whole, bit for bit where they are
         # (the shortcuts against it: tests/test_simulate_shortcuts.py)
-        full_sim = SimulationOptions(share_versions=False, standing_closed_form=False)
+        full_sim = SimulationOptions(share_versions=False, standing_closed_form=False,
+                                     cruise_closed_form=False)
         with McapLogger(path) as logger:
             result = audit(PROGRAMS[program](), MACHINES[machine], on_segment=logger.on_segment,
                            simulation=full_sim)

@@ -1,6 +1,6 @@
-"""The audit's two simulation shortcuts against the full simulation they replace (the oracle:
-``SimulationOptions(share_versions=False, standing_closed_form=False)``, every axis of both
-versions simulated sample by sample):
+"""The audit's simulation shortcuts against the full simulation they replace (the oracle:
+``SimulationOptions(share_versions=False, standing_closed_form=False, cruise_closed_form=False)``,
+every axis of both versions simulated sample by sample):
 
 - ``share_versions``: an axis that follows the same reference in both versions from states that
   agree to round-off (``energy.simulate.states_agree``) is simulated once and accounted to both.
@@ -8,6 +8,9 @@ versions simulated sample by sample):
 - ``standing_closed_form``: an axis that stands through a long segment gets the stand-still's
   closed form once settled. Its figures are the sampled ones to the round-off of multiplying the
   settled step's energy instead of summing it (1e-11 of the segment's energies, as for a dwell).
+- ``cruise_closed_form``: an axis that cruises (constant speed, current and voltage) through a
+  long stretch gets the settled step repeated once the loop has settled on the cruise, its angle
+  the reference's less the settled error: the same round-off.
 """
 
 from __future__ import annotations
@@ -27,9 +30,11 @@ from planner import trajectory
 from simulate_refs import (DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference,
                            assert_tables_close, summary_items)
 
-FULL = SimulationOptions(share_versions=False, standing_closed_form=False)
-SHARED = SimulationOptions(standing_closed_form=False)
-CLOSED = SimulationOptions(share_versions=False)
+FULL = SimulationOptions(share_versions=False, standing_closed_form=False,
+                         cruise_closed_form=False)
+SHARED = SimulationOptions(standing_closed_form=False, cruise_closed_form=False)
+CLOSED = SimulationOptions(share_versions=False, cruise_closed_form=False)
+CRUISE = SimulationOptions(share_versions=False, standing_closed_form=False)
 #: the shortcuts' figures against the full simulation's: relative (as a dwell's closed form,
 #: ``tests/test_simulate_standstill.py``), and absolute for the figures that are differences of
 #: large terms (a feed's shaft or static-friction work, ~1e-5 J from sums of ~10 J: measured
@@ -62,7 +67,7 @@ def _axis(kind: str):
     return axis, _move(axis, 20.0, 0.3)
 
 
-def _assert_close(got, ref, rel=1e-11):
+def _assert_close(got, ref, rel=1e-11, extreme_abs=1e-12):
     """``got`` is ``ref`` to round-off: energies to ``rel`` of the largest, extremes and sample
     grid the same (the extremes to 1e-11 relative or 1e-12 mm, A, V: a move after a closed-form
     stand-still or a shared segment starts from the other state to round-off), arrays to
@@ -73,7 +78,7 @@ def _assert_close(got, ref, rel=1e-11):
                                                    abs=rel * scale), name
     for name in EXACT:
         assert getattr(got, name) == pytest.approx(getattr(ref, name), rel=1e-11,
-                                                   abs=1e-12), name
+                                                   abs=extreme_abs), name
     for name in ARRAYS:
         a, b = getattr(got, name), getattr(ref, name)
         if b is None:
@@ -134,6 +139,64 @@ def test_a_standing_reference_in_closed_form_is_the_sampled_simulation(kind):
         _assert_close(got, ref)
     for name in simulate._STATE_FIELDS:
         assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-12)
+
+
+def _trapezoid(axis, X_rad: float, V: float, A: float, theta0: float = 0.0):
+    """A trapezoidal move (speed V rad/s, acceleration A rad/s²) with its exact speed and
+    acceleration, through the planner's inverse dynamics: its cruise holds speed, current and
+    voltage to the bit, as a conventional feed's does."""
+    from planner.inverse_dynamics import axis_trajectory
+    t1, tf = V / A, X_rad / V + V / A
+    t = np.arange(int(math.ceil(tf / DT)) + 1) * DT
+    th = np.where(t < t1, 0.5 * A * t**2, np.where(
+        t < tf - t1, 0.5 * A * t1**2 + V * (t - t1), X_rad - 0.5 * A * np.maximum(tf - t, 0.0)**2))
+    w = np.where(t < t1, A * t, np.where(t < tf - t1, V, np.maximum(A * (tf - t), 0.0)))
+    a = np.where(t < t1, A, np.where(t < tf - t1, 0.0, np.where(t < tf, -A, 0.0)))
+    return axis_trajectory(axis, DT, th + theta0, w, a)
+
+
+def test_cruise_of_finds_the_constant_stretch_only():
+    axis, move = _axis("pmsm")
+    ref = _trapezoid(axis, 60.0, 20.0, 200.0, 5.0)
+    a, b = simulate.cruise_of(ref)
+    assert a == pytest.approx(0.1 / DT, abs=2) and b == pytest.approx(3.0 / DT, abs=2)
+    assert simulate.cruise_of(move) is None                     # a quintic never cruises
+    assert simulate.cruise_of(standing_trajectory(axis, 1.0, 30_000, DT)) is None   # nor stands
+    bent = _trapezoid(axis, 60.0, 20.0, 200.0)
+    bent.theta_rad = bent.theta_rad.copy()
+    bent.theta_rad[b // 2:] += 1e-6                             # the angle jumps: no cruise
+    assert simulate.cruise_of(bent) is None
+
+
+@pytest.mark.parametrize("kind", ["dc", "pmsm"])
+def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
+    """A long trapezoid (arriving from a move's transient), then another from its end (its cruise
+    entered from the decelerated state), in one batch: with and without the closed form."""
+    axis, move = _axis(kind)
+    end = float(move.theta_rad[-1])
+    feed = _trapezoid(axis, 150.0, 20.0, 200.0, end)
+    back = _trapezoid(axis, -100.0, -15.0, 300.0, float(feed.theta_rad[-1]))
+    refs = [move, feed, back]
+    calls = []
+    real = simulate._simulate_sampled
+
+    def counting(axis_, run, st, **kw):
+        calls.append(sum(r.samples for r in run))
+        return real(axis_, run, st, **kw)
+    sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
+    simulate._simulate_sampled = counting
+    try:
+        closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, cruise_closed_form=True)
+    finally:
+        simulate._simulate_sampled = real
+    assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled cruises not sampled
+    for got, ref in zip(closed, sampled):
+        # a cruise's energies are ~50k steps summed against a mean step multiplied: measured
+        # 1e-12 of the segment's input energy apart (the shaft work of a regenerating move); where the
+        # axis comes to rest static friction holds it within a few 1e-12 mm of either end point
+        _assert_close(got, ref, rel=1e-11, extreme_abs=1e-11)
+    for name in simulate._STATE_FIELDS:
+        assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-11), name
 
 
 def test_states_agree_to_round_off_only():
@@ -213,7 +276,7 @@ def test_an_audit_with_the_shortcuts_is_the_full_simulation(machine, feed_s, mon
     assert full.summary["replanned_rapids"] >= 1
     Ts = full.machine.sample_time_s
     assert any(rec.duration_original_s > trajectory.PIECE_STEPS * Ts for rec in full.segments)
-    for options in (SHARED, CLOSED, SimulationOptions()):
+    for options in (SHARED, CLOSED, CRUISE, SimulationOptions()):
         got, got_log = _log(_program(feed_s), machine, options)
         a = summary_items(got.summary)
         b = summary_items(full.summary)
@@ -251,6 +314,7 @@ def test_with_current_noise_each_version_draws_its_own(monkeypatch):
                                 "G1 X60 F300\nM2\n", "noisy.ngc")
     got = audit(program(), "thesis-dc", simulation=SimulationOptions(noise=noise)).summary
     full = audit(program(), "thesis-dc", simulation=SimulationOptions(
-        noise=noise, share_versions=False, standing_closed_form=False)).summary
+        noise=noise, share_versions=False, standing_closed_form=False,
+        cruise_closed_form=False)).summary
     assert full["replanned_rapids"] == 1
     assert json.dumps(got, default=str) == json.dumps(full, default=str)
