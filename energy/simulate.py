@@ -511,21 +511,21 @@ def _same_bits(a: np.ndarray) -> np.ndarray:
 
 def cruise_of(ref: AxisTrajectory) -> "tuple[int, int] | None":
     """The longest run of samples ``a..b`` of ``ref`` over which every input of the simulator
-    but the angle holds its bits (speed, current(s), voltage(s)), the speed not zero and the
-    angle advancing by one step (to CRUISE_LINEAR_TOL), when it is more than CRUISE_MIN_STEPS
-    steps long; else None. Over such a run the closed loop sees the same inputs at every step
-    relative to the reference's angle, and its state relative to that angle settles."""
+    but the angle holds its bits (speed, current(s), voltage(s)) and the angle advances by one
+    step (to CRUISE_LINEAR_TOL; a step of zero is a stand-still), when it is more than
+    CRUISE_MIN_STEPS steps long; else None. Over such a run the closed loop sees the same inputs
+    at every step relative to the reference's angle, and its state relative to that angle
+    settles: a feed's cruise, or an axis standing through part of a long segment."""
     n = ref.samples - 1
     if isinstance(ref, StandingTrajectory) or n <= CRUISE_MIN_STEPS:
         return None
     w = ref.omega_rad_s
-    if w.dtype != np.float64 or not (w[0] != 0.0 or w[n // 2] != 0.0 or w[-1] != 0.0):
+    if w.dtype != np.float64:
         return None
     same = _same_bits(w)
     for arr in (ref.current_a, ref.voltage_v, ref.current_d_a, ref.voltage_d_v):
         if arr is not None:
             same &= _same_bits(np.asarray(arr, dtype=float))
-    same &= w[:-1] != 0.0
     # runs of steps k whose sample k has the bits of k + 1: samples a..b, b − a steps
     edges = np.flatnonzero(np.diff(np.concatenate(([0], same.view(np.int8), [0]))))
     if not len(edges):
@@ -537,8 +537,6 @@ def cruise_of(ref: AxisTrajectory) -> "tuple[int, int] | None":
         return None
     th = ref.theta_rad[a:b + 1]
     step = (float(th[-1]) - float(th[0])) / (b - a)
-    if step == 0.0:
-        return None
     drift = th - (float(th[0]) + step * np.arange(b - a + 1))
     scale = max(abs(float(th[0])), abs(float(th[-1])), 1.0)
     if float(np.abs(drift).max()) > CRUISE_LINEAR_TOL * scale:

@@ -161,7 +161,8 @@ def test_cruise_of_finds_the_constant_stretch_only():
     a, b = simulate.cruise_of(ref)
     assert a == pytest.approx(0.1 / DT, abs=2) and b == pytest.approx(3.0 / DT, abs=2)
     assert simulate.cruise_of(move) is None                     # a quintic never cruises
-    assert simulate.cruise_of(standing_trajectory(axis, 1.0, 30_000, DT)) is None   # nor stands
+    still = simulate.cruise_of(standing_trajectory(axis, 1.0, 30_000, DT))   # a stand-still is one
+    assert still == (0, 29_999)
     bent = _trapezoid(axis, 60.0, 20.0, 200.0)
     bent.theta_rad = bent.theta_rad.copy()
     bent.theta_rad[b // 2:] += 1e-6                             # the angle jumps: no cruise
@@ -191,8 +192,8 @@ def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
         simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled cruises not sampled
     for got, ref in zip(closed, sampled):
-        # a cruise's energies are ~50k steps summed against a mean step multiplied: measured
-        # 1e-12 of the segment's input energy apart (the shaft work of a regenerating move); where the
+        # a cruise's energies are ~50k steps summed against a mean step multiplied: measured up to
+        # 6e-12 of the segment's input energy apart (the shaft work of a regenerating move); where the
         # axis comes to rest static friction holds it within a few 1e-12 mm of either end point
         _assert_close(got, ref, rel=1e-11, extreme_abs=1e-11)
     for name in simulate._STATE_FIELDS:
