@@ -263,15 +263,25 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     cruising = cruise_closed_form and not draws_noise(noise)
     out: "list[SimulatedAxis]" = []
     run: "list[AxisTrajectory]" = []
-    for ref in refs:
+    held_runs = _held_runs(refs) if closed_form and len(refs) > 1 else {}
+    j = 0
+    while j < len(refs):
+        ref = refs[j]
+        j += 1
+        end = held_runs.get(j - 1)
         standing = (ref if isinstance(ref, StandingTrajectory)
-                    else standing_of(ref, dt_s) if closed_form else None)
-        cruise = cruise_of(ref) if cruising and standing is None else None
-        if standing is not None or cruise is not None:
+                    else standing_of(ref, dt_s) if closed_form and end is None else None)
+        cruise = cruise_of(ref) if cruising and standing is None and end is None else None
+        if standing is not None or cruise is not None or end is not None:
             if run:
                 sims, st = _simulate_sampled(axis, run, st, **args)
                 out.extend(sims)
                 run = []
+            if end is not None:
+                sims, st = _simulate_held_run(axis, refs[j - 1:end], st, **args)
+                out.extend(sims)
+                j = end
+                continue
             if cruise is not None:
                 sim, st = _simulate_cruise(axis, ref, cruise, st, **args)
                 out.append(sim)
@@ -546,13 +556,14 @@ def cruise_of(ref: AxisTrajectory) -> "tuple[int, int] | None":
 
 def _cruise_settled(prev: SimulatedAxis, chunk: SimulatedAxis, before: AxisState,
                     after: AxisState, ref_before: float, ref_after: float) -> bool:
-    """Two consecutive chunks of a cruise of the same length, ``prev`` and ``chunk`` (from state
-    ``before`` to ``after``, the reference's angle ``ref_before`` to ``ref_after``), show the loop
-    settled (CRUISE_SETTLED_TOL, CRUISE_STATE_TOL)."""
+    """Two consecutive chunks of a cruise, ``prev`` and ``chunk`` (from state ``before`` to
+    ``after``, the reference's angle ``ref_before`` to ``ref_after``), show the loop settled: their
+    figures per step agree (CRUISE_SETTLED_TOL), the state over ``chunk`` (CRUISE_STATE_TOL)."""
+    m_prev, m = prev.samples - 1, chunk.samples - 1
     scale = CRUISE_SETTLED_TOL * max(abs(chunk.input_energy_j), chunk.input_energy_noregen_j,
-                                     chunk.copper_loss_j, 1e-300)
+                                     chunk.copper_loss_j, 1e-300) / m
     for name in _SUMMED + ("saturated_s",):
-        if abs(getattr(chunk, name) - getattr(prev, name)) > scale:
+        if abs(getattr(chunk, name) / m - getattr(prev, name) / m_prev) > scale:
             return False
     for name in _STATE_FIELDS:
         if name == "theta_rad":
@@ -624,6 +635,68 @@ def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]",
     if b < n:
         sampled(b, n)
     return _joined(parts), st
+
+
+def _held_key(ref: AxisTrajectory) -> "tuple | None":
+    """The bits of the inputs of a sampled reference that holds its axis still throughout (angle,
+    speed, current(s), voltage(s) each constant), else None: references with the same key feed
+    the simulator the same inputs. (A longer one than STANDING_MIN_STEPS is :func:`standing_of`'s.)"""
+    if isinstance(ref, StandingTrajectory) or not 1 < ref.samples <= STANDING_MIN_STEPS + 1:
+        return None
+    w, th = ref.omega_rad_s, ref.theta_rad
+    if w[0] != 0.0 or w[-1] != 0.0 or th[0] != th[-1]:      # a moving axis, told cheaply
+        return None
+    key = []
+    for arr in (th, w, ref.current_a, ref.voltage_v, ref.current_d_a, ref.voltage_d_v):
+        if arr is None:
+            key.append(None)
+            continue
+        if arr.dtype != np.float64 or _constant(arr) is None:
+            return None
+        key.append(int(arr[:1].view(np.uint64)[0]))
+    return tuple(key)
+
+
+def _held_runs(refs: "list[AxisTrajectory]") -> "dict[int, int]":
+    """{first: end} of the runs ``refs[first:end]`` of consecutive references that hold the axis
+    still with the same inputs (:func:`_held_key`), of more than CRUISE_MIN_STEPS steps in all
+    and two references at least: a stand-still through a stretch of short segments (the axis a
+    contour leaves standing)."""
+    runs, first, key, steps = {}, 0, None, 0
+    keys = [_held_key(ref) for ref in refs] + [None]
+    for j, k in enumerate(keys):
+        if k is None or k != key:
+            if key is not None and j - first >= 2 and steps > CRUISE_MIN_STEPS:
+                runs[first] = j
+            first, key, steps = j, k, 0
+        if k is not None:
+            steps += refs[j].samples - 1
+    return runs
+
+
+def _simulate_held_run(axis: Axis, refs: "list[AxisTrajectory]", st: AxisState, *,
+                       dt_s: float, **args) -> "tuple[list[SimulatedAxis], AxisState]":
+    """A run of references holding the axis still with the same inputs (:func:`_held_runs`):
+    each sampled on its own until two in a row show the loop settled (:func:`_cruise_settled`),
+    the rest the last one's mean step repeated on their grids (:func:`_settled_cruise`), the
+    state carried through unchanged."""
+    mm_per_rad = (args.get("plant_axis") or axis).mm_per_rev / (2.0 * math.pi)
+    out: "list[SimulatedAxis]" = []
+    prev = settled = None
+    error_rad = 0.0
+    for ref in refs:
+        n = ref.samples - 1
+        if settled is not None:
+            out.append(_settled_cruise(settled, ref, 0, n, error_rad, mm_per_rad))
+            continue
+        before = st.copy()
+        (sim,), st = _simulate_sampled(axis, [ref], st, dt_s=dt_s, **args)
+        out.append(sim)
+        held = float(ref.theta_rad[0])
+        if prev is not None and _cruise_settled(prev, sim, before, st, held, held):
+            settled, error_rad = sim, held - st.theta_rad
+        prev = sim
+    return out, st
 
 
 def _joined(parts: "list[SimulatedAxis]") -> SimulatedAxis:

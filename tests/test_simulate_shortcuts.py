@@ -200,6 +200,36 @@ def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
         assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-11), name
 
 
+@pytest.mark.parametrize("kind", ["dc", "pmsm"])
+def test_a_stand_through_short_segments_in_closed_form_is_the_sampled_simulation(kind):
+    """A move, then eighty short references holding the axis where it ended (the axis a contour
+    leaves standing, segment by segment), then a move back: the run of stand-stills sampled
+    until the loop has settled, the rest in closed form on each one's grid."""
+    axis, move = _axis(kind)
+    end = float(move.position_mm[-1])
+    hold = float(move.current_a[-1])
+    stands = [standing_trajectory(axis, end, 700, DT, hold) for _ in range(80)]
+    back = _move(axis, -20.0, 0.3, float(move.theta_rad[-1]))
+    refs = [move, *stands, back]
+    calls = []
+    real = simulate._simulate_sampled
+
+    def counting(axis_, run, st, **kw):
+        calls.append(sum(r.samples for r in run))
+        return real(axis_, run, st, **kw)
+    sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
+    simulate._simulate_sampled = counting
+    try:
+        closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, standing_closed_form=True)
+    finally:
+        simulate._simulate_sampled = real
+    assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled stands not sampled
+    for got, ref in zip(closed, sampled):
+        _assert_close(got, ref, extreme_abs=1e-11)
+    for name in simulate._STATE_FIELDS:
+        assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-11), name
+
+
 def test_states_agree_to_round_off_only():
     a = AxisState(current_a=0.1, theta_rad=2.0, integrator_v=0.3)
     assert states_agree(a, a.copy()) and states_agree(None, None)
