@@ -1,13 +1,16 @@
 """Benchmark of the drive simulation: axis-samples per second of the compiled kernel against the
 plain per-sample Python loop (``energy.reference_loop``) of the same controller, in the same run.
 
-    .venv/bin/python bench/bench_simulate.py [--seconds 60] [--program FILE [--machine M]]
+    .venv/bin/python bench/bench_simulate.py [--seconds 60]
+        [--program FILE [--machine M] [--full] [--program-only]]
 
 Prints, for a DC (thesis-dc motor) and a PMSM (thesis lab motor) axis: the kernel's rate on one long
 reference (``--seconds`` of motion per axis, 3 axes), the rate when a program is cut into short
 segments (the pipeline's per-call overhead included), the Python loop's rate on a slice, the ratio,
 and the largest relative difference between the two on that slice (goal: >= 10 million
-axis-samples/s, identical to 1e-9).
+axis-samples/s, identical to 1e-9). ``--program``: one audit's CPU time by stage (planning,
+simulation with the kernels apart, accounting, the rest); ``--full`` beside it the audit without
+the simulation shortcuts and the largest relative difference of their summaries.
 """
 
 from __future__ import annotations
@@ -129,37 +132,101 @@ def bench(label, axis, make, seconds, python_samples, segment_samples):
           f"{3 * 36e6 / rate_py / 3600:6.1f} h Python")
 
 
-def bench_program(path: str, machine: str) -> None:
-    """The whole audit of one program: time in the simulator vs everything else."""
-    from energy import pipeline
+def _timed(owner, name: str, spent: dict, key: str, samples_arg: "int | None" = None):
+    """Wrap ``owner.name`` to add its CPU time to ``spent[key]`` (and, for a kernel, the
+    axis-samples it simulated to ``spent[key + ' samples']``); returns the original."""
+    inner = getattr(owner, name)
+
+    def run(*a, **k):
+        t0 = time.process_time()
+        try:
+            return inner(*a, **k)
+        finally:
+            spent[key] = spent.get(key, 0.0) + time.process_time() - t0
+            if samples_arg is not None:
+                spent[key + " samples"] = spent.get(key + " samples", 0) + int(a[samples_arg][-1])
+    setattr(owner, name, run)
+    return inner
+
+
+def bench_program(path: str, machine: str, full: bool = False) -> None:
+    """The whole audit of one program, by CPU time: planning (interpreter, classification,
+    ``plan_rapid``, the controller's references: the ``replan`` stream), simulation (the batches
+    and long segments less their accounting; the drive kernels' share and axis-samples apart),
+    accounting, and the rest (the whole-program check, the summary). ``full``: the same audit
+    with the simulation shortcuts off (``SimulationOptions``), and the largest relative
+    difference of the summary's figures."""
+    from energy import kernels, pipeline
     from energy.simulate import standing_trajectory
     from planner import load_machine
     m = load_machine(machine)
     for ax in m.axes.values():          # load the compiled kernels before timing
         simulate_axis_batch(ax, [standing_trajectory(ax, 0.0, 10, m.sample_time_s)],
                             dt_s=m.sample_time_s)
-    spent = [0.0]
-    inner = pipeline.simulate_axis_batch
+    options = [("shortcuts", pipeline.SimulationOptions())]
+    if full:
+        options.append(("full", pipeline.SimulationOptions(
+            share_versions=False, standing_closed_form=False, cruise_closed_form=False)))
+    summaries = {}
+    for label, sim_opts in options:
+        spent: dict = {}
+        saved = [(kernels, "dc_kernel_batch", _timed(kernels, "dc_kernel_batch", spent,
+                                                     "kernels", 4)),
+                 (kernels, "pmsm_kernel_batch", _timed(kernels, "pmsm_kernel_batch", spent,
+                                                       "kernels", 3)),
+                 (pipeline._Run, "flush", _timed(pipeline._Run, "flush", spent, "sim")),
+                 (pipeline._Run, "_long", _timed(pipeline._Run, "_long", spent, "sim")),
+                 (pipeline._Run, "_account", _timed(pipeline._Run, "_account", spent,
+                                                    "accounting"))]
+        inner_replan = pipeline._replan
 
-    def timed(*a, **k):
-        t0 = time.perf_counter()
+        def replan(*a, **k):
+            stream = inner_replan(*a, **k)
+            while True:
+                t0 = time.process_time()
+                try:
+                    item = next(stream)
+                except StopIteration:
+                    return
+                finally:
+                    spent["planning"] = spent.get("planning", 0.0) + time.process_time() - t0
+                yield item
+        pipeline._replan = replan
         try:
-            return inner(*a, **k)
+            t0 = time.process_time()
+            r = pipeline.audit(path, machine, keep_top=0, axis_accounts=False,
+                               simulation=sim_opts)
+            total = time.process_time() - t0
         finally:
-            spent[0] += time.perf_counter() - t0
-    pipeline.simulate_axis_batch = timed
-    try:
-        t0 = time.perf_counter()
-        r = pipeline.audit(path, machine, keep_top=10)
-        total = time.perf_counter() - t0
-    finally:
-        pipeline.simulate_axis_batch = inner
-    n = r.summary["samples_simulated"]
-    print(f"audit {path} on {machine}: {len(r.segments):,} segments, {n:,} axis-samples, "
-          f"{r.summary['cycle_time_s']['original']:.1f} s of machining")
-    print(f"  total {total:6.1f} s ({n / total / 1e6:.2f} M axis-samples/s end to end); "
-          f"simulation {spent[0]:.1f} s ({n / max(spent[0], 1e-9) / 1e6:.1f} M/s), "
-          f"the rest (parse, plan, account) {total - spent[0]:.1f} s")
+            pipeline._replan = inner_replan
+            for owner, name, inner in saved:
+                setattr(owner, name, inner)
+        summaries[label] = r.summary
+        sim = spent.get("sim", 0.0) - spent.get("accounting", 0.0)
+        rest = total - spent.get("planning", 0.0) - spent.get("sim", 0.0)
+        n = r.summary["samples_simulated"]
+        print(f"audit {Path(path).name} on {machine} ({label}): {len(r.segments):,} segments, "
+              f"{r.summary['cycle_time_s']['original']:.1f} s of machining, {n:,} axis-samples "
+              f"accounted")
+        print(f"  CPU total {total:7.1f} s: planning {spent.get('planning', 0.0):6.1f} s, "
+              f"simulation {sim:6.1f} s (kernels {spent.get('kernels', 0.0):.1f} s, "
+              f"{spent.get('kernels samples', 0):,} axis-samples), accounting "
+              f"{spent.get('accounting', 0.0):5.1f} s, rest {rest:5.1f} s", flush=True)
+    if full:
+        worst = 0.0
+        for key, value in _numbers(summaries["full"]):
+            got = dict(_numbers(summaries["shortcuts"])).get(key)
+            if got is not None and value:
+                worst = max(worst, abs(got - value) / abs(value))
+        print(f"  largest relative difference of the summary's figures: {worst:.1e}")
+
+
+def _numbers(value, key=""):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _numbers(v, f"{key}.{k}")
+    elif isinstance(value, float):
+        yield key, value
 
 
 def main(argv=None) -> int:
@@ -167,9 +234,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=60.0, help="motion per axis (s)")
     ap.add_argument("--program", help="also time a whole audit of this NC program")
     ap.add_argument("--machine", default="thesis-dc")
+    ap.add_argument("--full", action="store_true",
+                    help="with --program: also the audit without the simulation shortcuts")
+    ap.add_argument("--program-only", action="store_true",
+                    help="with --program: skip the kernel benchmarks")
     args = ap.parse_args(argv)
     if args.program:
-        bench_program(args.program, args.machine)
+        bench_program(args.program, args.machine, full=args.full)
+        if args.program_only:
+            return 0
     bench("DC axis (thesis-dc motor, exact ZOH)", dc_axis(B=1e-4, static=0.03, gravity=0.15),
           dc_reference, args.seconds, 50_000, 2_000)
     bench("PMSM axis (thesis lab motor, RK4)", pmsm_axis(static=0.1), pmsm_reference,

@@ -511,6 +511,8 @@ CRUISE_LINEAR_TOL = 1e-12
 #: trapezoids (DC and PMSM): the repeated step's energies 1e-12 of the sampled ones.
 CRUISE_SETTLED_TOL = 1e-12
 CRUISE_STATE_TOL = 1e-11
+#: ... and the last CRUISE_TAIL samples of the chunk hold the same state to CRUISE_STATE_TOL.
+CRUISE_TAIL = 8
 
 
 def _same_bits(a: np.ndarray) -> np.ndarray:
@@ -572,6 +574,14 @@ def _cruise_settled(prev: SimulatedAxis, chunk: SimulatedAxis, before: AxisState
             x, y = getattr(before, name), getattr(after, name)
         if abs(y - x) > CRUISE_STATE_TOL * (1.0 + abs(y)):
             return False
+    # and from step to step over the chunk's last steps: a loop in a limit cycle whose period
+    # divides the chunk (a drive sampled too slowly for its current loop) is not settled
+    for name in ("current_a", "speed_mm_s", "voltage_v", "current_d_a", "voltage_d_v"):
+        arr = getattr(chunk, name)
+        if arr is not None:
+            tail = arr[-CRUISE_TAIL:]
+            if float(tail.max() - tail.min()) > CRUISE_STATE_TOL * (1.0 + abs(float(tail[-1]))):
+                return False
     return True
 
 
