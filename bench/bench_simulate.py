@@ -151,14 +151,16 @@ def _timed(owner, name: str, spent: dict, key: str, samples_arg: "int | None" = 
 
 def bench_program(path: str, machine: str, full: bool = False) -> None:
     """The whole audit of one program, by CPU time: planning (interpreter, classification,
-    ``plan_rapid``, the controller's references: the ``replan`` stream), simulation (the batches
-    and long segments less their accounting; the drive kernels' share and axis-samples apart),
-    accounting, and the rest (the whole-program check, the summary). ``full``: the same audit
-    with the simulation shortcuts off (``SimulationOptions``), and the largest relative
-    difference of the summary's figures."""
-    from energy import kernels, pipeline
+    ``plan_rapid``, the controller's references: the ``planner.replan.replan`` stream),
+    simulation (``energy.simulate``'s batches and long segments; the drive kernels' share and
+    axis-samples apart), the accounts' rows, and the rest (the pipeline's own work, the
+    whole-program check, the summary). ``full``: the same audit with the simulation shortcuts off
+    (``SimulationOptions``), and the largest relative difference of the summary's figures."""
+    import importlib
+    from energy import accounts, kernels, pipeline
     from energy.simulate import standing_trajectory
     from planner import load_machine
+    replan_module = importlib.import_module("planner.replan")   # (planner.replan: the function)
     m = load_machine(machine)
     for ax in m.axes.values():          # load the compiled kernels before timing
         simulate_axis_batch(ax, [standing_trajectory(ax, 0.0, 10, m.sample_time_s)],
@@ -174,11 +176,13 @@ def bench_program(path: str, machine: str, full: bool = False) -> None:
                                                      "kernels", 4)),
                  (kernels, "pmsm_kernel_batch", _timed(kernels, "pmsm_kernel_batch", spent,
                                                        "kernels", 3)),
-                 (pipeline._Run, "flush", _timed(pipeline._Run, "flush", spent, "sim")),
-                 (pipeline._Run, "_long", _timed(pipeline._Run, "_long", spent, "sim")),
-                 (pipeline._Run, "_account", _timed(pipeline._Run, "_account", spent,
-                                                    "accounting"))]
-        inner_replan = pipeline._replan
+                 (pipeline, "simulate_axis_batch", _timed(pipeline, "simulate_axis_batch",
+                                                          spent, "sim")),
+                 (pipeline, "simulate_runs_in_pieces", _timed(
+                     pipeline, "simulate_runs_in_pieces", spent, "sim")),
+                 (accounts.AccountsBuilder, "add", _timed(accounts.AccountsBuilder, "add",
+                                                          spent, "accounting"))]
+        inner_replan = replan_module.replan
 
         def replan(*a, **k):
             stream = inner_replan(*a, **k)
@@ -191,33 +195,32 @@ def bench_program(path: str, machine: str, full: bool = False) -> None:
                 finally:
                     spent["planning"] = spent.get("planning", 0.0) + time.process_time() - t0
                 yield item
-        pipeline._replan = replan
+        replan_module.replan = replan
         try:
             t0 = time.process_time()
             r = pipeline.audit(path, machine, keep_top=0, axis_accounts=False,
                                simulation=sim_opts)
             total = time.process_time() - t0
         finally:
-            pipeline._replan = inner_replan
+            replan_module.replan = inner_replan
             for owner, name, inner in saved:
                 setattr(owner, name, inner)
         summaries[label] = r.summary
-        sim = spent.get("sim", 0.0) - spent.get("accounting", 0.0)
-        rest = total - spent.get("planning", 0.0) - spent.get("sim", 0.0)
+        rest = total - sum(spent.get(k, 0.0) for k in ("planning", "sim", "accounting"))
         n = r.summary["samples_simulated"]
         print(f"audit {Path(path).name} on {machine} ({label}): {len(r.segments):,} segments, "
               f"{r.summary['cycle_time_s']['original']:.1f} s of machining, {n:,} axis-samples "
               f"accounted")
         print(f"  CPU total {total:7.1f} s: planning {spent.get('planning', 0.0):6.1f} s, "
-              f"simulation {sim:6.1f} s (kernels {spent.get('kernels', 0.0):.1f} s, "
-              f"{spent.get('kernels samples', 0):,} axis-samples), accounting "
-              f"{spent.get('accounting', 0.0):5.1f} s, rest {rest:5.1f} s", flush=True)
+              f"simulation {spent.get('sim', 0.0):6.1f} s (kernels "
+              f"{spent.get('kernels', 0.0):.1f} s, {spent.get('kernels samples', 0):,} "
+              f"axis-samples), account rows {spent.get('accounting', 0.0):5.1f} s, rest "
+              f"{rest:5.1f} s", flush=True)
     if full:
-        worst = 0.0
-        for key, value in _numbers(summaries["full"]):
-            got = dict(_numbers(summaries["shortcuts"])).get(key)
-            if got is not None and value:
-                worst = max(worst, abs(got - value) / abs(value))
+        shortcuts = dict(_numbers(summaries["shortcuts"]))
+        worst = max((abs(shortcuts[key] - value) / abs(value)
+                     for key, value in _numbers(summaries["full"])
+                     if value and key in shortcuts), default=0.0)
         print(f"  largest relative difference of the summary's figures: {worst:.1e}")
 
 

@@ -511,8 +511,11 @@ CRUISE_LINEAR_TOL = 1e-12
 #: trapezoids (DC and PMSM): the repeated step's energies 1e-12 of the sampled ones.
 CRUISE_SETTLED_TOL = 1e-12
 CRUISE_STATE_TOL = 1e-11
-#: ... and the last CRUISE_TAIL samples of the chunk hold the same state to CRUISE_STATE_TOL.
+#: ... and the last CRUISE_TAIL samples of the chunk hold one state to CRUISE_TAIL_TOL relative
+#: to 1 + |value|: not a limit cycle (whose swings are of the order of the values), only the
+#: step-to-step jitter of the reference's round-off (measured up to 1.2e-11 on a PMSM's voltage).
 CRUISE_TAIL = 8
+CRUISE_TAIL_TOL = 1e-9
 
 
 def _same_bits(a: np.ndarray) -> np.ndarray:
@@ -580,7 +583,7 @@ def _cruise_settled(prev: SimulatedAxis, chunk: SimulatedAxis, before: AxisState
         arr = getattr(chunk, name)
         if arr is not None:
             tail = arr[-CRUISE_TAIL:]
-            if float(tail.max() - tail.min()) > CRUISE_STATE_TOL * (1.0 + abs(float(tail[-1]))):
+            if float(tail.max() - tail.min()) > CRUISE_TAIL_TOL * (1.0 + abs(float(tail[-1]))):
                 return False
     return True
 
