@@ -185,11 +185,34 @@ def test_cli_lists_and_shows(capsys, tmp_path):
     assert loads_machine(shown, name="thesis-dc", source="thesis-dc") == planner.load_machine("thesis-dc")
     assert _machines_cli(["machines", "show", "thesis-dc", "--resolved"]) == 0
     resolved = capsys.readouterr().out
-    assert loads_machine(resolved, source="thesis-dc") == planner.load_machine("thesis-dc")
+    assert loads_machine(resolved, name="thesis-dc", source="thesis-dc") == planner.load_machine("thesis-dc")
     bad = tmp_path / "bad.toml"
     bad.write_text(MINIMAL.replace("R_ohm = 0.8", "R_ohm = 0"))
     with pytest.raises(MachineError, match="axes.x.motor.R_ohm"):   # offcut's main prints it, exit 2
         _machines_cli(["machines", "show", str(bad)])
+
+
+def test_a_shown_preset_saved_as_a_file_is_named_by_the_file(capsys, tmp_path):
+    """``machines show PRESET > my_mill.toml``, edited: the copy is named my_mill (its file), not
+    labelled as the preset; --resolved the same; the name line is there, as a comment, to read;
+    a machine file shown is printed as it is, its own name kept."""
+    for preset in ("thesis-dc", "vmc-yaskawa-sgmsh-4axis"):      # the latter has base = "..."
+        for extra in ([], ["--resolved"]):
+            assert _machines_cli(["machines", "show", preset, *extra]) == 0
+            shown = capsys.readouterr().out
+            assert f'# name = "{preset}"' in shown
+            assert not re.search(r"^name\s*=", shown, re.M)
+            copy = tmp_path / "my_mill.toml"
+            copy.write_text(shown)
+            machine = planner.load_machine(copy)
+            assert machine.name == "my_mill"
+            assert dataclasses.replace(machine, name=preset, source=preset) == \
+                dataclasses.replace(planner.load_machine(preset), source=preset)
+    named = tmp_path / "shop.toml"
+    named.write_text('base = "thesis-dc"\nname = "shop mill 2"\n')
+    assert _machines_cli(["machines", "show", str(named)]) == 0
+    assert capsys.readouterr().out == named.read_text()
+    assert planner.load_machine(named).name == "shop mill 2"
 
 
 def test_controller_table_defaults_and_presets():
