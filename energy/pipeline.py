@@ -38,7 +38,8 @@ motion.
 with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
-``machine``, ``file``, ``dialect``, ``segments`` (every canonical segment, events included),
+``fast_feed`` (only when ``--fast-feed`` G1s were replanned: ``replanned``, ``time_saved_s``,
+``standby_spindle_saved_j``, ``axis_energy_saved_j``), ``machine``, ``file``, ``dialect``, ``segments`` (every canonical segment, events included),
 ``moves`` (rapids, feeds and arcs), ``segment_counts`` (both and per kind:
 ``energy.segment_counts.segment_counts``), ``samples_simulated``, ``not_simulated`` (the
 constructs not simulated, per code: ``code``, ``what``, ``lines``), ``not_simulated_lines_pct``

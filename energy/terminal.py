@@ -138,6 +138,22 @@ def _axis_saving_text(saving_pct: float) -> str:
 FORMATTERS = {"time": format_duration, "energy": format_energy, "kwh": format_kwh}
 
 
+def fast_feed_line(summary: dict) -> "str | None":
+    """One line saying where a ``--fast-feed`` saving comes from, when G1 moves were run as rapids:
+    a plan moves at the drives' limits, not at the programmed F, so the time it takes off (and the
+    stand-by and spindle energy of that time) is most of such a saving. ``None`` otherwise."""
+    ff = summary.get("fast_feed") or {}
+    if not ff.get("replanned"):
+        return None
+    n, time_j, axis_j = ff["replanned"], ff["standby_spindle_saved_j"], ff["axis_energy_saved_j"]
+
+    def less_more(joules: float) -> str:
+        return f"{format_energy(abs(joules))} {'less' if joules >= 0 else 'more'}"
+    return (f"--fast-feed: {n} G1 move{'s' if n != 1 else ''} run as rapids, "
+            f"{format_duration(ff['time_saved_s'])} faster than programmed "
+            f"(stand-by and spindle {less_more(time_j)}, axes {less_more(axis_j)})")
+
+
 def _pair(summary: dict, key: str) -> "tuple[float, float] | None":
     value = summary.get(key)
     if not isinstance(value, dict):
@@ -204,6 +220,9 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
         if axis_savings is not None:
             text += f" ({_axis_saving_text(axis_savings)})"
         lines.append(text)
+        fast = fast_feed_line(summary)
+        if fast is not None:
+            lines.append(f"  {fast}")
     rapids = summary.get("rapids")
     if rapids is not None:
         done = summary.get("replanned_rapids", 0)

@@ -32,6 +32,10 @@ from planner.machine import Machine
 from planner.plan import PlannedSegment
 
 
+#: The rapid class of a G1 that ``ReplanOptions.fast_feed_mm_min`` treats as a rapid.
+FAST_FEED = "fast-feed"
+
+
 @dataclass(frozen=True, slots=True)
 class ReplanOptions:
     """How ``replan`` decides and what it computes.
@@ -128,7 +132,7 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
             else:
                 c = classify_move(seg.start, seg.end, clearance, allow_retract=opts.allow_retract,
                                   allow_approach=opts.allow_approach, home_z_mm=home_z)
-            out.rapid_class = "fast-feed" if is_fast_feed else c.rapid_class
+            out.rapid_class = FAST_FEED if is_fast_feed else c.rapid_class
             out.reason = (f"fast feed F{seg.feed_mm_min:g} >= {opts.fast_feed_mm_min:g} mm/min as a "
                           f"rapid: {c.reason}") if is_fast_feed else c.reason
             out.eligible = c.eligible

@@ -406,3 +406,46 @@ def test_one_tool_table_gives_cutter_compensation_and_the_stock_its_diameter(tmp
     assert main(["audit", str(path), "--stock", "auto", "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert "arc" not in s["segment_counts"] and "default" in s["stock"]["tools"]["T1"]
+
+
+FAST_FEEDS = """G21 G90 G17
+G0 Z10
+M3 S1000
+G1 X40 Y30 F3000
+G1 Z-1 F200
+G1 X60 F300
+G1 Z10 F3000
+G1 X0 Y0 F3000
+M5
+M2
+"""
+
+
+def test_a_fast_feed_saving_says_it_is_mostly_time(tmp_path, capsys):
+    """``--fast-feed``: a G1 run as a rapid moves at the drives' limits, not at its F. The two
+    XY G1s at F3000 are the only moves replanned (the Z ones are single-axis), so the program's
+    own totals are theirs: the time they gain, the stand-by and spindle power over it (the spindle
+    turns throughout), the axis energy. The savings line says so; without the flag, nothing."""
+    path = tmp_path / "ff.ngc"
+    path.write_text(FAST_FEEDS)
+    assert main(["audit", str(path), "--fast-feed", "2000", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    ff, machine = s["fast_feed"], __import__("planner").load_machine("thesis-dc")
+    dt = s["cycle_time_s"]["original"] - s["cycle_time_s"]["replanned"]
+    assert ff["replanned"] == s["replanned_rapids"] == 2
+    assert ff["time_saved_s"] == pytest.approx(dt, rel=1e-9) and dt > 1.0   # 50 mm at 50 mm/s
+    assert ff["standby_spindle_saved_j"] == pytest.approx(
+        (machine.standby_power_w + machine.spindle_power_w) * dt, rel=1e-9)
+    # the moves after a replanned one start from slightly other drive states: the program's axis
+    # energy differs from the two moves' own by that (3 mJ here)
+    assert ff["axis_energy_saved_j"] == pytest.approx(
+        s["axis_energy_j"]["original"] - s["axis_energy_j"]["replanned"], rel=1e-2)
+    assert main(["audit", str(path), "--fast-feed", "2000"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if "--fast-feed" in x)
+    assert "2 G1 moves run as rapids" in line and "faster than programmed" in line
+    assert "stand-by and spindle" in line
+    assert main(["audit", str(path)]) == 0
+    assert "--fast-feed" not in capsys.readouterr().out
+    assert main(["audit", str(path), "--json"]) == 0
+    assert "fast_feed" not in json.loads(capsys.readouterr().out)

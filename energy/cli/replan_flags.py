@@ -17,7 +17,9 @@ def add_replan_options(parser: argparse.ArgumentParser, title: str) -> None:
     g.add_argument("--allow-approach", action="store_true",
                    help="also replan approaches (Z falls while other axes move; on a lathe X falls)")
     g.add_argument("--fast-feed", metavar="MM_PER_MIN", type=float, default=None,
-                   help="treat G1 moves at or above this feed (mm/min) as rapids")
+                   help="treat G1 moves at or above this feed (mm/min) as rapids; a replanned "
+                        "one runs at the drives' limits, not at its F, so its saving is mostly "
+                        "time (stand-by, spindle), which the savings line says")
     g.add_argument("--clearance", metavar="MM", type=float, default=None,
                    help="Z (machine coordinates, mm) at or above which traverses are safe; on a "
                         "lathe the face's Z (default: from the machine file, else from the "
