@@ -245,8 +245,12 @@ class Motion:
             return vals["F"], True
         feed = self._feed_out()
         if feed <= 0.0:
-            if not self.lenient:
-                raise self._err("cannot do a feed move with zero feed rate (no F word yet)",
+            if not (self.lenient and self.settings.missing_feed_mm_min > 0.0):
+                # every dialect, as the audit: LinuxCNC, grbl and Fanuc all refuse such a move
+                # (grbl and fanuc run it only with a substitute feed the caller sets)
+                what = (f"{grbl_rules.tag(22)}: feed rate not set" if self.grbl
+                        else "cannot do a feed move with zero feed rate")
+                raise self._err(f"{what} (no F word yet)",
                                 hint="program an F word on or before this line (mm/min; "
                                      "in/min under G20): LinuxCNC, grbl (error:22) and Fanuc "
                                      "(alarm PS0011) refuse a feed move without one")

@@ -45,9 +45,10 @@ class Settings:
       W) written without a decimal point counts least input increments, Fanuc's classic input
       format: with ``0.001`` (mm programs; ``0.0001`` for inch ones) ``X100`` is 0.1. ``None``
       (the default, as on Haas and in most posts' output) reads ``X100`` as 100.
-    * ``missing_feed_mm_min``: what a G1/G2/G3 gets when no F was ever programmed. LinuxCNC
-      refuses such a move (so does the ``linuxcnc`` dialect); ``fanuc`` and ``grbl`` accept it
-      with this feed and a warning event.
+    * ``missing_feed_mm_min``: what a G1/G2/G3 gets when no F was ever programmed. LinuxCNC,
+      grbl (error:22) and Fanuc (alarm PS0011) refuse such a move, and so does every dialect
+      while this is 0 (the default); set, ``fanuc`` and ``grbl`` run it at this feed with a
+      warning event.
 
     ``lathe_retract_mm`` is what a Fanuc/Haas lathe cycle retracts when the program gives no
     retract word (Fanuc parameters 5133/5139, Haas settings 22/73; 1 mm here).

@@ -52,6 +52,27 @@ def test_every_error_is_listed_with_a_caret_and_exit_2(tmp_path, capsys):
     assert "X2.0000" in out           # the good lines are still shown
 
 
+@pytest.mark.parametrize("dialect", ["linuxcnc", "grbl", "fanuc"])
+@pytest.mark.parametrize("move", ["G1 X10 Y5", "G2 X10 Y0 I5 J0"])
+def test_a_feed_before_any_f_word_is_a_positioned_error_in_every_dialect(tmp_path, capsys,
+                                                                         dialect, move):
+    """As ``audit`` stops there: LinuxCNC's rs274 refuses it ("Cannot do g1 with zero feed
+    rate"), grbl answers error:22 (feed rate not set), Fanuc alarm PS0011. ``motion`` once read
+    it as a F0 move under grbl and fanuc."""
+    from rs274 import refuses
+    text = f"G21 G90 G17\nG0 X1\n{move}\nM30\n"
+    assert refuses(text, tmp_path)
+    path = write(tmp_path, text)
+    for extra in ([], ["--json"]):
+        assert main(["motion", str(path), "--dialect", dialect, *extra]) == 2
+        out, err = capsys.readouterr()
+        assert f"\n{path}:3:1: " in err, err            # after the "dialect: ..." line
+        assert "F word" in err and "Traceback" not in err and "1 error" in err, err
+        assert ("grbl error:22" in err) == (dialect == "grbl"), err
+        assert "X1.0000" in out or '"x": 1.0' in out          # the rapid before it is shown
+        assert "F0" not in out and '"feed_mm_min": 0.0' not in out
+
+
 def test_dialect_option_and_haas_codes(tmp_path, capsys):
     path = write(tmp_path, "G21\nG0 X1\nM31\nM30\n", "haas.nc")
     assert main(["motion", "--dialect", "linuxcnc", str(path)]) == 2

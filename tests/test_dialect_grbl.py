@@ -29,7 +29,7 @@ def test_not_grbl(text):
 
 
 def test_the_audit_names_the_dialect_and_why():
-    src = Source.from_text("(Post Processor: grbl_post)\nG21 G90\nG1 X1\nM2\n", name="t.nc")
+    src = Source.from_text("(Post Processor: grbl_post)\nG21 G90\nG1 X1 F100\nM2\n", name="t.nc")
     segs = list(interpret(src))
     assert segs[0].code == "dialect" and segs[0].detail.startswith("grbl (header comment")
-    assert [s.kind for s in segs if s.kind in ("feed", "event")][1:] == ["event", "feed"]
+    assert [s.kind for s in segs if s.kind in ("feed", "event")][1:] == ["feed"]
