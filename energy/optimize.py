@@ -3,8 +3,9 @@
 Two output modes (``gcode.emit`` does the text work; this module decides what to write):
 
 - ``annotate`` (default): the program unchanged, every rapid line carrying a comment with its class,
-  OT/OE roles, move time and axis energy before -> after (or why it was not replanned), and a header
-  comment block with the program's totals.
+  OT/OE roles, move time before -> after and the total energy saved with the axes' energy beside it
+  (``energy.terminal.saving_text``; or why it was not replanned), and a header comment block with
+  the program's totals.
 - ``rewrite``: each replanned rapid replaced by ``G01`` moves whose points follow the planned OT/OE
   path (chord error from the planned, sampled path <= ``tolerance_mm``, rounding of the written
   coordinates included; the last point written with the original words, so it is exactly the
@@ -89,6 +90,9 @@ class RapidRecord:
     end: tuple = ()
     duration_s: "dict[str, float]" = field(default_factory=dict)
     energy_j: "dict[str, float]" = field(default_factory=dict)
+    #: total energy saved (J): axis + stand-by + spindle, what the plan was kept for
+    #: (``SegmentRecord.total_saving_j``); None when the audit did not give it
+    total_saving_j: "float | None" = None
     path_mm: "np.ndarray | None" = None     # (k, 6) simplified planned points, machine frame
     path_t_s: "np.ndarray | None" = None    # (k,) planned time of each point, from 0
 
@@ -199,15 +203,26 @@ def _pair(values: dict, unit: str, digits: int) -> str:
     return f"{o:.{digits}f} {unit} -> {r:.{digits}f} {unit}"
 
 
+def _energy_text(records: "list[RapidRecord]", energy: dict) -> str:
+    """The energy part of a note: the total saving with the axes' energy beside it
+    (:func:`energy.terminal.saving_text`, as the summary and the report say it), or the axes'
+    energy alone when the audit gave no total."""
+    if any(r.total_saving_j is None for r in records):
+        return _pair(energy, "J", 2)
+    from energy.terminal import saving_text
+    return saving_text(sum(r.total_saving_j for r in records), energy.get("original", 0.0),
+                       energy.get("replanned", energy.get("original", 0.0)))
+
+
 def rapid_note(records: "list[RapidRecord]") -> str:
     """The annotation of one line from its rapid records (a canned-cycle line has several)."""
     if len(records) == 1:
         rec = records[0]
         kind = rec.rapid_class or rec.origin or "rapid"
         times = _pair(rec.duration_s, "s", 3)
-        energy = _pair(rec.energy_j, "J", 2)
         if rec.replanned:
-            return f"offcut: {kind} {_roles_text(rec.roles)}, {times}, {energy}"
+            return (f"offcut: {kind} {_roles_text(rec.roles)}, {times}, "
+                    f"{_energy_text(records, rec.energy_j)}")
         reason = rec.reason or "not replanned"
         # the planner's reasons usually start with the class ("single-axis [Z]: ...")
         why = reason if reason.startswith(kind) else f"{kind} kept, {reason}"
@@ -221,7 +236,8 @@ def rapid_note(records: "list[RapidRecord]") -> str:
     reasons = Counter(r.reason for r in records if not r.replanned and r.reason)
     origin = next((r.origin for r in records if r.origin), "rapid")
     text = (f"offcut: {len(records)} rapids [{origin}], {done} replanned, "
-            f"{_pair(total, 's', 3)}, {_pair(energy, 'J', 2)}")
+            f"{_pair(total, 's', 3)}, "
+            f"{_energy_text(records, energy) if done else _pair(energy, 'J', 2)}")
     if reasons:
         text += ", kept: " + ", ".join(f"{why} x{n}" for why, n in reasons.most_common(2))
     return text
@@ -244,20 +260,17 @@ def header_lines(summary: dict, machine: Any, mode: str, *, rewritten: int = 0,
 
     name = getattr(machine, "name", str(machine))
     desc = (getattr(machine, "description", "") or "").strip().splitlines()
+    from energy.terminal import saving_text
     lines = [f"offcut {offcut_version()} {mode}: each rapid notes its class, OT/OE roles, "
-             f"time and axis energy original -> replanned",
+             f"time original -> replanned and the total energy it saves [axes, stand-by and "
+             f"spindle over its time: what a plan is kept for] with the axes' energy beside it",
              f"machine {name}" + (f": {_first_sentence(desc[0])}" if desc else "")]
     lines.append(f"cycle time {get('cycle_time_s', 'original'):.2f} s -> "
-                 f"{get('cycle_time_s', 'replanned'):.2f} s, axis energy "
-                 f"{get('axis_energy_j', 'original'):.1f} J -> "
-                 f"{get('axis_energy_j', 'replanned'):.1f} J")
+                 f"{get('cycle_time_s', 'replanned'):.2f} s")
     total_o, total_r = get("total_energy_j", "original"), get("total_energy_j", "replanned")
-    saved = summary.get("savings_pct")
-    if saved is None and total_o:
-        saved = (total_o - total_r) / total_o * 100
     lines.append(f"total energy {total_o / 3.6e6:.5f} kWh -> {total_r / 3.6e6:.5f} kWh, "
-                 f"saving {saved or 0.0:.2f} % "
-                 f"[axes {summary.get('axis_savings_pct', 0.0) or 0.0:.1f} %]")
+                 + saving_text(total_o - total_r, get("axis_energy_j", "original"),
+                               get("axis_energy_j", "replanned"), total_original_j=total_o))
     reasons = summary.get("not_replanned") or {}
     text = f"rapids {summary.get('rapids', 0)}, replanned {summary.get('replanned_rapids', 0)}"
     if reasons:
@@ -544,7 +557,12 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
     result = audit(src if isinstance(source, Source) else str(source), machine, dialect=dialect,
                    replan_options=replan_options,
                    on_segment=collector, progress=progress, **extra)
+    audited_machine = getattr(result, "machine", machine)
     for seg in getattr(result, "segments", None) or []:
+        rec = collector.rapids.get(seg.index)
+        if rec is not None and hasattr(seg, "total_saving_j"):
+            # the audit's own figure (the one its plan decision and its ranking use)
+            rec.total_saving_j = seg.total_saving_j(audited_machine)
         # rapids that were never simulated (zero length, zero time) still get their note
         if getattr(seg, "rapid_class", None) is not None and seg.index not in collector.rapids:
             collector.rapids[seg.index] = RapidRecord(

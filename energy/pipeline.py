@@ -123,10 +123,20 @@ class SegmentRecord:
     energy_replanned_j: float = 0.0
     replanned: bool = False
     reason_code: str = ""                # planner.errors.Reason of a rapid kept as G00
+    spindle_on: bool = False             # the spindle turns through this segment
 
     @property
     def saving_j(self) -> float:
+        """The axis energy saved (J)."""
         return self.energy_original_j - self.energy_replanned_j
+
+    def total_saving_j(self, machine: Machine) -> float:
+        """The total energy saved (J): axis + stand-by + spindle over each version's time, the
+        figure a plan is kept and ranked by (:func:`energy.accounts.segment_saving_j`)."""
+        return segment_saving_j(
+            machine, {"original": self.duration_original_s, "replanned": self.duration_replanned_s},
+            {"original": self.energy_original_j, "replanned": self.energy_replanned_j},
+            self.spindle_on)
 
 
 class SegmentRecords(Sequence):
@@ -139,7 +149,7 @@ class SegmentRecords(Sequence):
 
     def __init__(self) -> None:
         self._ints = {k: array("q") for k in ("index", "line", "tool")}
-        self._bools = {k: array("b") for k in ("eligible", "replanned")}
+        self._bools = {k: array("b") for k in ("eligible", "replanned", "spindle_on")}
         self._floats = {k: array("d") for k in self._FLOATS}
         self._texts = {k: StringColumn() for k in ("kind", "rapid_class", "reason", "reason_code")}
         self._roles: "dict[int, dict[str, str]]" = {}     # row -> roles, replanned rapids only
@@ -151,6 +161,7 @@ class SegmentRecords(Sequence):
         self._ints["tool"].append(-1 if rec.tool is None else int(rec.tool))
         self._bools["eligible"].append(bool(rec.eligible))
         self._bools["replanned"].append(bool(rec.replanned))
+        self._bools["spindle_on"].append(bool(rec.spindle_on))
         for k in self._FLOATS:
             self._floats[k].append(getattr(rec, k))
         for k, column in self._texts.items():
@@ -173,6 +184,7 @@ class SegmentRecords(Sequence):
             index=self._ints["index"][k], line=self._ints["line"][k],
             tool=None if tool < 0 else tool, eligible=bool(self._bools["eligible"][k]),
             replanned=bool(self._bools["replanned"][k]), roles=self._roles.get(k, _NO_ROLES),
+            spindle_on=bool(self._bools["spindle_on"][k]),
             **{name: column.value(k) for name, column in self._texts.items()},
             **{name: self._floats[name][k] for name in self._FLOATS})
 
@@ -692,17 +704,18 @@ class _Run:
             if self.on_segment is not None:
                 self.on_segment(version, ps, self.t_now[version], axis_sims)
             self.t_now[version] += durations[version]
-        self.records.append(SegmentRecord(
+        record = SegmentRecord(
             index=ps.index, line=seg.line, kind=seg.kind, tool=ps.tool,
             rapid_class=ps.rapid_class, eligible=ps.eligible, reason=ps.reason,
             roles=dict(ps.plan.roles) if ps.plan is not None else _NO_ROLES,
             duration_original_s=durations["original"], duration_replanned_s=durations["replanned"],
             energy_original_j=energies["original"], energy_replanned_j=energies["replanned"],
-            replanned=ps.plan is not None, reason_code=code))
+            replanned=ps.plan is not None, reason_code=code, spindle_on=self.spindle_on)
+        self.records.append(record)
         if self.keep_top > 0 and ps.plan is not None and all(sims[v] for v in VERSIONS):
             # ranked by the saving a plan is kept for (axis + stand-by + spindle over its time):
             # on a machine whose replanned rapids are faster, the axis energy alone can rise
-            saving = segment_saving_j(self.machine, durations, energies, self.spindle_on)
+            saving = record.total_saving_j(self.machine)
             if len(self.top) < self.keep_top or saving > self.top[0][0]:
                 # copies: the simulated arrays are views into the batch's buffers
                 kept = {v: {a: sim.copy() for a, sim in sims[v].items()} for v in VERSIONS}

@@ -32,7 +32,7 @@ from energy.summary_json import jsonable  # noqa: F401 (the report's and the fle
 from gcode.atomic_file import write_text_atomic
 from energy.svg_plot import AXIS_COLOURS, Series, line_chart, paired_bar_chart
 from energy.terminal import (FORMATTERS, SUMMARY_ROWS, difference, format_change_pct, format_duration,
-                             format_energy, format_kwh, top_reasons)
+                             format_energy, format_kwh, saving_text, top_reasons)
 from energy.version import offcut_version
 
 VERSIONS = ("original", "replanned")
@@ -315,19 +315,15 @@ def _top_rapids_section(result, seg_energy: "dict[tuple[str, int], float]",
                + "".join(index_rows) + "</tbody></table>")
     for rank, (total, planned, sims, eo, er, to, tr) in enumerate(items, 1):
         plan = getattr(planned, "plan", None)
-        axis = eo - er
         src = source_lines.get(planned.line)
         roles = ", ".join(f"{a.upper()} {r}" for a, r in (getattr(plan, "roles", {}) or {}).items()
                           if r != "still")
-        pct = f", {axis / eo * 100:.1f} %" if eo else ""
         out.append(
             f"<article class=\"rapid\" id=\"rapid-{rank}\"><h3>#{rank} · line {esc(planned.line)}"
             f" · {esc(planned.rapid_class or '')}</h3>"
             + (f"<pre class=\"src\">{esc(src)}</pre>" if src is not None else "") +
             f"<p class=\"facts\">time {esc(format_duration(to))} → {esc(format_duration(tr))}"
-            f" · axis energy {esc(format_energy(eo))} → {esc(format_energy(er))}"
-            f" (saving {esc(format_energy(axis))}{esc(pct)})"
-            f" · total saving <b>{esc(format_energy(total))}</b> (axis, stand-by, spindle)"
+            f" · <b>{esc(saving_text(total, eo, er, arrow='→'))}</b>"
             + (f" · {esc(roles)}" if roles else "") + "</p>"
             + _rapid_figures(planned, sims) + "</article>")
     out.append("</section>")
@@ -513,8 +509,8 @@ def _cards(summary: dict) -> str:
     axs = summary.get("axis_savings_pct")
     cards = [
         ("good" if (sav or 0) > 0 else "", "Total energy saved",
-         f"{sav:.2f} %" if sav is not None else "-", f"{format_energy(to - tr)} per part",
-         "savings_pct", sav),
+         f"{sav:.2f} %" if sav is not None else "-",
+         f"per part: {saving_text(to - tr, ao, ar, arrow='→')}", "savings_pct", sav),
         ("good" if (axs or 0) > 0 else "", "Axis energy saved",
          f"{axs:.1f} %" if axs is not None else "-",
          f"{format_energy(ao)} → {format_energy(ar)}", "axis_savings_pct", axs),

@@ -138,6 +138,23 @@ def _axis_saving_text(saving_pct: float) -> str:
 FORMATTERS = {"time": format_duration, "energy": format_energy, "kwh": format_kwh}
 
 
+def saving_text(saving_j: float, axis_original_j: float, axis_replanned_j: float, *,
+                total_original_j: "float | None" = None, arrow: str = "->") -> str:
+    """What a replanned rapid (or a program) saves, as every output says it: the total first —
+    axis + stand-by + spindle over its time, what a plan is kept and ranked by
+    (:func:`energy.accounts.segment_saving_j`) — then the axes' part beside it, which on a
+    machine whose plans are faster than its G00s can rise while the total falls:
+    ``saves 4.21 J in total (axes 58.1 J -> 70.2 J, +20.8 %)``; ``total_original_j`` adds the
+    saving's share of it (the summary's ``savings_pct``)."""
+    share = (f" = {abs(saving_j) / abs(total_original_j) * 100.0:.2f} %"
+             if total_original_j else "")
+    head = (f"saves {format_energy(saving_j)}{share} in total" if saving_j >= 0.0
+            else f"costs {format_energy(-saving_j)}{share} more in total")
+    change = format_change_pct(axis_original_j, axis_replanned_j)
+    return (f"{head} (axes {format_energy(axis_original_j)} {arrow} "
+            f"{format_energy(axis_replanned_j)}" + (f", {change}" if change else "") + ")")
+
+
 def fast_feed_line(summary: dict) -> "str | None":
     """One line saying where a ``--fast-feed`` saving comes from, when G1 moves were run as rapids:
     a plan moves at the drives' limits, not at the programmed F, so the time it takes off (and the

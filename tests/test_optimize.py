@@ -156,7 +156,12 @@ def test_rapid_note_texts():
                       reason="", roles={"x": "OT", "y": "OE", "z": "still"}, replanned=True,
                       duration_s={"original": 0.42, "replanned": 0.4},
                       energy_j={"original": 10.0, "replanned": 7.0})
+    # without the audit's total saving, the axes' energy alone
     assert rapid_note([rec]) == "offcut: traverse OT x OE y, 0.420 s -> 0.400 s, 10.00 J -> 7.00 J"
+    # with it, the total first (what the plan was kept for), the axes beside it
+    rec.total_saving_j = 4.5
+    assert rapid_note([rec]) == ("offcut: traverse OT x OE y, 0.420 s -> 0.400 s, saves 4.50 J "
+                                 "in total (axes 10.0 J -> 7.00 J, -30.0 %)")
     assert planned  # the fixture builds
 
 

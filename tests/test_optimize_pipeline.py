@@ -115,3 +115,62 @@ def test_annotated_corpus_program_same_for_rs274(name, tmp_path, corpus):
     out = tmp_path / ("annotated" + (corpus / name).suffix)
     optimize(corpus / name, out, "thesis-dc")
     assert _canon(out) == _canon(corpus / name)
+
+
+FAST_FEEDS = """G21 G90 G17
+G0 Z10
+M3 S1000
+G1 X40 Y30 F3000
+G1 Z-1 F200
+G1 X60 F300
+G1 Z10 F3000
+G1 X0 Y0 F3000
+M5
+M2
+"""
+
+
+def test_a_kept_plan_is_annotated_with_its_total_saving_the_axes_beside_it(tmp_path):
+    """The two XY G1s at F3000 run as rapids (--fast-feed) use more axis energy than their feeds
+    and far less time: each is kept for its total saving (axes + stand-by + spindle), and its
+    note says that total first, the axes beside it, as the audit's CSV gives them (summed here
+    per line from its rows, the machine's powers over the time); the header's share is the
+    summary's savings_pct."""
+    _ready()
+    import csv
+    import re
+    from energy.cli import main
+    from energy.optimize import optimize
+    from planner import load_machine
+    from planner.replan import ReplanOptions
+    path, out, table = tmp_path / "ff.ngc", tmp_path / "out.ngc", tmp_path / "ff.csv"
+    path.write_text(FAST_FEEDS)
+    machine = load_machine("thesis-dc")
+    res = optimize(path, out, machine, replan_options=ReplanOptions(fast_feed_mm_min=2000))
+    assert main(["audit", str(path), "--fast-feed", "2000", "--csv", str(table)]) == 0
+    by_line: dict = {}
+    with open(table, newline="") as fh:
+        for row in csv.DictReader(fh):
+            sign = 1.0 if row["version"] == "original" else -1.0
+            power = machine.standby_power_w + (machine.spindle_power_w
+                                               if row["spindle_on"] == "True" else 0.0)
+            e = by_line.setdefault(int(row["line"]), {"total": 0.0, "original": 0.0,
+                                                      "replanned": 0.0, "time": {}})
+            e[row["version"]] += float(row["input_energy_j"])
+            e["total"] += sign * float(row["input_energy_j"])
+            # stand-by and spindle over the segment's time (one per segment and version)
+            e["time"][(row["segment"], row["version"])] = sign * power * float(row["duration_s"])
+    text = out.read_text().splitlines()
+    notes = {n: line for n, line in enumerate(text[5:], 1)}       # after the 5 header lines
+    for n in (4, 8):
+        m = re.search(r"saves ([\d.]+) J in total \[axes ([\d.]+) J -> ([\d.]+) J, \+([\d.]+) %\]",
+                      notes[n])
+        assert m, notes[n]
+        e = by_line[n]
+        total = e["total"] + sum(e["time"].values())
+        assert float(m.group(1)) == pytest.approx(total, rel=5e-3)       # 3 significant figures
+        assert float(m.group(2)) == pytest.approx(e["original"], rel=5e-3)
+        assert float(m.group(3)) == pytest.approx(e["replanned"], rel=5e-3)
+        assert e["replanned"] > e["original"] and total > 0            # axes up, total down
+    s = res.audit.summary
+    assert f"= {s['savings_pct']:.2f} % in total [axes " in text[3], text[3]

@@ -143,11 +143,11 @@ def test_top_rapids_sorted_with_four_plots_each(page, result):
         for panel in re.findall(r"<svg.*?</svg>", body, re.S):
             assert panel.count("<polyline") == 6
             assert panel.count('stroke-dasharray') == 3     # the originals, dashed
-        m = re.search(r"saving <b>([\d.]+) J", body)
+        m = re.search(r"<b>saves ([\d.]+) J in total \(axes ", body)
         savings.append(float(m.group(1)))
     assert savings == sorted(savings, reverse=True)
-    # the fake's replanned energy per rapid is 0.7 x the original: the saving is 30 %
-    assert all(", 30.0 %)" in body for _, body in articles)
+    # the fake's replanned energy per rapid is 0.7 x the original: the axes use 30 % less
+    assert all(", -30.0 %)</b>" in body for _, body in articles)
 
 
 def test_segment_table_complete(parsed, result):
