@@ -23,6 +23,7 @@ from __future__ import annotations
 import bisect
 import difflib
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -370,8 +371,17 @@ def _op_json(op: "Operation | None") -> "dict | None":
     return {"name": op.name, "tool": op.tool, "lines": [first, last]}
 
 
-def format_text(d: ProgramDiff, *, max_moves: int = 20) -> str:
-    """The human-readable report."""
+#: What each kind of difference is called in the text report's counts.
+CHANGE_NAMES = {"replace": "replaced", "delete": "only in A", "insert": "only in B"}
+#: Differences listed (with their moves) by the text report unless all are asked for.
+FIRST_PLACES = 3
+
+
+def format_text(d: ProgramDiff, *, max_moves: int = 5, places: "int | None" = FIRST_PLACES) -> str:
+    """The human-readable report: the figures side by side, then the differing moves, counted per
+    kind of change; the first ``places`` differences (None: all) with up to ``max_moves`` moves
+    of each side."""
+    from energy.terminal import clip
     out = [f"offcut diff  A: {d.a}", f"             B: {d.b}"]
     if d.energy_error:
         out.append(f"  (no time/energy comparison: {d.energy_error})")
@@ -398,22 +408,30 @@ def format_text(d: ProgramDiff, *, max_moves: int = 20) -> str:
                    f"operations")
         return "\n".join(out) + "\n"
     ca, cb = d.moves_changed
-    out.append(f"motion differs: {len(d.differences)} places; {ca} of {items_a} items in A and "
-               f"{cb} of {items_b} in B (items: moves, dwells, tool and spindle changes)")
-    for x in d.differences:
+    kinds = Counter(x.change for x in d.differences)
+    counts = ", ".join(f"{kinds[k]} {name}" for k, name in CHANGE_NAMES.items() if kinds[k])
+    out.append(f"motion differs: {len(d.differences)} places ({counts}); {ca} of {items_a} items "
+               f"in A and {cb} of {items_b} in B (items: moves, dwells, tool and spindle changes)")
+    shown = d.differences if places is None else d.differences[:places]
+    for x in shown:
         op = x.op_a or x.op_b
         where_a = f"A lines {x.a[0].line}-{x.a[-1].line}" if x.a else "not in A"
         where_b = f"B lines {x.b[0].line}-{x.b[-1].line}" if x.b else "not in B"
         tool = f", tool {op.tool}" if op is not None and op.tool is not None else ""
-        name = (op.name if op else "?")[:60]
-        out.append(f"  {x.change} in operation '{name}'{tool}: "
+        name = clip(op.name, 60) if op else "?"
+        out.append(f"  {CHANGE_NAMES.get(x.change, x.change)} in operation '{name}'{tool}: "
                    f"{where_a}, {where_b}")
         for sign, moves, text, label in (("-", x.a, d.text_a, "A"), ("+", x.b, d.text_b, "B")):
             for m in moves[:max_moves]:
-                out.append(f"    {sign} {label}:{m.line:<6d} {_text(text, m.line).strip()[:70]}"
+                out.append(f"    {sign} {label}:{m.line:<6d} {clip(_text(text, m.line), 70)}"
                            f"   [{m.kind}{_end_text(m)}]")
             if len(moves) > max_moves:
                 out.append(f"    {sign} ... {len(moves) - max_moves} more")
+    if len(shown) < len(d.differences):
+        rest = Counter(x.change for x in d.differences[len(shown):])
+        out.append(f"  ... {len(d.differences) - len(shown)} more places ("
+                   + ", ".join(f"{rest[k]} {name}" for k, name in CHANGE_NAMES.items() if rest[k])
+                   + "): --all lists every one")
     return "\n".join(out) + "\n"
 
 

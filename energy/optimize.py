@@ -245,10 +245,9 @@ def rapid_note(records: "list[RapidRecord]") -> str:
 
 def _first_sentence(text: str, limit: int = 100) -> str:
     """The first sentence of a description, cut at a word boundary if it is still long."""
+    from energy.terminal import clip
     head = re.split(r"(?<=[.;])\s", text.strip(), maxsplit=1)[0]
-    if len(head) <= limit:
-        return head
-    return head[:limit].rsplit(" ", 1)[0] + " ..."
+    return clip(head, limit, " ...")
 
 
 def header_lines(summary: dict, machine: Any, mode: str, *, rewritten: int = 0,

@@ -138,6 +138,17 @@ def _axis_saving_text(saving_pct: float) -> str:
 FORMATTERS = {"time": format_duration, "energy": format_energy, "kwh": format_kwh}
 
 
+def clip(text: str, limit: int, ellipsis: str = "…") -> str:
+    """``text`` in at most ``limit`` characters: cut at the last word boundary that fits, with
+    ``ellipsis`` (never mid-word; a single word longer than the limit is cut where it must be)."""
+    text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    room = max(limit - len(ellipsis), 1)
+    head = text[:room + 1].rsplit(" ", 1)[0] if " " in text[:room + 1] else text[:room]
+    return head[:room].rstrip(" ,;:.-") + ellipsis
+
+
 def saving_text(saving_j: float, axis_original_j: float, axis_replanned_j: float, *,
                 total_original_j: "float | None" = None, arrow: str = "->") -> str:
     """What a replanned rapid (or a program) saves, as every output says it: the total first —

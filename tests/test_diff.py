@@ -206,3 +206,43 @@ def test_one_move_count_in_audit_diff_and_motion(tmp_path, capsys):
     assert d["moves"] == {"a": moves, "b": moves}
     main(["diff", str(program), str(program), "--no-energy"])
     assert f"motion identical: {moves} moves (rapids, feeds, arcs)" in capsys.readouterr().out
+
+
+def test_many_differences_are_counted_and_the_first_few_listed():
+    """A rewrite changes every replanned rapid: the text report counts the places per kind of
+    change and lists the first three (five moves each), ``places=None`` (``--all``) every one;
+    a long operation name is cut at a word and marked, never mid-word."""
+    name = "back to the start of the next pass, as adaptive clearing does it"
+    long_a = [Operation(name=name, tool=1)]
+    long_b = [Operation(name=name, tool=1)]
+    from energy.diff import Move
+    for k in range(8):        # 8 one-move places: a rapid (A) became 12 feeds (B)
+        long_a[0].moves.append(Move(kind="rapid", line=2 * k + 1, key=("r", k), end=P(k, 0, 5)))
+        long_a[0].moves.append(Move(kind="feed", line=2 * k + 2, key=("keep", k), end=P(k, 1, 5)))
+        long_b[0].moves += [Move(kind="feed", line=100 * k + j, key=("f", k, j), end=P(k, j, 5))
+                            for j in range(12)]
+        long_b[0].moves.append(Move(kind="feed", line=100 * k + 50, key=("keep", k),
+                                    end=P(k, 1, 5)))
+    long_b[0].moves.append(Move(kind="feed", line=999, key=("extra",), end=P(9, 9, 5)))
+    d = ProgramDiff(a="a.ngc", b="b.ngc", ops_a=long_a, ops_b=long_b,
+                    differences=diff_operations(long_a, long_b),
+                    text_a=lambda n: f"G0 X{n}", text_b=lambda n: f"G1 X{n} F1000")
+    assert [x.change for x in d.differences] == ["replace"] * 8 + ["insert"]
+    text = format_text(d)
+    assert "motion differs: 9 places (8 replaced, 1 only in B);" in text
+    assert text.count("  replaced in operation") == 3 and "only in B in operation" not in text
+    assert text.count("    + B:") == 3 * 5 and text.count("    + ... 7 more") == 3
+    assert "  ... 6 more places (5 replaced, 1 only in B): --all lists every one" in text
+    assert "'back to the start of the next pass, as adaptive clearing…'" in text
+    every = format_text(d, places=None, max_moves=100)
+    assert every.count("  replaced in operation") == 8 and "  only in B in operation" in every
+    assert every.count("    + B:") == 8 * 12 + 1 and "more places" not in every
+    assert len(text.splitlines()) < 40 < len(every.splitlines())
+
+
+def test_clip_cuts_at_a_word():
+    from energy.terminal import clip
+    assert clip("short name", 60) == "short name"
+    assert clip("back to the start of the next pass", 20) == "back to the start…"
+    assert clip("Adaptive-roughing-of-the-pocket", 10) == "Adaptive…"     # one word: cut it
+    assert len(clip("a" * 100, 10)) == 10

@@ -30,8 +30,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object (J, s, mm)")
     p.add_argument("--no-energy", action="store_true",
                    help="compare the motion only (no simulation; fast)")
-    p.add_argument("--max-moves", metavar="N", type=int, default=20,
-                   help="moves listed per difference in the text output (default: %(default)s)")
+    p.add_argument("--max-moves", metavar="N", type=int, default=None,
+                   help="moves listed per difference in the text output (default: 5; every one "
+                        "with --all)")
+    p.add_argument("--all", action="store_true",
+                   help="list every difference in the text output (default: a count per kind "
+                        "of change and the first 3)")
     g = p      # the replanning opt-ins of `offcut audit`, accepted for symmetry
     g.add_argument("--allow-retract", action="store_true", help=argparse.SUPPRESS)
     g.add_argument("--allow-approach", action="store_true", help=argparse.SUPPRESS)
@@ -43,7 +47,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from energy.diff import diff_programs, format_text, to_json
+    from energy.diff import FIRST_PLACES, diff_programs, format_text, to_json
 
     for name in (args.a, args.b):
         path = Path(name)
@@ -61,5 +65,8 @@ def run(args) -> int:
     if args.json:
         sys.stdout.write(json.dumps(to_json(result), allow_nan=False) + "\n")
     else:
-        sys.stdout.write(format_text(result, max_moves=max(args.max_moves, 0)))
+        max_moves = args.max_moves if args.max_moves is not None else (
+            sys.maxsize if args.all else 5)
+        sys.stdout.write(format_text(result, max_moves=max(max_moves, 0),
+                                     places=None if args.all else FIRST_PLACES))
     return 0 if result.identical else 1
