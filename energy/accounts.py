@@ -323,15 +323,16 @@ class ReasonGroups:
         """(code, stats) with the groups the user can opt in first, then by count."""
         return sorted(self._groups.items(), key=lambda kv: (not is_opt_in(kv[0]), -kv[1][0], kv[0]))
 
-    def table(self) -> "list[dict]":
+    def table(self, *, with_count: bool = True) -> "list[dict]":
         """The groups as the summary carries them: ``code``, ``count``, ``text`` (one readable line
-        with the value range and the hint), ``hint``, ``opt_in``, ``value_range`` / ``limit_range``
-        ([min, max] or None)."""
+        with the value range, the count unless ``with_count=False``, and the hint), ``hint``,
+        ``opt_in``, ``value_range`` / ``limit_range`` ([min, max] or None)."""
         out = []
         for code, (n, vlo, vhi, llo, lhi) in self.groups_sorted():
             value = None if vlo is None else (vlo, vhi)
             limit = None if llo is None else (llo, lhi)
-            out.append({"code": code, "count": n, "text": describe_group(code, n, value, limit),
+            out.append({"code": code, "count": n,
+                        "text": describe_group(code, n, value, limit, with_count=with_count),
                         "hint": reason_hint(code), "opt_in": is_opt_in(code),
                         "value_range": list(value) if value else None,
                         "limit_range": list(limit) if limit else None})

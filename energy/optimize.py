@@ -85,6 +85,8 @@ class RapidRecord:
     eligible: bool
     reason: str
     roles: "dict[str, str]" = field(default_factory=dict)
+    reason_code: str = ""           # planner.errors.Reason of a rapid kept as G00 ("" unknown)
+    reason_values: tuple = (None, None)    # (value, limit) it was judged by
     replanned: bool = False
     start: tuple = ()
     end: tuple = ()
@@ -160,6 +162,8 @@ class _Collector:
                               origin=getattr(seg, "origin", "g1" if seg.kind == "feed" else ""),
                               rapid_class=planned.rapid_class, eligible=bool(planned.eligible),
                               reason=planned.reason or "",
+                              reason_code=str(getattr(planned, "reason_code", "") or ""),
+                              reason_values=tuple(getattr(planned, "reason_values", (None, None))),
                               roles=dict(plan.roles) if plan is not None else {},
                               replanned=plan is not None, start=tuple(seg.start),
                               end=tuple(seg.end))
@@ -223,8 +227,8 @@ def rapid_note(records: "list[RapidRecord]") -> str:
         if rec.replanned:
             return (f"offcut: {kind} {_roles_text(rec.roles)}, {times}, "
                     f"{_energy_text(records, rec.energy_j)}")
-        reason = rec.reason or "not replanned"
-        # the planner's reasons usually start with the class ("single-axis [Z]: ...")
+        reason = _kept_texts(records)[0][0] if rec.reason_code else rec.reason or "not replanned"
+        # the summary's texts start with the class ("single-axis: ...") where they are its
         why = reason if reason.startswith(kind) else f"{kind} kept, {reason}"
         return (f"offcut: {why}, {rec.duration_s.get('original', 0.0):.3f} s, "
                 f"{rec.energy_j.get('original', 0.0):.2f} J")
@@ -233,14 +237,28 @@ def rapid_note(records: "list[RapidRecord]") -> str:
     energy = {v: sum(r.energy_j.get(v, r.energy_j.get("original", 0.0)) for r in records)
               for v in ("original", "replanned")}
     done = sum(r.replanned for r in records)
-    reasons = Counter(r.reason for r in records if not r.replanned and r.reason)
+    kept = [r for r in records if not r.replanned]
+    if all(r.reason_code for r in kept):
+        reasons = _kept_texts(kept)
+    else:
+        reasons = Counter(r.reason for r in kept if r.reason).most_common()
     origin = next((r.origin for r in records if r.origin), "rapid")
     text = (f"offcut: {len(records)} rapids [{origin}], {done} replanned, "
             f"{_pair(total, 's', 3)}, "
             f"{_energy_text(records, energy) if done else _pair(energy, 'J', 2)}")
     if reasons:
-        text += ", kept: " + ", ".join(f"{why} x{n}" for why, n in reasons.most_common(2))
+        text += ", kept: " + ", ".join(f"{why} x{n}" for why, n in reasons[:2])
     return text
+
+
+def _kept_texts(records: "list[RapidRecord]") -> "list[tuple[str, int]]":
+    """(text, count) per reason of the kept ``records``, in the summary's words and order
+    (``energy.accounts.ReasonGroups``: one source of the reason texts)."""
+    from energy.accounts import ReasonGroups
+    groups = ReasonGroups()
+    for r in records:
+        groups.add(r.reason_code, *r.reason_values)
+    return [(g["text"], g["count"]) for g in groups.table(with_count=False)]
 
 
 def _first_sentence(text: str, limit: int = 100) -> str:
@@ -567,6 +585,7 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
             collector.rapids[seg.index] = RapidRecord(
                 index=seg.index, line=seg.line, origin="", rapid_class=seg.rapid_class,
                 eligible=bool(seg.eligible), reason=seg.reason or "",
+                reason_code=str(getattr(seg, "reason_code", "") or ""),
                 duration_s={"original": seg.duration_original_s,
                             "replanned": seg.duration_replanned_s},
                 energy_j={"original": getattr(seg, "energy_original_j", 0.0),

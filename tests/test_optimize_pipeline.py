@@ -174,3 +174,35 @@ def test_a_kept_plan_is_annotated_with_its_total_saving_the_axes_beside_it(tmp_p
         assert e["replanned"] > e["original"] and total > 0            # axes up, total down
     s = res.audit.summary
     assert f"= {s['savings_pct']:.2f} % in total [axes " in text[3], text[3]
+
+
+KEPT = """G21 G90 G17
+G0 Z10
+G0 X30 Y20
+G1 Z-1 F200
+G1 X40 F300
+G0 Z2
+G0 X0 Y40
+G0 Z10
+M2
+"""
+
+
+def test_a_kept_rapids_note_says_what_the_summary_says():
+    """One source of reason texts: the note of a rapid kept as G0 reads as the summary's group
+    for its reason (``not_replanned_groups``, the count left out) — before, the annotation had
+    the classifier's own wording ("single-axis [Z]: nothing to replan, ...")."""
+    _ready()
+    from gcode.source import Source
+    from energy.optimize import optimize
+    from planner.replan import ReplanOptions
+    res = optimize(Source.from_text(KEPT, name="kept.ngc"), None, "thesis-dc",
+                   replan_options=ReplanOptions(clearance_mm=5.0))
+    groups = {g["code"]: g for g in res.audit.summary["not_replanned_groups"]}
+    assert set(groups) == {"below_clearance", "single_axis"}
+    below = res.notes[7]
+    assert below.startswith("offcut: traverse below clearance: Z = 2.0 mm < 5.0 mm clearance")
+    for line, code in ((2, "single_axis"), (6, "single_axis"), (7, "below_clearance")):
+        g = groups[code]
+        text = g["text"].replace(f", {g['count']} rapids", "").replace(f", {g['count']} rapid", "")
+        assert res.notes[line].startswith(f"offcut: {text}, "), (res.notes[line], text)
