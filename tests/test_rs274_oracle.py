@@ -4,8 +4,8 @@ Same sequence of rapids, feeds and arcs; end points and arc centres within one p
 rs274's four decimals (1e-4 program units: 1e-4 mm for metric programs, 2.54e-4 mm for inch
 ones), plane and signed turn count equal. Positions are compared in machine mm: ``tests.rs274``
 undoes rs274's program-frame/program-units printing. Programs rs274 rejects (Fanuc/Haas codes,
-FreeCAD's K0 arcs, a G1 without F, no program end) must interpret without error under the dialect
-their origin suggests.
+FreeCAD's K0 arcs, no program end) must interpret without error under the dialect their origin
+suggests, but for those every controller refuses too (:data:`NOT_G_CODE`).
 """
 
 from __future__ import annotations
@@ -58,8 +58,12 @@ def test_auto_dialect_agrees_too(name, corpus):
     assert compare(rs274_moves(path, TOOLS), ours, name=name) is None
 
 
-#: Rejected programs we reject too, on purpose, with a positioned error (not a crash).
+#: Rejected programs we reject too, on purpose, with a positioned error (not a crash): not
+#: G-code, or a move no controller runs.
 NOT_G_CODE = {
+    "fusion360_grbl_sheeptile.nc":
+        "a G1 before any F word (line 14, its first positioning move): rs274 refuses it, grbl 1.1 "
+        "answers error:22 (feed rate not set), and so does offcut in every dialect",
     "hand_intelitek_drill5_macros.nc":
         "Intelitek-specific text: '#1=.' (a bare decimal point as a value) and an M22 logging "
         "line with '@D @TD' tokens after the comment; both are reported as syntax errors",
