@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from itertools import repeat
 from math import copysign
 
-from gcode.motion import AxisMoves, Dwell, MoveRun, Spindle
+from gcode.motion import AxisMoves, Dwell, MoveRun, Spindle, walk_legs
 from gcode.segment_build import new_feed, new_rapid
 
 #: LinuxCNC's G83_RAPID_DELTA (0.010 inch): how far above the last depth a peck rapid stops (G83)
@@ -132,25 +132,10 @@ def expand(call: CycleCall, pos: list, off: tuple, plane_axes: tuple[int, int, i
         return end
     # the segments, with a hole's events after its feed to the bottom and after its last move
     after_bottom, after_last = _HOLE_EVENTS[code]
-    last = start
-    for base, leg in zip(bases, legs):
-        out.append(new_rapid(last, base, line, "cycle"))
-        last = base
-        if not leg.levels:
-            continue                           # (the rapid down to R)
-        moves = list(base)
-        bottom = int(leg.start != r)           # (the feed to the bottom: after a rapid to R)
-        for k, (level, feed) in enumerate(zip(leg.levels, leg.feeds)):
-            moves[c] = level
-            end = tuple(moves)
-            out.append(new_rapid(last, end, line, "cycle") if feed is None
-                       else new_feed(last, end, feed, line, "cycle", inverse_time))
-            last = end
-            if k == bottom and after_bottom:
-                _events(after_bottom, call.dwell_s, spindle, last, line, out)
-        if after_last:
-            _events(after_last, call.dwell_s, spindle, last, line, out)
-    return last
+    walk_legs(start, bases, legs, c, line, "cycle", inverse_time, new_rapid, new_feed, out,
+              _events_at(after_bottom, call.dwell_s, spindle, line, out),
+              _events_at(after_last, call.dwell_s, spindle, line, out))
+    return end
 
 
 #: Hole legs by shape (``_hole_leg``), at most this many before the dict starts again
@@ -185,6 +170,13 @@ def _hole_leg(code: int, old_cc: float, r: float, cc: float, clear_cc: float, q_
 _HOLE_EVENTS = {810: ((), ()), 730: ((), ()), 830: ((), ()), 850: ((), ()),
                 820: (("dwell",), ()), 840: (("reverse", "dwell"), ("restore",)),
                 860: (("dwell", "stop"), ("restore",)), 890: (("dwell",), ())}
+
+
+def _events_at(names: tuple, dwell_s: float, spindle: "tuple[str, float]", line: int, out: list):
+    """``after(at)`` appending the hole events ``names`` at ``at`` to ``out`` (None: none)."""
+    if not names:
+        return None
+    return lambda at: _events(names, dwell_s, spindle, at, line, out)
 
 
 def _events(names: tuple, dwell_s: float, spindle: "tuple[str, float]", at: tuple, line: int,

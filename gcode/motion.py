@@ -208,20 +208,46 @@ class MoveRun:
     inverse_time: bool = False
     kind: str = field(default="move_run", init=False)
 
-    def segments(self) -> list:
-        """The moves as :class:`Rapid` / :class:`Feed` segments."""
-        out = []
-        last = self.start
-        line, origin, inverse, axis = self.line, self.origin, self.inverse_time, self.axis
-        for base, leg in zip(self.bases, self.legs):
-            out.append(Rapid(last, base, line, origin))
-            last = base
-            for level, feed in zip(leg.levels, leg.feeds):
-                end = base[:axis] + (level,) + base[axis + 1:]
-                out.append(Rapid(last, end, line, origin) if feed is None
-                           else Feed(last, end, feed, line, origin, inverse))
-                last = end
+    def segments(self, rapid=Rapid, feed=Feed) -> list:
+        """The moves as :class:`Rapid` / :class:`Feed` segments (:func:`walk_legs`)."""
+        out: list = []
+        walk_legs(self.start, self.bases, self.legs, self.axis, self.line, self.origin,
+                  self.inverse_time, rapid, feed, out)
         return out
+
+
+def walk_legs(start: Pose, bases: list, legs: list, axis: int, line: int, origin: str,
+              inverse_time: bool, rapid, feed, out: list, after_bottom=None,
+              after_last=None) -> None:
+    """Append the moves of a :class:`MoveRun`'s legs to ``out``: the one walk of them, for
+    :meth:`MoveRun.segments` and the interpreter's plain stream (``gcode.cycles.expand``).
+    ``rapid(start, end, line, origin)`` and ``feed(start, end, feed_mm_min, line, origin,
+    inverse_time)`` make the segments (the interpreter passes its fast builders,
+    ``gcode.segment_build``); ``after_bottom(end)`` / ``after_last(end)``, when given, are called
+    after a hole's first feed (to the bottom, where a cycle dwells) and after its last move (a
+    leg with moves: a hole)."""
+    append = out.append
+    last = start
+    for base, leg in zip(bases, legs):
+        append(rapid(last, base, line, origin))
+        last = base
+        if not leg.levels:
+            continue
+        pose = list(base)
+        bottom = after_bottom
+        for level, rate in zip(leg.levels, leg.feeds):
+            pose[axis] = level
+            end = tuple(pose)
+            if rate is None:
+                append(rapid(last, end, line, origin))
+            else:
+                append(feed(last, end, rate, line, origin, inverse_time))
+                if bottom is not None:
+                    bottom(end)
+                    bottom = None
+            last = end
+        if after_last is not None:
+            after_last(last)
 
 
 Segment = Union[Rapid, Feed, Arc, Dwell, ToolChange, Spindle, Coolant, FeedRate, Event, ProgramEnd]
