@@ -12,6 +12,20 @@ ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
 CORPUS = ROOT.parent / "shared" / "corpus"
 
+#: G1s at F3000 that ``--fast-feed 2000`` runs as rapids: the XY ones are replanned (more axis
+#: energy, far less time), the Z ones single-axis; the spindle turns throughout.
+FAST_FEEDS = """G21 G90 G17
+G0 Z10
+M3 S1000
+G1 X40 Y30 F3000
+G1 Z-1 F200
+G1 X60 F300
+G1 Z10 F3000
+G1 X0 Y0 F3000
+M5
+M2
+"""
+
 
 def corpus_manifest() -> list[dict]:
     """Rows of the corpus manifest (empty when the corpus is absent: a user's fresh clone)."""

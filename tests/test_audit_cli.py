@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 import fake_audit
+from conftest import FAST_FEEDS
 from energy.accounts import segment_table
 from energy.cli import main
 
@@ -407,18 +408,6 @@ def test_one_tool_table_gives_cutter_compensation_and_the_stock_its_diameter(tmp
     s = json.loads(capsys.readouterr().out)
     assert "arc" not in s["segment_counts"] and "default" in s["stock"]["tools"]["T1"]
 
-
-FAST_FEEDS = """G21 G90 G17
-G0 Z10
-M3 S1000
-G1 X40 Y30 F3000
-G1 Z-1 F200
-G1 X60 F300
-G1 Z10 F3000
-G1 X0 Y0 F3000
-M5
-M2
-"""
 
 
 def test_a_fast_feed_saving_says_it_is_mostly_time(tmp_path, capsys):

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from tests.conftest import CORPUS, SAMPLES, needs_rs274
+from tests.conftest import CORPUS, FAST_FEEDS, SAMPLES, needs_rs274
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
@@ -116,18 +116,6 @@ def test_annotated_corpus_program_same_for_rs274(name, tmp_path, corpus):
     optimize(corpus / name, out, "thesis-dc")
     assert _canon(out) == _canon(corpus / name)
 
-
-FAST_FEEDS = """G21 G90 G17
-G0 Z10
-M3 S1000
-G1 X40 Y30 F3000
-G1 Z-1 F200
-G1 X60 F300
-G1 Z10 F3000
-G1 X0 Y0 F3000
-M5
-M2
-"""
 
 
 def test_a_kept_plan_is_annotated_with_its_total_saving_the_axes_beside_it(tmp_path):
