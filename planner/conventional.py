@@ -44,6 +44,7 @@ from planner.errors import MachineError
 from planner.inverse_dynamics import (axis_trajectories, standing_still, standing_trajectory,
                                       torque_constant_n_m_a)
 from planner.machine import Axis, Machine
+from planner.trapezoid import trapezoid_time_s
 from planner import trajectory
 from planner.trajectory import AxisTrajectory, WindowedTrajectory, WindowSource
 
@@ -226,16 +227,6 @@ def _by_identity(cache: dict, objs: tuple, make, tag=None):
         cache.clear()
     cache[key] = (objs, value)
     return value
-
-
-def trapezoid_time_s(distance: float, speed: float, accel: float) -> float:
-    """Rest-to-rest time of a trapezoid (thesis 5.2): ``X/V + V/A`` if it reaches ``V``, else
-    ``2√(X/A)``. Any consistent units (``distance`` >= 0)."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= speed * speed / accel:
-        return distance / speed + speed / accel
-    return 2.0 * math.sqrt(distance / accel)
 
 
 def trapezoid_samples(t: np.ndarray, distance: float, speed: float, accel: float

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from planner.trapezoid import trapezoid_time_s
 from planner.machine import Axis, DCMotor
 from planner.pmsm_check import CURRENT_MARGIN_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation
 from planner.pmsm_model import PMSMParams, holding_current_a, simulate_zoh, voltage_hexagon
@@ -171,12 +172,9 @@ def beyond_reach(dc: Axis, theta_m: float, duration_s: float) -> bool:
     a_down = min((lam * pl.I_max_a + T) / pl.J_kg_m2, pl.alpha_cap_rad_s2)
     if w <= 0.0 or a_up <= 0.0 or a_down <= 0.0:
         return True
-    ramps = 0.5 * (1.0 / a_up + 1.0 / a_down)          # distance of the ramps to w: w² x this
-    if X >= w * w * ramps:
-        t_min = X / w + w * ramps
-    else:
-        t_min = 2.0 * math.sqrt(X * ramps)              # peak speed sqrt(X / ramps), 2x ramps
-    return t_min > duration_s
+    # Unequal ramps cover the distance of equal ones at their harmonic-mean acceleration.
+    a_mean = 2.0 / (1.0 / a_up + 1.0 / a_down)
+    return trapezoid_time_s(X, w, a_mean) > duration_s
 
 
 def _fine_substeps() -> int:

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import nlp_compile
+from planner.trapezoid import trapezoid_time_s as trapezoid
 from planner.errors import PlanRejected, Reason
 from planner.machine import Axis
 from planner.plan import AxisSolution
@@ -433,14 +434,10 @@ class _Coarse:
     split: float = 0.5       # fraction of the time in the accelerating phase
 
 
-def _trapezoid_time(p: PMSMParams, theta_e: float) -> float:
-    """Rest-to-rest time of a trapezoid at full-current acceleration and base speed (electrical):
-    a time scale and an initial guess."""
-    a = p.accel_per_a_e * p.I_max_a
-    w = p.base_speed_e
-    if theta_e <= w * w / a:
-        return 2.0 * math.sqrt(theta_e / a)
-    return theta_e / w + w / a
+def trapezoid_time_s(p: PMSMParams, theta_e: float) -> float:
+    """Rest-to-rest time (s) of a trapezoid at full-current acceleration and base speed
+    (electrical): a time scale, an initial guess and the free-time NLP's N estimate."""
+    return trapezoid(theta_e, p.base_speed_e, p.accel_per_a_e * p.I_max_a)
 
 
 def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Problem,
@@ -531,7 +528,7 @@ _OT_CACHE: "dict[tuple, _Coarse]" = {}
 def _ot_coarse(p: PMSMParams, theta_e: float, direction: float) -> _Coarse:
     key = (p, round(theta_e, 9), direction)
     if key not in _OT_CACHE:
-        T_ref = _trapezoid_time(p, theta_e)
+        T_ref = trapezoid_time_s(p, theta_e)
         M = intervals_for(p, theta_e, ot_time_estimate_s(p, theta_e))
         _OT_CACHE[key] = _solve(p, theta_e, direction, grid_shape(M), T_ref, True)
     return _OT_CACHE[key]

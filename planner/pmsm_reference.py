@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from planner.pmsm_model import PMSMParams, current_polygon, voltage_hexagon
-from planner.pmsm_ocp import ipopt_options
+from planner.pmsm_ocp import ipopt_options, trapezoid_time_s
 
 # IPOPT defaults otherwise; $OFFCUT_IPOPT_PRINT_LEVEL shows its log (planner.pmsm_ocp)
 _OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
@@ -67,13 +67,6 @@ def _opti(p: PMSMParams, theta_e: float, N: int, T_fixed: "float | None", T_gues
         opti.minimize(0)                              # pure feasibility check at the fixed step
     opti.solver("ipopt", ipopt_options(_OPTS))
     return opti, T
-
-
-def trapezoid_time_s(p: PMSMParams, theta_e: float) -> float:
-    """Rated-current, base-speed trapezoid time (the N estimate of the free-time NLP)."""
-    a = p.accel_per_a_e * p.I_max_a
-    wb = p.base_speed_e
-    return theta_e / wb + wb / a if theta_e > wb * wb / a else 2 * math.sqrt(theta_e / a)
 
 
 def ot_free_time(p: PMSMParams, theta_e: float, Ts: float) -> float:

@@ -12,10 +12,10 @@ from scipy.interpolate import CubicSpline
 
 import planner
 from gcode.motion import Arc, Dwell, Feed, Rapid, Spindle, ToolChange
-from planner.conventional import (axis_limits, rapid_trajectories, segment_trajectories,
-                                  trapezoid_time_s)
+from planner.conventional import axis_limits, rapid_trajectories, segment_trajectories
 from planner.errors import MachineError
 from planner.inverse_dynamics import axis_trajectory
+from planner.trapezoid import trapezoid_time_s
 
 M = planner.load_machine("thesis-dc")
 Ts = M.sample_time_s

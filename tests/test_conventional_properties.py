@@ -11,7 +11,8 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 import planner
-from planner.conventional import axis_limits, rapid_trajectories, segment_trajectories, trapezoid_time_s
+from planner.conventional import axis_limits, rapid_trajectories, segment_trajectories
+from planner.trapezoid import trapezoid_time_s
 from gcode.motion import Feed
 
 BASE = planner.load_machine("thesis-dc")

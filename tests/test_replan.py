@@ -13,7 +13,7 @@ import pytest
 import gcode
 import planner
 from gcode.motion import AXES, Rapid
-from planner.conventional import trapezoid_time_s
+from planner.trapezoid import trapezoid_time_s
 from planner.replan import ReplanOptions, replan
 
 M = planner.load_machine("thesis-dc")
