@@ -1,7 +1,8 @@
 """``offcut optimize FILE -o OUT``: write the program back with its rapids annotated or rewritten.
 
 ``--mode annotate`` (default) keeps every input line byte for byte and adds a comment to each rapid
-(class, OT/OE roles, time and energy before -> after, or why it was not replanned) plus a summary
+(class, OT/OE roles, time before -> after and the total energy saved with the axes' energy beside
+it, or why it was not replanned) plus a summary
 header; the output means exactly what the input means. ``--mode rewrite`` replaces each replanned
 rapid that can safely be replaced by G01 moves following the OT/OE path and timing (see
 :mod:`energy.optimize`). The output is written to a temporary file and renamed; ``-o`` equal to the
@@ -25,8 +26,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "optimize", help="write the program with its rapids annotated (or rewritten as G01)",
         description="Audit FILE and write it back: --mode annotate (default) keeps every line byte "
-                    "for byte and comments each rapid (class, OT/OE roles, time and energy "
-                    "before -> after, or why it was not replanned) under a summary header, so the "
+                    "for byte and comments each rapid (class, OT/OE roles, time before -> after "
+                    "and the total energy saved, axes + stand-by + spindle, with the axes' energy "
+                    "beside it; or why it was not replanned) under a summary header, so the "
                     "output moves exactly like the input; --mode rewrite replaces each replanned "
                     "rapid that can safely be replaced by G01 moves that follow the OT/OE path and "
                     "timing (worth it only on a controller that blends G01 corners, e.g. LinuxCNC "
