@@ -653,7 +653,8 @@ def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]",
 def _held_key(ref: AxisTrajectory) -> "tuple | None":
     """The bits of the inputs of a sampled reference that holds its axis still throughout (angle,
     speed, current(s), voltage(s) each constant), else None: references with the same key feed
-    the simulator the same inputs. (A longer one than STANDING_MIN_STEPS is :func:`standing_of`'s.)"""
+    the simulator the same inputs. (A reference of more than STANDING_MIN_STEPS steps is
+    :func:`standing_of`'s.)"""
     if isinstance(ref, StandingTrajectory) or not 1 < ref.samples <= STANDING_MIN_STEPS + 1:
         return None
     w, th = ref.omega_rad_s, ref.theta_rad

@@ -192,9 +192,10 @@ def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
         simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled cruises not sampled
     for got, ref in zip(closed, sampled):
-        # a cruise's energies are ~50k steps summed against a mean step multiplied: measured up to
-        # 6e-12 of the segment's input energy apart (the shaft work of a regenerating move); where the
-        # axis comes to rest static friction holds it within a few 1e-12 mm of either end point
+        # a cruise's energies are ~50k steps summed against a mean step multiplied: measured up
+        # to 6e-12 of the segment's input energy apart (the shaft work of a regenerating move);
+        # where the axis comes to rest, static friction holds it within a few 1e-12 mm of either
+        # end point
         _assert_close(got, ref, rel=1e-11, extreme_abs=1e-11)
     for name in simulate._STATE_FIELDS:
         assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-11), name
