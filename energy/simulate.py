@@ -500,8 +500,6 @@ def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedA
 #: batch's one call). It is sampled in chunks of CRUISE_CHUNK steps until two in a row agree.
 CRUISE_MIN_STEPS = 4096
 CRUISE_CHUNK = 1024
-#: ... the first CRUISE_EVEN_CHUNKS of them; each later one twice as long as the one before.
-CRUISE_EVEN_CHUNKS = 4
 #: The cruise's angle must advance by the same step throughout to this relative tolerance (the
 #: reference's round-off; a reference that accelerates by any amount is not a cruise).
 CRUISE_LINEAR_TOL = 1e-12
@@ -615,8 +613,8 @@ def _settled_cruise(chunk: SimulatedAxis, ref: AxisTrajectory, lo: int, hi: int,
 def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]", st: AxisState,
                      *, dt_s: float, **args) -> "tuple[SimulatedAxis, AxisState]":
     """``ref`` whose samples ``a..b`` are a cruise (:func:`cruise_of`) from ``st``: sampled up to
-    ``a``, then in chunks (CRUISE_CHUNK steps, later longer) until two in a row show the loop
-    settled (:func:`_cruise_settled`); the rest of the cruise is the last chunk's mean step repeated
+    ``a``, then in chunks of CRUISE_CHUNK steps until two in a row show the loop settled
+    (:func:`_cruise_settled`); the rest of the cruise is the last chunk's mean step repeated
     (:func:`_settled_cruise`), the state carried to ``b`` with the angle advanced by the
     reference's; then sampled to the end. The result is on the reference's whole grid."""
     a, b = cruise
@@ -634,16 +632,12 @@ def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]",
         sampled(0, a)
     k, prev = a, None
     th_ref = ref.theta_rad
-    chunks = 0
     while k < b:
-        # CRUISE_CHUNK steps at a time, then twice as many each time: a loop that never settles
-        # (static friction's stick-slip at a crawl) costs a few kernel calls, not one per chunk
-        m = min(CRUISE_CHUNK << max(chunks - CRUISE_EVEN_CHUNKS, 0), b - k)
-        chunks += 1
+        m = min(CRUISE_CHUNK, b - k)
         before = st.copy()
         chunk = sampled(k, k + m)
         k += m
-        if (prev is not None and m >= CRUISE_CHUNK and k < b
+        if (prev is not None and m == CRUISE_CHUNK and k < b
                 and _cruise_settled(prev, chunk, before, st, float(th_ref[k - m]),
                                     float(th_ref[k]))):
             error_rad = float(th_ref[k]) - st.theta_rad
