@@ -30,7 +30,7 @@ import numpy as np
 from energy.columns import ColumnStore, StringColumn  # noqa: F401 (StringColumn: shared)
 
 from planner.errors import describe_group, is_opt_in, reason_code, reason_hint
-from planner.replan import FAST_FEED
+from planner.replan import AIR_FEED, FAST_FEED
 
 VERSIONS = ("original", "replanned")
 
@@ -393,18 +393,20 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
         code_codes, code_values = text("reason_code")
         for code in code_codes[orig & is_rapid & ~replanned]:
             not_replanned.add(code_values[code])
-    fast = orig_fast = np.array([v == FAST_FEED for v in class_values], dtype=bool)[class_codes] \
-        if len(class_codes) else np.zeros(0, dtype=bool)
-    fast = fast & replanned
-    orig_fast = fast & orig
-    if orig_fast.any():
-        # G1s run as rapids (--fast-feed): a plan moves at the drives' limits, not the programmed
-        # F, so their saving is mostly time (stand-by, spindle), which the output says
+    for rapid_class, key in ((FAST_FEED, "fast_feed"), (AIR_FEED, "air_feed")):
+        # G1s run as rapids (--fast-feed) and feeds that cut air (--replan-air-cuts): a plan moves
+        # at the drives' limits, not the programmed F, so their saving is mostly time (stand-by,
+        # spindle), which the output says
+        fast = np.array([v == rapid_class for v in class_values], dtype=bool)[class_codes] \
+            if len(class_codes) else np.zeros(0, dtype=bool)
+        fast = fast & replanned
+        if not (fast & orig).any():
+            continue
         t = {v: float(duration[m & fast].sum()) for v, m in in_version.items()}
         spin = {v: float(duration[m & fast & spinning].sum()) for v, m in in_version.items()}
         e = {v: float(energy[m & fast].sum()) for v, m in in_version.items()}
-        out["fast_feed"] = {
-            "replanned": int(orig_fast.sum()),
+        out[key] = {
+            "replanned": int((fast & orig).sum()),
             "time_saved_s": t["original"] - t["replanned"],
             "axis_energy_saved_j": e["original"] - e["replanned"],
             "standby_spindle_saved_j": (machine.standby_power_w * (t["original"] - t["replanned"])

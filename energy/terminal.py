@@ -166,20 +166,41 @@ def saving_text(saving_j: float, axis_original_j: float, axis_replanned_j: float
             f"{format_energy(axis_replanned_j)}" + (f", {change}" if change else "") + ")")
 
 
-def fast_feed_line(summary: dict) -> "str | None":
-    """One line saying where a ``--fast-feed`` saving comes from, when G1 moves were run as rapids:
-    a plan moves at the drives' limits, not at the programmed F, so the time it takes off (and the
-    stand-by and spindle energy of that time) is most of such a saving. ``None`` otherwise."""
-    ff = summary.get("fast_feed") or {}
-    if not ff.get("replanned"):
-        return None
-    n, time_j, axis_j = ff["replanned"], ff["standby_spindle_saved_j"], ff["axis_energy_saved_j"]
+#: The summary blocks of feed moves run as rapids: (JSON key, the flag, what the moves are).
+AS_RAPIDS = (("fast_feed", "--fast-feed", "G1 move"), ("air_feed", "--replan-air-cuts", "air feed"))
 
+
+def as_rapids_lines(summary: dict) -> "list[str]":
+    """One line per kind of feed move run as a rapid (``--fast-feed`` G1s, ``--replan-air-cuts``
+    air feeds) saying where its saving comes from: a plan moves at the drives' limits, not at the
+    programmed F, so the time it takes off (and the stand-by and spindle energy of that time) is
+    most of such a saving. Empty when there are none."""
     def less_more(joules: float) -> str:
         return f"{format_energy(abs(joules))} {'less' if joules >= 0 else 'more'}"
-    return (f"--fast-feed: {n} G1 move{'s' if n != 1 else ''} run as rapids, "
-            f"{format_duration(ff['time_saved_s'])} faster than programmed "
-            f"(stand-by and spindle {less_more(time_j)}, axes {less_more(axis_j)})")
+    lines = []
+    for key, flag, what in AS_RAPIDS:
+        ff = summary.get(key) or {}
+        if not ff.get("replanned"):
+            continue
+        n, time_j, axis_j = ff["replanned"], ff["standby_spindle_saved_j"], ff["axis_energy_saved_j"]
+        lines.append(f"{flag}: {n} {what}{'s' if n != 1 else ''} run as rapids, "
+                     f"{format_duration(ff['time_saved_s'])} faster than programmed "
+                     f"(stand-by and spindle {less_more(time_j)}, axes {less_more(axis_j)})")
+    return lines
+
+
+def rapids_line(summary: dict) -> "str | None":
+    """``Rapids: N, replanned: M, not replanned: K``; the feed moves counted among them (run as
+    rapids by ``--fast-feed`` / ``--replan-air-cuts``) named, so that 5 G0s and 72 air feeds do not
+    read as 77 rapids. ``None`` without a rapid count."""
+    rapids = summary.get("rapids")
+    if rapids is None:
+        return None
+    done = summary.get("replanned_rapids", 0)
+    counts = [((summary.get(key) or {}).get("replanned"), what) for key, _flag, what in AS_RAPIDS]
+    feeds = [f"{n} {what}{'s' if n != 1 else ''}" for n, what in counts if n]
+    among = f" (of them {' and '.join(feeds)} run as rapids)" if feeds else ""
+    return f"Rapids: {rapids}, replanned: {done}{among}, not replanned: {rapids - done}"
 
 
 def _pair(summary: dict, key: str) -> "tuple[float, float] | None":
@@ -248,13 +269,10 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
         if axis_savings is not None:
             text += f" ({_axis_saving_text(axis_savings)})"
         lines.append(text)
-        fast = fast_feed_line(summary)
-        if fast is not None:
-            lines.append(f"  {fast}")
-    rapids = summary.get("rapids")
+        lines.extend(f"  {line}" for line in as_rapids_lines(summary))
+    rapids = rapids_line(summary)
     if rapids is not None:
-        done = summary.get("replanned_rapids", 0)
-        lines.append(f"  Rapids: {rapids}, replanned: {done}, not replanned: {rapids - done}")
+        lines.append(f"  {rapids}")
         lines.extend(reason_lines(summary, reasons))
     for warning in summary.get("warnings") or ():
         lines.extend(textwrap.wrap(f"Warning: {warning}", 79, initial_indent="  ",

@@ -34,6 +34,8 @@ from planner.plan import PlannedSegment
 
 #: The rapid class of a G1 that ``ReplanOptions.fast_feed_mm_min`` treats as a rapid.
 FAST_FEED = "fast-feed"
+#: The rapid class of a feed that cuts air, planned as a rapid (``ReplanOptions.air_feeds``).
+AIR_FEED = "air-feed"
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,7 +119,7 @@ def replan(machine: Machine, motion: Iterable, *, options: "ReplanOptions | None
                         and seg.feed_mm_min >= opts.fast_feed_mm_min)
         is_air_feed = isinstance(seg, (Feed, Arc)) and index in opts.air_feeds
         if is_air_feed:
-            out.rapid_class = "air-feed"
+            out.rapid_class = AIR_FEED
             out.reason = "feed that cuts air, its box clear of the stock (--replan-air-cuts)"
             out.eligible = True
             if opts.plan:

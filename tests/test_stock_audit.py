@@ -309,3 +309,33 @@ def test_the_machine_files_tool_list_sizes_the_tools_no_table_or_comment_describ
         with pytest.raises(MachineError) as err:
             loads_machine('base = "thesis-dc"\n' + body)
         assert err.value.field == field
+
+
+def test_replanned_air_cuts_get_a_savings_line_and_are_counted_apart_from_the_g0s():
+    """``--replan-air-cuts`` runs feeds as rapids, as ``--fast-feed`` does: the summary's
+    ``air_feed`` block says what they gain (their time, the stand-by and spindle power over it,
+    their axis energy), the Rapids line names them among the rapids, and a feed that does not move
+    (a repeated ``G1 X35 Y25``, as Fusion writes repeated Z words) is not an air cut to replan (it
+    was counted as a zero-length "rapid" kept as G00)."""
+    from energy.terminal import format_summary
+    program = FACE_THEN_AIR.replace("G1 X35 Y25 F300\n", "G1 X35 Y25 F300\nG1 X35 Y25\n")
+    res = audit(src(program), "thesis-dc", stock=StockOptions(BOX, replan_air_cuts=True))
+    s, st = res.summary, res.summary["stock"]
+    air = [r for r in res.segments if r.rapid_class == "air-feed"]
+    assert 18 in [r.line for r in air] and 19 not in [r.line for r in air]   # not the repeat
+    assert all(r.replanned for r in air) and "zero_length" not in s["not_replanned"]
+    g0s = sum(1 for r in res.segments if r.kind == "rapid")
+    assert s["rapids"] == g0s + len(air)
+    ff, machine = s["air_feed"], res.machine
+    dt = sum(r.duration_original_s - r.duration_replanned_s for r in air)
+    assert ff["replanned"] == st["replanned_air_feeds"] == len(air)
+    assert ff["time_saved_s"] == pytest.approx(dt, rel=1e-9) and dt > 8.0
+    assert not any(r.spindle_on for r in air)
+    assert ff["standby_spindle_saved_j"] == pytest.approx(machine.standby_power_w * dt, rel=1e-9)
+    text = format_summary(s)
+    n = len(air)
+    assert f"--replan-air-cuts: {n} air feeds run as rapids" in text
+    assert (f"replanned: {n} (of them {n} air feeds run as rapids), "
+            f"not replanned: {s['rapids'] - n}") in text
+    from energy.stock.text import format_stock
+    assert any(f"Air cuts replanned: {n} of " in t for t in format_stock(st))

@@ -121,9 +121,8 @@ def run(args) -> int:
             t = s.get("cycle_time_s", {})
             sys.stdout.write(f"  cycle time {t.get('original', 0):.2f} s -> "
                              f"{t.get('replanned', 0):.2f} s, energy saving {saved:.2f} %\n")
-        from energy.terminal import fast_feed_line
-        fast = fast_feed_line(s)
-        if fast is not None:
+        from energy.terminal import as_rapids_lines
+        for fast in as_rapids_lines(s):
             sys.stdout.write(f"  {fast}\n")
         if args.log is not None:
             sys.stdout.write(f"  wrote MCAP log: {args.log}\n")

@@ -198,6 +198,9 @@ def stock_summary(result: StockResult, seg_table: pd.DataFrame, machine,
     out["air_feed_energy_share_pct"] = (100.0 * orig["air_feed_energy_j"] / orig["feed_energy_j"]
                                         if orig["feed_energy_j"] > 0 else 0.0)
     out["replannable_air_feeds"] = len(result.replannable_air)
+    orig_rows = seg_table[seg_table["version"] == "original"]
+    out["replanned_air_feeds"] = int((orig_rows["segment"].isin(result.replannable_air)
+                                      & orig_rows["replanned"].astype(bool)).sum())
     if k is not None:
         cutting = k * result.volume_removed_mm3
         out["cutting_energy_j"] = cutting

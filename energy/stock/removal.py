@@ -284,8 +284,10 @@ class _Chunk:
         r.volume_removed_mm3 += float(removed.sum())
         r.air_segments.update(idx[air].tolist())
         if self.box_check:
-            # clear with the same margin as the air rule, over the whole box the plan may use
-            r.replannable_air.update(idx[air & (out[:, 3] >= margin - 1e-9)].tolist())
+            # clear with the same margin as the air rule, over the whole box the plan may use; a
+            # feed that does not move (Fusion's repeated Z) takes no time: nothing to replan
+            moves = np.array([tuple(s.start) != tuple(s.end) for s in self.segs], dtype=bool)
+            r.replannable_air.update(idx[air & moves & (out[:, 3] >= margin - 1e-9)].tolist())
         for k in np.flatnonzero(air)[: max(0, MAX_AIR_KEPT - len(r.air_moves))]:
             s = self.segs[k]
             r.air_moves.append((s.start[0], s.start[1], s.end[0], s.end[1]))

@@ -34,8 +34,11 @@ def format_stock(stock: dict) -> "list[str]":
     replanned = stock["air_feed_time_s"]["replanned"]
     if abs(replanned - at) > 1e-9:
         ae = stock["air_feed_energy_j"]
-        lines.append(f"    Air cuts replanned: {at:.1f} s -> {replanned:.1f} s, "
-                     f"{_energy(ae['original'])} -> {_energy(ae['replanned'])}")
+        # every air cut's time and energy (axes, stand-by, spindle), the replanned ones' changed
+        n, of = stock.get("replanned_air_feeds", 0), stock["air_feeds"]["original"]
+        lines.append(f"    Air cuts replanned: {n} of {of} (--replan-air-cuts), all air cuts "
+                     f"{at:.1f} s -> {replanned:.1f} s, "
+                     f"{_energy(ae['original'])} -> {_energy(ae['replanned'])} in total")
     elif stock.get("replannable_air_feeds"):
         lines.append(f"    {stock['replannable_air_feeds']} air feeds are clear of the stock: "
                      f"--replan-air-cuts would plan them as rapids")
