@@ -31,8 +31,8 @@ from energy.stock.view import stock_section
 from energy.summary_json import jsonable  # noqa: F401 (the report's and the fleet's)
 from gcode.atomic_file import write_text_atomic
 from energy.svg_plot import AXIS_COLOURS, Series, line_chart, paired_bar_chart
-from energy.terminal import (FORMATTERS, SUMMARY_ROWS, difference, format_change_pct, format_duration,
-                             format_energy, format_kwh, saving_text, top_reasons)
+from energy.terminal import (FORMATTERS, SUMMARY_ROWS, as_rapids_lines, difference, format_change_pct,
+                             format_duration, format_energy, format_kwh, saving_text, top_reasons)
 from energy.version import offcut_version
 
 VERSIONS = ("original", "replanned")
@@ -206,6 +206,8 @@ def _reasons_section(summary: dict) -> str:
     done = summary.get("replanned_rapids", 0)
     head = (f"<p>{esc(done)} of {esc(rapids)} rapids were replanned. Every rapid that was not keeps "
             f"its original G00; the reasons (the ones you can opt in first):</p>")
+    # feed moves run as rapids (--fast-feed, --replan-air-cuts): what they gain, as the terminal
+    head = "".join(f"<p>{esc(line)}</p>" for line in as_rapids_lines(summary)) + head
     if not groups:
         return f"<section id=\"reasons\"><h2>Rapids not replanned</h2>{head}<p>none</p></section>"
     rows = "".join(f"<tr><td class=\"num\">{esc(g['count'])}</td><td><code>{esc(g['code'])}</code>"
