@@ -45,9 +45,11 @@ import pandas as pd
 
 from energy.fleet_errors import FleetUsageError  # noqa: F401  (raised here, caught by the CLI)
 
-#: Suffixes searched in folders (case-insensitive); files without a suffix are taken when they look
-#: like G-code (:func:`looks_like_gcode`).
+#: Suffixes searched in folders (case-insensitive); files without a suffix, and ``SNIFFED_SUFFIXES``
+#: (CamBam writes ``.txt``, but so does every setup sheet and tool list beside the programs), are
+#: taken when they look like G-code (:func:`looks_like_gcode`).
 PROGRAM_SUFFIXES = (".nc", ".ngc", ".tap", ".gcode", ".cnc", ".txt")
+SNIFFED_SUFFIXES = ("", ".txt")
 SNIFF_BYTES = 4096
 _GCODE_LINE = re.compile(rb"^\s*(?:%|[oO]\d+|(?:[nN]\d+\s*)?[gGmM]\d)", re.MULTILINE)
 #: How many times a task whose worker died is given to a worker again (clusters started here).
@@ -72,15 +74,16 @@ def _is_program(path: Path, patterns: "Sequence[str] | None") -> bool:
     if patterns:
         return any(fnmatch.fnmatch(path.name, p) for p in patterns)
     suffix = path.suffix.lower()
-    if suffix in PROGRAM_SUFFIXES:
-        return True
-    return suffix == "" and looks_like_gcode(path)
+    if suffix in SNIFFED_SUFFIXES:
+        return looks_like_gcode(path)
+    return suffix in PROGRAM_SUFFIXES
 
 
 def discover(paths: Iterable["str | os.PathLike"], glob: "str | Sequence[str] | None" = None
              ) -> "list[Path]":
     """The programs named by ``paths``: a file is taken as it is; a folder is searched
-    recursively for ``PROGRAM_SUFFIXES`` and suffix-less G-code, or for the names matching
+    recursively for ``PROGRAM_SUFFIXES`` (``.txt`` and suffix-less files when they look like
+    G-code), or for the names matching
     ``glob`` (``"*.nc"``, or several patterns). In the order given, folders sorted; each file once.
     Raises FileNotFoundError for a path that does not exist."""
     patterns = [glob] if isinstance(glob, str) else list(glob or [])

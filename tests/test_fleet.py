@@ -32,6 +32,7 @@ from energy.cli import main
 from energy.fleet import (FleetUsageError, audit_many, discover, looks_like_gcode,
                           make_tasks, run_on_client, run_task)
 from energy.fleet_tables import RAPID_COLUMNS, flatten_summary
+from conftest import CORPUS
 from test_audit_cli import SMALL_PROGRAM
 
 pytest.importorskip("pyarrow")
@@ -91,6 +92,19 @@ def test_discover(library):
                                                         library / "sub" / "O1001"]
     with pytest.raises(FileNotFoundError):
         discover([library / "nope"])
+
+
+def test_a_txt_file_in_a_folder_is_a_program_only_when_it_looks_like_one(tmp_path):
+    """CamBam writes its programs as ``.txt``; a shop's program folder also holds setup sheets and
+    tool lists as ``.txt``, which are not programs (each was an audit that failed, and a library run
+    that exited 1). Named on the command line, a file is taken as it is."""
+    (tmp_path / "setup sheet.txt").write_text("clamp the plate on the left stop\n")
+    (tmp_path / "engrave.TXT").write_text("( Made using CamBam )\nG21 G90\nG0 Z5\nM2\n")
+    assert discover([tmp_path]) == [tmp_path / "engrave.TXT"]
+    assert discover([tmp_path / "setup sheet.txt"]) == [tmp_path / "setup sheet.txt"]
+    corpus_txt = CORPUS / "cambam_shapeoko_engrave_inch.txt"
+    if corpus_txt.exists():
+        assert looks_like_gcode(corpus_txt)
 
 
 def test_usage_errors(library, capsys):

@@ -37,7 +37,8 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
                         "into OUT_DIR (created when missing)")
     g.add_argument("--glob", metavar="PATTERN", action="append", default=None,
                    help="in folders, audit the files whose names match PATTERN (repeatable; "
-                        "default: *.nc *.ngc *.tap *.gcode *.cnc *.txt and suffix-less G-code)")
+                        "default: *.nc *.ngc *.tap *.gcode *.cnc, and *.txt and suffix-less "
+                        "files that look like G-code)")
     g.add_argument("--reports", action="store_true",
                    help="also write each program's HTML report into the --fleet folder")
     g.add_argument("--no-plan-cache", action="store_true",
