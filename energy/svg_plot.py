@@ -158,7 +158,11 @@ def paired_bar_chart(rows: "list[tuple[str, float, float]]", *, width: int = 560
                      value_format=str, title: str = "") -> str:
     """Horizontal paired bars (original grey, replanned green) for ``(label, original, replanned)``
     rows, on one linear scale, with the value printed at the end of each bar."""
-    label_w, right, bar_h, gap, top = 110, 90, 11, 10, 24 if title else 6
+    # the labels (12 px text, ~7 px a character) end at the bars: wide enough for the longest
+    # (a machine's name: vmc-yaskawa-sgmsh-4axis), the bars keep at least half the width
+    longest = max((len(label) for label, _, _ in rows), default=0)
+    label_w = min(max(110, 7 * longest + 12), width // 2)
+    right, bar_h, gap, top = 90, 11, 10, 24 if title else 6
     pw = width - label_w - right
     vmax = max([abs(v) for _, a, b in rows for v in (a, b)] + [1e-12])
     height = top + len(rows) * (2 * bar_h + gap) + 4

@@ -182,3 +182,21 @@ def test_fleet_page_in_browser(browser, tmp_path, monkeypatch):
         name = ("a.ngc" if "/a.thesis-dc" in link else "lathe.nc" if "/lathe.thesis-dc" in link
                 else "b<i>.ngc")
         check_page(report, single_audit_json(lib / name))
+
+
+def test_bar_chart_labels_are_not_cut_off(browser, tmp_path):
+    """A paired bar chart's labels (the fleet page's machine names, the longest preset's
+    ``vmc-yaskawa-sgmsh-4axis``) are drawn whole inside the chart: each text's rendered box starts
+    at or right of the SVG's left edge (``vmc-yaskawa-sgmsh`` lost its first characters)."""
+    from energy.svg_plot import paired_bar_chart
+    rows = [("vmc-yaskawa-sgmsh-4axis", 1.3e6, 1.2e6), ("vmc-yaskawa-sgmsh", 1.0e6, 0.9e6),
+            ("thesis-dc", 2.8e5, 2.7e5)]
+    page = tmp_path / "bars.html"
+    page.write_text("<!DOCTYPE html><style>svg text{font:12px sans-serif}</style>"
+                    + paired_bar_chart(rows, title="Energy of the library"))
+    lefts = browser.open(page.as_uri(), expression="JSON.stringify(Array.from("
+                         "document.querySelectorAll('text.blabel')).map(t => "
+                         "t.getBoundingClientRect().left - t.ownerSVGElement"
+                         ".getBoundingClientRect().left))")["value"]
+    lefts = json.loads(lefts)
+    assert len(lefts) == 3 and min(lefts) >= 0.0, lefts
