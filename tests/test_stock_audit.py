@@ -341,3 +341,24 @@ def test_replanned_air_cuts_get_a_savings_line_and_are_counted_apart_from_the_g0
     assert f"--replan-air-cuts: {n} air feeds run as rapids" in render_report(res)
     from energy.stock.text import format_stock
     assert any(f"Air cuts replanned: {n} of " in t for t in format_stock(st))
+
+
+def test_an_inch_stock_given_in_inches_gets_the_box_in_mm_to_give():
+    """The stock box is in mm whatever the program's units; the user of an inch program who writes
+    the plate as 4 x 3 x 0.5 (inches) gets a box the program never touches, and the warning now
+    gives the same box in mm, which the program does cut."""
+    from conftest import SAMPLES
+    program = Source.from_path(SAMPLES / "inch_plate.ngc")
+    res = audit(program, "thesis-dc", stock=StockOptions(StockBox(0, 0, -0.5, 4, 3, 0)))
+    st = res.summary["stock"]
+    assert st["volume_removed_mm3"] == 0.0
+    warning = next(w for w in st["warnings"] if "never touches" in w)
+    given = warning.rsplit("--stock ", 1)[1]
+    assert given == "0,0,-12.7,101.6,76.2,0"
+    box = StockBox(*(float(v) for v in given.split(",")))
+    cut = audit(program, "thesis-dc", stock=StockOptions(box)).summary["stock"]
+    assert cut["volume_removed_mm3"] > 0.0
+    assert not any("never touches" in w for w in cut["warnings"])
+    # a box that is wrong in mm and in inches alike gets no such hint
+    far = audit(program, "thesis-dc", stock=StockOptions(StockBox(500, 500, -10, 600, 600, 0)))
+    assert not any("read in inches" in w for w in far.summary["stock"]["warnings"])

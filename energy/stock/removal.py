@@ -29,7 +29,7 @@ from typing import Iterable
 
 import numpy as np
 
-from energy.stock.tools import CuttingTool, ToolResolver
+from energy.stock.tools import INCH_MM, CuttingTool, ToolResolver
 from energy.stock.zmap import HeightField
 from gcode.motion import PLANE_AXES, PLANE_NORMAL, Arc, Event, Feed, Rapid, ToolChange
 
@@ -325,6 +325,17 @@ class _Warnings:
         return out
 
 
+def _inch_hint(box: StockBox, cut_lo: "list[float]", cut_hi: "list[float]") -> str:
+    """When the feeds would cut the box read in inches (a user of an inch program gave its stock in
+    the program's units), what to give instead; else empty."""
+    scaled = [round(v * INCH_MM, 4) for v in box.as_tuple()]
+    overlaps = all(scaled[k] < cut_hi[k] and cut_lo[k] < scaled[k + 3] for k in range(3))
+    if not overlaps:
+        return ""
+    return (f"; it is in mm, and the cuts pass through it read in inches: "
+            f"--stock {','.join(f'{v:g}' for v in scaled)}")
+
+
 def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                resolution_mm: float = DEFAULT_RESOLUTION_MM,
                air_margin_mm: float = DEFAULT_AIR_MARGIN_MM,
@@ -348,6 +359,7 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
     seen_shapes: dict[str, tuple] = {}
     tol = 0.25 * resolution_mm
     dx, dy = box.x1 - box.x0, box.y1 - box.y0
+    cut_lo, cut_hi = [math.inf] * 3, [-math.inf] * 3      # the feeds' end points' box, mm
     for index, seg in enumerate(segments):
         if isinstance(seg, ToolChange):
             tools.at_tool_change(seg.tool, seg.line)
@@ -389,6 +401,10 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                                    f"{name} ({tool.diameter_mm:g} mm) is wider than the stock "
                                    f"({dx:g} x {dy:g} mm)")
         chunk.add(seg, (index, kind) + spec, arc_points(seg, tol) if kind == 2 else None)
+        if kind != 0:
+            for p in (start, end):
+                cut_lo[:] = [min(a, b) for a, b in zip(cut_lo, p[:3])]
+                cut_hi[:] = [max(a, b) for a, b in zip(cut_hi, p[:3])]
     chunk.flush()
     if lathe.is_lathe():
         return StockResult(box=box, resolution_mm=resolution_mm, air_margin_mm=air_margin_mm,
@@ -397,7 +413,8 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
     warn = chunk.warn
     if result.volume_removed_mm3 == 0.0:
         warn.add("untouched", 0, "the program never touches the stock: check --stock "
-                 "(the box is in the coordinates `offcut motion` prints)")
+                 "(the box is in the coordinates `offcut motion` prints)"
+                 + _inch_hint(box, cut_lo, cut_hi))
     result.warnings = tools.warnings + warn.render()
     result.tools = seen_tools
     if keep_field:
