@@ -48,6 +48,7 @@ import numpy as np
 from gcode.emit import (TextModal, TextStyle, detect_style, emit_lines, format_number,
                         simple_rapid_words, write_atomic)
 from gcode.motion import AXES, LINEAR_AXES
+from planner.replan import AIR_FEED, FAST_FEED
 from energy.polyline import simplify_path
 from energy.version import offcut_version
 
@@ -407,6 +408,11 @@ def rewrite_block(rec: RapidRecord, words, modal: TextModal, style: TextStyle, *
                         restore_path=restore_path)
 
 
+#: The classes of feed moves that the audit ran as rapids (``--fast-feed``, ``--replan-air-cuts``):
+#: their lines are G1/G2/G3, not G0, so a rewrite leaves them as they are.
+FEED_CLASSES = (FAST_FEED, AIR_FEED)
+
+
 def plan_rewrites(lines: Iterable[tuple[int, str, bytes]], rapids: "dict[int, list[RapidRecord]]",
                   style: TextStyle, *, blend_mm: "float | None" = None) \
         -> "tuple[dict[int, list[str]], dict[int, str], dict[int, int]]":
@@ -424,6 +430,9 @@ def plan_rewrites(lines: Iterable[tuple[int, str, bytes]], rapids: "dict[int, li
             words = simple_rapid_words(text)
             if len(records) != 1:
                 block = "line makes several rapids"
+            elif records[0].rapid_class in FEED_CLASSES:
+                block = ("a feed run as a rapid (--fast-feed, --replan-air-cuts): the rewrite "
+                         "writes G0 lines only")
             elif records[0].origin not in ("g0", ""):
                 block = f"{records[0].origin} rapid is not a plain G0"
             elif words is None:
@@ -607,7 +616,8 @@ def optimize(source: Any, output: "str | os.PathLike | None", machine: Any, *,
     for line, recs in by_line.items():
         note = rapid_note(recs)
         if line in refused:
-            note += f"; kept as G0: {refused[line]}"
+            kept = "as programmed" if any(r.rapid_class in FEED_CLASSES for r in recs) else "as G0"
+            note += f"; kept {kept}: {refused[line]}"
         notes[line] = note
     stock_result = getattr(result, "stock", None)
     if stock_result is not None and stock_result.modelled:

@@ -124,3 +124,24 @@ def test_rewrite_reports_the_written_programs_own_figures(tmp_path, capsys):
     worse = (own["total_energy_j"]["original"] > before["total_energy_j"]["original"]
              or own["cycle_time_s"]["original"] > before["cycle_time_s"]["original"])
     assert ("WORSE than the original on this controller model" in out) == worse
+
+
+def test_rewrite_keeps_a_feed_run_as_a_rapid_as_programmed_and_says_so(tmp_path, capsys):
+    """``--fast-feed`` (and ``--replan-air-cuts``) G1s are planned as rapids, but their lines are
+    G1s: a rewrite, which writes G0 lines only, leaves them as programmed. The note and the
+    command's line say that, not "kept as G0: g1 rapid is not a plain G0" (a G1 line kept as G0)."""
+    from tests.conftest import FAST_FEEDS
+    program = tmp_path / "ff.ngc"
+    program.write_text(FAST_FEEDS)
+    out = tmp_path / "ff_rw.ngc"
+    assert main(["optimize", str(program), "-o", str(out), "--mode", "rewrite",
+                 "--fast-feed", "2000"]) == 0
+    said = capsys.readouterr().out
+    assert "not rewritten (reasons in the comments)" in said and "kept as G0" not in said
+    written = out.read_text().splitlines()
+    notes = [line for line in written if line.startswith("G1 X40 Y30 F3000")
+             or line.startswith("G1 X0 Y0 F3000")]
+    assert len(notes) == 2
+    for line in notes:
+        assert "kept as programmed: a feed run as a rapid" in line
+        assert "kept as G0" not in line and "not a plain G0" not in line

@@ -110,7 +110,7 @@ def run(args) -> int:
         if args.mode == "rewrite":
             line += f", {len(result.rewritten)} rewritten as G01"
             if result.not_rewritten:
-                line += f", {len(result.not_rewritten)} kept as G0 (reasons in the comments)"
+                line += f", {len(result.not_rewritten)} not rewritten (reasons in the comments)"
         sys.stdout.write(line + "\n")
         saved = s.get("savings_pct")
         if result.written_summary is not None:
