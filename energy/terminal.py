@@ -115,8 +115,9 @@ def difference(original: float, replanned: float) -> float:
 
 def format_change_pct(original: float, replanned: float) -> str:
     """Relative change replanned vs original: ``-12.3 %``, ``-0.04 %`` (a saving is negative),
-    ``±0 %`` below 0.005 %."""
-    if not original or not math.isfinite(original) or not math.isfinite(replanned):
+    ``±0 %`` below 0.005 %; nothing from a base at or below zero (an axis that regenerated a few mJ
+    over a move: "-3.33 mJ -> 2.52 J, +75895.5 %" is no figure)."""
+    if not original > 0.0 or not math.isfinite(original) or not math.isfinite(replanned):
         return ""
     pct = difference(original, replanned) / abs(original) * 100.0
     if abs(pct) < 0.005:

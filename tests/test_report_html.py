@@ -259,7 +259,8 @@ def test_format_kwh(kwh, text):
 
 @pytest.mark.parametrize("o, r, text", [(100, 96.4, "-3.6 %"), (60200, 60173, "-0.04 %"),
                                         (100, 100 + 1e-9, "±0 %"), (0, 5, ""),
-                                        (100, 150, "+50.0 %")])
+                                        (100, 150, "+50.0 %"), (-3.33e-3, 2.52, ""),
+                                        (-100, -50, "")])
 def test_format_change(o, r, text):
     from energy.terminal import format_change_pct
     assert format_change_pct(o, r) == text
