@@ -771,9 +771,11 @@ def located_error(exc: MachineError, machine: Machine, label: str, seg, source) 
 def _axis_hint(axis: str) -> str:
     """What to do about a machine without ``axis``: the presets that have it, by name."""
     having = presets_with_axis(axis)
-    pick = (f"presets with an {axis.upper()} axis: {', '.join(having)} (--machine NAME; "
+    # the letter as it is said: an A, an X; a Y, a Z, a B
+    named = f"{'an' if axis.upper() in 'AFHLMNRSX' else 'a'} {axis.upper()} axis"
+    pick = (f"presets with {named}: {', '.join(having)} (--machine NAME; "
             "`offcut machines` lists them all)" if having
-            else f"no preset has an {axis.upper()} axis (`offcut machines` lists them)")
+            else f"no preset has {named} (`offcut machines` lists them)")
     return (f"{pick}; or add an [axes.{axis}] table to the machine file (`base = \"PRESET\"` "
             "starts from a preset)")
 

@@ -38,3 +38,18 @@ def test_a_machine_without_the_axis_names_the_presets_that_have_it(tmp_path):
     err = info.value
     assert (err.line, err.col) == (2, 8)              # the A word of `G0 X10 A45`
     assert "moves axis A" in str(err) and f"presets with an A axis: {PRESET}" in err.hint
+
+
+def test_the_hint_says_a_y_axis_and_no_preset_has_a_b_axis(tmp_path):
+    """The article goes with the letter as it is said: "a Y axis" (a lathe given a mill program),
+    "a B axis"; "an A axis" above."""
+    from energy.pipeline import audit
+    prog = tmp_path / "p.ngc"
+    prog.write_text("G21 G90 G0 Z10\nG0 X10 Y5\nM2\n")
+    with pytest.raises(MachineError) as info:
+        audit(str(prog), "lathe-yaskawa-sgmsh")
+    assert "presets with a Y axis: " in info.value.hint
+    prog.write_text("G21 G90 G0 Z10\nG0 X10 B5\nM2\n")
+    with pytest.raises(MachineError) as info:
+        audit(str(prog), "thesis-dc")
+    assert "no preset has a B axis" in info.value.hint
