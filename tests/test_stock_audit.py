@@ -338,7 +338,9 @@ def test_replanned_air_cuts_get_a_savings_line_and_are_counted_apart_from_the_g0
     assert (f"replanned: {n} (of them {n} air feeds run as rapids), "
             f"not replanned: {s['rapids'] - n}") in text
     from energy.report_html import render_report
-    assert f"--replan-air-cuts: {n} air feeds run as rapids" in render_report(res)
+    page = render_report(res)
+    assert f"--replan-air-cuts: {n} air feeds run as rapids" in page
+    assert f"Air feeds replanned as rapids: {n} of {st['air_feeds']['original']}; all air cuts" in page
     from energy.stock.text import format_stock
     assert any(f"Air cuts replanned: {n} of " in t for t in format_stock(st))
 

@@ -104,7 +104,9 @@ def stock_section(stock_result, stock: "dict | None") -> str:
             rows.append(("Specific energy of the program",
                          _fmt(stock["specific_energy_j_mm3"], "J/mm³", 2)))
     if abs(stock["air_feed_time_s"]["replanned"] - stock["air_feed_time_s"]["original"]) > 1e-9:
-        rows.append(("Air feeds replanned as rapids",
+        # every air cut's time and energy, the replanned ones' changed (as the terminal says it)
+        rows.append((f'Air feeds replanned as rapids: {stock.get("replanned_air_feeds", 0)} of '
+                     f'{stock["air_feeds"]["original"]}; all air cuts',
                      f'{stock["air_feed_time_s"]["original"]:.1f} s → '
                      f'{stock["air_feed_time_s"]["replanned"]:.1f} s, '
                      f'{_fmt(stock["air_feed_energy_j"]["original"], "J")} → '
