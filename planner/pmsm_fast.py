@@ -22,6 +22,7 @@ the polygon within the NLP's margin; voltages inside the hexagon (6.36); ω >= 0
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 
 import numpy as np
@@ -95,7 +96,8 @@ def oe_move(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> "Verifi
     if key not in _OE:
         out = linear_move(axis, p, theta_e, direction, Ts, int(n_steps))
         if out is None:
-            out = scp_move(axis, p, theta_e, direction, int(n_steps), Ts)
+            out = (scp_move(axis, p, theta_e, direction, int(n_steps), Ts)
+                   or ot_at_horizon(axis, distance_rad, int(n_steps), Ts))
         elif coulomb_overstated(p, out.X[:, 2]) >= POLISH_COULOMB_SHARE:
             # the i_d = 0 QP's DC model brakes with the full Coulomb torque at every speed; the
             # PMSM's fades below ~ε (pmsm_model): on slow moves the QP pays current for friction
@@ -105,6 +107,19 @@ def oe_move(axis: Axis, distance_rad: float, n_steps: int, Ts: float) -> "Verifi
                 out = polished
         _remember(_OE, key, out)
     return _OE[key]
+
+
+def ot_at_horizon(axis: Axis, distance_rad: float, n_steps: int, Ts: float
+                  ) -> "VerifiedMove | None":
+    """The axis's own verified OT move as its OE move when it takes exactly ``n_steps`` (a rapid
+    whose OT axis ties with this one), else None. Every move in n_steps is then within a fraction
+    of a step of it, and the SCP's and the NLP's limits, kept inside the physical ones by their
+    margins, leave none at all: on a mill rapid whose Y and Z both needed 60 steps the NLP ran
+    to IPOPT's CPU-time limit and the rapid kept its G00."""
+    ot = ot_move(axis, distance_rad, Ts)
+    if ot is None or ot.n_steps != n_steps:
+        return None
+    return dataclasses.replace(ot, solver=f"{ot.solver}-at-horizon")
 
 
 def coulomb_overstated(p: PMSMParams, omega_e: np.ndarray) -> float:

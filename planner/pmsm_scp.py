@@ -15,8 +15,10 @@ iteration linearises F around the current trajectory (exact Jacobians of the RK4
 propagated through its stages) and solves the resulting convex QP with Clarabel (sparse, banded
 in time); the defects F(x̄, ū) - x̄⁺ stay in the QP (multiple shooting), so the iterate becomes
 dynamically consistent as it converges. A proximal term keeps the steps inside the region where
-the linearisation holds. The start is the i_d = 0 QP optimum (``planner.pmsm_linear``) where it
-exists, else the axis's own time-optimal move followed by rest (feasible by construction).
+the linearisation holds (on a slow move's speeds, at its own speed scale, relaxed while the steps
+keep the dynamics: :func:`prox_weights`). The start is the i_d = 0 QP optimum
+(``planner.pmsm_linear``) where it exists, else the axis's own time-optimal move followed by rest
+(feasible by construction).
 
 Long moves hold the inputs over blocks of steps (at most MAX_BLOCKS blocks, laid out along the
 current's path, so the QP's size does not grow with the move); the limits hold at the block ends,
@@ -38,8 +40,9 @@ import scipy.sparse as sp
 
 from planner.compiled import njit_cached
 from planner.pmsm_check import CURRENT_MARGIN_REL as CHECK_MARGIN_REL
-from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
-                                rk4_step, simulate_zoh, voltage_hexagon)
+from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon,
+                                holding_current_a, param_vector, rk4_step, simulate_zoh,
+                                voltage_hexagon)
 
 SUBSTEPS = 4                # RK4 steps per Ts, as the re-simulation check (FINE_SUBSTEPS)
 JAC_SUBSTEPS = 1            # ... and for the Jacobians alone: the step (0.1 ms) is 1/70 of the
@@ -53,6 +56,10 @@ COST_TOL_REL = 5e-4         # ... and the copper loss changed by less than this 
                             # at 1e-4 moves whose cost crept by 1-2e-4 per QP took 4 QPs for a
                             # copper loss 1e-4 lower)
 PROX_WEIGHT = 1e-3          # proximal weight (per scaled variable², relative to the cost's scale)
+PROX_RELAX = 10.0           # the speeds' proximal weight (prox_weights) lowered by this after a
+                            # QP whose answer kept the dynamics (defect below DEFECT_TOL_REL) ...
+REJECT_GROWTH = 2.0         # ... and raised again, the answer rejected, when the largest defect
+                            # grew by more than this
 CAP_MARGIN_REL = 1e-4      # the speed and acceleration limits kept this far inside
 CURRENT_MARGIN_REL = 1e-3   # the polygon shrunk by this (the samples are checked, the circle too)
 QP_TOL = 1e-8
@@ -352,6 +359,8 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             layout = False
+            prox_w = prox_weights(st, X)
+            prev_defect = np.max(np.abs(Fx - X[1:]) / xs)
         # scaled: x = xs·x̃, u = us·ũ.  x̃_{k+1} - Ã_k x̃_k - B̃_k ũ_k = c̃_k
         At = A * (1.0 / xs)[None, :, None] * xs[None, None, :]
         Bt = B * (1.0 / xs)[None, :, None] * us[None, None, :]
@@ -364,7 +373,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         Aeq = sp.csc_matrix((np.concatenate(vals), (st.eq_rows, st.eq_cols)), shape=(4 * M, n))
         beq = np.concatenate([ct.ravel(), x_last / xs])     # the end state pinned
         z_bar = np.concatenate([(X[1:] / xs).ravel(), (U / us).ravel()])
-        prox = PROX_WEIGHT * cost_scale
+        prox = PROX_WEIGHT * cost_scale * prox_w
         P = sp.diags(obj_scale * (st.cost_diag + 2.0 * prox), format="csc")
         q = obj_scale * (st.q - 2.0 * prox * z_bar)
         Aall = sp.vstack([Aeq, pin, st.G]).tocsc()
@@ -373,6 +382,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         sol = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings).solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
+        last = (X, U, Fx, A, B, prev_cost, prev_defect)
         z = np.asarray(sol.x)
         X = np.vstack([x_first, z[:nx].reshape(M, 4) * xs])
         U = z[nx:].reshape(M, 2) * us
@@ -380,8 +390,18 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         # the defects first (no sensitivities): an iterate that is the answer needs no Jacobians
         Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
         defect = np.max(np.abs(Fx - X[1:]) / xs)
+        raised = prox_weights(st, last[0], prox_w[2] * PROX_RELAX)
+        if defect > max(REJECT_GROWTH * prev_defect, DEFECT_TOL_REL) and raised[2] > prox_w[2]:
+            # the linearisation did not hold over the step (after a relaxation): back to the
+            # last iterate, its speeds held PROX_RELAX times more stiffly
+            X, U, Fx, A, B, prev_cost, prev_defect = last
+            prox_w = raised
+            continue
         settled = abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
-        prev_cost = cost
+        prev_cost, prev_defect = cost, defect
+        if defect <= DEFECT_TOL_REL and prox_w[2] > 1.0:
+            # the linearisation held: the next step may be longer
+            prox_w = prox_weights(st, X, prox_w[2] / PROX_RELAX)
         if not (settled and defect <= DEFECT_TOL_REL):
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             continue
@@ -400,6 +420,20 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             tight += pull
             A, B = _jacobians(X, U, steps, pv, float(Ts))
     return None
+
+
+def prox_weights(st: _Structure, X: np.ndarray, gain: float = math.inf) -> np.ndarray:
+    """The proximal term's weight per QP variable, relative to PROX_WEIGHT: 1, but on the speeds
+    of a move slower than the state scale's speed (st.xs: base speed), (that scale / the move's
+    peak speed, at least the Coulomb smoothing's ε)², at most ``gain``. The term keeps each step
+    where the linearisation holds, and on a slow move the speeds' nonlinearity lies at the move's
+    own speeds: the Coulomb torque T_s ω/(ω + ε) of pmsm_model is concave, its tangent overstates
+    it, and on 0.1-4 mm Z moves of the mill in 0.26-0.5 s (gravity pulling) the QPs bought
+    braking friction that is not there, their defects cycling at 1e-4-6e-3 for MAX_ITER QPs."""
+    w = np.ones(st.n)
+    peak = max(float(X[:, 2].max()), COULOMB_EPS_E_RAD_S)
+    w[2:st.nx:4] = min(max(1.0, (st.xs[2] / peak) ** 2), gain)
+    return w
 
 
 def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarray, float]":

@@ -200,3 +200,55 @@ def test_oe_reach_bound_is_below_the_dc_equivalents_ot_time(preset, axis, direct
         assert not pmsm_linear.beyond_reach(dc, theta_m, t_ot)
         if mm >= 150.0:
             assert pmsm_linear.beyond_reach(dc, theta_m, 0.98 * t_ot)
+
+
+@pytest.mark.parametrize("mm, n", [(-0.1341, 2575), (-4.0241, 4975)])
+def test_slow_z_oe_with_gravity_pulling_is_solved_by_the_scp(mm, n, monkeypatch):
+    """0.13-4 mm down moves of the mill's Z in 0.26-0.5 s (OE axes of long XY rapids): the i_d = 0
+    QP's constant Coulomb torque leaves its move off target on the nonlinear model, and the SCP's
+    QPs, whose tangent of the concave Coulomb term promised braking that is not there, cycled
+    until the NLP answered after ~1.5 s. With the speeds' proximal term at the move's own scale
+    (pmsm_scp.prox_weights) the SCP answers, within 0.5 % of the NLP's copper loss."""
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    assert fast.trajectory.position_mm[-1] == pytest.approx(mm, abs=1e-9)
+
+
+def test_oe_axis_that_ties_with_the_ot_axis_moves_time_optimally(monkeypatch):
+    """A mill rapid (X -0.018, Y 0.0784, Z -0.1979 mm) whose Y and Z both need 60 steps: Z is
+    the OT axis, and Y's OE in 60 steps has no room; the SCP's QP is infeasible within its
+    margins, and the NLP's own OT needs 61 steps, so its OE ran to IPOPT's CPU-time limit and the
+    rapid kept its G00. Y's verified OT move is the OE answer, and the rapid is planned without
+    the NLP."""
+    from planner import pmsm_fast
+    from planner.rapid import clear_cache, plan_rapid
+    m = load_machine(MILL)
+    y = m.axes["y"]
+    d = 0.0784 * y.rad_per_mm
+    assert pmsm_ocp.nlp_min_steps(y, d, TS) >= 60          # no move of the NLP's is faster
+    pmsm_fast.clear_caches()
+    clear_cache()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    monkeypatch.setattr(pmsm_ocp, "nlp_min_steps", _no_nlp)
+    assert pmsm_ocp.min_steps(y, d, TS) == 60
+    plan = plan_rapid(m, {"x": 0.0, "y": 0.0, "z": 0.0}, {"x": -0.018, "y": 0.0784, "z": -0.1979})
+    pmsm_fast.clear_caches()
+    clear_cache()
+    assert plan.roles == {"x": "OE", "y": "OE", "z": "OT"}
+    assert plan.duration_s == pytest.approx(60 * TS)
+    tr = plan.trajectories["y"]
+    assert tr.position_mm[-1] == pytest.approx(0.0784, abs=1e-9)
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= y.motor.I_max_a * (1 + 1e-6)
+    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= y.motor.V_max_v * (1 + 1e-6)
+
+
+def _no_nlp(*a, **k):
+    raise AssertionError("the NLP was asked")
