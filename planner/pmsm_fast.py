@@ -15,7 +15,8 @@ None:
 Check of a constructed move (held d and q voltages): re-simulated from rest by
 :func:`planner.pmsm_model.simulate_zoh` (an integration independent of the construction's own),
 the same states within ``CONSISTENCY_REL``; current inside the circle at every sample and inside
-the polygon within the NLP's margin; voltages inside the hexagon (6.36); ω >= 0; on target at rest (the NLP's checks,
+the polygon within the NLP's margin; voltages inside the hexagon (6.36); no reversal of the
+motion (``REVERSE_TOL_E_RAD``); on target at rest (the NLP's checks,
 ``planner.pmsm_check.check_resimulation``). Results are cached per axis, |distance| (1e-9 rad), direction, Ts
 (and N for OE): CAM programs repeat their moves.
 """
@@ -35,10 +36,12 @@ from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_violati
 
 CONSISTENCY_REL = 1e-6          # re-simulated states vs constructed ones, relative to the scale
 LIMIT_TOL_REL = 1e-6
-OMEGA_TOL_REL = 1e-7            # ω >= -this x base speed: a backward creep of 1e-8 electrical rad
-                                # per step, far below planner.rapid's monotone check (1e-6 mm),
-                                # which every plan passes too; at 1e-9 an SCP optimum in the OT
-                                # horizon (-1.5e-5 rad/s in its last step) went to the NLP for 7 s
+REVERSE_TOL_E_RAD = 1e-6       # the re-simulated angle may fall this far (electrical rad) below its
+                                # running maximum: 4e-7 mm on the mill, 5e-7 mm on the lab, inside
+                                # planner.rapid's monotone check (1e-6 mm), which every plan passes
+                                # too. A bound on ω (-1e-7 x base speed) failed converged SCP OEs of
+                                # slow Z moves whose speed dipped to -1e-3 rad/s in one step at
+                                # an end (a creep of 1e-7 rad); at 1e-9 an OT went to the NLP for 7 s
 POLISH_COULOMB_SHARE = 0.15    # i_d = 0 OE moves slower than this (coulomb_overstated) are also
                                 # solved by the SCP: on the mill's bench moves the share was 0.19-0.39
                                 # where the QP's copper was 0.24-1.1 % over the NLP's (SCP: < 0.2 %),
@@ -152,6 +155,11 @@ def scp_move(axis: Axis, p: PMSMParams, theta_e: float, direction: float, n_step
                           accept=lambda X, U: verify_held(p, theta_e, direction, X, U, Ts, "scp"))
 
 
+def reversal_e_rad(theta_e: np.ndarray) -> float:
+    """How far the angle falls back below its running maximum at most (the motion's reversal)."""
+    return float(np.max(np.maximum.accumulate(theta_e) - theta_e, initial=0.0))
+
+
 def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, U: np.ndarray,
                 Ts: float, solver: str = "phase-plane") -> "VerifiedMove | None":
     """The constructed move (states X (N+1, 4), held voltages U (N, 2)) if it passes the checks
@@ -171,7 +179,7 @@ def verify_held(p: PMSMParams, theta_e: float, direction: float, X: np.ndarray, 
     # checkpoints); the circle, the physical limit, strictly (_check)
     if (current_violation(p, Xs[:, 0], Xs[:, 1]).max() > CURRENT_MARGIN_REL * p.I_max_a
             or voltage_violation(p, vd, vq).max() > LIMIT_TOL_REL * p.V_max_v
-            or Xs[:, 2].min() < -OMEGA_TOL_REL * scale[2] or not within_caps(p, Xs[:, 2], Ts)):
+            or reversal_e_rad(Xs[:, 3]) > REVERSE_TOL_E_RAD or not within_caps(p, Xs[:, 2], Ts)):
         return None
     try:
         check_resimulation(p, theta_e, Xs, vd, vq, i_hold)

@@ -56,10 +56,13 @@ COST_TOL_REL = 5e-4         # ... and the copper loss changed by less than this 
                             # at 1e-4 moves whose cost crept by 1-2e-4 per QP took 4 QPs for a
                             # copper loss 1e-4 lower)
 PROX_WEIGHT = 1e-3          # proximal weight (per scaled variable², relative to the cost's scale)
+SLOW_PEAK_EPS = 50.0        # a move is slow (prox_weights) up to this x ε: the mill's failing Z moves
+                            # peaked at 1-23 ε; a lab Z move of 250 mm that is not slow, held so,
+                            # went to the NLP
 PROX_RELAX = 10.0           # the speeds' proximal weight (prox_weights) lowered by this after a
                             # QP whose answer kept the dynamics (defect below DEFECT_TOL_REL) ...
 REJECT_GROWTH = 2.0         # ... and raised again, the answer rejected, when the largest defect
-                            # grew by more than this
+REJECT_FLOOR = 10.0         # grew by more than this, to above this x DEFECT_TOL_REL
 CAP_MARGIN_REL = 1e-4      # the speed and acceleration limits kept this far inside
 CURRENT_MARGIN_REL = 1e-3   # the polygon shrunk by this (the samples are checked, the circle too)
 QP_TOL = 1e-8
@@ -391,7 +394,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
         defect = np.max(np.abs(Fx - X[1:]) / xs)
         raised = prox_weights(st, last[0], prox_w[2] * PROX_RELAX)
-        if defect > max(REJECT_GROWTH * prev_defect, DEFECT_TOL_REL) and raised[2] > prox_w[2]:
+        if defect > max(REJECT_GROWTH * prev_defect, REJECT_FLOOR * DEFECT_TOL_REL) and raised[2] > prox_w[2]:
             # the linearisation did not hold over the step (after a relaxation): back to the
             # last iterate, its speeds held PROX_RELAX times more stiffly
             X, U, Fx, A, B, prev_cost, prev_defect = last
@@ -424,15 +427,16 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
 
 def prox_weights(st: _Structure, X: np.ndarray, gain: float = math.inf) -> np.ndarray:
     """The proximal term's weight per QP variable, relative to PROX_WEIGHT: 1, but on the speeds
-    of a move slower than the state scale's speed (st.xs: base speed), (that scale / the move's
-    peak speed, at least the Coulomb smoothing's ε)², at most ``gain``. The term keeps each step
+    of a move whose peak speed is at most SLOW_PEAK_EPS x the Coulomb smoothing's ε, (the state
+    scale's speed, st.xs: base speed, / that peak)², at most ``gain``. The term keeps each step
     where the linearisation holds, and on a slow move the speeds' nonlinearity lies at the move's
     own speeds: the Coulomb torque T_s ω/(ω + ε) of pmsm_model is concave, its tangent overstates
     it, and on 0.1-4 mm Z moves of the mill in 0.26-0.5 s (gravity pulling) the QPs bought
     braking friction that is not there, their defects cycling at 1e-4-6e-3 for MAX_ITER QPs."""
     w = np.ones(st.n)
     peak = max(float(X[:, 2].max()), COULOMB_EPS_E_RAD_S)
-    w[2:st.nx:4] = min(max(1.0, (st.xs[2] / peak) ** 2), gain)
+    if peak <= SLOW_PEAK_EPS * COULOMB_EPS_E_RAD_S:
+        w[2:st.nx:4] = max(1.0, min((st.xs[2] / peak) ** 2, gain))
     return w
 
 
