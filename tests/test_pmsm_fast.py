@@ -250,5 +250,42 @@ def test_oe_axis_that_ties_with_the_ot_axis_moves_time_optimally(monkeypatch):
     assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= y.motor.V_max_v * (1 + 1e-6)
 
 
+def test_slow_z_polish_whose_speed_dips_below_zero_at_an_end_is_used():
+    """A 1.3 µm up move of the mill's Z in 21 ms: the SCP's polish converges, but its re-simulated
+    speed dips to -1.4e-4 rad/s (electrical) in the last step, which a bound on the speed (-1e-7 x
+    base speed) refused, leaving the i_d = 0 move at 0.9 % more copper than the NLP's. The
+    motion's reversal is what matters (planner.rapid checks it at 1e-6 mm): it is far below that,
+    the polish is used, within 0.5 % of the NLP, and the path is monotone."""
+    mm, n = 0.0013, 214
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    pos = fast.trajectory.position_mm
+    assert np.max(np.maximum.accumulate(pos) - pos) <= 1e-6
+    assert pos[-1] == pytest.approx(mm, abs=1e-9)
+
+
+def test_long_lab_z_oe_below_the_speed_scale_stays_with_the_scp(monkeypatch):
+    """A 252 mm lab Z OE in 1.33 s peaks below the state scale's speed but far above the Coulomb
+    smoothing: its speeds are not held stiffly (pmsm_scp.SLOW_PEAK_EPS), and the SCP answers
+    without the NLP (held so, it did not converge in MAX_ITER QPs), within 0.5 % of its copper."""
+    from planner import pmsm_fast
+    z = load_machine(LAB).axes["z"]
+    d = 252.2839 * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, 13327, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, 13327, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+
+
 def _no_nlp(*a, **k):
     raise AssertionError("the NLP was asked")
