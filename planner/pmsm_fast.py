@@ -10,7 +10,9 @@ None:
   optimum by sequential convex programming (:mod:`planner.pmsm_scp`), started from that i_d = 0
   move or from the axis's own OT move. On slow moves of an axis with static friction the SCP
   polishes the i_d = 0 move too (:data:`POLISH_COULOMB_SHARE`): the QP's DC model has constant
-  Coulomb friction, the PMSM model's fades out near rest.
+  Coulomb friction, the PMSM model's fades out near rest. When neither certifies a move and the
+  axis's own OT move takes exactly the horizon (it ties with the OT axis), that move
+  (:func:`ot_at_horizon`).
 
 Check of a constructed move (held d and q voltages): re-simulated from rest by
 :func:`planner.pmsm_model.simulate_zoh` (an integration independent of the construction's own),
