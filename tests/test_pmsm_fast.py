@@ -222,32 +222,36 @@ def test_slow_z_oe_with_gravity_pulling_is_solved_by_the_scp(mm, n, monkeypatch)
     assert fast.trajectory.position_mm[-1] == pytest.approx(mm, abs=1e-9)
 
 
-def test_oe_axis_that_ties_with_the_ot_axis_moves_time_optimally(monkeypatch):
-    """A mill rapid (X -0.018, Y 0.0784, Z -0.1979 mm) whose Y and Z both need 60 steps: Z is
-    the OT axis, and Y's OE in 60 steps has no room; the SCP's QP is infeasible within its
-    margins, and the NLP's own OT needs 61 steps, so its OE ran to IPOPT's CPU-time limit and the
-    rapid kept its G00. Y's verified OT move is the OE answer, and the rapid is planned without
-    the NLP."""
+@pytest.mark.parametrize("preset, end, tied, n", [
+    (MILL, {"x": -0.018, "y": 0.0784, "z": -0.1979}, "y", 60),
+    (LAB, {"x": -28.8947, "y": 0.0, "z": -28.8932}, "z", 3161),
+])
+def test_oe_axis_that_ties_with_the_ot_axis_moves_time_optimally(preset, end, tied, n, monkeypatch):
+    """Rapids whose OE axis needs as many steps as the OT axis (the mill's Y and Z: 60, the lab's
+    X and Z: 3161): its OE in that horizon has no room; the SCP's QP is infeasible within its
+    margins, and the NLP's own OT needs more steps (61, 3165), so its OE ran to IPOPT's CPU-time
+    limit (or proved infeasibility) after 4-7 s and the rapid kept its G00. The axis's verified
+    OT move is the OE answer, and the rapid is planned without the NLP."""
     from planner import pmsm_fast
     from planner.rapid import clear_cache, plan_rapid
-    m = load_machine(MILL)
-    y = m.axes["y"]
-    d = 0.0784 * y.rad_per_mm
-    assert pmsm_ocp.nlp_min_steps(y, d, TS) >= 60          # no move of the NLP's is faster
+    m = load_machine(preset)
+    ax = m.axes[tied]
+    d = end[tied] * ax.rad_per_mm
+    assert pmsm_ocp.nlp_min_steps(ax, d, TS) >= n          # no move of the NLP's is faster
     pmsm_fast.clear_caches()
     clear_cache()
     monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
     monkeypatch.setattr(pmsm_ocp, "nlp_min_steps", _no_nlp)
-    assert pmsm_ocp.min_steps(y, d, TS) == 60
-    plan = plan_rapid(m, {"x": 0.0, "y": 0.0, "z": 0.0}, {"x": -0.018, "y": 0.0784, "z": -0.1979})
+    assert pmsm_ocp.min_steps(ax, d, TS) == n
+    plan = plan_rapid(m, {a: 0.0 for a in end}, end)
     pmsm_fast.clear_caches()
     clear_cache()
-    assert plan.roles == {"x": "OE", "y": "OE", "z": "OT"}
-    assert plan.duration_s == pytest.approx(60 * TS)
-    tr = plan.trajectories["y"]
-    assert tr.position_mm[-1] == pytest.approx(0.0784, abs=1e-9)
-    assert np.hypot(tr.current_a, tr.current_d_a).max() <= y.motor.I_max_a * (1 + 1e-6)
-    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= y.motor.V_max_v * (1 + 1e-6)
+    assert plan.roles[tied] == "OE"
+    assert plan.duration_s == pytest.approx(n * TS)
+    tr = plan.trajectories[tied]
+    assert tr.position_mm[-1] == pytest.approx(end[tied], abs=1e-9)
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= ax.motor.I_max_a * (1 + 1e-6)
+    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= ax.motor.V_max_v * (1 + 1e-6)
 
 
 def test_slow_z_polish_whose_speed_dips_below_zero_at_an_end_is_used():
