@@ -100,8 +100,10 @@ class SimulationOptions:
     form once settled, its figures the sampled ones to round-off (1e-11 relative);
     ``cruise_closed_form`` — an axis that cruises through a long stretch of a segment (constant
     speed, current and voltage: ``energy.simulate.cruise_of``) is simulated until the loop has
-    settled on the cruise and the settled step repeated for the rest, its figures the sampled ones
-    to round-off. None acts with current noise (each version draws its own)."""
+    settled on the cruise and the settled step repeated for the rest, and an axis that stands
+    through a run of short segments likewise, their figures the sampled ones to round-off (PMSM
+    axes only: a DC drive's sample costs less than the shortcut). None acts with current noise
+    (each version draws its own)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None
@@ -467,6 +469,10 @@ class _Run:
         self._original: "dict[str, tuple]" = {}
         # with current noise each version draws its own (a shared state would share its generator)
         self._share = sim_opts.share_versions and not draws_noise(sim_opts.noise)
+        # PMSM drives only: a DC drive's sample (~50 ns) costs less than the closed form's Python
+        # per chunk of samples saves (measured: the thesis-dc audit of a 4.4 h program slower)
+        self._cruise = sim_opts.cruise_closed_form and any(
+            axis.motor.kind != "dc" for axis in machine.axes.values())
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -544,7 +550,7 @@ class _Run:
                     axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
                     noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                     standing_closed_form=self.sim_opts.standing_closed_form,
-                    cruise_closed_form=self.sim_opts.cruise_closed_form)
+                    cruise_closed_form=self._cruise and axis.motor.kind != "dc")
             if version == "original":
                 self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
@@ -628,7 +634,8 @@ class _Run:
                         plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
                         controller=self.sim_opts.controller,
                         standing_closed_form=self.sim_opts.standing_closed_form,
-                        cruise_closed_form=self.sim_opts.cruise_closed_form)
+                        cruise_closed_form=self._cruise
+                        and self.machine.axes[name].motor.kind != "dc")
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -641,7 +648,7 @@ class _Run:
                 noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                 share=self.sim_opts.share_versions,
                 standing_closed_form=self.sim_opts.standing_closed_form,
-                cruise_closed_form=self.sim_opts.cruise_closed_form)
+                cruise_closed_form=self._cruise)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims

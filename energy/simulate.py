@@ -250,7 +250,9 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     ones to round-off (no effect with current noise). ``cruise_closed_form``: the same for a
     sampled reference whose axis cruises (:func:`cruise_of`: constant speed, current and voltage
     for more than CRUISE_MIN_STEPS steps): sampled until the loop has settled on the cruise, the
-    rest of it the settled step repeated (:func:`_simulate_cruise`), on the reference's grid."""
+    rest of it the settled step repeated (:func:`_simulate_cruise`), on the reference's grid; and
+    a run of short references holding the axis still with the same inputs
+    (:func:`_held_runs`) likewise."""
     if engine not in ("kernel", "python"):
         raise ValueError(f"engine must be 'kernel' or 'python', not {engine!r}")
     nonempty = [r for r in refs if r.samples]
@@ -263,7 +265,7 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     cruising = cruise_closed_form and not draws_noise(noise)
     out: "list[SimulatedAxis]" = []
     run: "list[AxisTrajectory]" = []
-    held_runs = _held_runs(refs) if closed_form and len(refs) > 1 else {}
+    held_runs = _held_runs(refs) if cruising and len(refs) > 1 else {}
     j = 0
     while j < len(refs):
         ref = refs[j]

@@ -221,7 +221,7 @@ def test_a_stand_through_short_segments_in_closed_form_is_the_sampled_simulation
     sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
     simulate._simulate_sampled = counting
     try:
-        closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, standing_closed_form=True)
+        closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, cruise_closed_form=True)
     finally:
         simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled stands not sampled
