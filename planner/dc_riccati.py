@@ -48,7 +48,7 @@ def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, 
     so P is 2x2 on (i, ω), and the θ components of p are (0, ν_θ) at every step. The end state is
     ``x_N = Φ_0 x0 + Σ_k Φ_{k+1} (b κ_k + e)`` with ``Φ_k = Acl_{N−1} ⋯ Acl_k`` the closed loop's
     transition to the end: Φ is carried backwards with the feedback (its θ column stays e3, as
-    Acl's does), which spares :func:`_affine_pass_py`'s forward pass over the steps (a fifth of an
+    Acl's does), which spares :func:`_affine_end_py`'s forward pass over the steps (a fifth of an
     active-set iteration)."""
     P00 = P01 = P11 = 0.0
     q0 = q1 = 0.0                     # p0 (ν = 0), i and ω components
@@ -264,8 +264,7 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
     st[7] = 1.0                        # p_ω = ν_ω at the end; p_θ = ν_θ throughout
     _lq_back(A, b, e, N, 0, N - 1, 0, Qm, Sm, Rm, qm, rm, i_end, st, K, k0, kG)
     # the end state is affine in ν: x_N = x_N(0) + S ν
-    x, S, _ = _affine_pass(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG, X[:1], V[:1], 0.0, 0.0,
-                           False)
+    x, S = _affine_end(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG, np.empty((0, 3)))
     det = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
     if det == 0.0 or not np.isfinite(det):
         return False
@@ -278,7 +277,7 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
             break                      # the end state is affine in ν: one solve is exact
         n0 += (S[2, 1] * r0 - S[1, 1] * r1) / det
         n1 += (-S[2, 0] * r0 + S[1, 0] * r1) / det
-        X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # see _affine_pass_py
+        X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # see _affine_states_py
         for k in range(N):
             v = K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0 + kG[k, 1] * n1
             V[k] = v
@@ -289,34 +288,39 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
     return np.isfinite(xe1) and np.isfinite(xe2)
 
 
-def _affine_pass_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1, with_F):
-    """The feedback ``v = K x + k0 + kG ν`` over n steps from ``x0 + S0 ν``. With X and V of
-    length > 1: the states and inputs for ν = (n0, n1) into them, nothing returned. Else the
-    end state at ν = 0, its sensitivity ∂x_n/∂ν (3x2) and, ``with_F``, ∂x_n/∂x0 (3x3; else
-    zeros)."""
-    # (element-wise copies below, not slice assignments: numba compiles a slice assignment's
+def _affine_states_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1):
+    """The feedback ``v = K x + k0 + kG ν`` over n steps from ``x0 + S0 ν``: the states X
+    (n+1, 3) and inputs V (n,) for ν = (n0, n1), written into them."""
+    # (element-wise copies, not slice assignments: numba compiles a slice assignment's
     # shape-mismatch message, seconds of a fresh install's first run)
+    for r in range(3):
+        X[0, r] = x0[r] + S0[r, 0] * n0 + S0[r, 1] * n1
+    for k in range(n):
+        vv = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0
+              + kG[k, 1] * n1)
+        V[k] = vv
+        for r in range(3):
+            X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
+                           + b[r] * vv + e[r])
+
+
+def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG, F):
+    """The same feedback's end state at ν = 0 and its sensitivity ∂x_n/∂ν (3x2), returned;
+    with F of shape (3, 3) (not (0, 3)) also ∂x_n/∂x0 into it. (Two functions, not one with
+    a flag: the interior point's ``_lq`` needs only this one, and a flag passed as a constant
+    from compiled code compiles a copy of its own.)"""
+    with_F = F.shape[0] == 3
     x = np.empty(3)
     S = np.empty((3, 2))
-    F = np.zeros((3, 3))
-    if X.shape[0] > 1:
-        for r in range(3):
-            X[0, r] = x0[r] + S0[r, 0] * n0 + S0[r, 1] * n1
-        for k in range(n):
-            vv = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0
-                  + kG[k, 1] * n1)
-            V[k] = vv
-            for r in range(3):
-                X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
-                               + b[r] * vv + e[r])
-        return x, S, F
     for r in range(3):
         x[r] = x0[r]
         S[r, 0], S[r, 1] = S0[r, 0], S0[r, 1]
-        F[r, r] = 1.0 if with_F else 0.0
-    xn = np.zeros(3)
-    Sn = np.zeros((3, 2))
-    Fn = np.zeros((3, 3))
+        if with_F:
+            for col in range(3):
+                F[r, col] = 1.0 if col == r else 0.0
+    xn = np.empty(3)
+    Sn = np.empty((3, 2))
+    Fn = np.empty((3, 3))
     for k in range(n):
         v = K[k, 0] * x[0] + K[k, 1] * x[1] + k0[k]
         s0 = K[k, 0] * S[0, 0] + K[k, 1] * S[1, 0] + kG[k, 0]
@@ -336,7 +340,7 @@ def _affine_pass_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1, with_F):
             if with_F:
                 for col in range(3):
                     F[r, col] = Fn[r, col]
-    return x, S, F
+    return x, S
 
 
 def _front_py(A, b, e, x0, n):
@@ -455,13 +459,6 @@ def _deltas_py(X, V, Xn, Vn, c, d, e0, ks, ts, sg, bnd, s, z, sigma_mu, correcto
     return a, tot / max(m, 1), resid
 
 
-def _row_values_py(X, V, c, d, e0, G):
-    """g (n, kinds) of every row at the steps of G's first axis (c on (i, ω) only)."""
-    for k in range(G.shape[0]):
-        for t in range(G.shape[1]):
-            G[k, t] = c[t, 0] * X[k, 0] + c[t, 1] * X[k, 1] + d[t] * V[k] + e0[t]
-
-
 try:                                     # the passes are the whole cost: compile them
     from planner.compiled import njit_cached
     _sweeps = njit_cached()(_sweeps_py)
@@ -469,18 +466,17 @@ try:                                     # the passes are the whole cost: compil
     _update = njit_cached()(_update_py)
     _lq_back = njit_cached()(_lq_back_py)
     _lq = njit_cached()(_lq_py)
-    _affine_pass = njit_cached()(_affine_pass_py)
+    _affine_states = njit_cached()(_affine_states_py)
+    _affine_end = njit_cached()(_affine_end_py)
     _front = njit_cached()(_front_py)
     _front_inputs = njit_cached()(_front_inputs_py)
     _stage_weights = njit_cached()(_stage_weights_py)
     _deltas = njit_cached()(_deltas_py)
-    _row_values = njit_cached()(_row_values_py)
 except ImportError:                      # pragma: no cover - numba is a runtime dependency
     _sweeps, _rollout, _update = _sweeps_py, _rollout_py, _update_py
     _lq, _stage_weights, _deltas = _lq_py, _stage_weights_py, _deltas_py
-    _lq_back, _affine_pass, _front, _front_inputs = (_lq_back_py, _affine_pass_py, _front_py,
-                                                     _front_inputs_py)
-    _row_values = _row_values_py
+    _lq_back, _front, _front_inputs = _lq_back_py, _front_py, _front_inputs_py
+    _affine_states, _affine_end = _affine_states_py, _affine_end_py
 
 
 class _Rows:
@@ -713,10 +709,9 @@ class _Window:
         zero3, zero2 = np.zeros((n_back, 3)), np.zeros((n_back, 2))
         _lq_back(A, b, e, N, w, N - 1, w, zero3, zero2, np.full(n_back, 2.0 * cost_w), zero2,
                  np.zeros(n_back), i_end, self.st_w, self.Kb, self.k0b, self.kGb)
-        nothing = np.zeros((1, 3))
-        self.phi, self.Psi, self.Phi = _affine_pass(A, b, e, np.zeros(3), np.zeros((3, 2)),
-                                                    n_back, self.Kb, self.k0b, self.kGb, nothing,
-                                                    np.zeros(1), 0.0, 0.0, True)
+        self.Phi = np.empty((3, 3))
+        self.phi, self.Psi = _affine_end(A, b, e, np.zeros(3), np.zeros((3, 2)), n_back, self.Kb,
+                                         self.k0b, self.kGb, self.Phi)
         if a > 0:
             self.m, W = _front(A, b, e, x0, a)
             self.D = np.sqrt(np.diag(W))             # scaled: θ's entry grows as a³
@@ -749,15 +744,14 @@ class _Window:
             xi0, Xi = self._start(st)
         except np.linalg.LinAlgError:
             return False
-        xw, Sw, _ = _affine_pass(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw[:1], Vw[:1],
-                                 0.0, 0.0, False)
+        xw, Sw = _affine_end(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, np.empty((0, 3)))
         xN0 = self.phi + self.Phi @ xw
         SN = self.Phi @ Sw + self.Psi
         try:
             nu = np.linalg.solve(SN[1:], self.target - xN0[1:])
         except np.linalg.LinAlgError:
             return False
-        _affine_pass(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw, Vw, nu[0], nu[1], False)
+        _affine_states(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw, Vw, nu[0], nu[1])
         self.nu = nu
         return bool(np.all(np.isfinite(Xw[-1])))
 
@@ -774,8 +768,8 @@ class _Window:
             lam = (self.Wi_s @ ((Xw[0] - self.m) / D)) / D
             _front_inputs(self.A, self.b, self.e, self.x0, lam, a, X[:a + 1], V[:a])
         X[a:w + 1], V[a:w] = Xw, Vw
-        _affine_pass(self.A, self.b, self.e, Xw[-1].copy(), np.zeros((3, 2)), N - w, self.Kb,
-                     self.k0b, self.kGb, X[w:], V[w:], self.nu_it[0], self.nu_it[1], False)
+        _affine_states(self.A, self.b, self.e, Xw[-1].copy(), np.zeros((3, 2)), N - w, self.Kb,
+                       self.k0b, self.kGb, X[w:], V[w:], self.nu_it[0], self.nu_it[1])
         return X, V
 
 
@@ -820,8 +814,11 @@ def _interior(p: DCPlant, X_rad: float, rows: "_Rows", max_iter: int = IPM_MAX_I
         return None
 
     def values(X, V):
+        """g (N−1, 5) of every row at every step but the last (c on (i, ω) only), a kind at a
+        time: as fast as a compiled loop, and nothing to compile."""
         G = np.empty((N - 1, 5))
-        _row_values(X, V, c, d, e0, G)
+        for t in range(5):
+            G[:, t] = c[t, 0] * X[:N - 1, 0] + c[t, 1] * X[:N - 1, 1] + d[t] * V[:N - 1] + e0[t]
         return G
 
     def broken(X, V, on_lo, on_hi):

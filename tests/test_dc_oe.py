@@ -290,7 +290,7 @@ def test_long_capped_cruise_lifted_from_a_shorter_horizon(axis, direction, fill)
 def test_riccati_sweep_end_state_is_the_forward_pass(axis, N):
     """The active set's backward sweep carries the closed loop's transition to the end, so it
     returns the end state (and its sensitivity to the end term ν) without a forward pass: the same
-    as the forward pass of the feedback it wrote (``_affine_pass``), with a scatter of
+    as the forward pass of the feedback it wrote (``_affine_end``), with a scatter of
     active current, voltage and speed rows on either side; the per-step bounds it reads from
     ``_Rows``'s three rows are those of every step."""
     from planner import dc_riccati
@@ -313,8 +313,8 @@ def test_riccati_sweep_end_state_is_the_forward_pass(axis, N):
     xN, S = np.empty(3), np.empty((3, 2))
     dc_riccati._sweeps(rows.A, rows.b, rows.e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0,
                        rows.lo3, rows.hi3, rows.i_rest, K, k0, kG, bP, bp0, bpG, xN, S)
-    xf, Sf, _ = dc_riccati._affine_pass(rows.A, rows.b, rows.e, x0, np.zeros((3, 2)), N, K, k0,
-                                        kG, np.zeros((1, 3)), np.zeros(1), 0.0, 0.0, False)
+    xf, Sf = dc_riccati._affine_end(rows.A, rows.b, rows.e, x0, np.zeros((3, 2)), N, K, k0, kG,
+                                    np.empty((0, 3)))
     np.testing.assert_allclose(xN, xf, rtol=1e-11, atol=1e-11 * np.abs(xf).max())
     np.testing.assert_allclose(S, Sf, rtol=1e-11, atol=1e-11 * np.abs(Sf).max())
     # the feedback of an active row holds it at the bound of its step and side
