@@ -103,6 +103,24 @@ def fma_intrinsic():
     return fma
 
 
+def unliteral_intrinsic():
+    """``unliteral(x)``: x as a value of its plain type. A constant (``False``, ``400``) passed
+    from compiled code to another compiled function arrives typed as that one literal value,
+    and numba compiles the callee once for it and once more for the run-time value another
+    caller passes (``planner.pmsm_model.rk4_step``'s ``decouple``: ~0.5 s of a fresh install)."""
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def unliteral(typingctx, x):
+        plain = types.unliteral(x)
+
+        def codegen(context, builder, signature, args):
+            return context.cast(builder, args[0], x, plain)
+        return plain(x), codegen
+    return unliteral
+
+
 def sincos_intrinsic():
     """``sincos(x)`` = ``(sin(x), cos(x))`` in one libm call where the C library has one (glibc's
     ``sincos`` runs the same reduction and polynomials as its ``sin`` and ``cos``, so the pair is

@@ -15,10 +15,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from planner.compiled import fma_intrinsic, njit_cached, sincos_intrinsic
+from planner.compiled import fma_intrinsic, njit_cached, sincos_intrinsic, unliteral_intrinsic
 from planner.inverse_dynamics import torque_constant_n_m_a
 
 sincos = sincos_intrinsic()
+_unliteral = unliteral_intrinsic()
 
 LINE, BLEND, ARC = 0, 1, 2
 
@@ -134,7 +135,7 @@ def _voltage(L, R, emf, pl, pmsm, di, i, w):  # pragma: no cover - compiled
     return vv, -pl * w * i if pmsm else 0.0
 
 
-@njit_cached(inline="always")
+@njit_cached()
 def _still_axis(first, coef, q, out, c0, n):  # pragma: no cover - compiled
     """Columns ``c0 .. c0 + n − 1`` of ``out`` (:func:`build_segments`'s rows) for axis ``q``
     standing at ``first`` mm with its holding current."""
@@ -150,7 +151,7 @@ def _still_axis(first, coef, q, out, c0, n):  # pragma: no cover - compiled
         out[7, q, c] = 0.0
 
 
-@njit_cached(inline="always")
+@njit_cached()
 def _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first, v_first, a_first, coef, q, Ts, out,
                  c0):  # pragma: no cover - compiled
     """Samples ``k_lo..k_hi`` of a segment of ``m`` samples for moving axis ``q`` (pose row
@@ -233,7 +234,7 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
     in ``absent`` (an axis the machine has not) moves in segment ``j``."""
     pos, vel, acc = pva[0], pva[1], pva[2]
     n_axes = coef.shape[0]
-    off = 0
+    off = _unliteral(0)         # (a literal 0 would compile the axis helpers once more for it)
     for j in range(lo.size):
         a, b = lo[j], hi[j]
         m = b - a + 1
@@ -256,8 +257,8 @@ def build_segments(pva, lo, hi, edge, patch_first, coef, Ts, eps, absent, out, m
                 _still_axis(first, coef, q, out, off, m)
                 continue
             a_first = edge[2, r] if (j == 0 and patch_first) else acc[r, a]
-            _moving_axis(pos, vel, acc, r, a, m, 0, m - 1, first, v_first, a_first, coef, q, Ts,
-                         out, off)
+            _moving_axis(pos, vel, acc, r, a, m, _unliteral(0), m - 1, first, v_first, a_first,
+                         coef, q, Ts, out, off)
         off += m
 
 
@@ -272,10 +273,10 @@ def build_window(pva, a, m, k_lo, k_hi, first, still, coef, Ts, out):  # pragma:
     for q in range(coef.shape[0]):
         r = int(coef[q, C_ROW])
         if still[q]:
-            _still_axis(first[0, r], coef, q, out, 0, k_hi - k_lo + 1)
+            _still_axis(first[0, r], coef, q, out, _unliteral(0), k_hi - k_lo + 1)
         else:
             _moving_axis(pos, vel, acc, r, a, m, k_lo, k_hi, first[0, r], first[1, r],
-                         first[2, r], coef, q, Ts, out, 0)
+                         first[2, r], coef, q, Ts, out, _unliteral(0))
 
 
 # --- the lookahead planner over a run of straight moves ------------------------------------------

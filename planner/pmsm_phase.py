@@ -38,7 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.compiled import njit_cached
+from planner.compiled import njit_cached, unliteral_intrinsic
 from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
                                 derivative, rk4_step, voltage_hexagon)
 
@@ -69,6 +69,8 @@ CRUISE_FRACTIONS = tuple(np.arange(8) / 8)   # the cruise's landings, switched t
 
 # ----------------------------------------------------------------------------------------------
 # Small geometry in numba
+
+_unliteral = unliteral_intrinsic()
 
 
 @njit_cached()
@@ -241,7 +243,8 @@ def _rk4(x, vd, vq, pv, Ts, S):
     h = Ts / S
     x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
     for _ in range(S):
-        x0, x1, x2, x3 = rk4_step(x0, x1, x2, x3, vd, vq, vd, vq, vd, vq, h, pv, False)
+        x0, x1, x2, x3 = rk4_step(x0, x1, x2, x3, vd, vq, vd, vq, vd, vq, h, pv,
+                                  _unliteral(False))    # the simulator's compile of it
     out = np.empty(4)
     out[0], out[1], out[2], out[3] = x0, x1, x2, x3
     return out
@@ -266,7 +269,7 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
     R, L, lam = pv[0], pv[1], pv[2]
     # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
     # hard at speed
-    w = x[2] + 0.5 * Ts * derivative(x[0], x[1], x[2], 0.0, 0.0, pv, False)[2]
+    w = x[2] + 0.5 * Ts * derivative(x[0], x[1], x[2], 0.0, 0.0, pv, _unliteral(False))[2]
     s = complex(-R / L, -w)
     E = np.exp(s * Ts)
     z = complex(x[0], x[1])
