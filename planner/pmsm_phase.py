@@ -263,19 +263,43 @@ def _interp(w_grid, tab, w):
 
 
 @njit_cached()
+def _cdiv(ar, ai, br, bi):
+    """(ar + j ai) / (br + j bi) as numba divides complex numbers (CPython's algorithm); NaN
+    where numba would raise ZeroDivisionError."""
+    abs_br, abs_bi = abs(br), abs(bi)
+    if abs_br >= abs_bi:
+        if abs_br == 0.0:
+            return np.nan, np.nan
+        ratio = bi / br
+        denom = br + bi * ratio
+        return (ar + ai * ratio) / denom, (ai - ar * ratio) / denom
+    if abs_bi >= abs_br:
+        ratio = br / bi
+        denom = br * ratio + bi
+        return (ar * ratio + ai) / denom, (ai * ratio - ar) / denom
+    return np.nan, np.nan                   # a NaN in the divisor
+
+
+@njit_cached()
 def _rows(x, pv, Ai, bi, Av, bv, Ts):
     """The held voltages u allowed at state x as rows G u <= g (hexagon; next current, by the
-    frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β."""
+    frozen-ω exact ZOH map z⁺ = α + β u, inside the polygon; two spare rows), and α, β (real and imaginary parts)."""
     R, L, lam = pv[0], pv[1], pv[2]
     # ω at mid-step: frozen at the start, the rotation term misplaced i_d by ~0.02 A when braking
     # hard at speed
     w = x[2] + 0.5 * Ts * derivative(x[0], x[1], x[2], 0.0, 0.0, pv, _unliteral(False))[2]
-    s = complex(-R / L, -w)
-    E = np.exp(s * Ts)
-    z = complex(x[0], x[1])
-    beta = (E - 1.0) / (s * L)
-    alpha = E * z - beta * complex(0.0, w * lam)
-    br, bim = beta.real, beta.imag
+    # s = -R/L - jω, E = exp(s Ts), β = (E - 1)/(s L), α = E z - β jωλ: numba's complex
+    # arithmetic written out in reals (a real operand taken as complex with a zero imaginary
+    # part, CPython's product and quotient, cmath.exp's finite case), the same numbers bit for
+    # bit; numba's complex code was ~1 s of a fresh install's compile
+    sr, si = -R / L, -w
+    tr, ti = sr * Ts - si * 0.0, sr * 0.0 + si * Ts
+    m = math.exp(tr)
+    Er, Ei = m * math.cos(ti), m * math.sin(ti)
+    br, bim = _cdiv(Er - 1.0, Ei - 0.0, sr * L - si * 0.0, sr * 0.0 + si * L)
+    wl = w * lam
+    alpha_r = (Er * x[0] - Ei * x[1]) - (br * 0.0 - bim * wl)
+    alpha_i = (Er * x[1] + Ei * x[0]) - (br * wl + bim * 0.0)
     m1, m2 = Av.shape[0], Ai.shape[0]
     G = np.zeros((m1 + m2 + 2, 2))
     g = np.zeros(m1 + m2 + 2)
@@ -285,17 +309,17 @@ def _rows(x, pv, Ai, bi, Av, bv, Ts):
         # Ai (alpha + B u) <= bi with B = [[br, -bim], [bim, br]]
         G[m1 + r, 0] = Ai[r, 0] * br + Ai[r, 1] * bim
         G[m1 + r, 1] = -Ai[r, 0] * bim + Ai[r, 1] * br
-        g[m1 + r] = bi[r] - Ai[r, 0] * alpha.real - Ai[r, 1] * alpha.imag
-    return G, g, alpha, beta
+        g[m1 + r] = bi[r] - Ai[r, 0] * alpha_r - Ai[r, 1] * alpha_i
+    return G, g, alpha_r, alpha_i, br, bim
 
 
 @njit_cached()
 def _control(x, zr0, zr1, pv, Ai, bi, Av, bv, Ts):
     """The held voltage (v_d, v_q) whose next current comes nearest (zr0, zr1); ok False when
     no input keeps the polygon."""
-    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
-    ustar = (complex(zr0, zr1) - alpha) / beta
-    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+    G, g, alpha_r, alpha_i, br, bim = _rows(x, pv, Ai, bi, Av, bv, Ts)
+    u0, u1 = _cdiv(zr0 - alpha_r, zr1 - alpha_i, br, bim)
+    return _project(G[:-2], g[:-2], u0, u1)
 
 
 @njit_cached()
@@ -304,20 +328,19 @@ def _control_hard(x, d_ref, q_ref, q_sign, pv, Ai, bi, Av, bv, Ts):
     boundary current ``q_ref`` (beyond it the voltage cannot hold the current: at speed the
     rotation term drags i_d out of the polygon), with the next i_d at most ``d_ref`` (field
     weakening as the boundary asks). When no input does that, the one nearest the boundary."""
-    G, g, alpha, beta = _rows(x, pv, Ai, bi, Av, bv, Ts)
-    br, bim = beta.real, beta.imag
+    G, g, alpha_r, alpha_i, br, bim = _rows(x, pv, Ai, bi, Av, bv, Ts)
     m = G.shape[0] - 2
     # i_d⁺ = α_r + br u_d - bim u_q <= d_ref;  q_sign·i_q⁺ <= q_sign·q_ref,
     # i_q⁺ = α_i + bim u_d + br u_q
-    G[m, 0], G[m, 1], g[m] = br, -bim, d_ref - alpha.real
+    G[m, 0], G[m, 1], g[m] = br, -bim, d_ref - alpha_r
     G[m + 1, 0], G[m + 1, 1] = q_sign * bim, q_sign * br
-    g[m + 1] = q_sign * (q_ref - alpha.imag)
+    g[m + 1] = q_sign * (q_ref - alpha_i)
     eps = 1e-6                      # tie-break: the next i_d near d_ref
     u0, u1, ok = _lp_max(G, g, q_sign * bim + eps * br, q_sign * br - eps * bim)
     if ok:
         return u0, u1, True
-    ustar = (complex(d_ref, q_ref) - alpha) / beta
-    return _project(G[:-2], g[:-2], ustar.real, ustar.imag)
+    u0, u1 = _cdiv(d_ref - alpha_r, q_ref - alpha_i, br, bim)
+    return _project(G[:-2], g[:-2], u0, u1)
 
 
 @njit_cached()
