@@ -133,14 +133,20 @@ def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, 
 
 def _rollout_py(A, b, e, x0, N, K, k0, kG, nu0, nu1, bP, bp0, bpG, X, V, H):
     """States X (N+1,3), inputs V (N,) for the terminal term ν, and H[k] = ∂(cost-to-go)/∂v_k."""
-    X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]                # (scalars: see _affine_end_py)
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    y0, y1, y2 = x0[0], x0[1], x0[2]
+    X[0, 0], X[0, 1], X[0, 2] = y0, y1, y2
     for k in range(N):
-        v = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k]
+        v = (K[k, 0] * y0 + K[k, 1] * y1 + k0[k]
              + kG[k, 0] * nu0 + kG[k, 1] * nu1)
         V[k] = v
-        for r in range(3):
-            X[k + 1, r] = A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2] + b[r] * v + e[r]
-        H[k] = 2.0 * v + 2.0 * (bP[k, 0] * X[k + 1, 0] + bP[k, 1] * X[k + 1, 1]
+        y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * v + e0,
+                      a10 * y0 + a11 * y1 + a12 * y2 + b1 * v + e1,
+                      a20 * y0 + a21 * y1 + a22 * y2 + b2 * v + e2)
+        X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
+        H[k] = 2.0 * v + 2.0 * (bP[k, 0] * y0 + bP[k, 1] * y1
                                 + bp0[k] + bpG[k, 0] * nu0
                                 + bpG[k, 1] * nu1)
 
@@ -270,6 +276,9 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
         return False
     n0 = n1 = 0.0
     xe1, xe2 = x[1], x[2]
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
     for _ in range(3):
         r0, r1 = target[0] - xe1, target[1] - xe2
         if _ > 0 and abs(r0) <= 1e-12 * (abs(target[0]) + 1.0) and \
@@ -278,12 +287,14 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
         n0 += (S[2, 1] * r0 - S[1, 1] * r1) / det
         n1 += (-S[2, 0] * r0 + S[1, 0] * r1) / det
         X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # see _affine_states_py
+        y0, y1, y2 = x0[0], x0[1], x0[2]                   # (scalars: see _affine_end_py)
         for k in range(N):
-            v = K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0 + kG[k, 1] * n1
+            v = K[k, 0] * y0 + K[k, 1] * y1 + k0[k] + kG[k, 0] * n0 + kG[k, 1] * n1
             V[k] = v
-            for r in range(3):
-                X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
-                               + b[r] * v + e[r])
+            y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * v + e0,
+                          a10 * y0 + a11 * y1 + a12 * y2 + b1 * v + e1,
+                          a20 * y0 + a21 * y1 + a22 * y2 + b2 * v + e2)
+            X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
         xe1, xe2 = X[N, 1], X[N, 2]
     return np.isfinite(xe1) and np.isfinite(xe2)
 
@@ -291,55 +302,64 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
 def _affine_states_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1):
     """The feedback ``v = K x + k0 + kG ν`` over n steps from ``x0 + S0 ν``: the states X
     (n+1, 3) and inputs V (n,) for ν = (n0, n1), written into them."""
-    # (element-wise copies, not slice assignments: numba compiles a slice assignment's
-    # shape-mismatch message, seconds of a fresh install's first run)
-    for r in range(3):
-        X[0, r] = x0[r] + S0[r, 0] * n0 + S0[r, 1] * n1
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]                # (scalars: see _affine_end_py)
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    y0 = x0[0] + S0[0, 0] * n0 + S0[0, 1] * n1
+    y1 = x0[1] + S0[1, 0] * n0 + S0[1, 1] * n1
+    y2 = x0[2] + S0[2, 0] * n0 + S0[2, 1] * n1
+    X[0, 0], X[0, 1], X[0, 2] = y0, y1, y2
     for k in range(n):
-        vv = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0
+        vv = (K[k, 0] * y0 + K[k, 1] * y1 + k0[k] + kG[k, 0] * n0
               + kG[k, 1] * n1)
         V[k] = vv
-        for r in range(3):
-            X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
-                           + b[r] * vv + e[r])
+        y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * vv + e0,
+                      a10 * y0 + a11 * y1 + a12 * y2 + b1 * vv + e1,
+                      a20 * y0 + a21 * y1 + a22 * y2 + b2 * vv + e2)
+        X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
 
 
 def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG, F):
     """The same feedback's end state at ν = 0 and its sensitivity ∂x_n/∂ν (3x2), returned;
     with F of shape (3, 3) (not (0, 3)) also ∂x_n/∂x0 into it. (Two functions, not one with
     a flag: the interior point's ``_lq`` needs only this one, and a flag passed as a constant
-    from compiled code compiles a copy of its own.)"""
+    from compiled code compiles a copy of its own. The matrices in scalars: indexed in the
+    loop, they made numba's and LLVM's work on it twice as long.)"""
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    x0_, x1_, x2_ = x0[0], x0[1], x0[2]
+    s00, s01, s10, s11, s20, s21 = S0[0, 0], S0[0, 1], S0[1, 0], S0[1, 1], S0[2, 0], S0[2, 1]
     with_F = F.shape[0] == 3
-    x = np.empty(3)
-    S = np.empty((3, 2))
-    for r in range(3):
-        x[r] = x0[r]
-        S[r, 0], S[r, 1] = S0[r, 0], S0[r, 1]
-        if with_F:
+    if with_F:
+        for r in range(3):
             for col in range(3):
                 F[r, col] = 1.0 if col == r else 0.0
-    xn = np.empty(3)
-    Sn = np.empty((3, 2))
-    Fn = np.empty((3, 3))
     for k in range(n):
-        v = K[k, 0] * x[0] + K[k, 1] * x[1] + k0[k]
-        s0 = K[k, 0] * S[0, 0] + K[k, 1] * S[1, 0] + kG[k, 0]
-        s1 = K[k, 0] * S[0, 1] + K[k, 1] * S[1, 1] + kG[k, 1]
-        for r in range(3):
-            xn[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2] + b[r] * v + e[r]
-            Sn[r, 0] = A[r, 0] * S[0, 0] + A[r, 1] * S[1, 0] + A[r, 2] * S[2, 0] + b[r] * s0
-            Sn[r, 1] = A[r, 0] * S[0, 1] + A[r, 1] * S[1, 1] + A[r, 2] * S[2, 1] + b[r] * s1
-            if with_F:
-                for col in range(3):
-                    fv = K[k, 0] * F[0, col] + K[k, 1] * F[1, col]
-                    Fn[r, col] = (A[r, 0] * F[0, col] + A[r, 1] * F[1, col]
-                                  + A[r, 2] * F[2, col] + b[r] * fv)
-        for r in range(3):
-            x[r] = xn[r]
-            S[r, 0], S[r, 1] = Sn[r, 0], Sn[r, 1]
-            if with_F:
-                for col in range(3):
-                    F[r, col] = Fn[r, col]
+        K0, K1 = K[k, 0], K[k, 1]
+        v = K0 * x0_ + K1 * x1_ + k0[k]
+        g0 = K0 * s00 + K1 * s10 + kG[k, 0]
+        g1 = K0 * s01 + K1 * s11 + kG[k, 1]
+        x0_, x1_, x2_ = (a00 * x0_ + a01 * x1_ + a02 * x2_ + b0 * v + e0,
+                         a10 * x0_ + a11 * x1_ + a12 * x2_ + b1 * v + e1,
+                         a20 * x0_ + a21 * x1_ + a22 * x2_ + b2 * v + e2)
+        s00, s10, s20 = (a00 * s00 + a01 * s10 + a02 * s20 + b0 * g0,
+                         a10 * s00 + a11 * s10 + a12 * s20 + b1 * g0,
+                         a20 * s00 + a21 * s10 + a22 * s20 + b2 * g0)
+        s01, s11, s21 = (a00 * s01 + a01 * s11 + a02 * s21 + b0 * g1,
+                         a10 * s01 + a11 * s11 + a12 * s21 + b1 * g1,
+                         a20 * s01 + a21 * s11 + a22 * s21 + b2 * g1)
+        if with_F:
+            for col in range(3):
+                f0, f1, f2 = F[0, col], F[1, col], F[2, col]
+                fv = K0 * f0 + K1 * f1
+                F[0, col] = a00 * f0 + a01 * f1 + a02 * f2 + b0 * fv
+                F[1, col] = a10 * f0 + a11 * f1 + a12 * f2 + b1 * fv
+                F[2, col] = a20 * f0 + a21 * f1 + a22 * f2 + b2 * fv
+    x = np.empty(3)
+    S = np.empty((3, 2))
+    x[0], x[1], x[2] = x0_, x1_, x2_
+    S[0, 0], S[0, 1], S[1, 0], S[1, 1], S[2, 0], S[2, 1] = s00, s01, s10, s11, s20, s21
     return x, S
 
 
