@@ -98,3 +98,31 @@ def test_a_compile_is_announced_once_and_a_cached_load_not(tmp_path):
     assert runs[0].stdout.split() == ["5.0", "3.0"] and runs[1].stdout.split() == ["5.0"]
     assert runs[0].stderr.count("compiling, once") == 1          # two compiles, one notice
     assert "compiling" not in runs[1].stderr                     # from the cache: silent
+
+
+def test_unliteral_makes_one_compile_of_a_callee():
+    """``planner.compiled.unliteral_intrinsic``: a constant passed through it from compiled code
+    reaches the callee as a plain value, so a caller passing the constant and one passing a run-time
+    value share one compile (without it numba compiles the callee once for the literal ``False``);
+    the value is unchanged."""
+    from numba import njit
+
+    from planner.compiled import unliteral_intrinsic
+
+    unliteral = unliteral_intrinsic()
+
+    @njit
+    def callee(x, flag, k):
+        return x + k if flag else x - k
+
+    @njit
+    def with_constants(x):
+        return callee(x, unliteral(False), unliteral(3)), callee(x, unliteral(True), unliteral(3))
+
+    @njit
+    def with_values(x, flag, k):
+        return callee(x, flag, k)
+
+    assert with_constants(1.0) == (-2.0, 4.0)
+    assert with_values(1.0, False, 3) == -2.0
+    assert len(callee.signatures) == 1

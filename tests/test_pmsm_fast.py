@@ -200,3 +200,46 @@ def test_oe_reach_bound_is_below_the_dc_equivalents_ot_time(preset, axis, direct
         assert not pmsm_linear.beyond_reach(dc, theta_m, t_ot)
         if mm >= 150.0:
             assert pmsm_linear.beyond_reach(dc, theta_m, 0.98 * t_ot)
+
+
+def test_phase_plane_zoh_map_is_numbas_complex_arithmetic_bit_for_bit():
+    """pmsm_phase writes the frozen-ω ZOH map z⁺ = α + β u in reals (numba's complex code was a
+    second of a fresh install's compile): the same numbers, bit for bit, as numba's complex
+    ``exp``, product and quotient (CPython's algorithm, which Python's own division follows) on
+    states of every sign, speed zero included."""
+    from numba import njit
+
+    from planner import pmsm_phase
+    from planner.pmsm_model import current_polygon, param_vector, voltage_hexagon
+
+    @njit
+    def reference(x, pv, Ts, u0, u1):
+        R, L, lam = pv[0], pv[1], pv[2]
+        w = x[2]
+        s = complex(-R / L, -w)
+        E = np.exp(s * Ts)
+        beta = (E - 1.0) / (s * L)
+        alpha = E * complex(x[0], x[1]) - beta * complex(0.0, w * lam)
+        ustar = (complex(u0, u1) - alpha) / beta
+        return alpha.real, alpha.imag, beta.real, beta.imag, ustar.real, ustar.imag
+
+    p = params_of(load_machine("vmc-yaskawa-sgmsh").axes["x"])
+    pv = param_vector(p, 1.0)
+    Ai, bi = current_polygon(p)
+    Av, bv = voltage_hexagon(p)
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        x = rng.normal(size=4) * np.array([p.I_max_a, p.I_max_a, 2.0 * p.base_speed_e, 10.0])
+        if trial % 10 == 0:
+            x[2] = 0.0 if trial % 20 else -0.0
+        # ω at mid-step as _rows takes it: the reference gets the same one
+        xm = x.copy()
+        xm[2] = x[2] + 0.5 * TS * pmsm_phase.derivative(x[0], x[1], x[2], 0.0, 0.0, pv, False)[2]
+        u = rng.normal(size=2) * p.V_max_v
+        _, _, ar, ai, br, bim = pmsm_phase._rows(x, pv, Ai, bi, Av, bv, TS)
+        ref = reference(xm, pv, TS, u[0], u[1])
+        got = (ar, ai, br, bim) + pmsm_phase._cdiv(u[0] - ar, u[1] - ai, br, bim)
+        assert np.array_equal(np.array(got), np.array(ref)), (trial, got, ref)
+    for a, b in rng.normal(size=(500, 2, 2)) * np.array([[1.0], [1e-3]]):
+        want = complex(*a) / complex(*b)
+        assert pmsm_phase._cdiv(a[0], a[1], b[0], b[1]) == (want.real, want.imag)
