@@ -205,6 +205,71 @@ def _scurve_positions_py(n: int, Ts: float, distance: float, speed: float, accel
         last = p
 
 
+def _scurve_positions_numpy(n: int, Ts: float, distance: float, speed: float, accel: float,
+                            ramp: float, out: np.ndarray) -> None:
+    """:func:`_scurve_positions_py` in numpy, each expression as the compiled loop evaluates it
+    (``x ** 3`` is numba's ``x·(x·x)``, ``x ** 2`` its ``x·x``), so the values are the same to
+    the bit: the windows' cases as masks, and the running clamp ``min(max(p, last), D)`` as
+    ``min(max(0, p_0..p_k), D)``, a running maximum."""
+    if distance >= speed * speed / accel:
+        t1 = speed / accel
+        T0 = distance / speed + t1
+    else:
+        t1 = math.sqrt(distance / accel)
+        T0 = 2.0 * t1
+    t2 = T0 - t1
+    vpk = accel * t1
+    t1_3 = t1 * (t1 * t1)
+    P1 = accel * t1_3 / 6.0
+    P2 = P1 + 0.5 * accel * t1 * t1 * (t2 - t1) + 0.5 * vpk * ((t2 - t1) * (t2 - t1))
+    PT = P2 + distance * t1 - accel * t1_3 / 6.0
+    t = np.arange(n + 1) * Ts
+    a = t - ramp
+    done = a >= T0
+    inside = ~done & (a >= 0.0) & ~((a < t1) & (t1 < t)) & ~((a < t2) & (t2 < t)) \
+        & ~((a < T0) & (T0 < t))
+    edge = ~done & ~inside
+    p = np.full(n + 1, distance)
+    m = t[inside] - 0.5 * ramp
+    up = m < t1
+    cruise = ~up & (m < t2)
+    down = ~up & ~cruise
+    pin = np.empty(len(m))
+    pin[up] = 0.5 * accel * m[up] * m[up] + accel * ramp * ramp / 24.0
+    pin[cruise] = 0.5 * accel * t1 * t1 + vpk * (m[cruise] - t1)
+    d = T0 - m[down]
+    pin[down] = distance - 0.5 * accel * d * d - accel * ramp * ramp / 24.0
+    p[inside] = pin
+    args = (t1, t2, T0, accel, vpk, distance, P1, P2, PT)
+    p[edge] = (_trapezoid_integral_numpy(t[edge], *args)
+               - _trapezoid_integral_numpy(a[edge], *args)) / ramp
+    np.minimum(np.maximum.accumulate(np.maximum(p, 0.0)), distance, out=out[:n + 1])
+
+
+def _trapezoid_integral_numpy(t: np.ndarray, t1: float, t2: float, T0: float, accel: float,
+                              vpk: float, distance: float, P1: float, P2: float, PT: float
+                              ) -> np.ndarray:
+    """:func:`_trapezoid_integral_py` at every element of ``t`` (its tests in its order)."""
+    out = np.empty(len(t))
+    left = t > 0.0
+    out[~left] = 0.0
+    up = left & (t <= t1)
+    left &= ~up
+    cruise = left & (t <= t2)
+    left &= ~cruise
+    down = left & (t <= T0)
+    after = left & ~down
+    tu = t[up]
+    out[up] = accel * tu * tu * tu / 6.0
+    dm = t[cruise] - t1
+    out[cruise] = P1 + 0.5 * accel * t1 * t1 * dm + 0.5 * vpk * dm * dm
+    td = t[down]
+    rest = T0 - td
+    out[down] = P2 + distance * (td - t2) + accel / 6.0 * (rest * rest * rest - t1 * (t1 * t1))
+    out[after] = PT + distance * (t[after] - T0)
+    return out
+
+
 def _trapezoid_integral_py(t: float, t1: float, t2: float, T0: float, accel: float, vpk: float,
                            distance: float, P1: float, P2: float, PT: float) -> float:
     """∫_0^t of the trapezoid's position (0 for t <= 0, growing by ``distance`` per second after
@@ -276,14 +341,17 @@ def _trapezoid_fill_numpy(t: np.ndarray, distance: float, t1: float, T: float, a
 
 #: moves filled with numpy before the trapezoid loop is compiled (~0.25 s to compile)
 TRAPEZOID_COMPILED_AFTER = 5000
+#: S-curve moves sampled with numpy before their loop is compiled (~0.5 s to compile)
+SCURVE_COMPILED_AFTER = 2000
 
 try:                                   # one loop per rapid axis: compile it (the fill once it pays)
     from planner.compiled import Tiered, njit_cached
     _trapezoid_integral = njit_cached()(_trapezoid_integral_py)
-    scurve_kernel = njit_cached()(_scurve_positions_py)
+    scurve_kernel = Tiered(_scurve_positions_numpy, njit_cached()(_scurve_positions_py),
+                           SCURVE_COMPILED_AFTER)
     trapezoid_fill = Tiered(_trapezoid_fill_numpy, njit_cached()(_trapezoid_fill_py),
                             TRAPEZOID_COMPILED_AFTER)
 except ImportError:                    # pragma: no cover - numba is a runtime dependency
     _trapezoid_integral = _trapezoid_integral_py
-    scurve_kernel = _scurve_positions_py
+    scurve_kernel = _scurve_positions_numpy
     trapezoid_fill = _trapezoid_fill_numpy

@@ -21,7 +21,7 @@ from planner import (controller_kernels, conventional_zoh, dc_model, dc_riccati,
                      pmsm_phase)
 for f in (kernels.dc_kernel_batch, kernels.pmsm_kernel_batch, dc_model._simulate,
           pmsm_model._simulate, dc_riccati._sweeps, controller_kernels.sample_pieces,
-          zmap.sweep_moves, pmsm_model.state_derivative, conventional_zoh.scurve_kernel):
+          zmap.sweep_moves, pmsm_model.state_derivative, conventional_zoh.scurve_kernel.compiled):
     assert type(f._cache).__name__ == "NullCache", f
 print(kernels._clip(5.0, 0.0, 1.0), kernels._clip(-5.0, 0.0, 1.0))
 """

@@ -15,7 +15,8 @@ from planner import conventional, conventional_zoh, rapid
 from planner.compiled import Tiered
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
-TIERS = [(conventional, "_STRAIGHT"), (conventional_zoh, "trapezoid_fill"), (rapid, "_peaks_kernel")]
+TIERS = [(conventional, "_STRAIGHT"), (conventional_zoh, "trapezoid_fill"), (rapid, "_peaks_kernel"),
+         (conventional_zoh, "scurve_kernel")]
 
 
 def test_tiered_switches_after_its_count():
@@ -41,6 +42,24 @@ def test_the_trapezoid_fill_is_the_same_in_both_tiers():
         conventional_zoh.trapezoid_fill.compiled(t, distance, t1, T, accel, vpk, *want)
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w)
+
+
+def test_the_scurve_positions_are_the_same_in_both_tiers():
+    """The S-curve's windowed positions (numpy first, the loop once it pays): every sample equal
+    bit for bit (signed zeros too), across triangles and trapezoids, windows shorter and longer
+    than the ramps, and grids that end before or after the move."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        accel, speed = float(rng.uniform(10, 5000)), float(rng.uniform(1, 500))
+        distance = float(np.exp(rng.uniform(np.log(1e-3), np.log(2000))))
+        ramp, Ts = float(rng.uniform(1e-4, 0.05)), float(rng.choice([1e-4, 2.5e-4, 1e-3]))
+        T0 = (distance / speed + speed / accel if distance >= speed * speed / accel
+              else 2.0 * np.sqrt(distance / accel))
+        n = min(int((T0 + ramp) / Ts) + int(rng.integers(-3, 5)), 50000)
+        got, want = np.empty(n + 1), np.empty(n + 1)
+        conventional_zoh.scurve_kernel.first(n, Ts, distance, speed, accel, ramp, got)
+        conventional_zoh.scurve_kernel.compiled(n, Ts, distance, speed, accel, ramp, want)
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
 
 
 def _audit(monkeypatch, tier: str, sample: str, machine: str):
