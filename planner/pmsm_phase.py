@@ -396,7 +396,8 @@ def _ramp_end_speed(x, i_hold, pv, Ai, bi, Av, bv, Ts, S, max_steps, tol):
 @njit_cached()
 def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, max_steps, tol):
     """Brake from x0 as hard as the limits allow, then land at rest: states (m+1, 4), inputs
-    (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0."""
+    (m, 2), ok. The landing ramp starts at the last step from which it still ends with ω >= 0.
+    (One exit: each return of array views is code of its own for numba and LLVM.)"""
     X = np.empty((max_steps + 1, 4))
     U = np.empty((max_steps, 2))
     for j in range(4):
@@ -404,6 +405,7 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
     x = x0.copy()
     k = 0
     ramp = False
+    landed = False
     ramp_len = 400
     while k < max_steps:
         if not ramp and x[2] <= w_land:
@@ -411,28 +413,29 @@ def _brake_and_land(x0, pv, Ai, bi, Av, bv, w_grid, brk, i_hold, w_land, Ts, S, 
             r0, r1 = _interp(w_grid, brk, x[2])
             b0, b1, okb = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
             if not okb:
-                return X[:k + 1], U[:k], False
+                break
             xn = _rk4(x, b0, b1, pv, Ts, S)
             wl, _ = _ramp_end_speed(xn, i_hold, pv, Ai, bi, Av, bv, Ts, S, ramp_len, tol)
             if wl < 0.0 or xn[2] < 0.0:
                 ramp = True
         if ramp:
             if abs(x[1] - i_hold) <= tol and abs(x[0]) <= tol:
-                return X[:k + 1], U[:k], True
+                landed = True
+                break
             u0, u1, ok = _control(x, 0.0, i_hold, pv, Ai, bi, Av, bv, Ts)
         else:
             r0, r1 = _interp(w_grid, brk, x[2])
             u0, u1, ok = _control_hard(x, r0, r1, -1.0, pv, Ai, bi, Av, bv, Ts)
         if not ok:
-            return X[:k + 1], U[:k], False
+            break
         U[k, 0], U[k, 1] = u0, u1
         x = _rk4(x, u0, u1, pv, Ts, S)
         for j in range(4):
             X[k + 1, j] = x[j]
         k += 1
         if x[2] < 0.0:
-            return X[:k + 1], U[:k], False
-    return X[:k + 1], U[:k], False
+            break
+    return X[:k + 1], U[:k], landed
 
 
 # ----------------------------------------------------------------------------------------------
