@@ -138,6 +138,50 @@ def _axis_saving_text(saving_pct: float) -> str:
 FORMATTERS = {"time": format_duration, "energy": format_energy, "kwh": format_kwh}
 
 
+def clip(text: str, limit: int, ellipsis: str = "…") -> str:
+    """``text`` in at most ``limit`` characters: cut at the last word boundary that fits, with
+    ``ellipsis`` (never mid-word; a single word longer than the limit is cut where it must be)."""
+    text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    room = max(limit - len(ellipsis), 1)
+    head = text[:room + 1].rsplit(" ", 1)[0] if " " in text[:room + 1] else text[:room]
+    return head[:room].rstrip(" ,;:.-") + ellipsis
+
+
+def saving_text(saving_j: float, axis_original_j: float, axis_replanned_j: float, *,
+                total_original_j: "float | None" = None, arrow: str = "->") -> str:
+    """What a replanned rapid (or a program) saves, as every output says it: the total first —
+    axis + stand-by + spindle over its time, what a plan is kept and ranked by
+    (:func:`energy.accounts.segment_saving_j`) — then the axes' part beside it, which on a
+    machine whose plans are faster than its G00s can rise while the total falls:
+    ``saves 4.21 J in total (axes 58.1 J -> 70.2 J, +20.8 %)``; ``total_original_j`` adds the
+    saving's share of it (the summary's ``savings_pct``)."""
+    share = (f" = {abs(saving_j) / abs(total_original_j) * 100.0:.2f} %"
+             if total_original_j else "")
+    head = (f"saves {format_energy(saving_j)}{share} in total" if saving_j >= 0.0
+            else f"costs {format_energy(-saving_j)}{share} more in total")
+    change = format_change_pct(axis_original_j, axis_replanned_j)
+    return (f"{head} (axes {format_energy(axis_original_j)} {arrow} "
+            f"{format_energy(axis_replanned_j)}" + (f", {change}" if change else "") + ")")
+
+
+def fast_feed_line(summary: dict) -> "str | None":
+    """One line saying where a ``--fast-feed`` saving comes from, when G1 moves were run as rapids:
+    a plan moves at the drives' limits, not at the programmed F, so the time it takes off (and the
+    stand-by and spindle energy of that time) is most of such a saving. ``None`` otherwise."""
+    ff = summary.get("fast_feed") or {}
+    if not ff.get("replanned"):
+        return None
+    n, time_j, axis_j = ff["replanned"], ff["standby_spindle_saved_j"], ff["axis_energy_saved_j"]
+
+    def less_more(joules: float) -> str:
+        return f"{format_energy(abs(joules))} {'less' if joules >= 0 else 'more'}"
+    return (f"--fast-feed: {n} G1 move{'s' if n != 1 else ''} run as rapids, "
+            f"{format_duration(ff['time_saved_s'])} faster than programmed "
+            f"(stand-by and spindle {less_more(time_j)}, axes {less_more(axis_j)})")
+
+
 def _pair(summary: dict, key: str) -> "tuple[float, float] | None":
     value = summary.get(key)
     if not isinstance(value, dict):
@@ -204,6 +248,9 @@ def format_summary(summary: dict, *, reasons: int = 8) -> str:
         if axis_savings is not None:
             text += f" ({_axis_saving_text(axis_savings)})"
         lines.append(text)
+        fast = fast_feed_line(summary)
+        if fast is not None:
+            lines.append(f"  {fast}")
     rapids = summary.get("rapids")
     if rapids is not None:
         done = summary.get("replanned_rapids", 0)
