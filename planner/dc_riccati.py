@@ -270,7 +270,7 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
     st[7] = 1.0                        # p_ω = ν_ω at the end; p_θ = ν_θ throughout
     _lq_back(A, b, e, N, 0, N - 1, 0, Qm, Sm, Rm, qm, rm, i_end, st, K, k0, kG)
     # the end state is affine in ν: x_N = x_N(0) + S ν
-    x, S = _affine_end(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG, np.empty((0, 3)))
+    x, S = _affine_end(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG)
     det = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
     if det == 0.0 or not np.isfinite(det):
         return False
@@ -319,22 +319,17 @@ def _affine_states_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1):
         X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
 
 
-def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG, F):
-    """The same feedback's end state at ν = 0 and its sensitivity ∂x_n/∂ν (3x2), returned;
-    with F of shape (3, 3) (not (0, 3)) also ∂x_n/∂x0 into it. (Two functions, not one with
-    a flag: the interior point's ``_lq`` needs only this one, and a flag passed as a constant
-    from compiled code compiles a copy of its own. The matrices in scalars: indexed in the
-    loop, they made numba's and LLVM's work on it twice as long.)"""
+def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG):
+    """The same feedback's end state at ν = 0 and its sensitivity ∂x_n/∂ν (3x2). (Functions of
+    their own, this one and :func:`_affine_transition_py`, not one with flags: the interior
+    point's ``_lq`` needs only this one, and a flag passed as a constant from compiled code
+    compiles a copy of its own. The matrices in scalars: indexed inside the loop, they made
+    numba's and LLVM's work on it twice as long.)"""
     a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
     a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
     b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
     x0_, x1_, x2_ = x0[0], x0[1], x0[2]
     s00, s01, s10, s11, s20, s21 = S0[0, 0], S0[0, 1], S0[1, 0], S0[1, 1], S0[2, 0], S0[2, 1]
-    with_F = F.shape[0] == 3
-    if with_F:
-        for r in range(3):
-            for col in range(3):
-                F[r, col] = 1.0 if col == r else 0.0
     for k in range(n):
         K0, K1 = K[k, 0], K[k, 1]
         v = K0 * x0_ + K1 * x1_ + k0[k]
@@ -349,18 +344,26 @@ def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG, F):
         s01, s11, s21 = (a00 * s01 + a01 * s11 + a02 * s21 + b0 * g1,
                          a10 * s01 + a11 * s11 + a12 * s21 + b1 * g1,
                          a20 * s01 + a21 * s11 + a22 * s21 + b2 * g1)
-        if with_F:
-            for col in range(3):
-                f0, f1, f2 = F[0, col], F[1, col], F[2, col]
-                fv = K0 * f0 + K1 * f1
-                F[0, col] = a00 * f0 + a01 * f1 + a02 * f2 + b0 * fv
-                F[1, col] = a10 * f0 + a11 * f1 + a12 * f2 + b1 * fv
-                F[2, col] = a20 * f0 + a21 * f1 + a22 * f2 + b2 * fv
     x = np.empty(3)
     S = np.empty((3, 2))
     x[0], x[1], x[2] = x0_, x1_, x2_
     S[0, 0], S[0, 1], S[1, 0], S[1, 1], S[2, 0], S[2, 1] = s00, s01, s10, s11, s20, s21
     return x, S
+
+
+def _affine_transition_py(A, b, n, K, F):
+    """The same feedback's closed-loop transition over n steps, ∂x_n/∂x0 (3x3), into F."""
+    for r in range(3):
+        for col in range(3):
+            F[r, col] = 1.0 if col == r else 0.0
+    for k in range(n):
+        K0, K1 = K[k, 0], K[k, 1]
+        for col in range(3):
+            f0, f1, f2 = F[0, col], F[1, col], F[2, col]
+            fv = K0 * f0 + K1 * f1
+            F[0, col] = A[0, 0] * f0 + A[0, 1] * f1 + A[0, 2] * f2 + b[0] * fv
+            F[1, col] = A[1, 0] * f0 + A[1, 1] * f1 + A[1, 2] * f2 + b[1] * fv
+            F[2, col] = A[2, 0] * f0 + A[2, 1] * f1 + A[2, 2] * f2 + b[2] * fv
 
 
 def _front_py(A, b, e, x0, n):
@@ -488,6 +491,7 @@ try:                                     # the passes are the whole cost: compil
     _lq = njit_cached()(_lq_py)
     _affine_states = njit_cached()(_affine_states_py)
     _affine_end = njit_cached()(_affine_end_py)
+    _affine_transition = njit_cached()(_affine_transition_py)
     _front = njit_cached()(_front_py)
     _front_inputs = njit_cached()(_front_inputs_py)
     _stage_weights = njit_cached()(_stage_weights_py)
@@ -497,6 +501,7 @@ except ImportError:                      # pragma: no cover - numba is a runtime
     _lq, _stage_weights, _deltas = _lq_py, _stage_weights_py, _deltas_py
     _lq_back, _front, _front_inputs = _lq_back_py, _front_py, _front_inputs_py
     _affine_states, _affine_end = _affine_states_py, _affine_end_py
+    _affine_transition = _affine_transition_py
 
 
 class _Rows:
@@ -729,9 +734,10 @@ class _Window:
         zero3, zero2 = np.zeros((n_back, 3)), np.zeros((n_back, 2))
         _lq_back(A, b, e, N, w, N - 1, w, zero3, zero2, np.full(n_back, 2.0 * cost_w), zero2,
                  np.zeros(n_back), i_end, self.st_w, self.Kb, self.k0b, self.kGb)
-        self.Phi = np.empty((3, 3))
         self.phi, self.Psi = _affine_end(A, b, e, np.zeros(3), np.zeros((3, 2)), n_back, self.Kb,
-                                         self.k0b, self.kGb, self.Phi)
+                                         self.k0b, self.kGb)
+        self.Phi = np.empty((3, 3))
+        _affine_transition(A, b, n_back, self.Kb, self.Phi)
         if a > 0:
             self.m, W = _front(A, b, e, x0, a)
             self.D = np.sqrt(np.diag(W))             # scaled: θ's entry grows as a³
@@ -764,7 +770,7 @@ class _Window:
             xi0, Xi = self._start(st)
         except np.linalg.LinAlgError:
             return False
-        xw, Sw = _affine_end(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, np.empty((0, 3)))
+        xw, Sw = _affine_end(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG)
         xN0 = self.phi + self.Phi @ xw
         SN = self.Phi @ Sw + self.Psi
         try:

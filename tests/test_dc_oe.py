@@ -313,8 +313,7 @@ def test_riccati_sweep_end_state_is_the_forward_pass(axis, N):
     xN, S = np.empty(3), np.empty((3, 2))
     dc_riccati._sweeps(rows.A, rows.b, rows.e, x0, N, act_row, act_hi, rows.c, rows.d, rows.e0,
                        rows.lo3, rows.hi3, rows.i_rest, K, k0, kG, bP, bp0, bpG, xN, S)
-    xf, Sf = dc_riccati._affine_end(rows.A, rows.b, rows.e, x0, np.zeros((3, 2)), N, K, k0, kG,
-                                    np.empty((0, 3)))
+    xf, Sf = dc_riccati._affine_end(rows.A, rows.b, rows.e, x0, np.zeros((3, 2)), N, K, k0, kG)
     np.testing.assert_allclose(xN, xf, rtol=1e-11, atol=1e-11 * np.abs(xf).max())
     np.testing.assert_allclose(S, Sf, rtol=1e-11, atol=1e-11 * np.abs(Sf).max())
     # the feedback of an active row holds it at the bound of its step and side
