@@ -243,3 +243,96 @@ def test_phase_plane_zoh_map_is_numbas_complex_arithmetic_bit_for_bit():
     for a, b in rng.normal(size=(500, 2, 2)) * np.array([[1.0], [1e-3]]):
         want = complex(*a) / complex(*b)
         assert pmsm_phase._cdiv(a[0], a[1], b[0], b[1]) == (want.real, want.imag)
+
+
+@pytest.mark.parametrize("mm, n", [(-0.1341, 2575), (-4.0241, 4975)])
+def test_slow_z_oe_with_gravity_pulling_is_solved_by_the_scp(mm, n, monkeypatch):
+    """0.13-4 mm down moves of the mill's Z in 0.26-0.5 s (OE axes of long XY rapids): the i_d = 0
+    QP's constant Coulomb torque leaves its move off target on the nonlinear model, and the SCP's
+    QPs, whose tangent of the concave Coulomb term promised braking that is not there, cycled
+    until the NLP answered after ~1.5 s. With the speeds' proximal term at the move's own scale
+    (pmsm_scp.prox_weights) the SCP answers, within 0.5 % of the NLP's copper loss."""
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    assert fast.trajectory.position_mm[-1] == pytest.approx(mm, abs=1e-9)
+
+
+@pytest.mark.parametrize("preset, end, tied, n", [
+    (MILL, {"x": -0.018, "y": 0.0784, "z": -0.1979}, "y", 60),
+    (LAB, {"x": -28.8947, "y": 0.0, "z": -28.8932}, "z", 3161),
+])
+def test_oe_axis_that_ties_with_the_ot_axis_moves_time_optimally(preset, end, tied, n, monkeypatch):
+    """Rapids whose OE axis needs as many steps as the OT axis (the mill's Y and Z: 60, the lab's
+    X and Z: 3161): its OE in that horizon has no room; the SCP's QP is infeasible within its
+    margins, and the NLP's own OT needs more steps (61, 3165), so its OE ran to IPOPT's CPU-time
+    limit (or proved infeasibility) after 4-7 s and the rapid kept its G00. The axis's verified
+    OT move is the OE answer, and the rapid is planned without the NLP."""
+    from planner import pmsm_fast
+    from planner.rapid import clear_cache, plan_rapid
+    m = load_machine(preset)
+    ax = m.axes[tied]
+    d = end[tied] * ax.rad_per_mm
+    assert pmsm_ocp.nlp_min_steps(ax, d, TS) >= n          # no move of the NLP's is faster
+    pmsm_fast.clear_caches()
+    clear_cache()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    monkeypatch.setattr(pmsm_ocp, "nlp_min_steps", _no_nlp)
+    assert pmsm_ocp.min_steps(ax, d, TS) == n
+    plan = plan_rapid(m, {a: 0.0 for a in end}, end)
+    pmsm_fast.clear_caches()
+    clear_cache()
+    assert plan.roles[tied] == "OE"
+    assert plan.duration_s == pytest.approx(n * TS)
+    tr = plan.trajectories[tied]
+    assert tr.position_mm[-1] == pytest.approx(end[tied], abs=1e-9)
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= ax.motor.I_max_a * (1 + 1e-6)
+    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= ax.motor.V_max_v * (1 + 1e-6)
+
+
+def test_slow_z_polish_whose_speed_dips_below_zero_at_an_end_is_used():
+    """A 1.3 µm up move of the mill's Z in 21 ms: the SCP's polish converges, but its re-simulated
+    speed dips to -1.4e-4 rad/s (electrical) in the last step, which a bound on the speed (-1e-7 x
+    base speed) refused, leaving the i_d = 0 move at 0.9 % more copper than the NLP's. The
+    motion's reversal is what matters (planner.rapid checks it at 1e-6 mm): it is far below that,
+    the polish is used, within 0.5 % of the NLP, and the path is monotone."""
+    mm, n = 0.0013, 214
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+    pos = fast.trajectory.position_mm
+    assert np.max(np.maximum.accumulate(pos) - pos) <= 1e-6
+    assert pos[-1] == pytest.approx(mm, abs=1e-9)
+
+
+def test_long_lab_z_oe_below_the_speed_scale_stays_with_the_scp(monkeypatch):
+    """A 252 mm lab Z OE in 1.33 s peaks below the state scale's speed but far above the Coulomb
+    smoothing: its speeds are not held stiffly (pmsm_scp.SLOW_PEAK_EPS), and the SCP answers
+    without the NLP (held so, it did not converge in MAX_ITER QPs), within 0.5 % of its copper."""
+    from planner import pmsm_fast
+    z = load_machine(LAB).axes["z"]
+    d = 252.2839 * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, 13327, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, 13327, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
+
+
+def _no_nlp(*a, **k):
+    raise AssertionError("the NLP was asked")

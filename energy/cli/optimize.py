@@ -110,7 +110,7 @@ def run(args) -> int:
         if args.mode == "rewrite":
             line += f", {len(result.rewritten)} rewritten as G01"
             if result.not_rewritten:
-                line += f", {len(result.not_rewritten)} kept as G0 (reasons in the comments)"
+                line += f", {len(result.not_rewritten)} not rewritten (reasons in the comments)"
         sys.stdout.write(line + "\n")
         saved = s.get("savings_pct")
         if result.written_summary is not None:
@@ -121,9 +121,8 @@ def run(args) -> int:
             t = s.get("cycle_time_s", {})
             sys.stdout.write(f"  cycle time {t.get('original', 0):.2f} s -> "
                              f"{t.get('replanned', 0):.2f} s, energy saving {saved:.2f} %\n")
-        from energy.terminal import fast_feed_line
-        fast = fast_feed_line(s)
-        if fast is not None:
+        from energy.terminal import as_rapids_lines
+        for fast in as_rapids_lines(s):
             sys.stdout.write(f"  {fast}\n")
         if args.log is not None:
             sys.stdout.write(f"  wrote MCAP log: {args.log}\n")
