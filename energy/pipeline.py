@@ -473,6 +473,9 @@ class _Run:
         # per chunk of samples saves (measured: the thesis-dc audit of a 4.4 h program slower)
         self._cruise = sim_opts.cruise_closed_form and any(
             axis.motor.kind != "dc" for axis in machine.axes.values())
+        # per axis, the inputs of its cruises that did not settle (stick-slip at a crawl): the
+        # program's later cruises on them are sampled, not probed in chunks again
+        self._unsettled: "dict[str, set]" = {}
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -550,7 +553,8 @@ class _Run:
                     axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
                     noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                     standing_closed_form=self.sim_opts.standing_closed_form,
-                    cruise_closed_form=self._cruise and axis.motor.kind != "dc")
+                    cruise_closed_form=self._cruise and axis.motor.kind != "dc",
+                    unsettled=self._unsettled.setdefault(name, set()))
             if version == "original":
                 self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
@@ -635,7 +639,8 @@ class _Run:
                         controller=self.sim_opts.controller,
                         standing_closed_form=self.sim_opts.standing_closed_form,
                         cruise_closed_form=self._cruise
-                        and self.machine.axes[name].motor.kind != "dc")
+                        and self.machine.axes[name].motor.kind != "dc",
+                        unsettled=self._unsettled.setdefault(name, set()))
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -648,7 +653,7 @@ class _Run:
                 noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                 share=self.sim_opts.share_versions,
                 standing_closed_form=self.sim_opts.standing_closed_form,
-                cruise_closed_form=self._cruise)
+                cruise_closed_form=self._cruise, unsettled=self._unsettled)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims

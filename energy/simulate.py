@@ -239,7 +239,7 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
                         plant_axis: "Axis | None" = None, noise: "CurrentNoise | None" = None,
                         controller: "ControllerOptions | None" = None,
                         engine: str = "kernel", standing_closed_form: bool = False,
-                        cruise_closed_form: bool = False
+                        cruise_closed_form: bool = False, unsettled: "set | None" = None
                         ) -> "tuple[list[SimulatedAxis], AxisState]":
     """Simulate consecutive segments of one axis (the state carried from each to the next) in one
     kernel call; the same results as one :func:`simulate_axis` call per reference, in a fraction
@@ -252,7 +252,9 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
     for more than CRUISE_MIN_STEPS steps): sampled until the loop has settled on the cruise, the
     rest of it the settled step repeated (:func:`_simulate_cruise`), on the reference's grid; and
     a run of short references holding the axis still with the same inputs
-    (:func:`_held_runs`) likewise."""
+    (:func:`_held_runs`) likewise. ``unsettled``: the inputs of this axis's cruises that did not
+    settle (:func:`_cruise_key`; kept by the caller across batches and pieces, grown here): a
+    cruise on them is sampled in its batch's call (their sampling in chunks only costs time)."""
     if engine not in ("kernel", "python"):
         raise ValueError(f"engine must be 'kernel' or 'python', not {engine!r}")
     nonempty = [r for r in refs if r.samples]
@@ -274,6 +276,8 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
         standing = (ref if isinstance(ref, StandingTrajectory)
                     else standing_of(ref, dt_s) if closed_form and end is None else None)
         cruise = cruise_of(ref) if cruising and standing is None and end is None else None
+        if cruise is not None and unsettled and _cruise_key(ref, cruise[0]) in unsettled:
+            cruise = None
         if standing is not None or cruise is not None or end is not None:
             if run:
                 sims, st = _simulate_sampled(axis, run, st, **args)
@@ -285,7 +289,7 @@ def simulate_axis_batch(axis: Axis, refs: "list[AxisTrajectory]",
                 j = end
                 continue
             if cruise is not None:
-                sim, st = _simulate_cruise(axis, ref, cruise, st, **args)
+                sim, st = _simulate_cruise(axis, ref, cruise, st, unsettled=unsettled, **args)
                 out.append(sim)
                 continue
             sim, st = _simulate_standstill(axis, standing, st, **args)
@@ -502,6 +506,12 @@ def _on_grid(sim: SimulatedAxis, ref: AxisTrajectory, dt_s: float) -> SimulatedA
 #: batch's one call). It is sampled in chunks of CRUISE_CHUNK steps until two in a row agree.
 CRUISE_MIN_STEPS = 4096
 CRUISE_CHUNK = 1024
+#: A cruise whose first CRUISE_TRIES chunks have not settled (stick-slip at a crawl: static
+#: friction never lets the loop settle) is sampled to its end in one call, and its inputs are
+#: remembered (``unsettled``) so that the axis's later cruises on them are sampled in their
+#: batch's one call: a 58-minute G1 at F10 cost 32 chunk calls per piece of 32768 steps.
+#: Measured: tiger's cruises on vmc-yaskawa-sgmsh settle within 21 chunks, the tests' within 30.
+CRUISE_TRIES = 32
 #: The cruise's angle must advance by the same step throughout to this relative tolerance (the
 #: reference's round-off; a reference that accelerates by any amount is not a cruise).
 CRUISE_LINEAR_TOL = 1e-12
@@ -561,6 +571,15 @@ def cruise_of(ref: AxisTrajectory) -> "tuple[int, int] | None":
     return a, b
 
 
+def _cruise_key(ref: AxisTrajectory, a: int) -> tuple:
+    """The inputs of the cruise of ``ref`` from sample ``a`` (:func:`cruise_of`) but the angle:
+    the same speed, current(s) and voltage(s) for the memory of cruises that did not
+    settle."""
+    return tuple(None if arr is None else float(np.asarray(arr)[a])
+                 for arr in (ref.omega_rad_s, ref.current_a, ref.voltage_v, ref.current_d_a,
+                             ref.voltage_d_v))
+
+
 def _cruise_settled(prev: SimulatedAxis, chunk: SimulatedAxis, before: AxisState,
                     after: AxisState, ref_before: float, ref_after: float) -> bool:
     """Two consecutive chunks of a cruise, ``prev`` and ``chunk`` (from state ``before`` to
@@ -613,12 +632,16 @@ def _settled_cruise(chunk: SimulatedAxis, ref: AxisTrajectory, lo: int, hi: int,
 
 
 def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]", st: AxisState,
-                     *, dt_s: float, **args) -> "tuple[SimulatedAxis, AxisState]":
+                     *, dt_s: float, unsettled: "set | None" = None,
+                     **args) -> "tuple[SimulatedAxis, AxisState]":
     """``ref`` whose samples ``a..b`` are a cruise (:func:`cruise_of`) from ``st``: sampled up to
     ``a``, then in chunks of CRUISE_CHUNK steps until two in a row show the loop settled
     (:func:`_cruise_settled`); the rest of the cruise is the last chunk's mean step repeated
     (:func:`_settled_cruise`), the state carried to ``b`` with the angle advanced by the
-    reference's; then sampled to the end. The result is on the reference's whole grid."""
+    reference's; then sampled to the end. The result is on the reference's whole grid. After
+    CRUISE_TRIES chunks that have not settled, the rest is sampled in one call to the end and
+    the cruise's inputs (:func:`_cruise_key`) added to ``unsettled`` (also when the cruise ended
+    with the last of them: the next piece of a long crawl is not probed again)."""
     a, b = cruise
     n = ref.samples - 1
     mm_per_rad = (args.get("plant_axis") or axis).mm_per_rev / (2.0 * math.pi)
@@ -632,9 +655,10 @@ def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]",
 
     if a > 0:
         sampled(0, a)
-    k, prev = a, None
+    k, prev, tries, settled = a, None, 0, False
     th_ref = ref.theta_rad
-    while k < b:
+    while k < b and tries < CRUISE_TRIES:
+        tries += 1
         m = min(CRUISE_CHUNK, b - k)
         before = st.copy()
         chunk = sampled(k, k + m)
@@ -645,10 +669,12 @@ def _simulate_cruise(axis: Axis, ref: AxisTrajectory, cruise: "tuple[int, int]",
             error_rad = float(th_ref[k]) - st.theta_rad
             parts.append(_settled_cruise(chunk, ref, k, b, error_rad, mm_per_rad))
             st.theta_rad = float(th_ref[b]) - error_rad
-            k = b
+            k, settled = b, True
         prev = chunk
-    if b < n:
-        sampled(b, n)
+    if not settled and tries == CRUISE_TRIES and unsettled is not None:
+        unsettled.add(_cruise_key(ref, a))
+    if k < n:
+        sampled(k, n)
     return _joined(parts), st
 
 
@@ -949,7 +975,8 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
                             controller: "ControllerOptions | None" = None,
                             piece_steps: "int | None" = None, share: bool = False,
                             standing_closed_form: bool = False,
-                            cruise_closed_form: bool = False) -> list:
+                            cruise_closed_form: bool = False,
+                            unsettled: "dict[str, set] | None" = None) -> list:
     """:func:`simulate_segment_pieces` of several runs ``(refs, states, on_piece)`` over one
     segment (the original and the replanned program where both follow the same references), piece
     by piece together: each window of a :class:`planner.trajectory.WindowedTrajectory` is
@@ -960,8 +987,10 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
     rapid's transient dies out during a long feed, after which the versions are one simulation.
     ``standing_closed_form``: as for :func:`simulate_axis_batch`, piece by piece (an axis that
     stands during a long feed costs a probe per piece once settled); ``cruise_closed_form``
-    likewise (an axis that cruises through a piece from a settled state: a probe). Returns
-    ``(sims, states)`` per run."""
+    likewise (an axis that cruises through a piece from a settled state: a probe), its cruises
+    that did not settle remembered per axis name in ``unsettled`` (kept across the pieces, and
+    the caller's segments when given). Returns ``(sims, states)`` per run."""
+    unsettled = {} if unsettled is None else unsettled
     n = next(iter(runs[0][0].values())).samples - 1
     share = share and not draws_noise(noise)   # each run draws its own
     totals = [{name: _PieceTotals(name, n) for name in refs} for refs, _, _ in runs]
@@ -982,7 +1011,8 @@ def simulate_runs_in_pieces(axes: "dict[str, Axis]", runs: list, *, dt_s: float,
                         axes[name], [ref.window(lo, hi)], run_states[name], dt_s=dt_s,
                         plant_axis=None if plants is None else plants[name], noise=noise,
                         controller=controller, standing_closed_form=standing_closed_form,
-                        cruise_closed_form=cruise_closed_form)
+                        cruise_closed_form=cruise_closed_form,
+                        unsettled=unsettled.setdefault(name, set()))
                 raw[r][name] = sim
                 piece[name] = run_totals[name].add(sim, lo)
             if on_piece is not None:

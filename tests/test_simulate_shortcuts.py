@@ -201,6 +201,48 @@ def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
         assert getattr(st_c, name) == pytest.approx(getattr(st_s, name), rel=1e-11, abs=1e-11), name
 
 
+def test_a_crawl_that_does_not_settle_is_sampled_after_its_tries_and_remembered():
+    """vmc-yaskawa-sgmsh's X crawling at 0.143 mm/s (the 58-minute ``G1 X500 Y300 F10``'s speed:
+    static friction, the loop never settles on the cruise to CRUISE_SETTLED_TOL), 8 s twice in
+    one batch, then once more in a batch of its own: the first crawl is probed in CRUISE_TRIES
+    chunks and sampled to its end in one call, the others (their inputs remembered in
+    ``unsettled``) sampled whole in their batch's call; the figures the full simulation's."""
+    from planner import load_machine
+    machine = load_machine("vmc-yaskawa-sgmsh")
+    assert machine.sample_time_s == DT
+    axis = machine.axes["x"]
+    speed = 0.143 / axis.mm_per_rev * 2.0 * math.pi                        # rad/s
+    crawl = _trapezoid(axis, 8.0 * speed, speed, 100.0 * speed, 60.0)
+    again = _trapezoid(axis, 8.0 * speed, speed, 100.0 * speed, float(crawl.theta_rad[-1]))
+    calls = []
+    real = simulate._simulate_sampled
+
+    def counting(axis_, run, st, **kw):
+        calls.append(sum(r.samples for r in run))
+        return real(axis_, run, st, **kw)
+    full, st_f = simulate_axis_batch(axis, [crawl, again], dt_s=DT)
+    full_3, st_f3 = simulate_axis_batch(axis, [again], st_f, dt_s=DT)
+    unsettled: set = set()
+    simulate._simulate_sampled = counting
+    try:
+        got, st_g = simulate_axis_batch(axis, [crawl, again], dt_s=DT,
+                                        cruise_closed_form=True, unsettled=unsettled)
+        got_3, st_g3 = simulate_axis_batch(axis, [again], st_g, dt_s=DT,
+                                           cruise_closed_form=True, unsettled=unsettled)
+    finally:
+        simulate._simulate_sampled = real
+    a, b = simulate.cruise_of(crawl)
+    probed = simulate.CRUISE_TRIES * simulate.CRUISE_CHUNK
+    assert calls == ([a + 1] + [simulate.CRUISE_CHUNK + 1] * simulate.CRUISE_TRIES
+                     + [crawl.samples - a - probed, again.samples, again.samples])
+    assert len(unsettled) == 1
+    for got_, ref in zip(got + got_3, full + full_3):
+        _assert_close(got_, ref, rel=1e-11, extreme_abs=1e-11)
+    for name in simulate._STATE_FIELDS:
+        assert getattr(st_g3, name) == pytest.approx(getattr(st_f3, name), rel=1e-12,
+                                                     abs=1e-12), name
+
+
 @pytest.mark.parametrize("kind", ["dc", "pmsm"])
 def test_a_stand_through_short_segments_in_closed_form_is_the_sampled_simulation(kind):
     """A move, then eighty short references holding the axis where it ended (the axis a contour
