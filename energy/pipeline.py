@@ -287,8 +287,8 @@ def _motion_of(path_or_source, dialect: str, settings=None):
 
 class _DialectTap:
     """Passes the motion through, noting the interpreter's dialect choice (an ``Event`` with code
-    ``"dialect"`` and detail ``"<name> (<why>)"``) and the constructs it did not simulate
-    (:mod:`energy.not_simulated`)."""
+    ``"dialect"`` and detail ``"<name> (<why>)"``), the constructs it did not simulate
+    (:mod:`energy.not_simulated`) and its warning about a program without units (``"units"``)."""
 
     def __init__(self, motion: Iterable, dialect: str, travel: "TravelCheck | None" = None):
         self._motion = motion
@@ -298,6 +298,7 @@ class _DialectTap:
         self.not_simulated = NotSimulatedTally()
         self.lathe = LatheSigns()
         self.grbl_lacks: list = []   # the interpreter's "grbl" events (codes grbl 1.1 lacks)
+        self.units = ""              # its "units" event: moves before any G20/G21
         self.last_line = 0
         self.last = None          # the segment handed on last (the one being planned)
         self.count = 0            # segments handed on
@@ -317,6 +318,8 @@ class _DialectTap:
                     self.dialect, self.reason = name.strip(), why.rstrip(")")
                 elif seg.code == "grbl":
                     self.grbl_lacks.append(seg)
+                elif seg.code == "units":
+                    self.units = seg.detail
             yield seg
 
 
@@ -388,8 +391,8 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     lines = total_lines or (_count_lines(Path(path_or_source))
                             if isinstance(path_or_source, (str, os.PathLike)) else tap.last_line)
     summary["not_simulated"], summary["not_simulated_lines_pct"] = tap.not_simulated.summary(lines)
-    summary["warnings"] = [w for w in (warning_text(summary["not_simulated"],
-                                                    summary["not_simulated_lines_pct"]),) if w]
+    summary["warnings"] = [w for w in (tap.units, warning_text(summary["not_simulated"],
+                                                    summary["not_simulated_lines_pct"])) if w]
     summary["warnings"] += tap.travel.warnings()
     summary["warnings"] += [w for w in (mill_warning(tap.lathe, machine),
                                         grbl_rules.audit_warning(tap.grbl_lacks)) if w]

@@ -6,7 +6,7 @@ What the hot loop (``gcode.line_shapes``) does not take comes here: any block th
 from __future__ import annotations
 
 from gcode.blocks import Block
-from gcode import fanuc_threading, frames, grbl_rules, word_use
+from gcode import dialects, fanuc_threading, frames, grbl_rules, word_use
 from gcode.lathe_block import G50, LATHE_CODES, LATHE_CYCLES
 from gcode.control import Frame
 from gcode.modal import (ARC_DISTANCE, CANNED_CYCLE, COORD_SYSTEM, CUTTER_COMP, CYCLES,
@@ -101,7 +101,22 @@ class BlockExecution:
         self._run_block(blk, vals, gs, ms, wobj)
         if self.comp is not None:
             _comp().after_block(self)
+        if self.units_pending:
+            self._check_units()
         self._refresh_fast_state()
+
+    def _check_units(self) -> None:
+        """Warn (an event ``units``) when this block moved the tool before any G20/G21
+        (``MachineState.units_pending``); a move that goes nowhere does not count: it reads the
+        same in inch and mm."""
+        for seg in self.out:
+            kind = seg.kind
+            if (kind == "arc" or kind == "move_run"
+                    or kind in ("rapid", "feed") and seg.start != seg.end):
+                self.units_pending = False
+                self.out.append(Event("units", dialects.units_warning(self.dialect, self.line),
+                                      self.line))
+                return
 
     def _run_block(self, blk, vals, gs, ms, wobj) -> None:
         """Execute one block's codes, grbl's way (``grbl/gcode.c``): the words have been read
@@ -379,6 +394,7 @@ class BlockExecution:
         if un is not None:
             self.inch = un == G20
             self.u = 25.4 if self.inch else 1.0
+            self.units_pending = False
         cc = groups.get(CUTTER_COMP)
         if cc is not None:
             self._cutter_comp(cc, vals)

@@ -41,6 +41,27 @@ LASER_SCAN_BYTES = 64 * 1024
 _SPINDLE_ON = re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*[34](?![\d.])")
 
 
+#: The units a dialect's control reads a program in before its first G20/G21, when that is fixed
+#: (grbl powers on in G21 whatever its settings: ``$13`` changes only its reports). ``linuxcnc``
+#: and ``fanuc`` have none a program can rely on: LinuxCNC starts in the machine's units (the
+#: INI's ``[TRAJ] LINEAR_UNITS``, or a G20/G21 in its ``RS274NGC_STARTUP_CODE``; ``rs274``
+#: without an INI file reads mm), a Fanuc/Haas control in the units its setting says (Fanuc
+#: parameter 0000#2 INI, Haas setting 9). The interpreter reads mm either way and warns
+#: (:func:`units_warning`).
+DEFAULT_UNITS = {"grbl": "mm"}
+
+
+def units_warning(dialect: str, line: int) -> str:
+    """The warning for a program that moves (at ``line``) before any G20/G21 in ``dialect``."""
+    control = ("LinuxCNC starts in the machine's units (the INI's [TRAJ] LINEAR_UNITS or its "
+               "RS274NGC_STARTUP_CODE; rs274 without an INI reads mm)" if dialect == "linuxcnc"
+               else "a Fanuc/Haas control reads it in the units of its setting (Haas setting 9, "
+               "Fanuc parameter 0000#2 INI)")
+    return (f"line {line} moves before any G20/G21: read as mm, but {control}; if it is an inch "
+            "program every length and feed here is 25.4 times too small (put G20 or G21 in "
+            "its header)")
+
+
 def normalise(dialect: str) -> str:
     try:
         return ALIASES[dialect.lower()]

@@ -21,6 +21,8 @@ integer without ``.``     whole units                           fanuc: least inc
 a word no code uses       error, as rs274 (``word_use``:        fanuc: accepted (E, G65 letters);
                           ``G0 X1e7`` is an unused E word)      grbl: grbl 1.1's error:36 and its
                                                                 other block rules (``grbl_rules``)
+a move before G20/G21     mm, a ``units`` warning event (the    fanuc: the same (its setting
+                          machine's units; rs274: mm)           decides); grbl: mm (power-on G21)
 ========================  ===================================  ===================================
 
 Control flow: LinuxCNC O-words (sub/call/return/if/elseif/else/while/do/repeat/break/continue) and

@@ -45,7 +45,7 @@ MODAL_STATE = ("pos", "pos_t", "fast_state", "system", "work", "g92", "g92_saved
                "cycle_q", "cycle_il", "spindle_dir", "speed", "mist", "flood", "tool_selected",
                "tool_in_spindle", "cutter_comp", "comp", "warned_missing_feed", "params",
                "named", "rotations", "rot", "probed", "thread_setup", "spline_ij", "nurbs",
-               "lathe_setup", "css_k", "css_clamp")
+               "lathe_setup", "css_k", "css_clamp", "units_pending")
 #: What the apply functions a hot-loop line is handed to can change besides the position, motion
 #: and feed (``HotPath._hot_call`` copies them, ``MachineState._rollback_move`` puts them back).
 MOVE_STATE = ("retract_to_r", "cycle_il", "warned_missing_feed")
@@ -92,6 +92,10 @@ class MachineState:
         # modal state
         self.u = 1.0
         self.inch = False
+        #: no G20/G21 yet and no move, in a dialect whose control has no power-on units a
+        #: program can rely on (``dialects.units_warning``): the first move warns. While it is
+        #: set the hot path is off, so only the general path (a program's header) checks it.
+        self.units_pending = dialects.DEFAULT_UNITS.get(dialect) is None
         self.absolute = True
         self.arc_absolute = False
         self.plane = "xy"
@@ -150,7 +154,8 @@ class MachineState:
         self.fast_state = (self.feed_mode == G94 and not self.diameter_mode
                            and self.least_increment is None and not self.rot
                            and self.comp is None and self.nurbs is None
-                           and self.capture is None and self.css_k is None)
+                           and self.capture is None and self.css_k is None
+                           and not self.units_pending)
         self.pos_t = None
 
     def _save(self) -> tuple:
@@ -167,7 +172,8 @@ class MachineState:
                 self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
                 self.warned_missing_feed, self.params, self.named,
                 self.rotations, self.rot, self.probed, self.thread_setup, self.spline_ij,
-                self.nurbs, self.lathe_setup, self.css_k, self.css_clamp, len(self.out))
+                self.nurbs, self.lathe_setup, self.css_k, self.css_clamp, self.units_pending,
+                len(self.out))
 
     def _rollback(self, saved: tuple) -> None:
         """Back to the state of :meth:`_save`: the block that raised changes nothing and its
@@ -180,7 +186,8 @@ class MachineState:
          self.flood, self.tool_selected, self.tool_in_spindle, self.cutter_comp, self.comp,
          self.warned_missing_feed, self.params, self.named,
          self.rotations, self.rot, self.probed, self.thread_setup, self.spline_ij,
-         self.nurbs, self.lathe_setup, self.css_k, self.css_clamp, mark) = saved
+         self.nurbs, self.lathe_setup, self.css_k, self.css_clamp, self.units_pending,
+         mark) = saved
         del self.out[mark:]
 
     def _rollback_move(self, saved: tuple, pos: tuple, motion, feed: float) -> None:

@@ -90,6 +90,60 @@ def test_f_word_is_read_in_the_units_before_a_units_change():
     assert feed.end[0] == pytest.approx(25.4)
 
 
+def _units_events(text: str, dialect: str) -> list:
+    return [s for s in run(text, dialect) if isinstance(s, Event) and s.code == "units"]
+
+
+def test_a_move_before_any_units_word_warns_once_where_the_control_has_no_fixed_default():
+    # Fanuc/Haas read such a program in the units of a setting, LinuxCNC in the machine's: the
+    # first move that goes somewhere (G0 X0 from X0 reads the same in both) warns, once
+    text = """
+        G0 X0 Y0
+        G91 Z0.15
+        X2.5 Y3
+        M30
+    """
+    for dialect, control in (("fanuc", "Haas setting 9"), ("linuxcnc", "machine's units")):
+        events = _units_events(text, dialect)
+        assert [e.line for e in events] == [2], dialect
+        assert "before any G20/G21" in events[0].detail and control in events[0].detail
+        assert "25.4" in events[0].detail
+    # grbl powers on in G21 (mm), a default the program can rely on; a program that sets its
+    # units before it moves, in any dialect, is told nothing
+    assert _units_events(text, "grbl") == []
+    for dialect in ("fanuc", "linuxcnc", "grbl"):
+        assert _units_events("G20\n" + textwrap.dedent(text), dialect) == []
+        assert _units_events("G0 X0\nG21 G0 X1\nM30\n", dialect) == []
+
+
+def test_the_units_warning_leaves_the_motion_as_rs274_reads_it(tmp_path):
+    # rs274 without an INI file starts in mm (its USE_LENGTH_UNITS(CANON_UNITS_MM)); the motion
+    # after the warning is the same as without it, the hot path on again after the first move
+    text = """
+        G0 X1 Y2
+        G1 X4 F120
+        G2 X6 Y4 I1 J1
+        M2
+    """
+    assert ends(text) == [(1.0, 2.0, 0.0), (4.0, 2.0, 0.0), (6.0, 4.0, 0.0)]
+    agree_with_rs274(text, tmp_path)
+    if have_rs274():
+        path = tmp_path / "prog.ngc"
+        out = run_rs274(path)[0]
+        assert 0 <= out.find("USE_LENGTH_UNITS(CANON_UNITS_MM)") < out.find("STRAIGHT_TRAVERSE")
+
+
+def test_the_corpus_haas_smiley_program_warns_about_its_units():
+    from pathlib import Path
+    path = Path("../shared/corpus/hand_haas_training_smiley_g91.nc")
+    if not path.exists():
+        pytest.skip("corpus not available")
+    events = [s for s in interpret(path) if isinstance(s, Event) and s.code in ("dialect",
+                                                                                "units")]
+    assert events[0].detail.startswith("fanuc")
+    assert [e.line for e in events[1:]] == [13]      # Z0.15 in G91 (line 10's X0 Y0 Z0 stays)
+
+
 def test_incremental_and_absolute(tmp_path):
     text = """
         G21 G90 G0 X10 Y10
