@@ -251,6 +251,10 @@ def diff_programs(a, b, *, machine: Any = None, dialect: str = "auto", energy: b
                   replan_options: Any = None, settings: Any = None) -> ProgramDiff:
     """Diff two program files. ``machine`` is used for the energy comparison (``energy=False``
     skips the audits: motion only); ``settings`` are the interpreter's (``gcode.Settings``)."""
+    if machine is not None:        # (its controller decides what --dialect auto defaults to)
+        from energy.pipeline import machine_settings, resolve_machine
+        machine = resolve_machine(machine)
+        settings = machine_settings(settings, machine)
     (src_a, ops_a), (src_b, ops_b) = _program_ops((a, b), dialect, settings)
     result = ProgramDiff(a=str(a), b=str(b), ops_a=ops_a, ops_b=ops_b,
                          differences=diff_operations(ops_a, ops_b),

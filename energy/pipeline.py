@@ -256,7 +256,8 @@ def _replan(machine: Machine, motion, options):
     return replan(machine, motion, options=options)
 
 
-def _resolve_machine(machine) -> Machine:
+def resolve_machine(machine) -> Machine:
+    """``machine`` as a :class:`Machine` (a preset name or a TOML path is loaded)."""
     if isinstance(machine, Machine):
         return machine
     from planner import load_machine
@@ -265,12 +266,19 @@ def _resolve_machine(machine) -> Machine:
 
 def machine_settings(settings, machine: Machine):
     """The interpreter's settings for a program run on ``machine``: its ``max_spindle_rpm`` caps
-    G96 unless the settings give their own (``--max-spindle-rpm``)."""
-    if machine.max_spindle_rpm is None or (settings is not None
-                                           and settings.max_spindle_rpm is not None):
-        return settings
+    G96 unless the settings give their own (``--max-spindle-rpm``), and a grbl controller
+    (``[controller] kind = "grbl"``) makes ``--dialect auto`` read a program that shows no
+    dialect's signs as grbl (``Settings.auto_dialect``)."""
     from gcode import Settings
-    return replace(settings or Settings(), max_spindle_rpm=machine.max_spindle_rpm)
+    changes = {}
+    if machine.max_spindle_rpm is not None and (settings is None
+                                                or settings.max_spindle_rpm is None):
+        changes["max_spindle_rpm"] = machine.max_spindle_rpm
+    if machine.controller.kind == "grbl":
+        changes["auto_dialect"] = "grbl"
+    if not changes:
+        return settings
+    return replace(settings or Settings(), **changes)
 
 
 def _motion_of(path_or_source, dialect: str, settings=None):
@@ -335,7 +343,7 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     ``axis_accounts=False`` keeps no per-axis accounts (``AuditResult.accounts``), only the
     segment table (the commands do so: they write nothing per axis). Raises ``GCodeError`` /
     ``MachineError`` for the user's mistakes."""
-    machine = _resolve_machine(machine)
+    machine = resolve_machine(machine)
     settings = machine_settings(settings, machine)
     # The whole program first (seconds): its mistakes before minutes of simulation, and its
     # segment count, the unit of the progress bar's work.

@@ -5,7 +5,7 @@
 ``WHILE [..] DO1``, ``END1``, ``GOTO``), Haas-only M codes (``M31``...). ``grbl``: ``$`` lines, a
 header comment that names grbl (FreeCAD's ``(Post Processor: grbl_post)``, Fusion's and other
 posts' "grbl" headers), or laser-style power words (``S`` on G1/G2/G3 lines after M3/M4, grbl's
-laser mode). Otherwise ``linuxcnc``. The reason returned names the sign found. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
+laser mode). Otherwise ``linuxcnc``, or the dialect of the machine's controller. The reason returned names the sign found. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
 cheap on huge files; the signs of a Fanuc program are in its header anyway.
 """
 
@@ -70,8 +70,9 @@ def normalise(dialect: str) -> str:
                          f"{', '.join(sorted(ALIASES))})") from None
 
 
-def detect(raw: bytes) -> tuple[str, str]:
-    """``(dialect, reason)`` for a program's bytes."""
+def detect(raw: bytes, default: str = "linuxcnc") -> tuple[str, str]:
+    """``(dialect, reason)`` for a program's bytes; ``default`` when it shows no sign (the
+    dialect of the machine's controller, ``Settings.auto_dialect``)."""
     head = _COMMENTS.sub(b" ", raw[:SCAN_BYTES])
     for pattern, reason in _FANUC_SIGNS:
         m = pattern.search(head)
@@ -94,6 +95,8 @@ def detect(raw: bytes) -> tuple[str, str]:
     laser = head[:LASER_SCAN_BYTES]
     if _SPINDLE_ON.search(laser) and len(_LASER_MOVE.findall(laser)) >= 3:
         return "grbl", "laser power S words on G1/G2/G3 lines (grbl laser mode)"
+    if default != "linuxcnc":
+        return default, f"no Fanuc/Haas or grbl signs; the machine's controller is {default}"
     return "linuxcnc", "no Fanuc/Haas or grbl signs"
 
 

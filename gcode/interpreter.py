@@ -112,15 +112,15 @@ def interpret(source, *, dialect: str = "auto", settings: "Settings | None" = No
     if errors not in ("raise", "collect"):
         raise ValueError("errors must be 'raise' or 'collect'")
     src = _source_of(source)
-    if dialect == "auto":
-        chosen, reason = dialects.detect(src.raw)
-    else:
-        chosen, reason = dialects.normalise(dialect), "chosen"
     if settings is None:
         settings = Settings()
     else:       # a run writes its tool table (G10 L1): never into the caller's settings
         settings = dataclasses.replace(settings, tools=dict(settings.tools),
                                        work_offsets=dict(settings.work_offsets))
+    if dialect == "auto":
+        chosen, reason = dialects.detect(src.raw, dialects.normalise(settings.auto_dialect))
+    else:
+        chosen, reason = dialects.normalise(dialect), "chosen"
     interpreter = Interpreter(src, chosen, settings, errors == "collect", reason)
     interpreter.move_runs = move_runs
     return interpreter.run()

@@ -56,6 +56,11 @@ class Settings:
     (a program's own clamp, ``G50 S`` / ``G96 D``, caps it further); ``None`` (not given: the
     audit takes the machine file's, else :data:`DEFAULT_MAX_SPINDLE_RPM`).
 
+    ``auto_dialect`` is what ``dialect="auto"`` reads a program as when its text shows no
+    Fanuc/Haas or grbl sign (``gcode.dialects.detect``): ``"linuxcnc"``, or the dialect of the
+    machine's controller (the audit sets ``"grbl"`` for a machine whose ``[controller] kind`` is
+    ``"grbl"``); a sign in the program wins.
+
     ``block_delete`` is the controller's block-delete switch: when on, lines starting with ``/``
     are skipped; off by default (so they run), as in LinuxCNC's ``rs274``.
 
@@ -81,6 +86,7 @@ class Settings:
     block_delete: bool = False
     lathe_retract_mm: float = 1.0
     max_spindle_rpm: "float | None" = None
+    auto_dialect: str = "linuxcnc"
 
     @property
     def spindle_rpm_cap(self) -> float:

@@ -39,15 +39,24 @@ def _on_sigterm(signum, frame) -> None:
 DIALECT_CHOICES = ("auto", "linuxcnc", "fanuc", "haas", "grbl")
 
 
-def add_dialect_option(parser: argparse.ArgumentParser, what: str = "") -> None:
+def add_dialect_option(parser: argparse.ArgumentParser, what: str = "",
+                       machine: bool = True) -> None:
+    """``--dialect``; ``machine``: the command runs the program on a machine, whose controller
+    decides what ``auto`` reads a program without signs as (``energy.pipeline.machine_settings``)."""
+    default = ("the machine's controller's: grbl under [controller] kind = \"grbl\", else "
+               "linuxcnc" if machine else "linuxcnc")
     parser.add_argument("--dialect", "-d", choices=DIALECT_CHOICES, default="auto",
-                        help=f"G-code dialect{what} (default: %(default)s, guessed from the program)")
+                        help=f"G-code dialect{what} (default: %(default)s, guessed from the "
+                             "program's signs: O-number/M98/macro lines fanuc, $ lines or a grbl "
+                             f"header grbl; a program without signs is read as {default})")
 
 
-def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "") -> None:
+def add_interpreter_options(parser: argparse.ArgumentParser, what: str = "",
+                            machine: bool = True) -> None:
     """``--dialect`` and the options of how the interpreter runs a program (every command that
-    reads G-code has them; :func:`interpreter_settings` turns them into ``gcode.Settings``)."""
-    add_dialect_option(parser, what)
+    reads G-code has them; :func:`interpreter_settings` turns them into ``gcode.Settings``).
+    ``machine``: as :func:`add_dialect_option`'s."""
+    add_dialect_option(parser, what, machine)
     from gcode.runaway import DEFAULT_MAX_BLOCKS
     parser.add_argument("--max-blocks", metavar="N", type=int, default=DEFAULT_MAX_BLOCKS,
                         help="stop a program that runs more than N blocks (a loop or subprogram "

@@ -29,7 +29,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "feeds, arcs, dwells, tool/spindle/coolant changes and events, in machine "
                     "coordinates (mm). Exit status 2 with every error listed on bad input.")
     p.add_argument("file", metavar="FILE", type=Path, help="NC program (G-code)")
-    add_interpreter_options(p)
+    add_interpreter_options(p, machine=False)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.set_defaults(func=run)
     return p
