@@ -26,6 +26,14 @@ class MachineError(ValueError):
         return f"{where}: {self.message}"
 
 
+class UnknownMachineError(MachineError):
+    """A ``--machine`` that names neither a preset nor a file: there is no file to locate the
+    message at, so it is the message alone (the command line prefixes ``offcut:``)."""
+
+    def __str__(self) -> str:
+        return self.message
+
+
 class Reason(str, enum.Enum):
     """Why a rapid keeps its G00: the stable code of each refusal and each "not replanned".
 

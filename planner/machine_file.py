@@ -32,7 +32,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Callable
 
-from planner.errors import MachineError
+from planner.errors import MachineError, UnknownMachineError
 from planner.machine import (CONTROLLER_KINDS, G00_REFERENCES, Axis, Controller, DCMotor, Machine,
                              MachineTool, PMSMMotor)
 
@@ -355,7 +355,7 @@ def resolve(name_or_path: "str | Path") -> "tuple[Path, str]":
         # "--machine grbl": grbl is how a machine's controller runs the program, not a machine
         message += (f"; {text} is a controller: a machine file with base = \"PRESET\" and "
                     f"[controller] kind = \"{text.lower()}\" runs a preset's drives under it")
-    raise MachineError(message, source=text)
+    raise UnknownMachineError(message, source=text)
 
 
 def load_machine(name_or_path: "str | Path" = DEFAULT_MACHINE) -> Machine:

@@ -438,3 +438,25 @@ def test_a_fast_feed_saving_says_it_is_mostly_time(tmp_path, capsys):
     assert "--fast-feed" not in capsys.readouterr().out
     assert main(["audit", str(path), "--json"]) == 0
     assert "fast_feed" not in json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--log-rate", "50"], "--log-rate sets the sample rate of the MCAP log: give --log OUT.mcap"),
+    (["--top", "3"], "--top sets how many replanned rapids the HTML report plots: give --report"),
+    (["--machine", "no-such-mill"], "offcut: no preset or file named 'no-such-mill'"),
+])
+def test_an_option_that_would_be_ignored_or_a_machine_that_is_not_there(program, fake, capsys,
+                                                                         argv, says):
+    # --log-rate without --log and --top without --report did nothing, silently; an unknown
+    # machine's message lacked the "offcut:" of every other usage error
+    assert main(["audit", str(program), *argv]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err, err
+    assert fake[1] == []                                   # refused before any work
+
+
+def test_optimize_log_rate_needs_log_too(program, tmp_path, capsys):
+    assert main(["optimize", str(program), "-o", str(tmp_path / "out.ngc"),
+                 "--log-rate", "full"]) == 2
+    assert "--log-rate sets the sample rate of the MCAP log" in capsys.readouterr().err
+    assert not (tmp_path / "out.ngc").exists()

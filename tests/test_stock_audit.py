@@ -150,7 +150,8 @@ def test_cli_json_csv_and_errors(tmp_path, capsys):
     # per tool and per operation (the comment line before the cut): k x the volume each removed
     assert st["cutting_energy_by_operation_j"] == pytest.approx(
         {"T1 D=6. CR=0. - ZMIN=-2. - flat end mill": st["cutting_energy_j"]})
-    for bad, msg in ((["--stock", "1,2,3"], "six numbers"), (["--material", "x"], "need --stock"),
+    for bad, msg in ((["--stock", "1,2,3"], "six numbers"),
+                     (["--material", "x"], "--material needs --stock"),
                      (["--stock", "auto", "--material", "unobtainium"], "unknown material"),
                      (["--stock", "auto", "--resolution", "0"], "--resolution")):
         assert main(["audit", str(prog), *bad]) == 2

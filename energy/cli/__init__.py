@@ -188,10 +188,12 @@ def _run(args) -> int:
         return 130
     except Exception as exc:
         # (planner is imported only here: `offcut motion` starts without it)
-        from planner.errors import MachineError
+        from planner.errors import MachineError, UnknownMachineError
         if not isinstance(exc, MachineError) or args.debug:
             raise
-        print(str(exc), file=sys.stderr)
+        # (an error in a machine file starts with its file, as a program's with its line)
+        print(f"offcut: {exc}" if isinstance(exc, UnknownMachineError) else str(exc),
+              file=sys.stderr)
         return 2
 
 

@@ -20,6 +20,9 @@ from energy.cli import UsageError, add_interpreter_options, input_program, inter
 from energy.cli.replan_flags import add_replan_options, replan_options  # noqa: F401 (shared)
 from energy.cli.stock_options import add_stock_options, stock_options
 
+#: replanned rapids the HTML report plots when --top is not given
+DEFAULT_TOP = 10
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
@@ -47,9 +50,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_replan_options(p, "replanning opt-ins (moves whose path may matter are left alone "
                           "unless asked)")
     add_stock_options(p)
-    p.add_argument("--top", metavar="N", type=int, default=10,
+    p.add_argument("--top", metavar="N", type=int, default=None,
                    help="replanned rapids with the largest total saving (axis + stand-by + "
-                        "spindle) shown with plots in the report (default: %(default)s)")
+                        f"spindle) shown with plots in the --report (default: {DEFAULT_TOP})")
     from energy.cli.audit_fleet import add_fleet_options
     add_fleet_options(p)
     p.set_defaults(func=run)
@@ -89,12 +92,36 @@ def log_rate(text: str) -> "float | None":
 
 def add_log_rate_option(parser: argparse.ArgumentParser) -> None:
     from energy.mcap_log import DEFAULT_RAPID_RATE_HZ, DEFAULT_RATE_HZ
-    parser.add_argument("--log-rate", metavar="HZ|full", type=log_rate, default=DEFAULT_RATE_HZ,
-                        help="samples per second of machine time on every channel of the MCAP "
-                             "log (drives and tool), except the replanned rapids and their "
+    # (no default here: a rate given without --log is a usage error, see log_rate_of)
+    parser.add_argument("--log-rate", metavar="HZ|full", type=log_rate, default=argparse.SUPPRESS,
+                        help="samples per second of machine time on every channel of the --log "
+                             "MCAP file (drives and tool), except the replanned rapids and their "
                              f"original G00s, logged at {DEFAULT_RAPID_RATE_HZ:g} Hz or HZ if "
                              "higher; 'full' logs every sample of everything "
-                             "(default: %(default)g)")
+                             f"(default: {DEFAULT_RATE_HZ:g})")
+
+
+def log_rate_of(args) -> "float | None":
+    """``--log-rate`` (Hz, None = full; its default when not given). A rate without ``--log``
+    would be ignored: a usage error, as every option that needs another is."""
+    from energy.mcap_log import DEFAULT_RATE_HZ
+    if not hasattr(args, "log_rate"):
+        return DEFAULT_RATE_HZ
+    if args.log is None:
+        raise UsageError("--log-rate sets the sample rate of the MCAP log: give --log OUT.mcap")
+    return args.log_rate
+
+
+def top_of(args) -> int:
+    """``--top`` (:data:`DEFAULT_TOP` when not given); without ``--report``, a usage error."""
+    if args.top is None:
+        return DEFAULT_TOP
+    if args.report is None:
+        raise UsageError("--top sets how many replanned rapids the HTML report plots: give "
+                         "--report OUT.html")
+    if args.top < 0:
+        raise UsageError(f"--top {args.top}: must be >= 0")
+    return args.top
 
 
 def open_logger(path: "Path | None", rate_hz: "float | None", source: Path):
@@ -140,6 +167,7 @@ def summary_json(summary: dict) -> str:
 
 def run(args) -> int:
     from energy.cli.audit_fleet import is_library_run, run_library
+    log_rate_of(args), top_of(args)          # (options that need another: before any work)
     if is_library_run(args):
         return run_library(args)
     return run_one(args)
@@ -157,20 +185,19 @@ def run_one(args) -> int:
     outs = [p.resolve() for p in (args.csv, args.report, args.log) if p is not None]
     if len(set(outs)) != len(outs):
         raise UsageError("--csv, --report and --log must name different files")
-    if args.top < 0:
-        raise UsageError(f"--top {args.top}: must be >= 0")
+    top = top_of(args)
 
     machine = load_machine(args.machine[0] if args.machine else DEFAULT_MACHINE)
     options = replan_options(args)
     stock = stock_options(args)
-    logger = open_logger(args.log, args.log_rate, source)
+    logger = open_logger(args.log, log_rate_of(args), source)
     bar = ProgressBar(sys.stderr, label=f"audit {source.name}", unit="segment")
     try:
         result = audit(str(source), machine, dialect=args.dialect, replan_options=options,
                        settings=interpreter_settings(args),
                        on_segment=logger.on_segment if logger is not None else None,
                        # the top rapids' simulated arrays are kept for the report's plots only
-                       keep_top=max(args.top, 0) if args.report is not None else 0,
+                       keep_top=top if args.report is not None else 0,
                        progress=bar, stock=stock,
                        axis_accounts=False)
     except BaseException:

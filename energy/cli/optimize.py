@@ -17,7 +17,7 @@ from pathlib import Path
 
 from energy.cli import UsageError, add_interpreter_options, input_program, interpreter_settings
 from energy.cli.audit import (add_log_rate_option, add_replan_options, check_output_path,
-                              open_logger, replan_options)
+                              log_rate_of, open_logger, replan_options)
 from energy.cli.stock_options import add_stock_options, stock_options
 
 
@@ -74,6 +74,7 @@ def run(args) -> int:
         raise UsageError(f"-o {output}: is the input program; add --in-place to overwrite it")
     if not same_file(source, output):
         check_output_path(output, "-o", source)
+    rate = log_rate_of(args)
     if args.log is not None:
         check_output_path(args.log, "--log", source)
         if same_file(args.log, output):
@@ -85,7 +86,7 @@ def run(args) -> int:
     machine = load_machine(args.machine or DEFAULT_MACHINE)
     options = replan_options(args)
     stock = stock_options(args)
-    logger = open_logger(args.log, args.log_rate, source)
+    logger = open_logger(args.log, rate, source)
     bar = ProgressBar(sys.stderr, label=f"optimize {source.name}", unit="segment")
     try:
         result = optimize(source, output, machine, mode=args.mode, tolerance_mm=args.tolerance,

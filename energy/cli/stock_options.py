@@ -39,7 +39,8 @@ def stock_options(args):
                             ("--replan-air-cuts", args.replan_air_cuts)) if v not in (None, False)]
     if args.stock is None:
         if given:
-            raise UsageError(f"{', '.join(given)} need --stock X0,Y0,Z0,X1,Y1,Z1 or --stock auto")
+            raise UsageError(f"{', '.join(given)} need{'s' if len(given) == 1 else ''} "
+                             "--stock X0,Y0,Z0,X1,Y1,Z1 or --stock auto")
         return None
     from energy.stock import DEFAULT_AIR_MARGIN_MM, material, parse_stock
     from energy.stock.audit import StockOptions
