@@ -104,11 +104,13 @@ def test_replan_air_cuts_plans_the_clear_air_feed_only():
     opts = StockOptions(BOX, replan_air_cuts=True)
     res = audit(src(FACE_THEN_AIR), "thesis-dc", stock=opts)
     recs = {r.line: r for r in res.segments}
-    diagonal = recs[17]                 # G1 X35 Y25 at Z0.5 above the faced floor (Z-1)
+    lift = recs[17]                     # G1 Z0.5: the Z lift off the faced floor (Z-1), in air
+    assert lift.rapid_class == "air-feed" and lift.replanned
+    assert lift.duration_replanned_s < lift.duration_original_s / 5
+    diagonal = recs[18]                 # G1 X35 Y25 at Z0.5, above the faced floor
     assert diagonal.rapid_class == "air-feed" and diagonal.replanned
-    assert diagonal.duration_replanned_s < diagonal.duration_original_s / 5
-    lift = recs[16]                     # G1 Z0.5 rises from the floor: its start touches it
-    assert not lift.replanned
+    last_pass = recs[16]                # G1 X-6 at Y30 and Z-1: the last facing pass, cutting
+    assert not last_pass.replanned      # the stock's edge (Y 0..30): not an air cut
     cutting = [r for r in res.segments if r.kind == "feed" and r.index not in res.stock.air_segments]
     assert cutting and not any(r.replanned for r in cutting)
     st = res.summary["stock"]
