@@ -34,11 +34,14 @@ from planner.replan import AIR_FEED, FAST_FEED
 
 VERSIONS = ("original", "replanned")
 
-#: Segment kind -> energy category of the summary (a G1 replanned as a "fast-feed" rapid counts as
-#: a rapid).
+#: Segment kind -> energy category of the summary. A G1 taken as a rapid (``--fast-feed``, an air
+#: cut under ``--replan-air-cuts``) is in ``rapid_feeds`` in both versions, never in ``rapids``:
+#: each category holds the same moves in the original and the replanned program, and
+#: ``rapids`` only G00s (``rapid_feeds`` is left out of a summary without such G1s).
 CATEGORY_OF_KIND = {"rapid": "rapids", "feed": "feeds", "arc": "arcs", "dwell": "dwell",
                     "tool_change": "tool_change"}
-CATEGORIES = ("rapids", "feeds", "arcs", "dwell", "tool_change", "standby", "spindle")
+CATEGORIES = ("rapids", "rapid_feeds", "feeds", "arcs", "dwell", "tool_change", "standby",
+              "spindle")
 
 AXIS_VALUES = ("duration_s", "input_energy_j", "input_energy_noregen_j", "regenerated_j",
                "copper_loss_j",
@@ -419,8 +422,11 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
     category_of_code = np.array([CATEGORIES.index(CATEGORY_OF_KIND[k])
                                  if k in CATEGORY_OF_KIND else -1 for k in kind_values],
                                 dtype=np.int64)
-    category = np.where(is_rapid, CATEGORIES.index("rapids"),
-                        category_of_code[kind_codes] if len(kind_codes) else kind_codes)
+    g1_rapid = np.array([v in (FAST_FEED, AIR_FEED) for v in class_values],
+                        dtype=bool)[class_codes] if len(class_codes) else is_rapid
+    category = np.where(g1_rapid, CATEGORIES.index("rapid_feeds"),
+                        np.where(is_rapid, CATEGORIES.index("rapids"),
+                                 category_of_code[kind_codes] if len(kind_codes) else kind_codes))
     cats: dict = {c: {v: 0.0 for v in VERSIONS} for c in CATEGORIES}
     for v, m in in_version.items():
         sums = kahan_group_sums(category[m].tolist(), energy[m].tolist(), len(CATEGORIES))
@@ -429,6 +435,8 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
             cats[CATEGORIES[k]][v] = float(sums[k])
         cats["standby"][v] = standby[v]
         cats["spindle"][v] = spindle[v]
+    if not any(cats["rapid_feeds"].values()):
+        del cats["rapid_feeds"]         # (no G1 was taken as a rapid: the summary has no row)
     out["energy_by_category_j"] = cats
     by_tool: dict = {}
     for v, m in in_version.items():

@@ -35,7 +35,8 @@ motion.
 ``total_energy_j``, ``total_kwh`` — each ``{"original": .., "replanned": ..}`` —, ``savings_pct``
 (of the total energy), ``axis_savings_pct``, ``time_savings_pct``, ``rapids``, ``replanned_rapids``,
 ``not_replanned`` ({reason code: count}), ``not_replanned_groups`` (per code: count, readable text
-with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
+with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids (G00s),
+rapid_feeds (G1s taken as rapids: --fast-feed, air cuts), feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
 ``fast_feed`` (only when ``--fast-feed`` G1s were replanned: ``replanned``, ``time_saved_s``,

@@ -38,7 +38,9 @@ from energy.version import offcut_version
 VERSIONS = ("original", "replanned")
 #: Rows of the per-segment table shown in the page; beyond that only rapids are listed.
 MAX_TABLE_ROWS = 3000
-CATEGORY_LABELS = {"rapids": "Rapids (G00)", "feeds": "Feeds (G01)", "arcs": "Arcs (G02/G03)",
+CATEGORY_LABELS = {"rapids": "Rapids (G00)",
+                   "rapid_feeds": "G01 run as rapids (--fast-feed, air cuts)",
+                   "feeds": "Feeds (G01)", "arcs": "Arcs (G02/G03)",
                    "dwell": "Dwell", "tool_change": "Tool change", "standby": "Stand-by",
                    "spindle": "Spindle", "cutting": "Cutting (k · volume)"}
 #: The quantities plotted for each top rapid: (SimulatedAxis attribute, title, unit).
@@ -137,7 +139,7 @@ def _category_section(summary: dict) -> str:
                     f"{num_cell(difference(o, r), format_energy(difference(o, r)))}{_change_cell(o, r)}"
                     f"<td class=\"num\">{esc(share)}</td></tr>")
         bars_all.append((label, o, r))
-        if name in ("rapids", "feeds", "arcs"):
+        if name in ("rapids", "rapid_feeds", "feeds", "arcs"):
             bars_axis.append((label, o, r))
     charts = paired_bar_chart(bars_all, value_format=format_energy, title="All categories")
     if bars_axis:

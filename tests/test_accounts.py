@@ -94,7 +94,10 @@ def test_summarize_by_hand():
     assert s["not_replanned"] == {"retract_not_allowed": 1, "below_clearance": 1}
     assert [g["code"] for g in s["not_replanned_groups"]] == ["below_clearance", "retract_not_allowed"]
     cats = s["energy_by_category_j"]
-    assert cats["rapids"]["original"] == pytest.approx(3 + 3 + 1)    # fast-feed counts as rapid
+    # G00s only: the fast-feed G1 (segment 3) has its own category, in both versions (a
+    # "Rapids (G00)" row that took in the G1s run as rapids grew under its G00 label)
+    assert cats["rapids"] == {"original": pytest.approx(3 + 3), "replanned": pytest.approx(1.8 + 3)}
+    assert cats["rapid_feeds"] == {"original": pytest.approx(1), "replanned": pytest.approx(1)}
     assert cats["feeds"]["original"] == pytest.approx(6)
     assert cats["arcs"]["original"] == 0.0
     assert cats["standby"] == s["standby_energy_j"]

@@ -344,6 +344,15 @@ def test_replanned_air_cuts_get_a_savings_line_and_are_counted_apart_from_the_g0
     page = render_report(res)
     assert f"--replan-air-cuts: {n} air feeds run as rapids" in page
     assert f"Air feeds replanned as rapids: {n} of {st['air_feeds']['original']}; all air cuts" in page
+    # the air feeds have their own energy category, in both versions: "Rapids (G00)" holds the
+    # G00s alone (it read 219 -> 243 J with the air feeds run as rapids counted in it)
+    cats = s["energy_by_category_j"]
+    for v in ("original", "replanned"):
+        assert cats["rapid_feeds"][v] == pytest.approx(
+            sum(getattr(r, f"energy_{v}_j") for r in air), rel=1e-9)
+        assert cats["rapids"][v] == pytest.approx(
+            sum(getattr(r, f"energy_{v}_j") for r in res.segments if r.kind == "rapid"), rel=1e-9)
+    assert ">Rapids (G00)<" in page and ">G01 run as rapids (--fast-feed, air cuts)<" in page
     from energy.stock.text import format_stock
     assert any(f"Air cuts replanned: {n} of " in t for t in format_stock(st))
 
