@@ -61,6 +61,9 @@ BULGE_TOL_REL = CURRENT_MARGIN_REL + CHECK_MARGIN_REL - 5e-4   # the current may
                             # as planner.pmsm_model.current_violation) before those ends are
                             # pulled in: 5e-4 inside what the caller's check allows
 U_WEIGHT = 1e-9             # keeps idle inputs determined
+EARLY_DEFECT_REL = 1e-3     # an iterate this consistent (largest defect x the state scale) shows
+                            # its candidate's bulge: the blocks laid out again, or their ends
+                            # pulled in, from it (after convergence, two QPs more each time)
 MAX_BLOCKS = 600            # QP size: inputs held over blocks of steps beyond this many
 UNIFORM_SHARE = 0.5         # ... laid out by time (this share) and by the current's path
 
@@ -301,9 +304,10 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
     (X, U) at k·Ts, X re-simulated from rest with U held, or None when it does not converge.
     Inputs change at most every block (:func:`blocks`, MAX_BLOCKS, laid out along the start's
     current), the limits hold at the block ends. Where the re-simulated current of a converged
-    candidate bulges out of the polygon between block ends (:func:`_bulge`), the blocks are laid
-    out again along that candidate's current and the SCP goes on from it; after that, the ends of
-    the blocks that still bulge are pulled in by the bulge.
+    candidate, or of a nearly consistent iterate (EARLY_DEFECT_REL), bulges out of the polygon
+    between block ends (:func:`_bulge`), the blocks are laid out again along its current and the
+    SCP goes on from it; after that, the ends of the blocks that still bulge are pulled in by the
+    bulge.
 
     ``accept(X, U)``: the caller's check of a candidate (its answer, or None to go on
     iterating); without one, the first candidate is returned."""
@@ -383,6 +387,18 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         settled = abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
         prev_cost = cost
         if not (settled and defect <= DEFECT_TOL_REL):
+            if M < N and defect <= EARLY_DEFECT_REL:
+                # a nearly consistent iterate whose current already bulges out between block
+                # ends, as its candidate would: lay the blocks out again (or pull their ends
+                # in) now, not after the SCP has converged on them
+                Uf = np.repeat(U, steps, axis=0)
+                Xf = simulate_zoh(p, x_first, Uf[:, 0], Uf[:, 1], Ts, SUBSTEPS, direction)
+                pull, worst = _bulge(st, Xf, edge)
+                if worst > BULGE_TOL_REL:
+                    if not relaid:
+                        relaid = layout = True
+                        continue
+                    tight += pull
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             continue
         Uf = np.repeat(U, steps, axis=0)
