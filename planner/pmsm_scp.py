@@ -327,6 +327,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
     settings.tol_gap_abs = settings.tol_gap_rel = QP_TOL
     settings.tol_feas = QP_TOL
     settings.iterative_refinement_enable = bool(refine)
+    settings.presolve_enable = False    # (no rows to remove) and data updates allowed
     cost_scale = 2.0 * p.I_max_a ** 2
     # the objective scaled to O(1): at its natural size (~I² N) the pinned end state's rows came
     # back "almost solved" with a defect of 6e-5 on the lab's 4600-17000-step moves
@@ -356,6 +357,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             layout = False
+            solver = None
         # scaled: x = xs·x̃, u = us·ũ.  x̃_{k+1} - Ã_k x̃_k - B̃_k ũ_k = c̃_k
         At = A * (1.0 / xs)[None, :, None] * xs[None, None, :]
         Bt = B * (1.0 / xs)[None, :, None] * us[None, None, :]
@@ -373,8 +375,16 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         q = obj_scale * (st.q - 2.0 * prox * z_bar)
         Aall = sp.vstack([Aeq, pin, st.G]).tocsc()
         ball = np.concatenate([beq, st.h - tight])
-        cones = [clarabel.ZeroConeT(4 * M + 4), clarabel.NonnegativeConeT(len(st.h))]
-        sol = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings).solve()
+        if (solver is not None and np.array_equal(Aall.indptr, pattern[0])
+                and np.array_equal(Aall.indices, pattern[1])):
+            # the same layout: new values in the same sparsity, P unchanged (Clarabel keeps
+            # its symbolic factorisation and scaling: a fifth of a QP's cost)
+            solver.update(q=q, A=Aall.data, b=ball)
+        else:
+            cones = [clarabel.ZeroConeT(4 * M + 4), clarabel.NonnegativeConeT(len(st.h))]
+            solver = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings)
+            pattern = (Aall.indptr.copy(), Aall.indices.copy())
+        sol = solver.solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
         z = np.asarray(sol.x)
