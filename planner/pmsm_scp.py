@@ -38,6 +38,7 @@ import scipy.sparse as sp
 
 from planner.compiled import njit_cached
 from planner.pmsm_check import CURRENT_MARGIN_REL as CHECK_MARGIN_REL
+from planner.pmsm_check import CURRENT_TOL_REL as CHECK_CIRCLE_TOL_REL
 from planner.pmsm_model import (PMSMParams, current_polygon, holding_current_a, param_vector,
                                 rk4_step, simulate_zoh, voltage_hexagon)
 
@@ -432,7 +433,9 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     """Where the re-simulated current (Xf, every step) leaves the shrunk polygon between two
     block ends: the pull on the limit rows (G's first rows, at the ends of those blocks) that
     makes up for it, and the largest excess (x I_max, rows normalised as
-    planner.pmsm_model.current_violation)."""
+    planner.pmsm_model.current_violation); infinite where the current leaves the circle by more
+    than the caller's check allows (near the polygon's corners a bulge within BULGE_TOL_REL can:
+    the candidate would fail there, the same pull mends it)."""
     M = len(edge) - 1
     g = Xf[:, :2] @ st.Ai.T - st.bi                     # (N+1, rows), <= 0 inside
     # a block's samples are edge[k] .. edge[k+1]; the largest excess over each block
@@ -440,6 +443,8 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     over = np.maximum(over, 0.0)
     norm = np.maximum(np.abs(st.Ai[:, 1]), 1.0)         # the β of the chord rows
     worst = float((over / norm).max(initial=0.0)) / st.xs[0]
+    if np.max(np.hypot(Xf[:, 0], Xf[:, 1])) > st.xs[0] * (1.0 + CHECK_CIRCLE_TOL_REL):
+        worst = math.inf
     # node k (1..M-1) is the end of blocks k-1 and k
     node = np.maximum(over[:-1], over[1:])              # (M-1, rows)
     pull = np.zeros(len(st.h))
