@@ -95,11 +95,11 @@ def _stage(x, Sm, vd, vq, pv, dx, D):
 
 @njit_cached()
 def _linearise(X, U, steps, pv, Ts, S):
-    """For every block k (``steps[k]`` steps of Ts, input held): F(x_k, u_k) (M, 4) and its
-    Jacobians A_k (M, 4, 4), B_k (M, 4, 2), by propagating the sensitivities through the RK4
-    stages (the same RK4, S substeps per Ts, as simulate_zoh)."""
+    """For every block k (``steps[k]`` steps of Ts, input held): the Jacobians of F(x_k, u_k),
+    A_k (M, 4, 4) and B_k (M, 4, 2), by propagating the sensitivities through the RK4 stages (the
+    same RK4, S substeps per Ts, as simulate_zoh; F itself, at the defects' SUBSTEPS, is
+    :func:`_shoot`'s)."""
     M = U.shape[0]
-    Fx = np.empty((M, 4))
     A = np.empty((M, 4, 4))
     B = np.empty((M, 4, 2))
     h = Ts / S
@@ -137,16 +137,15 @@ def _linearise(X, U, steps, pv, Ts, S):
                 for j in range(6):
                     Sm[r, j] = Sm[r, j] + (h / 6.0) * (D1[r, j] + 2.0 * D2[r, j]
                                                        + 2.0 * D3[r, j] + D4[r, j])
-        Fx[k] = x
         A[k] = Sm[:, :4]
         B[k] = Sm[:, 4:]
-    return Fx, A, B
+    return A, B
 
 
 @njit_cached()
 def _shoot(X, U, steps, pv, Ts, S):
-    """F(x_k, u_k) (M, 4) alone, as :func:`_linearise` computes it (the same RK4, bit for bit),
-    without the sensitivities: the defects of an iterate that may be the answer."""
+    """F(x_k, u_k) (M, 4), the RK4 that :func:`_linearise` differentiates, without the
+    sensitivities: the defects of an iterate that may be the answer."""
     M = U.shape[0]
     Fx = np.empty((M, 4))
     h = Ts / S
@@ -160,9 +159,8 @@ def _shoot(X, U, steps, pv, Ts, S):
 
 
 def _jacobians(X, U, steps, pv, Ts: float):
-    """A_k, B_k of :func:`_linearise` at JAC_SUBSTEPS (F itself comes from :func:`_shoot`)."""
-    _, A, B = _linearise(X, U, steps, pv, Ts, JAC_SUBSTEPS)
-    return A, B
+    """A_k, B_k of :func:`_linearise` at JAC_SUBSTEPS."""
+    return _linearise(X, U, steps, pv, Ts, JAC_SUBSTEPS)
 
 
 class _Structure:

@@ -211,9 +211,9 @@ def test_scp_stopping_rule_costs_no_copper(monkeypatch):
     assert abs(fast.copper_loss_j / tight.copper_loss_j - 1.0) <= tol
 
 
-def test_scp_shooting_pass_is_the_linearisations_state_map():
-    """pmsm_scp._shoot (the defects of a candidate, no sensitivities) gives the F(x_k, u_k) of
-    _linearise bit for bit, and both are planner.pmsm_model.simulate_zoh's RK4 over each block."""
+def test_scp_shooting_pass_and_its_jacobians():
+    """pmsm_scp._shoot (the defects of a candidate) is planner.pmsm_model.simulate_zoh's RK4 over
+    each block, bit for bit; _linearise's A_k, B_k are its derivatives (central differences)."""
     from planner import pmsm_scp
     from planner.pmsm_model import param_vector, simulate_zoh
     p = params_of(load_machine("thesis-pmsm-lab").axes["x"])
@@ -223,7 +223,22 @@ def test_scp_shooting_pass_is_the_linearisations_state_map():
     X = rng.normal(size=(51, 4)) * np.array([2.0, 2.0, 300.0, 10.0])
     U = rng.normal(size=(50, 2)) * 30.0
     F = pmsm_scp._shoot(X, U, steps, pv, 1e-4, 4)
-    assert np.array_equal(F, pmsm_scp._linearise(X, U, steps, pv, 1e-4, 4)[0])
+    A, B = pmsm_scp._linearise(X, U, steps, pv, 1e-4, 4)
+    scale = np.array([2.0, 2.0, 300.0, 10.0, 30.0, 30.0])
+    for j in range(6):
+        h = 1e-6 * scale[j]
+        plus, minus = X[:-1].copy(), X[:-1].copy()
+        uplus, uminus = U.copy(), U.copy()
+        if j < 4:
+            plus[:, j] += h
+            minus[:, j] -= h
+        else:
+            uplus[:, j - 4] += h
+            uminus[:, j - 4] -= h
+        fd = (pmsm_scp._shoot(plus, uplus, steps, pv, 1e-4, 4)
+              - pmsm_scp._shoot(minus, uminus, steps, pv, 1e-4, 4)) / (2.0 * h)
+        jac = A[:, :, j] if j < 4 else B[:, :, j - 4]
+        assert np.allclose(jac, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
     for k in (0, 17, 49):
         ref = simulate_zoh(p, X[k], np.full(steps[k], U[k, 0]), np.full(steps[k], U[k, 1]), 1e-4, 4)
         assert np.array_equal(F[k], ref[-1])
