@@ -386,15 +386,17 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         q = obj_scale * (st.q - 2.0 * prox * z_bar)
         Aall = sp.vstack([Aeq, pin, st.G]).tocsc()
         ball = np.concatenate([beq, st.h - tight])
-        if (solver is not None and np.array_equal(Aall.indptr, pattern[0])
-                and np.array_equal(Aall.indices, pattern[1])):
-            # the same layout: new values in the same sparsity (Clarabel keeps its symbolic
-            # factorisation and scaling: a fifth of a QP's cost)
-            solver.update(P=P.data, q=q, A=Aall.data, b=ball)
+        if (solver is not None and np.array_equal(P.data, kept[0])
+                and np.array_equal(Aall.indptr, kept[1]) and np.array_equal(Aall.indices, kept[2])):
+            # the same layout and P: new values in the same sparsity (Clarabel keeps its
+            # symbolic factorisation and scaling: a fifth of a QP's cost). A new P (the slow
+            # moves' proximal weights, prox_weights) gets a new solver: scaled for the old P,
+            # Clarabel lost their QPs
+            solver.update(q=q, A=Aall.data, b=ball)
         else:
             cones = [clarabel.ZeroConeT(4 * M + 4), clarabel.NonnegativeConeT(len(st.h))]
             solver = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings)
-            pattern = (Aall.indptr.copy(), Aall.indices.copy())
+            kept = (P.data.copy(), Aall.indptr.copy(), Aall.indices.copy())
         sol = solver.solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
@@ -469,9 +471,9 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     """Where the re-simulated current (Xf, every step) leaves the shrunk polygon between two
     block ends: the pull on the limit rows (G's first rows, at the ends of those blocks) that
     makes up for it, and the largest excess (x I_max, rows normalised as
-    planner.pmsm_model.current_violation); infinite where the current leaves the circle by more
-    than the caller's check allows (near the polygon's corners a bulge within BULGE_TOL_REL can:
-    the candidate would fail there, the same pull mends it)."""
+    planner.pmsm_model.current_violation); infinite where the current also leaves the circle by
+    more than the caller's check allows (near the polygon's corners a bulge within BULGE_TOL_REL
+    can: the candidate would fail there, the same pull mends it)."""
     M = len(edge) - 1
     g = Xf[:, :2] @ st.Ai.T - st.bi                     # (N+1, rows), <= 0 inside
     # a block's samples are edge[k] .. edge[k+1]; the largest excess over each block
@@ -479,7 +481,7 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     over = np.maximum(over, 0.0)
     norm = np.maximum(np.abs(st.Ai[:, 1]), 1.0)         # the β of the chord rows
     worst = float((over / norm).max(initial=0.0)) / st.xs[0]
-    if np.max(np.hypot(Xf[:, 0], Xf[:, 1])) > st.xs[0] * (1.0 + CHECK_CIRCLE_TOL_REL):
+    if worst > 0.0 and np.max(np.hypot(Xf[:, 0], Xf[:, 1])) > st.xs[0] * (1.0 + CHECK_CIRCLE_TOL_REL):
         worst = math.inf
     # node k (1..M-1) is the end of blocks k-1 and k
     node = np.maximum(over[:-1], over[1:])              # (M-1, rows)
