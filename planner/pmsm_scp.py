@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from planner.compiled import njit_cached
 from planner.pmsm_check import CURRENT_MARGIN_REL as CHECK_MARGIN_REL
+from planner.pmsm_check import CURRENT_TOL_REL as CHECK_CIRCLE_TOL_REL
 from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon,
                                 holding_current_a, param_vector, rk4_step, simulate_zoh,
                                 voltage_hexagon)
@@ -71,6 +72,9 @@ BULGE_TOL_REL = CURRENT_MARGIN_REL + CHECK_MARGIN_REL - 5e-4   # the current may
                             # as planner.pmsm_model.current_violation) before those ends are
                             # pulled in: 5e-4 inside what the caller's check allows
 U_WEIGHT = 1e-9             # keeps idle inputs determined
+EARLY_DEFECT_REL = 1e-3     # an iterate this consistent (largest defect x the state scale) shows
+                            # its candidate's bulge: the blocks laid out again, or their ends
+                            # pulled in, from it (after convergence, two QPs more each time)
 MAX_BLOCKS = 600            # QP size: inputs held over blocks of steps beyond this many
 UNIFORM_SHARE = 0.5         # ... laid out by time (this share) and by the current's path
 
@@ -101,11 +105,11 @@ def _stage(x, Sm, vd, vq, pv, dx, D):
 
 @njit_cached()
 def _linearise(X, U, steps, pv, Ts, S):
-    """For every block k (``steps[k]`` steps of Ts, input held): F(x_k, u_k) (M, 4) and its
-    Jacobians A_k (M, 4, 4), B_k (M, 4, 2), by propagating the sensitivities through the RK4
-    stages (the same RK4, S substeps per Ts, as simulate_zoh)."""
+    """For every block k (``steps[k]`` steps of Ts, input held): the Jacobians of F(x_k, u_k),
+    A_k (M, 4, 4) and B_k (M, 4, 2), by propagating the sensitivities through the RK4 stages (the
+    same RK4, S substeps per Ts, as simulate_zoh; F itself, at the defects' SUBSTEPS, is
+    :func:`_shoot`'s)."""
     M = U.shape[0]
-    Fx = np.empty((M, 4))
     A = np.empty((M, 4, 4))
     B = np.empty((M, 4, 2))
     h = Ts / S
@@ -143,16 +147,15 @@ def _linearise(X, U, steps, pv, Ts, S):
                 for j in range(6):
                     Sm[r, j] = Sm[r, j] + (h / 6.0) * (D1[r, j] + 2.0 * D2[r, j]
                                                        + 2.0 * D3[r, j] + D4[r, j])
-        Fx[k] = x
         A[k] = Sm[:, :4]
         B[k] = Sm[:, 4:]
-    return Fx, A, B
+    return A, B
 
 
 @njit_cached()
 def _shoot(X, U, steps, pv, Ts, S):
-    """F(x_k, u_k) (M, 4) alone, as :func:`_linearise` computes it (the same RK4, bit for bit),
-    without the sensitivities: the defects of an iterate that may be the answer."""
+    """F(x_k, u_k) (M, 4), the RK4 that :func:`_linearise` differentiates, without the
+    sensitivities: the defects of an iterate that may be the answer."""
     M = U.shape[0]
     Fx = np.empty((M, 4))
     h = Ts / S
@@ -166,9 +169,8 @@ def _shoot(X, U, steps, pv, Ts, S):
 
 
 def _jacobians(X, U, steps, pv, Ts: float):
-    """A_k, B_k of :func:`_linearise` at JAC_SUBSTEPS (F itself comes from :func:`_shoot`)."""
-    _, A, B = _linearise(X, U, steps, pv, Ts, JAC_SUBSTEPS)
-    return A, B
+    """A_k, B_k of :func:`_linearise` at JAC_SUBSTEPS."""
+    return _linearise(X, U, steps, pv, Ts, JAC_SUBSTEPS)
 
 
 class _Structure:
@@ -311,9 +313,10 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
     (X, U) at k·Ts, X re-simulated from rest with U held, or None when it does not converge.
     Inputs change at most every block (:func:`blocks`, MAX_BLOCKS, laid out along the start's
     current), the limits hold at the block ends. Where the re-simulated current of a converged
-    candidate bulges out of the polygon between block ends (:func:`_bulge`), the blocks are laid
-    out again along that candidate's current and the SCP goes on from it; after that, the ends of
-    the blocks that still bulge are pulled in by the bulge.
+    candidate, or of a nearly consistent iterate (EARLY_DEFECT_REL), bulges out of the polygon
+    between block ends (:func:`_bulge`), the blocks are laid out again along its current and the
+    SCP goes on from it; after that, the ends of the blocks that still bulge are pulled in by the
+    bulge.
 
     ``accept(X, U)``: the caller's check of a candidate (its answer, or None to go on
     iterating); without one, the first candidate is returned."""
@@ -333,6 +336,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
     settings.tol_gap_abs = settings.tol_gap_rel = QP_TOL
     settings.tol_feas = QP_TOL
     settings.iterative_refinement_enable = bool(refine)
+    settings.presolve_enable = False    # (no rows to remove) and data updates allowed
     cost_scale = 2.0 * p.I_max_a ** 2
     # the objective scaled to O(1): at its natural size (~I² N) the pinned end state's rows came
     # back "almost solved" with a defect of 6e-5 on the lab's 4600-17000-step moves
@@ -362,6 +366,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             layout = False
+            solver = None
             prox_w = prox_weights(st, X)
             prev_defect = np.max(np.abs(Fx - X[1:]) / xs)
         # scaled: x = xs·x̃, u = us·ũ.  x̃_{k+1} - Ã_k x̃_k - B̃_k ũ_k = c̃_k
@@ -381,8 +386,18 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         q = obj_scale * (st.q - 2.0 * prox * z_bar)
         Aall = sp.vstack([Aeq, pin, st.G]).tocsc()
         ball = np.concatenate([beq, st.h - tight])
-        cones = [clarabel.ZeroConeT(4 * M + 4), clarabel.NonnegativeConeT(len(st.h))]
-        sol = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings).solve()
+        if (solver is not None and np.array_equal(P.data, kept[0])
+                and np.array_equal(Aall.indptr, kept[1]) and np.array_equal(Aall.indices, kept[2])):
+            # the same layout and P: new values in the same sparsity (Clarabel keeps its
+            # symbolic factorisation and scaling: a fifth of a QP's cost). A new P (the slow
+            # moves' proximal weights, prox_weights) gets a new solver: scaled for the old P,
+            # Clarabel lost their QPs
+            solver.update(q=q, A=Aall.data, b=ball)
+        else:
+            cones = [clarabel.ZeroConeT(4 * M + 4), clarabel.NonnegativeConeT(len(st.h))]
+            solver = clarabel.DefaultSolver(P, q, Aall, ball, cones, settings)
+            kept = (P.data.copy(), Aall.indptr.copy(), Aall.indices.copy())
+        sol = solver.solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
         last = (X, U, Fx, A, B, prev_cost, prev_defect)
@@ -406,6 +421,18 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             # the linearisation held: the next step may be longer
             prox_w = prox_weights(st, X, prox_w[2] / PROX_RELAX)
         if not (settled and defect <= DEFECT_TOL_REL):
+            if M < N and defect <= EARLY_DEFECT_REL:
+                # a nearly consistent iterate whose current already bulges out between block
+                # ends, as its candidate would: lay the blocks out again (or pull their ends
+                # in) now, not after the SCP has converged on them
+                Uf = np.repeat(U, steps, axis=0)
+                Xf = simulate_zoh(p, x_first, Uf[:, 0], Uf[:, 1], Ts, SUBSTEPS, direction)
+                pull, worst = _bulge(st, Xf, edge)
+                if worst > BULGE_TOL_REL:
+                    if not relaid:
+                        relaid = layout = True
+                        continue
+                    tight += pull
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             continue
         Uf = np.repeat(U, steps, axis=0)
@@ -444,7 +471,9 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     """Where the re-simulated current (Xf, every step) leaves the shrunk polygon between two
     block ends: the pull on the limit rows (G's first rows, at the ends of those blocks) that
     makes up for it, and the largest excess (x I_max, rows normalised as
-    planner.pmsm_model.current_violation)."""
+    planner.pmsm_model.current_violation); infinite where the current also leaves the circle by
+    more than the caller's check allows (near the polygon's corners a bulge within BULGE_TOL_REL
+    can: the candidate would fail there, the same pull mends it)."""
     M = len(edge) - 1
     g = Xf[:, :2] @ st.Ai.T - st.bi                     # (N+1, rows), <= 0 inside
     # a block's samples are edge[k] .. edge[k+1]; the largest excess over each block
@@ -452,6 +481,8 @@ def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarra
     over = np.maximum(over, 0.0)
     norm = np.maximum(np.abs(st.Ai[:, 1]), 1.0)         # the β of the chord rows
     worst = float((over / norm).max(initial=0.0)) / st.xs[0]
+    if worst > 0.0 and np.max(np.hypot(Xf[:, 0], Xf[:, 1])) > st.xs[0] * (1.0 + CHECK_CIRCLE_TOL_REL):
+        worst = math.inf
     # node k (1..M-1) is the end of blocks k-1 and k
     node = np.maximum(over[:-1], over[1:])              # (M-1, rows)
     pull = np.zeros(len(st.h))
