@@ -16,8 +16,9 @@ a 3D view.
 
 Channels
 - ``/original/<axis>``, ``/replanned/<axis>`` (protobuf ``offcut.AxisState``): machine time, segment
-  and line, position (mm or deg), speed, current(s), voltage(s), electrical power and the cumulative
-  input energy of that axis since the program start.
+  and line, position (mm), speed, current(s), voltage(s), electrical power and the cumulative
+  input energy of that axis since the program start. A rotary axis (A/B/C) has
+  ``offcut.RotaryAxisState``: the same fields with ``position_deg`` and ``speed_deg_s``.
 - ``/original/tool``, ``/replanned/tool`` (protobuf ``foxglove.SceneUpdate``): the tool as a 4 mm
   sphere at the simulated position, at the same times as the axis channels.
 - ``/toolpath`` (protobuf ``foxglove.SceneUpdate``): the tool path of both versions as line strips
@@ -80,6 +81,12 @@ AXIS_STATE_FIELDS = (("t_s", "double"), ("segment", "fixed32"), ("line", "fixed3
                      ("position_mm", "double"), ("speed_mm_s", "float"), ("current_a", "float"),
                      ("voltage_v", "float"), ("current_d_a", "float"), ("voltage_d_v", "float"),
                      ("power_w", "float"), ("energy_j", "double"))
+#: ``offcut.RotaryAxisState``, the schema of a rotary axis (A/B/C) channel: the same fields,
+#: numbers and types (so the same bytes), the position and speed named in degrees.
+ROTARY_AXIS_STATE_FIELDS = tuple(
+    ({"position_mm": "position_deg", "speed_mm_s": "speed_deg_s"}.get(name, name), kind)
+    for name, kind in AXIS_STATE_FIELDS)
+ROTARY_AXES = ("a", "b", "c")
 _WIRE = {"double": (1, "<f8"), "fixed32": (5, "<u4"), "float": (5, "<f4")}  # wire type, layout
 _D_FIELDS = ("current_d_a", "voltage_d_v")
 
@@ -107,16 +114,19 @@ def _packer(layout: np.ndarray) -> "tuple[struct.Struct, tuple[int, ...]]":
     return struct.Struct(fmt), tags
 
 
-def _axis_state_descriptor() -> bytes:
-    """The FileDescriptorSet of ``offcut.AxisState`` (the schema Foxglove decodes it with)."""
+def _axis_state_descriptor(rotary: bool = False) -> bytes:
+    """The FileDescriptorSet of ``offcut.AxisState`` (the schema Foxglove decodes it with), or
+    with ``rotary`` of ``offcut.RotaryAxisState``."""
     from google.protobuf import descriptor_pb2
+    name, fields = (("RotaryAxisState", ROTARY_AXIS_STATE_FIELDS) if rotary
+                    else ("AxisState", AXIS_STATE_FIELDS))
     fds = descriptor_pb2.FileDescriptorSet()
-    f = fds.file.add(name="offcut/AxisState.proto", package="offcut", syntax="proto3")
-    m = f.message_type.add(name="AxisState")
+    f = fds.file.add(name=f"offcut/{name}.proto", package="offcut", syntax="proto3")
+    m = f.message_type.add(name=name)
     kinds = {"double": descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
              "fixed32": descriptor_pb2.FieldDescriptorProto.TYPE_FIXED32,
              "float": descriptor_pb2.FieldDescriptorProto.TYPE_FLOAT}
-    for number, (name, kind) in enumerate(AXIS_STATE_FIELDS, 1):
+    for number, (name, kind) in enumerate(fields, 1):
         m.field.add(name=name, number=number, type=kinds[kind], json_name=name,
                     label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
     return fds.SerializeToString()
@@ -499,7 +509,12 @@ class McapLogger:
 
     def _log_axis(self, version: str, axis: str, planned: Any, times: np.ndarray, sim: Any,
                   picks, last_is_pick: bool) -> None:
-        stream = self._stream(version, axis, f"/{version}/{axis}", "offcut.AxisState")
+        if axis in ROTARY_AXES and "offcut.RotaryAxisState" not in self._schemas:
+            # (registered with the first rotary axis: a 3-axis log has no such schema)
+            self._schemas["offcut.RotaryAxisState"] = self._writer.register_schema(
+                "offcut.RotaryAxisState", "protobuf", _axis_state_descriptor(rotary=True))
+        stream = self._stream(version, axis, f"/{version}/{axis}", "offcut.RotaryAxisState"
+                              if axis in ROTARY_AXES else "offcut.AxisState")
         if stream.layout is None:
             stream.layout = axis_state_layout(getattr(sim, "current_d_a", None) is not None)
             stream.packer, stream.tags = _packer(stream.layout)

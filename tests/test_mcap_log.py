@@ -247,3 +247,27 @@ def test_a_replanned_rapid_after_a_decimated_feed_is_logged_at_its_rate_from_its
         assert len(in_rapid) >= 0.1 * DEFAULT_RAPID_RATE_HZ
         before = times[times <= 1.234 + 1e-9]
         assert len(before) <= 1.234 * DEFAULT_RATE_HZ + 2        # the feed stays decimated
+
+
+def test_a_rotary_axis_has_its_position_and_speed_in_degrees_by_name(tmp_path):
+    # /original/a stored degrees in fields named position_mm / speed_mm_s: a rotary axis's
+    # channel has offcut.RotaryAxisState (the same fields and numbers, named _deg, _deg_s),
+    # decoded here from the file's own schema as Foxglove decodes it; X keeps offcut.AxisState
+    path = tmp_path / "rot.mcap"
+    seg = Rapid(start=(0, 0, 5, 0, 0, 0), end=(10, 0, 5, 90, 0, 0), line=3)
+    planned = PlannedSegment(index=0, segment=seg, conventional={}, duration_s=0.2, tool=1,
+                             rapid_class=None, eligible=False, reason="single-axis", plan=None)
+    logger = McapLogger(path, rate_hz=None, source_text=lambda n: "")
+    for version in ("original", "replanned"):
+        logger.on_segment(version, planned, 0.0, {"x": _sim(0.2, 0.0, 10.0, 1.0),
+                                                  "a": _sim(0.2, 0.0, 90.0, 1.0)})
+    logger.close({"axis_energy_j": {"original": 0.4, "replanned": 0.4}})
+    info, messages = _read(path)
+    topics = {ch.topic: info.schemas[ch.schema_id].name for ch in info.channels.values()}
+    assert topics["/original/a"] == topics["/replanned/a"] == "offcut.RotaryAxisState"
+    assert topics["/original/x"] == "offcut.AxisState"
+    by_topic = _by_topic(messages)
+    last_a = by_topic["/original/a"][-1][1]
+    assert last_a["position_deg"] == pytest.approx(90.0, abs=1e-9)
+    assert "position_mm" not in last_a and "speed_deg_s" in last_a
+    assert by_topic["/original/x"][-1][1]["position_mm"] == pytest.approx(10.0, abs=1e-9)
