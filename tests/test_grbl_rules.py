@@ -104,10 +104,20 @@ def _grbl_corpus():
         pytest.param(None, marks=pytest.mark.skip(reason="corpus absent"))]
 
 
+#: grbl programs of the corpus that grbl 1.1 itself refuses, and the line it stops at.
+GRBL_REFUSES = {"fusion360_grbl_sheeptile.nc": 14}      # a G1 before any F word: error:22
+
+
 @pytest.mark.parametrize("name", _grbl_corpus())
 def test_grbl_corpus_reads(name):
     """Every grbl program of the corpus reads under grbl's rules; the codes grbl 1.1 lacks are
-    warnings (the FreeCAD G83 drilling program, the Fusion program with M6)."""
+    warnings (the FreeCAD G83 drilling program, the Fusion program with M6). A program grbl
+    refuses stops at that line with grbl's error number."""
+    if name in GRBL_REFUSES:
+        with pytest.raises(GCodeError) as err:
+            list(interpret(CORPUS / name, dialect="grbl"))
+        assert err.value.line == GRBL_REFUSES[name] and "error:22" in str(err.value)
+        return
     segs = list(interpret(CORPUS / name, dialect="grbl"))
     assert isinstance(segs[-1], ProgramEnd)
 
