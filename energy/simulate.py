@@ -510,7 +510,7 @@ CRUISE_CHUNK = 1024
 #: friction never lets the loop settle) is sampled to its end in one call, and its inputs are
 #: remembered (``unsettled``) so that the axis's later cruises on them are sampled in their
 #: batch's one call: a 58-minute G1 at F10 cost 32 chunk calls per piece of 32768 steps.
-#: Measured: tiger's cruises on vmc-yaskawa-sgmsh settle within 21 chunks, the tests' within 30.
+#: Measured: tiger's cruises on vmc-yaskawa-sgmsh settle within 24 chunks, the tests' within 30.
 CRUISE_TRIES = 32
 #: The cruise's angle must advance by the same step throughout to this relative tolerance (the
 #: reference's round-off; a reference that accelerates by any amount is not a cruise).
