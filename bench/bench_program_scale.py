@@ -1,24 +1,23 @@
-"""How an audit's cost grows with a program's length, by stage (CPU s, cProfile on process time).
+"""How an audit's cost grows with a program's length, by stage (CPU s, process time).
 
     .venv/bin/python bench/bench_program_scale.py [--machine M] [--lines 2000,5000,10000] [FILE]
 
 FILE (default the corpus's ``fourth_axis_projected_rotation.ngc``, 51k lines of X Z A feeds) is cut
-to its first N lines (+ ``M30``) for each N, and each cut audited in this process with the plan and
-result caches off. Per cut: the program's machining time, the audit's CPU time and its split by
-stage — the check pass (interpretation + limits, the whole program first), the controller's
-trajectory of the feeds (``conventional_stream``), rapid planning (``_plan``: OT/OE per rapid), the
-drive simulation (``simulate_axis_batch`` / ``simulate_runs_in_pieces``), accounting (``_account``)
-and the rest (the interpreter streaming the program again, batching) — and CPU s per hour of
-machining, which stays flat when the cost is linear in the program's duration. The profile's own
-overhead inflates the Python stages, not the compiled kernels; the first cut also pays any numba
-compile (run twice for a warm figure).
+to its first N lines (+ ``M30``) for each N, and each cut audited in this process (plan and result
+caches off: ``energy.pipeline.audit`` uses neither unless enabled), after one warm-up audit of the
+first cut (numba's cache loads, imports). Per cut: the program's machining time, the audit's CPU
+time and its split by stage, timed by wrappers around the stage's function (no profiler, whose
+per-call cost would inflate the Python stages several-fold): the check pass (the whole program
+interpreted once first), the stream (interpreter + the controller's trajectory of the feeds,
+``conventional_stream``), rapid planning (``_plan``: OT/OE per rapid), the drive simulation
+(``simulate_axis_batch`` / ``simulate_runs_in_pieces``; of it the compiled kernels), accounting
+(``_account``) and the rest; then CPU s per hour of machining, which stays flat when the cost is
+linear in the program's duration, and the axis-samples accounted (both versions) per CPU s.
 """
 
 from __future__ import annotations
 
 import argparse
-import cProfile
-import pstats
 import sys
 import tempfile
 import time
@@ -26,16 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = ROOT.parent / "shared" / "corpus" / "fourth_axis_projected_rotation.ngc"
-
-#: stage -> (file suffix, function name) whose cumulative time is the stage's
-STAGES = {
-    "check": ("energy/validate.py", "check_program"),
-    "controller": ("planner/controller.py", "conventional_stream"),
-    "rapids": ("planner/replan.py", "_plan"),
-    "simulate": ("energy/simulate.py", "simulate_axis_batch"),
-    "sim_pieces": ("energy/simulate.py", "simulate_runs_in_pieces"),
-    "account": ("energy/pipeline.py", "_account"),
-}
+STAGES = ("check", "stream", "rapids", "simulate", "kernels", "account")
 
 
 def cut(src: Path, n_lines: int, folder: Path) -> Path:
@@ -47,14 +37,46 @@ def cut(src: Path, n_lines: int, folder: Path) -> Path:
     return out
 
 
-def stage_times(prof: cProfile.Profile) -> "dict[str, float]":
-    stats = pstats.Stats(prof).stats
-    out = {name: 0.0 for name in STAGES}
-    for (file, _line, func), (_cc, _nc, _tt, ct, _callers) in stats.items():
-        for name, (suffix, fname) in STAGES.items():
-            if func == fname and file.replace("\\", "/").endswith(suffix):
-                out[name] += ct
-    return out
+def _timed(fn, stage: str, acc: dict):
+    def wrapper(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            acc[stage] += time.process_time() - t0
+    return wrapper
+
+
+def _timed_gen(fn, stage: str, acc: dict):
+    """A generator function's time: each step's (what it pulls from upstream included)."""
+    def wrapper(*args, **kwargs):
+        it = iter(fn(*args, **kwargs))
+        while True:
+            t0 = time.process_time()
+            try:
+                item = next(it)
+            except StopIteration:
+                acc[stage] += time.process_time() - t0
+                return
+            acc[stage] += time.process_time() - t0
+            yield item
+    return wrapper
+
+
+def instrument(acc: dict) -> None:
+    """Wrap each stage's function where its caller looks it up."""
+    from importlib import import_module     # (a package's attribute can shadow its module)
+    kernels, pipeline, validate, controller, replan = (import_module(m) for m in (
+        "energy.kernels", "energy.pipeline", "energy.validate", "planner.controller",
+        "planner.replan"))
+    validate.check_program = _timed(validate.check_program, "check", acc)
+    controller.conventional_stream = _timed_gen(controller.conventional_stream, "stream", acc)
+    replan._plan = _timed(replan._plan, "rapids", acc)
+    for name in ("simulate_axis_batch", "simulate_runs_in_pieces"):
+        setattr(pipeline, name, _timed(getattr(pipeline, name), "simulate", acc))
+    for name in ("pmsm_kernel_batch", "dc_kernel_batch"):
+        setattr(kernels, name, _timed(getattr(kernels, name), "kernels", acc))
+    pipeline._Run._account = _timed(pipeline._Run._account, "account", acc)
 
 
 def main(argv: "list[str] | None" = None) -> int:
@@ -68,29 +90,32 @@ def main(argv: "list[str] | None" = None) -> int:
         return 1
     sys.path.insert(0, str(ROOT))
     from energy.pipeline import audit
-    from planner.replan import ReplanOptions
     from planner.machine_file import load_machine
+    from planner.replan import ReplanOptions
 
     machine = load_machine(args.machine)
+    acc = {k: 0.0 for k in STAGES}
+    instrument(acc)
     cols = ["lines", "machining_s", "cpu_s", *STAGES, "other", "cpu_s_per_machining_h",
             "samples_per_cpu_s"]
     print(f"{args.file.name} on {args.machine} (CPU s; caches off)")
     print("  ".join(cols))
+    counts = [int(x) for x in args.lines.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
-        for n in (int(x) for x in args.lines.split(",")):
+        audit(cut(args.file, min(counts[0], 200), Path(tmp)), machine,
+              replan_options=ReplanOptions(), axis_accounts=False)          # warm-up
+        for n in counts:
             path = cut(args.file, n, Path(tmp))
-            prof = cProfile.Profile(time.process_time)
-            t0 = time.process_time()     # the plan cache is off unless enabled
-            prof.enable()
+            for k in acc:
+                acc[k] = 0.0
+            t0 = time.process_time()
             result = audit(path, machine, replan_options=ReplanOptions(), axis_accounts=False)
-            prof.disable()
             cpu = time.process_time() - t0
-            st = stage_times(prof)
             machining = result.summary["cycle_time_s"]["original"]
             samples = result.summary["samples_simulated"]
-            other = cpu - sum(st.values())
-            row = [n, f"{machining:.0f}", f"{cpu:.1f}", *(f"{st[k]:.1f}" for k in STAGES),
-                   f"{other:.1f}", f"{cpu / max(machining, 1e-9) * 3600:.0f}",
+            other = cpu - sum(acc[k] for k in STAGES if k != "kernels")
+            row = [n, f"{machining:.0f}", f"{cpu:.2f}", *(f"{acc[k]:.2f}" for k in STAGES),
+                   f"{other:.2f}", f"{cpu / max(machining, 1e-9) * 3600:.1f}",
                    f"{samples / max(cpu, 1e-9):.3g}"]
             print("  ".join(str(x) for x in row), flush=True)
     return 0
