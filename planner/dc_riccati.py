@@ -48,7 +48,7 @@ def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, 
     so P is 2x2 on (i, ω), and the θ components of p are (0, ν_θ) at every step. The end state is
     ``x_N = Φ_0 x0 + Σ_k Φ_{k+1} (b κ_k + e)`` with ``Φ_k = Acl_{N−1} ⋯ Acl_k`` the closed loop's
     transition to the end: Φ is carried backwards with the feedback (its θ column stays e3, as
-    Acl's does), which spares :func:`_affine_pass_py`'s forward pass over the steps (a fifth of an
+    Acl's does), which spares :func:`_affine_end_py`'s forward pass over the steps (a fifth of an
     active-set iteration)."""
     P00 = P01 = P11 = 0.0
     q0 = q1 = 0.0                     # p0 (ν = 0), i and ω components
@@ -133,14 +133,20 @@ def _sweeps_py(A, b, e, x0, N, act_row, act_hi, c, d, e0, lo, hi, i_end, K, k0, 
 
 def _rollout_py(A, b, e, x0, N, K, k0, kG, nu0, nu1, bP, bp0, bpG, X, V, H):
     """States X (N+1,3), inputs V (N,) for the terminal term ν, and H[k] = ∂(cost-to-go)/∂v_k."""
-    X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]                # (scalars: see _affine_end_py)
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    y0, y1, y2 = x0[0], x0[1], x0[2]
+    X[0, 0], X[0, 1], X[0, 2] = y0, y1, y2
     for k in range(N):
-        v = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k]
+        v = (K[k, 0] * y0 + K[k, 1] * y1 + k0[k]
              + kG[k, 0] * nu0 + kG[k, 1] * nu1)
         V[k] = v
-        for r in range(3):
-            X[k + 1, r] = A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2] + b[r] * v + e[r]
-        H[k] = 2.0 * v + 2.0 * (bP[k, 0] * X[k + 1, 0] + bP[k, 1] * X[k + 1, 1]
+        y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * v + e0,
+                      a10 * y0 + a11 * y1 + a12 * y2 + b1 * v + e1,
+                      a20 * y0 + a21 * y1 + a22 * y2 + b2 * v + e2)
+        X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
+        H[k] = 2.0 * v + 2.0 * (bP[k, 0] * y0 + bP[k, 1] * y1
                                 + bp0[k] + bpG[k, 0] * nu0
                                 + bpG[k, 1] * nu1)
 
@@ -264,13 +270,15 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
     st[7] = 1.0                        # p_ω = ν_ω at the end; p_θ = ν_θ throughout
     _lq_back(A, b, e, N, 0, N - 1, 0, Qm, Sm, Rm, qm, rm, i_end, st, K, k0, kG)
     # the end state is affine in ν: x_N = x_N(0) + S ν
-    x, S, _ = _affine_pass(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG, X[:1], V[:1], 0.0, 0.0,
-                           False)
+    x, S = _affine_end(A, b, e, x0, np.zeros((3, 2)), N, K, k0, kG)
     det = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
     if det == 0.0 or not np.isfinite(det):
         return False
     n0 = n1 = 0.0
     xe1, xe2 = x[1], x[2]
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
     for _ in range(3):
         r0, r1 = target[0] - xe1, target[1] - xe2
         if _ > 0 and abs(r0) <= 1e-12 * (abs(target[0]) + 1.0) and \
@@ -278,65 +286,84 @@ def _lq_py(A, b, e, x0, N, Qm, Sm, Rm, qm, rm, i_end, target, K, k0, kG, X, V):
             break                      # the end state is affine in ν: one solve is exact
         n0 += (S[2, 1] * r0 - S[1, 1] * r1) / det
         n1 += (-S[2, 0] * r0 + S[1, 0] * r1) / det
-        X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # see _affine_pass_py
+        X[0, 0], X[0, 1], X[0, 2] = x0[0], x0[1], x0[2]    # see _affine_states_py
+        y0, y1, y2 = x0[0], x0[1], x0[2]                   # (scalars: see _affine_end_py)
         for k in range(N):
-            v = K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0 + kG[k, 1] * n1
+            v = K[k, 0] * y0 + K[k, 1] * y1 + k0[k] + kG[k, 0] * n0 + kG[k, 1] * n1
             V[k] = v
-            for r in range(3):
-                X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
-                               + b[r] * v + e[r])
+            y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * v + e0,
+                          a10 * y0 + a11 * y1 + a12 * y2 + b1 * v + e1,
+                          a20 * y0 + a21 * y1 + a22 * y2 + b2 * v + e2)
+            X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
         xe1, xe2 = X[N, 1], X[N, 2]
     return np.isfinite(xe1) and np.isfinite(xe2)
 
 
-def _affine_pass_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1, with_F):
-    """The feedback ``v = K x + k0 + kG ν`` over n steps from ``x0 + S0 ν``. With X and V of
-    length > 1: the states and inputs for ν = (n0, n1) into them, nothing returned. Else the
-    end state at ν = 0, its sensitivity ∂x_n/∂ν (3x2) and, ``with_F``, ∂x_n/∂x0 (3x3; else
-    zeros)."""
-    # (element-wise copies below, not slice assignments: numba compiles a slice assignment's
-    # shape-mismatch message, seconds of a fresh install's first run)
+def _affine_states_py(A, b, e, x0, S0, n, K, k0, kG, X, V, n0, n1):
+    """The feedback ``v = K x + k0 + kG ν`` over n steps from ``x0 + S0 ν``: the states X
+    (n+1, 3) and inputs V (n,) for ν = (n0, n1), written into them."""
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]                # (scalars: see _affine_end_py)
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    y0 = x0[0] + S0[0, 0] * n0 + S0[0, 1] * n1
+    y1 = x0[1] + S0[1, 0] * n0 + S0[1, 1] * n1
+    y2 = x0[2] + S0[2, 0] * n0 + S0[2, 1] * n1
+    X[0, 0], X[0, 1], X[0, 2] = y0, y1, y2
+    for k in range(n):
+        vv = (K[k, 0] * y0 + K[k, 1] * y1 + k0[k] + kG[k, 0] * n0
+              + kG[k, 1] * n1)
+        V[k] = vv
+        y0, y1, y2 = (a00 * y0 + a01 * y1 + a02 * y2 + b0 * vv + e0,
+                      a10 * y0 + a11 * y1 + a12 * y2 + b1 * vv + e1,
+                      a20 * y0 + a21 * y1 + a22 * y2 + b2 * vv + e2)
+        X[k + 1, 0], X[k + 1, 1], X[k + 1, 2] = y0, y1, y2
+
+
+def _affine_end_py(A, b, e, x0, S0, n, K, k0, kG):
+    """The same feedback's end state at ν = 0 and its sensitivity ∂x_n/∂ν (3x2). (Functions of
+    their own, this one and :func:`_affine_transition_py`, not one with flags: the interior
+    point's ``_lq`` needs only this one, and a flag passed as a constant from compiled code
+    compiles a copy of its own. The matrices in scalars: indexed inside the loop, they made
+    numba's and LLVM's work on it twice as long.)"""
+    a00, a01, a02, a10, a11, a12 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2]
+    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
+    b0, b1, b2, e0, e1, e2 = b[0], b[1], b[2], e[0], e[1], e[2]
+    x0_, x1_, x2_ = x0[0], x0[1], x0[2]
+    s00, s01, s10, s11, s20, s21 = S0[0, 0], S0[0, 1], S0[1, 0], S0[1, 1], S0[2, 0], S0[2, 1]
+    for k in range(n):
+        K0, K1 = K[k, 0], K[k, 1]
+        v = K0 * x0_ + K1 * x1_ + k0[k]
+        g0 = K0 * s00 + K1 * s10 + kG[k, 0]
+        g1 = K0 * s01 + K1 * s11 + kG[k, 1]
+        x0_, x1_, x2_ = (a00 * x0_ + a01 * x1_ + a02 * x2_ + b0 * v + e0,
+                         a10 * x0_ + a11 * x1_ + a12 * x2_ + b1 * v + e1,
+                         a20 * x0_ + a21 * x1_ + a22 * x2_ + b2 * v + e2)
+        s00, s10, s20 = (a00 * s00 + a01 * s10 + a02 * s20 + b0 * g0,
+                         a10 * s00 + a11 * s10 + a12 * s20 + b1 * g0,
+                         a20 * s00 + a21 * s10 + a22 * s20 + b2 * g0)
+        s01, s11, s21 = (a00 * s01 + a01 * s11 + a02 * s21 + b0 * g1,
+                         a10 * s01 + a11 * s11 + a12 * s21 + b1 * g1,
+                         a20 * s01 + a21 * s11 + a22 * s21 + b2 * g1)
     x = np.empty(3)
     S = np.empty((3, 2))
-    F = np.zeros((3, 3))
-    if X.shape[0] > 1:
-        for r in range(3):
-            X[0, r] = x0[r] + S0[r, 0] * n0 + S0[r, 1] * n1
-        for k in range(n):
-            vv = (K[k, 0] * X[k, 0] + K[k, 1] * X[k, 1] + k0[k] + kG[k, 0] * n0
-                  + kG[k, 1] * n1)
-            V[k] = vv
-            for r in range(3):
-                X[k + 1, r] = (A[r, 0] * X[k, 0] + A[r, 1] * X[k, 1] + A[r, 2] * X[k, 2]
-                               + b[r] * vv + e[r])
-        return x, S, F
+    x[0], x[1], x[2] = x0_, x1_, x2_
+    S[0, 0], S[0, 1], S[1, 0], S[1, 1], S[2, 0], S[2, 1] = s00, s01, s10, s11, s20, s21
+    return x, S
+
+
+def _affine_transition_py(A, b, n, K, F):
+    """The same feedback's closed-loop transition over n steps, ∂x_n/∂x0 (3x3), into F."""
     for r in range(3):
-        x[r] = x0[r]
-        S[r, 0], S[r, 1] = S0[r, 0], S0[r, 1]
-        F[r, r] = 1.0 if with_F else 0.0
-    xn = np.zeros(3)
-    Sn = np.zeros((3, 2))
-    Fn = np.zeros((3, 3))
+        for col in range(3):
+            F[r, col] = 1.0 if col == r else 0.0
     for k in range(n):
-        v = K[k, 0] * x[0] + K[k, 1] * x[1] + k0[k]
-        s0 = K[k, 0] * S[0, 0] + K[k, 1] * S[1, 0] + kG[k, 0]
-        s1 = K[k, 0] * S[0, 1] + K[k, 1] * S[1, 1] + kG[k, 1]
-        for r in range(3):
-            xn[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2] + b[r] * v + e[r]
-            Sn[r, 0] = A[r, 0] * S[0, 0] + A[r, 1] * S[1, 0] + A[r, 2] * S[2, 0] + b[r] * s0
-            Sn[r, 1] = A[r, 0] * S[0, 1] + A[r, 1] * S[1, 1] + A[r, 2] * S[2, 1] + b[r] * s1
-            if with_F:
-                for col in range(3):
-                    fv = K[k, 0] * F[0, col] + K[k, 1] * F[1, col]
-                    Fn[r, col] = (A[r, 0] * F[0, col] + A[r, 1] * F[1, col]
-                                  + A[r, 2] * F[2, col] + b[r] * fv)
-        for r in range(3):
-            x[r] = xn[r]
-            S[r, 0], S[r, 1] = Sn[r, 0], Sn[r, 1]
-            if with_F:
-                for col in range(3):
-                    F[r, col] = Fn[r, col]
-    return x, S, F
+        K0, K1 = K[k, 0], K[k, 1]
+        for col in range(3):
+            f0, f1, f2 = F[0, col], F[1, col], F[2, col]
+            fv = K0 * f0 + K1 * f1
+            F[0, col] = A[0, 0] * f0 + A[0, 1] * f1 + A[0, 2] * f2 + b[0] * fv
+            F[1, col] = A[1, 0] * f0 + A[1, 1] * f1 + A[1, 2] * f2 + b[1] * fv
+            F[2, col] = A[2, 0] * f0 + A[2, 1] * f1 + A[2, 2] * f2 + b[2] * fv
 
 
 def _front_py(A, b, e, x0, n):
@@ -455,13 +482,6 @@ def _deltas_py(X, V, Xn, Vn, c, d, e0, ks, ts, sg, bnd, s, z, sigma_mu, correcto
     return a, tot / max(m, 1), resid
 
 
-def _row_values_py(X, V, c, d, e0, G):
-    """g (n, kinds) of every row at the steps of G's first axis (c on (i, ω) only)."""
-    for k in range(G.shape[0]):
-        for t in range(G.shape[1]):
-            G[k, t] = c[t, 0] * X[k, 0] + c[t, 1] * X[k, 1] + d[t] * V[k] + e0[t]
-
-
 try:                                     # the passes are the whole cost: compile them
     from planner.compiled import njit_cached
     _sweeps = njit_cached()(_sweeps_py)
@@ -469,18 +489,19 @@ try:                                     # the passes are the whole cost: compil
     _update = njit_cached()(_update_py)
     _lq_back = njit_cached()(_lq_back_py)
     _lq = njit_cached()(_lq_py)
-    _affine_pass = njit_cached()(_affine_pass_py)
+    _affine_states = njit_cached()(_affine_states_py)
+    _affine_end = njit_cached()(_affine_end_py)
+    _affine_transition = njit_cached()(_affine_transition_py)
     _front = njit_cached()(_front_py)
     _front_inputs = njit_cached()(_front_inputs_py)
     _stage_weights = njit_cached()(_stage_weights_py)
     _deltas = njit_cached()(_deltas_py)
-    _row_values = njit_cached()(_row_values_py)
 except ImportError:                      # pragma: no cover - numba is a runtime dependency
     _sweeps, _rollout, _update = _sweeps_py, _rollout_py, _update_py
     _lq, _stage_weights, _deltas = _lq_py, _stage_weights_py, _deltas_py
-    _lq_back, _affine_pass, _front, _front_inputs = (_lq_back_py, _affine_pass_py, _front_py,
-                                                     _front_inputs_py)
-    _row_values = _row_values_py
+    _lq_back, _front, _front_inputs = _lq_back_py, _front_py, _front_inputs_py
+    _affine_states, _affine_end = _affine_states_py, _affine_end_py
+    _affine_transition = _affine_transition_py
 
 
 class _Rows:
@@ -713,10 +734,10 @@ class _Window:
         zero3, zero2 = np.zeros((n_back, 3)), np.zeros((n_back, 2))
         _lq_back(A, b, e, N, w, N - 1, w, zero3, zero2, np.full(n_back, 2.0 * cost_w), zero2,
                  np.zeros(n_back), i_end, self.st_w, self.Kb, self.k0b, self.kGb)
-        nothing = np.zeros((1, 3))
-        self.phi, self.Psi, self.Phi = _affine_pass(A, b, e, np.zeros(3), np.zeros((3, 2)),
-                                                    n_back, self.Kb, self.k0b, self.kGb, nothing,
-                                                    np.zeros(1), 0.0, 0.0, True)
+        self.phi, self.Psi = _affine_end(A, b, e, np.zeros(3), np.zeros((3, 2)), n_back, self.Kb,
+                                         self.k0b, self.kGb)
+        self.Phi = np.empty((3, 3))
+        _affine_transition(A, b, n_back, self.Kb, self.Phi)
         if a > 0:
             self.m, W = _front(A, b, e, x0, a)
             self.D = np.sqrt(np.diag(W))             # scaled: θ's entry grows as a³
@@ -749,15 +770,14 @@ class _Window:
             xi0, Xi = self._start(st)
         except np.linalg.LinAlgError:
             return False
-        xw, Sw, _ = _affine_pass(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw[:1], Vw[:1],
-                                 0.0, 0.0, False)
+        xw, Sw = _affine_end(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG)
         xN0 = self.phi + self.Phi @ xw
         SN = self.Phi @ Sw + self.Psi
         try:
             nu = np.linalg.solve(SN[1:], self.target - xN0[1:])
         except np.linalg.LinAlgError:
             return False
-        _affine_pass(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw, Vw, nu[0], nu[1], False)
+        _affine_states(A, b, e, xi0, Xi, n, self.K, self.k0, self.kG, Xw, Vw, nu[0], nu[1])
         self.nu = nu
         return bool(np.all(np.isfinite(Xw[-1])))
 
@@ -774,8 +794,8 @@ class _Window:
             lam = (self.Wi_s @ ((Xw[0] - self.m) / D)) / D
             _front_inputs(self.A, self.b, self.e, self.x0, lam, a, X[:a + 1], V[:a])
         X[a:w + 1], V[a:w] = Xw, Vw
-        _affine_pass(self.A, self.b, self.e, Xw[-1].copy(), np.zeros((3, 2)), N - w, self.Kb,
-                     self.k0b, self.kGb, X[w:], V[w:], self.nu_it[0], self.nu_it[1], False)
+        _affine_states(self.A, self.b, self.e, Xw[-1].copy(), np.zeros((3, 2)), N - w, self.Kb,
+                       self.k0b, self.kGb, X[w:], V[w:], self.nu_it[0], self.nu_it[1])
         return X, V
 
 
@@ -820,8 +840,11 @@ def _interior(p: DCPlant, X_rad: float, rows: "_Rows", max_iter: int = IPM_MAX_I
         return None
 
     def values(X, V):
+        """g (N−1, 5) of every row at every step but the last (c on (i, ω) only), a kind at a
+        time: as fast as a compiled loop, and nothing to compile."""
         G = np.empty((N - 1, 5))
-        _row_values(X, V, c, d, e0, G)
+        for t in range(5):
+            G[:, t] = c[t, 0] * X[:N - 1, 0] + c[t, 1] * X[:N - 1, 1] + d[t] * V[:N - 1] + e0[t]
         return G
 
     def broken(X, V, on_lo, on_hi):
