@@ -51,6 +51,7 @@ JAC_SUBSTEPS = 1            # ... and for the Jacobians alone: the step (0.1 ms)
                             # them to ~1e-6 relative; the defects, hence the answer's dynamics,
                             # stay at SUBSTEPS (_shoot). A quarter of _linearise's cost
 MAX_ITER = 10
+MAX_ITER_SLOW = 16          # ... on a slow move (prox_weights): its steps are held short
 DEFECT_TOL_REL = 1e-6       # a candidate: largest defect below this x the state scale ...
 COST_TOL_REL = 5e-4         # ... and the copper loss changed by less than this (the re-simulation
                             # from rest, not the QP's states, is what the caller checks and uses;
@@ -60,10 +61,15 @@ PROX_WEIGHT = 1e-3          # proximal weight (per scaled variable², relative t
 SLOW_PEAK_EPS = 50.0        # a move is slow (prox_weights) up to this x ε: the mill's failing Z moves
                             # peaked at 1-23 ε; a lab Z move of 250 mm that is not slow, held so,
                             # went to the NLP
-PROX_RELAX = 10.0           # the speeds' proximal weight (prox_weights) lowered by this after a
-                            # QP whose answer kept the dynamics (defect below DEFECT_TOL_REL) ...
-REJECT_GROWTH = 2.0         # ... and raised again, the answer rejected, when the largest defect
-REJECT_FLOOR = 10.0         # grew by more than this, to above this x DEFECT_TOL_REL
+PROX_RELAX = 10.0           # the speeds' proximal weight (prox_weights) a trust region's radius:
+                            # lowered by this after a QP whose step the model predicted well ...
+RATIO_GOOD = 0.75           # ... (actual / predicted decrease of the merit, cost + MERIT_MU x the
+RATIO_POOR = 0.25           # duals' largest x Σ |defect|, above this), raised by it below this,
+RATIO_REJECT = 0.1          # and the step rejected below this
+MERIT_MU = 2.0
+RESTORE_GAIN = 1e4        # a slow move settled but off its dynamics: one QP with every proximal
+                            # weight this much higher, whose step closes the defects (the creeping
+                            # steps of a slow move each leave ~1e-4 of its speed scale behind)
 CAP_MARGIN_REL = 1e-4      # the speed and acceleration limits kept this far inside
 CURRENT_MARGIN_REL = 1e-3   # the polygon shrunk by this (the samples are checked, the circle too)
 QP_TOL = 1e-8
@@ -344,7 +350,10 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
     Xf, Uf = X0, U0
     relaid = False
     layout = True
-    for _ in range(MAX_ITER):
+    slow = False
+    for it in range(MAX_ITER_SLOW):
+        if it >= MAX_ITER and not slow:
+            break
         if layout:
             steps = blocks(N, MAX_BLOCKS, Xf[:, :2])
             M = len(steps)
@@ -367,7 +376,13 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             A, B = _jacobians(X, U, steps, pv, float(Ts))
             layout = False
             prox_w = prox_weights(st, X)
-            prev_defect = np.max(np.abs(Fx - X[1:]) / xs)
+            slow = slow or prox_w[2] > 1.0
+            # a slow move's defects judged at its own speed scale (the one its proximal weight
+            # holds them at): at base speed's, a polish converged with speeds off by 1e-6 x base
+            # speed per step overshot its target on re-simulation and crept back 3e-5 rad
+            ds = xs / np.sqrt(prox_w[:4])
+            mu = 0.0                            # the merit's penalty (MERIT_MU x the largest dual)
+            restoring = False
             solver = None
         # scaled: x = xs·x̃, u = us·ũ.  x̃_{k+1} - Ã_k x̃_k - B̃_k ũ_k = c̃_k
         At = A * (1.0 / xs)[None, :, None] * xs[None, None, :]
@@ -381,8 +396,9 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         Aeq = sp.csc_matrix((np.concatenate(vals), (st.eq_rows, st.eq_cols)), shape=(4 * M, n))
         beq = np.concatenate([ct.ravel(), x_last / xs])     # the end state pinned
         z_bar = np.concatenate([(X[1:] / xs).ravel(), (U / us).ravel()])
-        prox = PROX_WEIGHT * cost_scale * prox_w
-        P = sp.diags(obj_scale * (st.cost_diag + 2.0 * prox), format="csc")
+        prox = PROX_WEIGHT * cost_scale * prox_w * (RESTORE_GAIN if restoring else 1.0)
+        pdiag = obj_scale * (st.cost_diag + 2.0 * prox)
+        P = sp.diags(pdiag, format="csc")
         q = obj_scale * (st.q - 2.0 * prox * z_bar)
         Aall = sp.vstack([Aeq, pin, st.G]).tocsc()
         ball = np.concatenate([beq, st.h - tight])
@@ -399,26 +415,48 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         sol = solver.solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
-        last = (X, U, Fx, A, B, prev_cost, prev_defect)
+        last = (X, U, Fx, A, B, prev_cost)
+        d_last = np.abs(Fx - X[1:]) / xs
         z = np.asarray(sol.x)
+        lam_qp = np.asarray(sol.z)[:4 * M]
+        mu = max(mu, MERIT_MU * float(np.max(np.abs(lam_qp), initial=0.0)))
         X = np.vstack([x_first, z[:nx].reshape(M, 4) * xs])
         U = z[nx:].reshape(M, 2) * us
         cost = _cost(X, steps)
         # the defects first (no sensitivities): an iterate that is the answer needs no Jacobians
         Fx = _shoot(X, U, steps, pv, float(Ts), SUBSTEPS)
-        defect = np.max(np.abs(Fx - X[1:]) / xs)
-        raised = prox_weights(st, last[0], prox_w[2] * PROX_RELAX)
-        if defect > max(REJECT_GROWTH * prev_defect, REJECT_FLOOR * DEFECT_TOL_REL) and raised[2] > prox_w[2]:
-            # the linearisation did not hold over the step (after a relaxation): back to the
-            # last iterate, its speeds held PROX_RELAX times more stiffly
-            X, U, Fx, A, B, prev_cost, prev_defect = last
-            prox_w = raised
-            continue
-        settled = abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
-        prev_cost, prev_defect = cost, defect
-        if defect <= DEFECT_TOL_REL and prox_w[2] > 1.0:
-            # the linearisation held: the next step may be longer
-            prox_w = prox_weights(st, X, prox_w[2] / PROX_RELAX)
+        d_new = np.abs(Fx - X[1:]) / xs
+        defect = float(np.max(d_new / (ds / xs)))
+        # the trust region's ratio test on the merit (the QP's objective without its proximal
+        # term + mu Σ |defect|, scaled as the QP): the QP's linearised dynamics predict no defect
+        f_new = obj_scale * (0.5 * st.cost_diag @ z ** 2)
+        f_last = obj_scale * (0.5 * st.cost_diag @ z_bar ** 2)
+        pred = f_last + mu * d_last.sum() - f_new
+        ared = pred - mu * d_new.sum()
+        ratio = ared / pred if pred > 1e-12 * max(f_last, 1e-300) else 1.0
+        relaxed = False
+        if restoring:
+            restoring = False
+        elif prox_w[2] > 1.0 or ratio < RATIO_POOR:
+            if ratio < RATIO_POOR:
+                raised = prox_weights(st, last[0], prox_w[2] * PROX_RELAX)
+                if raised[2] > prox_w[2]:
+                    if ratio < RATIO_REJECT:
+                        # the linearisation did not hold over the step: back to the last
+                        # iterate, its speeds held PROX_RELAX times more stiffly
+                        X, U, Fx, A, B, prev_cost = last
+                        prox_w = raised
+                        continue
+                    prox_w = raised
+            elif ratio > RATIO_GOOD:
+                # the linearisation held: the next step may be longer (and the cost's change is
+                # the trust region's, not the optimum's: not settled)
+                prox_w = prox_weights(st, X, prox_w[2] / PROX_RELAX)
+                relaxed = True
+        settled = not relaxed and abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
+        prev_cost = cost
+        if settled and defect > DEFECT_TOL_REL and prox_w[2] > 1.0:
+            restoring = True
         if not (settled and defect <= DEFECT_TOL_REL):
             if M < N and defect <= EARLY_DEFECT_REL:
                 # a nearly consistent iterate whose current already bulges out between block
@@ -441,6 +479,14 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             out = (Xf, Uf) if accept is None else accept(Xf, Uf)
             if out is not None:
                 return out
+            dip = _speed_dip(st, Xf, edge) if M < N and prox_w[2] > 1.0 else None
+            if dip is not None:
+                # a slow move whose speed dips below zero between block ends (the caller
+                # refuses the motion's reversal): those ends' speeds held above the dip
+                tight += dip
+                restoring = True        # (a step to the pulled rows: no ratio test)
+                A, B = _jacobians(X, U, steps, pv, float(Ts))
+                continue
             if worst <= BULGE_TOL_REL * 1e-3:
                 return None             # the check fails for another reason: nothing to pull
         if not relaid and M < N:
@@ -464,6 +510,20 @@ def prox_weights(st: _Structure, X: np.ndarray, gain: float = math.inf) -> np.nd
     if peak <= SLOW_PEAK_EPS * COULOMB_EPS_E_RAD_S:
         w[2:st.nx:4] = max(1.0, min((st.xs[2] / peak) ** 2, gain))
     return w
+
+
+def _speed_dip(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "np.ndarray | None":
+    """Where the re-simulated speed (Xf, every step) falls below zero between two block ends:
+    the pull on the ω >= 0 rows (after the polygon's) at the ends of those blocks, by the dip
+    (rad/s); None where it does not."""
+    dip = np.maximum(-np.minimum.reduceat(Xf[:-1, 2], edge[:-1]), 0.0)     # per block
+    if not np.any(dip > 0.0):
+        return None
+    M = len(edge) - 1
+    pull = np.zeros(len(st.h))
+    r0 = len(st.bi) * (M - 1)                           # node k's row: r0 + k - 1
+    pull[r0:r0 + M - 1] = np.maximum(dip[:-1], dip[1:])
+    return pull
 
 
 def _bulge(st: _Structure, Xf: np.ndarray, edge: np.ndarray) -> "tuple[np.ndarray, float]":

@@ -291,5 +291,52 @@ def test_long_lab_z_oe_below_the_speed_scale_stays_with_the_scp(monkeypatch):
     assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
 
 
+@pytest.mark.parametrize("mm, n", [(0.1568, 787), (1.1884, 1835)])
+def test_slow_z_up_polish_converges_within_the_copper_goal(mm, n, monkeypatch):
+    """0.16-1.19 mm up moves of the mill's Z in 0.08-0.18 s (OE axes of the bench's XY rapids):
+    the i_d = 0 move is 0.7-1.0 % above the NLP's copper. The SCP, its speeds held at the move's
+    scale, crept (the trust region's ratio of actual to predicted decrease ~0.5), stopped on the
+    cost's small change with defects fine at base speed's scale but not at the move's, and its
+    re-simulation overshot and crept back; now a restoration step closes the defects, a dip of
+    the speed between block ends pulls those ends' ω >= 0 rows up, and the polish is used,
+    within 0.5 % of the NLP, monotone and on target."""
+    from planner import pmsm_fast
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp"
+    assert fast.copper_loss_j <= 1.005 * ref.copper_loss_j
+    pos = fast.trajectory.position_mm
+    assert np.max(np.maximum.accumulate(pos) - pos) <= 1e-6
+    assert pos[-1] == pytest.approx(mm, abs=1e-9)
+
+
+def test_slow_z_up_move_that_the_nlp_does_not_solve_is_the_scps(monkeypatch):
+    """Mill seed 18's rapid 155: its Z OE, 1.95 mm up in 5033 steps, where the SCP crept and the
+    NLP stops at its iteration limit (after ~4 s; the rapid kept its G00). The SCP answers, below
+    the i_d = 0 move's copper (no oracle: the NLP has no answer), within the limits, monotone."""
+    from planner import pmsm_fast, pmsm_scp
+    mm, n = 1.9517, 5033
+    z = load_machine(MILL).axes["z"]
+    d = mm * z.rad_per_mm
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(z, d, n, TS)
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_scp, "solve", lambda *a, **k: None)
+    idq0 = pmsm_ocp.solve_oe(z, d, n, TS)              # the i_d = 0 move the SCP starts from
+    pmsm_fast.clear_caches()
+    assert fast.solver == "scp" and idq0.solver.startswith("idq0")
+    assert fast.copper_loss_j < idq0.copper_loss_j
+    tr = fast.trajectory
+    assert np.max(np.maximum.accumulate(tr.position_mm) - tr.position_mm) <= 1e-6
+    assert tr.position_mm[-1] == pytest.approx(mm, abs=1e-9)
+    assert np.hypot(tr.current_a, tr.current_d_a).max() <= z.motor.I_max_a * (1 + 1e-6)
+    assert np.hypot(tr.voltage_v, tr.voltage_d_v).max() <= z.motor.V_max_v * (1 + 1e-6)
+
+
 def _no_nlp(*a, **k):
     raise AssertionError("the NLP was asked")
