@@ -15,8 +15,9 @@ iteration linearises F around the current trajectory (exact Jacobians of the RK4
 propagated through its stages) and solves the resulting convex QP with Clarabel (sparse, banded
 in time); the defects F(x̄, ū) - x̄⁺ stay in the QP (multiple shooting), so the iterate becomes
 dynamically consistent as it converges. A proximal term keeps the steps inside the region where
-the linearisation holds (on a slow move's speeds, at its own speed scale, relaxed while the steps
-keep the dynamics: :func:`prox_weights`). The start is the i_d = 0 QP optimum
+the linearisation holds (on a slow move's speeds, at its own speed scale: :func:`prox_weights`;
+that weight is a trust region's radius, set by the ratio of the merit's actual to predicted
+decrease; such a move's defects are judged at its speed scale, a restoration QP closes them). The start is the i_d = 0 QP optimum
 (``planner.pmsm_linear``) where it exists, else the axis's own time-optimal move followed by rest
 (feasible by construction).
 
