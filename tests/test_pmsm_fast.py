@@ -317,20 +317,17 @@ def test_slow_z_up_polish_converges_within_the_copper_goal(mm, n, monkeypatch):
 
 def test_slow_z_up_move_that_the_nlp_does_not_solve_is_the_scps(monkeypatch):
     """Mill seed 18's rapid 155: its Z OE, 1.95 mm up in 5033 steps, where the SCP crept and the
-    NLP stops at its iteration limit (after ~4 s; the rapid kept its G00). The SCP answers, below
-    the i_d = 0 move's copper (no oracle: the NLP has no answer), within the limits, monotone."""
-    from planner import pmsm_fast, pmsm_scp
+    NLP stops at its iteration limit (after ~4 s; the rapid kept its G00; the i_d = 0 move is off
+    target on the nonlinear model). The SCP answers (no oracle: the NLP has none), within the
+    limits, monotone, on target."""
+    from planner import pmsm_fast
     mm, n = 1.9517, 5033
     z = load_machine(MILL).axes["z"]
     d = mm * z.rad_per_mm
     monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
     fast = pmsm_ocp.solve_oe(z, d, n, TS)
     pmsm_fast.clear_caches()
-    monkeypatch.setattr(pmsm_scp, "solve", lambda *a, **k: None)
-    idq0 = pmsm_ocp.solve_oe(z, d, n, TS)              # the i_d = 0 move the SCP starts from
-    pmsm_fast.clear_caches()
-    assert fast.solver == "scp" and idq0.solver.startswith("idq0")
-    assert fast.copper_loss_j < idq0.copper_loss_j
+    assert fast.solver == "scp"
     tr = fast.trajectory
     assert np.max(np.maximum.accumulate(tr.position_mm) - tr.position_mm) <= 1e-6
     assert tr.position_mm[-1] == pytest.approx(mm, abs=1e-9)
