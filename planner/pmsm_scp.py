@@ -420,8 +420,9 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         last = (X, U, Fx, A, B, prev_cost)
         d_last = np.abs(Fx - X[1:]) / xs
         z = np.asarray(sol.x)
-        lam_qp = np.asarray(sol.z)[:4 * M]
-        mu = max(mu, MERIT_MU * float(np.max(np.abs(lam_qp), initial=0.0)))
+        trust = prox_w[2] > 1.0                 # a slow move's speed weight: a trust region
+        if trust:
+            mu = max(mu, MERIT_MU * float(np.max(np.abs(np.asarray(sol.z)[:4 * M]), initial=0.0)))
         X = np.vstack([x_first, z[:nx].reshape(M, 4) * xs])
         U = z[nx:].reshape(M, 2) * us
         cost = _cost(X, steps)
@@ -431,15 +432,13 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
         defect = float(np.max(d_new / (ds / xs)))
         # the trust region's ratio test on the merit (the QP's objective without its proximal
         # term + mu Σ |defect|, scaled as the QP): the QP's linearised dynamics predict no defect
-        f_new = obj_scale * (0.5 * st.cost_diag @ z ** 2)
-        f_last = obj_scale * (0.5 * st.cost_diag @ z_bar ** 2)
-        pred = f_last + mu * d_last.sum() - f_new
-        ared = pred - mu * d_new.sum()
-        ratio = ared / pred if pred > 1e-12 * max(f_last, 1e-300) else 1.0
         relaxed = False
-        if restoring:
-            restoring = False
-        elif prox_w[2] > 1.0 or ratio < RATIO_POOR:
+        if trust and not restoring:
+            f_new = obj_scale * (0.5 * st.cost_diag @ z ** 2)
+            f_last = obj_scale * (0.5 * st.cost_diag @ z_bar ** 2)
+            pred = f_last + mu * d_last.sum() - f_new
+            ared = pred - mu * d_new.sum()
+            ratio = ared / pred if pred > 1e-12 * max(f_last, 1e-300) else 1.0
             if ratio < RATIO_POOR:
                 raised = prox_weights(st, last[0], prox_w[2] * PROX_RELAX)
                 if raised[2] > prox_w[2]:
@@ -455,6 +454,7 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
                 # the trust region's, not the optimum's: not settled)
                 prox_w = prox_weights(st, X, prox_w[2] / PROX_RELAX)
                 relaxed = True
+        restoring = False
         settled = not relaxed and abs(cost - prev_cost) <= COST_TOL_REL * max(cost, 1e-12)
         prev_cost = cost
         if settled and defect > DEFECT_TOL_REL and prox_w[2] > 1.0:
