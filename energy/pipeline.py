@@ -97,13 +97,19 @@ class SimulationOptions:
     out) is simulated once and the result accounted to both, the figures of simulating it twice
     to round-off (the same bits where the states are); ``standing_closed_form`` — an axis that
     stands through a long segment (``energy.simulate.standing_of``) gets the stand-still's closed
-    form once settled, its figures the sampled ones to round-off (1e-11 relative). Neither acts
-    with current noise (each version draws its own)."""
+    form once settled, its figures the sampled ones to round-off (1e-11 relative);
+    ``cruise_closed_form`` — an axis that cruises through a long stretch of a segment (constant
+    speed, current and voltage: ``energy.simulate.cruise_of``) is simulated until the loop has
+    settled on the cruise and the settled step repeated for the rest, and an axis that stands
+    through a run of short segments likewise, their figures the sampled ones to round-off (PMSM
+    axes only: a DC drive's sample costs less than the shortcut). None acts with current noise
+    (each version draws its own)."""
     plant: "Machine | None" = None
     noise: "CurrentNoise | None" = None
     controller: "ControllerOptions | None" = None
     share_versions: bool = True
     standing_closed_form: bool = True
+    cruise_closed_form: bool = True
 
 
 @dataclass(slots=True)
@@ -463,6 +469,10 @@ class _Run:
         self._original: "dict[str, tuple]" = {}
         # with current noise each version draws its own (a shared state would share its generator)
         self._share = sim_opts.share_versions and not draws_noise(sim_opts.noise)
+        # PMSM drives only: a DC drive's sample (~50 ns) costs less than the closed form's Python
+        # per chunk of samples saves (measured: the thesis-dc audit of a 4.4 h program slower)
+        self._cruise = sim_opts.cruise_closed_form and any(
+            axis.motor.kind != "dc" for axis in machine.axes.values())
 
     def add(self, ps: PlannedSegment) -> None:
         if _is_long(ps):
@@ -539,7 +549,8 @@ class _Run:
                 sims, states[name] = simulate_axis_batch(
                     axis, refs[name], start, dt_s=dt, plant_axis=self.plant.axes[name],
                     noise=self.sim_opts.noise, controller=self.sim_opts.controller,
-                    standing_closed_form=self.sim_opts.standing_closed_form)
+                    standing_closed_form=self.sim_opts.standing_closed_form,
+                    cruise_closed_form=self._cruise and axis.motor.kind != "dc")
             if version == "original":
                 self._original[name] = (refs[name], start, sims, states[name])
             per_axis[name] = iter(sims)
@@ -622,7 +633,9 @@ class _Run:
                         self.machine.axes[name], [ref], states[name], dt_s=self.dt,
                         plant_axis=self.plant.axes[name], noise=self.sim_opts.noise,
                         controller=self.sim_opts.controller,
-                        standing_closed_form=self.sim_opts.standing_closed_form)
+                        standing_closed_form=self.sim_opts.standing_closed_form,
+                        cruise_closed_form=self._cruise
+                        and self.machine.axes[name].motor.kind != "dc")
                     out[version][name] = sim
                 continue
             runs.append((refs, {name: states[name] for name in refs},
@@ -634,7 +647,8 @@ class _Run:
                 self.machine.axes, runs, dt_s=self.dt, plants=self.plant.axes,
                 noise=self.sim_opts.noise, controller=self.sim_opts.controller,
                 share=self.sim_opts.share_versions,
-                standing_closed_form=self.sim_opts.standing_closed_form)
+                standing_closed_form=self.sim_opts.standing_closed_form,
+                cruise_closed_form=self._cruise)
             for version, (sims, states) in zip(pieced, results):
                 self.states[version].update(states)
                 out[version] = sims
@@ -771,9 +785,11 @@ def located_error(exc: MachineError, machine: Machine, label: str, seg, source) 
 def _axis_hint(axis: str) -> str:
     """What to do about a machine without ``axis``: the presets that have it, by name."""
     having = presets_with_axis(axis)
-    pick = (f"presets with an {axis.upper()} axis: {', '.join(having)} (--machine NAME; "
+    # the letter as it is said: an A, an X; a Y, a Z, a B
+    named = f"{'an' if axis.upper() in 'AFHLMNRSX' else 'a'} {axis.upper()} axis"
+    pick = (f"presets with {named}: {', '.join(having)} (--machine NAME; "
             "`offcut machines` lists them all)" if having
-            else f"no preset has an {axis.upper()} axis (`offcut machines` lists them)")
+            else f"no preset has {named} (`offcut machines` lists them)")
     return (f"{pick}; or add an [axes.{axis}] table to the machine file (`base = \"PRESET\"` "
             "starts from a preset)")
 
