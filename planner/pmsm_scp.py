@@ -379,9 +379,11 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             prox_w = prox_weights(st, X)
             slow = slow or prox_w[2] > 1.0
             # a slow move's defects judged at its own speed scale (the one its proximal weight
-            # holds them at): at base speed's, a polish converged with speeds off by 1e-6 x base
-            # speed per step overshot its target on re-simulation and crept back 3e-5 rad
-            ds = xs / np.sqrt(prox_w[:4])
+            # holds them at) once the caller refused its candidate: at base speed's, a polish
+            # converged with speeds off by 1e-6 x base speed per step overshot its target on
+            # re-simulation and crept back 3e-5 rad (judged so from the start, the slow moves
+            # that passed took 40-50 ms more)
+            ds, ds_move = xs, xs / np.sqrt(prox_w[:4])
             mu = 0.0                            # the merit's penalty (MERIT_MU x the largest dual)
             restoring = False
             solver = None
@@ -481,14 +483,17 @@ def solve_scp(p: PMSMParams, theta_e: float, direction: float, n_steps: int, Ts:
             out = (Xf, Uf) if accept is None else accept(Xf, Uf)
             if out is not None:
                 return out
-            dip = _speed_dip(st, Xf, edge) if M < N and prox_w[2] > 1.0 else None
-            if dip is not None:
-                # a slow move whose speed dips below zero between block ends (the caller
-                # refuses the motion's reversal): those ends' speeds held above the dip
-                tight += dip
-                restoring = True        # (a step to the pulled rows: no ratio test)
-                A, B = _jacobians(X, U, steps, pv, float(Ts))
-                continue
+            if prox_w[2] > 1.0:
+                dip = _speed_dip(st, Xf, edge) if M < N else None
+                if dip is not None:
+                    # a slow move whose speed dips below zero between block ends (the caller
+                    # refuses the motion's reversal): those ends' speeds held above the dip
+                    tight += dip
+                if dip is not None or ds is xs:
+                    ds = ds_move
+                    restoring = True    # (a step to the pulled rows: no ratio test)
+                    A, B = _jacobians(X, U, steps, pv, float(Ts))
+                    continue
             if worst <= BULGE_TOL_REL * 1e-3:
                 return None             # the check fails for another reason: nothing to pull
         if not relaid and M < N:
