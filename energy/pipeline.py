@@ -35,7 +35,8 @@ motion.
 ``total_energy_j``, ``total_kwh`` — each ``{"original": .., "replanned": ..}`` —, ``savings_pct``
 (of the total energy), ``axis_savings_pct``, ``time_savings_pct``, ``rapids``, ``replanned_rapids``,
 ``not_replanned`` ({reason code: count}), ``not_replanned_groups`` (per code: count, readable text
-with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids, feeds, arcs, dwell,
+with the range of the values, hint; ``energy.accounts.ReasonGroups.table``), ``energy_by_category_j`` ({rapids (G00s),
+rapid_feeds (G1s taken as rapids: --fast-feed, air cuts), feeds, arcs, dwell,
 tool_change, standby, spindle: {original, replanned}}), ``by_tool`` ({tool: {time_s, energy_j,
 axis_energy_j: {original, replanned}}}; tool 0 = none; ``energy_j`` includes stand-by and spindle),
 ``fast_feed`` (only when ``--fast-feed`` G1s were replanned: ``replanned``, ``time_saved_s``,
@@ -262,7 +263,8 @@ def _replan(machine: Machine, motion, options):
     return replan(machine, motion, options=options)
 
 
-def _resolve_machine(machine) -> Machine:
+def resolve_machine(machine) -> Machine:
+    """``machine`` as a :class:`Machine` (a preset name or a TOML path is loaded)."""
     if isinstance(machine, Machine):
         return machine
     from planner import load_machine
@@ -271,12 +273,19 @@ def _resolve_machine(machine) -> Machine:
 
 def machine_settings(settings, machine: Machine):
     """The interpreter's settings for a program run on ``machine``: its ``max_spindle_rpm`` caps
-    G96 unless the settings give their own (``--max-spindle-rpm``)."""
-    if machine.max_spindle_rpm is None or (settings is not None
-                                           and settings.max_spindle_rpm is not None):
-        return settings
+    G96 unless the settings give their own (``--max-spindle-rpm``), and a grbl controller
+    (``[controller] kind = "grbl"``) makes ``--dialect auto`` read a program that shows no
+    dialect's signs as grbl (``Settings.auto_dialect``)."""
     from gcode import Settings
-    return replace(settings or Settings(), max_spindle_rpm=machine.max_spindle_rpm)
+    changes = {}
+    if machine.max_spindle_rpm is not None and (settings is None
+                                                or settings.max_spindle_rpm is None):
+        changes["max_spindle_rpm"] = machine.max_spindle_rpm
+    if machine.controller.kind == "grbl":
+        changes["auto_dialect"] = "grbl"
+    if not changes:
+        return settings
+    return replace(settings or Settings(), **changes)
 
 
 def _motion_of(path_or_source, dialect: str, settings=None):
@@ -293,8 +302,8 @@ def _motion_of(path_or_source, dialect: str, settings=None):
 
 class _DialectTap:
     """Passes the motion through, noting the interpreter's dialect choice (an ``Event`` with code
-    ``"dialect"`` and detail ``"<name> (<why>)"``) and the constructs it did not simulate
-    (:mod:`energy.not_simulated`)."""
+    ``"dialect"`` and detail ``"<name> (<why>)"``), the constructs it did not simulate
+    (:mod:`energy.not_simulated`) and its warning about a program without units (``"units"``)."""
 
     def __init__(self, motion: Iterable, dialect: str, travel: "TravelCheck | None" = None):
         self._motion = motion
@@ -304,6 +313,7 @@ class _DialectTap:
         self.not_simulated = NotSimulatedTally()
         self.lathe = LatheSigns()
         self.grbl_lacks: list = []   # the interpreter's "grbl" events (codes grbl 1.1 lacks)
+        self.units = ""              # its "units" event: moves before any G20/G21
         self.last_line = 0
         self.last = None          # the segment handed on last (the one being planned)
         self.count = 0            # segments handed on
@@ -323,6 +333,8 @@ class _DialectTap:
                     self.dialect, self.reason = name.strip(), why.rstrip(")")
                 elif seg.code == "grbl":
                     self.grbl_lacks.append(seg)
+                elif seg.code == "units":
+                    self.units = seg.detail
             yield seg
 
 
@@ -338,7 +350,7 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     ``axis_accounts=False`` keeps no per-axis accounts (``AuditResult.accounts``), only the
     segment table (the commands do so: they write nothing per axis). Raises ``GCodeError`` /
     ``MachineError`` for the user's mistakes."""
-    machine = _resolve_machine(machine)
+    machine = resolve_machine(machine)
     settings = machine_settings(settings, machine)
     # The whole program first (seconds): its mistakes before minutes of simulation, and its
     # segment count, the unit of the progress bar's work.
@@ -394,8 +406,8 @@ def audit(path_or_source, machine, *, dialect: str = "auto", replan_options=None
     lines = total_lines or (_count_lines(Path(path_or_source))
                             if isinstance(path_or_source, (str, os.PathLike)) else tap.last_line)
     summary["not_simulated"], summary["not_simulated_lines_pct"] = tap.not_simulated.summary(lines)
-    summary["warnings"] = [w for w in (warning_text(summary["not_simulated"],
-                                                    summary["not_simulated_lines_pct"]),) if w]
+    summary["warnings"] = [w for w in (tap.units, warning_text(summary["not_simulated"],
+                                                    summary["not_simulated_lines_pct"])) if w]
     summary["warnings"] += tap.travel.warnings()
     summary["warnings"] += [w for w in (mill_warning(tap.lathe, machine),
                                         grbl_rules.audit_warning(tap.grbl_lacks)) if w]

@@ -5,7 +5,7 @@
 ``WHILE [..] DO1``, ``END1``, ``GOTO``), Haas-only M codes (``M31``...). ``grbl``: ``$`` lines, a
 header comment that names grbl (FreeCAD's ``(Post Processor: grbl_post)``, Fusion's and other
 posts' "grbl" headers), or laser-style power words (``S`` on G1/G2/G3 lines after M3/M4, grbl's
-laser mode). Otherwise ``linuxcnc``. The reason returned names the sign found. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
+laser mode). Otherwise ``linuxcnc``, or the dialect of the machine's controller. The reason returned names the sign found. Only the first :data:`SCAN_BYTES` bytes are looked at, so detection is
 cheap on huge files; the signs of a Fanuc program are in its header anyway.
 """
 
@@ -41,6 +41,27 @@ LASER_SCAN_BYTES = 64 * 1024
 _SPINDLE_ON = re.compile(rb"(?i)(?<![A-Z#\d.])M[ \t]*0*[34](?![\d.])")
 
 
+#: The units a dialect's control reads a program in before its first G20/G21, when that is fixed
+#: (grbl powers on in G21 whatever its settings: ``$13`` changes only its reports). ``linuxcnc``
+#: and ``fanuc`` have none a program can rely on: LinuxCNC starts in the machine's units (the
+#: INI's ``[TRAJ] LINEAR_UNITS``, or a G20/G21 in its ``RS274NGC_STARTUP_CODE``; ``rs274``
+#: without an INI file reads mm), a Fanuc/Haas control in the units its setting says (Fanuc
+#: parameter 0000#2 INI, Haas setting 9). The interpreter reads mm either way and warns
+#: (:func:`units_warning`).
+DEFAULT_UNITS = {"grbl": "mm"}
+
+
+def units_warning(dialect: str, line: int) -> str:
+    """The warning for a program that moves (at ``line``) before any G20/G21 in ``dialect``."""
+    control = ("LinuxCNC starts in the machine's units (the INI's [TRAJ] LINEAR_UNITS or its "
+               "RS274NGC_STARTUP_CODE; rs274 without an INI reads mm)" if dialect == "linuxcnc"
+               else "a Fanuc/Haas control reads it in the units of its setting (Haas setting 9, "
+               "Fanuc parameter 0000#2 INI)")
+    return (f"line {line} moves before any G20/G21: read as mm, but {control}; if it is an inch "
+            "program every length and feed here is 25.4 times too small (put G20 or G21 in "
+            "its header)")
+
+
 def normalise(dialect: str) -> str:
     try:
         return ALIASES[dialect.lower()]
@@ -49,8 +70,9 @@ def normalise(dialect: str) -> str:
                          f"{', '.join(sorted(ALIASES))})") from None
 
 
-def detect(raw: bytes) -> tuple[str, str]:
-    """``(dialect, reason)`` for a program's bytes."""
+def detect(raw: bytes, default: str = "linuxcnc") -> tuple[str, str]:
+    """``(dialect, reason)`` for a program's bytes; ``default`` when it shows no sign (the
+    dialect of the machine's controller, ``Settings.auto_dialect``)."""
     head = _COMMENTS.sub(b" ", raw[:SCAN_BYTES])
     for pattern, reason in _FANUC_SIGNS:
         m = pattern.search(head)
@@ -73,6 +95,8 @@ def detect(raw: bytes) -> tuple[str, str]:
     laser = head[:LASER_SCAN_BYTES]
     if _SPINDLE_ON.search(laser) and len(_LASER_MOVE.findall(laser)) >= 3:
         return "grbl", "laser power S words on G1/G2/G3 lines (grbl laser mode)"
+    if default != "linuxcnc":
+        return default, f"no Fanuc/Haas or grbl signs; the machine's controller is {default}"
     return "linuxcnc", "no Fanuc/Haas or grbl signs"
 
 

@@ -21,6 +21,8 @@ integer without ``.``     whole units                           fanuc: least inc
 a word no code uses       error, as rs274 (``word_use``:        fanuc: accepted (E, G65 letters);
                           ``G0 X1e7`` is an unused E word)      grbl: grbl 1.1's error:36 and its
                                                                 other block rules (``grbl_rules``)
+a move before G20/G21     mm, a ``units`` warning event (the    fanuc: the same (its setting
+                          machine's units; rs274: mm)           decides); grbl: mm (power-on G21)
 ========================  ===================================  ===================================
 
 Control flow: LinuxCNC O-words (sub/call/return/if/elseif/else/while/do/repeat/break/continue) and
@@ -110,15 +112,15 @@ def interpret(source, *, dialect: str = "auto", settings: "Settings | None" = No
     if errors not in ("raise", "collect"):
         raise ValueError("errors must be 'raise' or 'collect'")
     src = _source_of(source)
-    if dialect == "auto":
-        chosen, reason = dialects.detect(src.raw)
-    else:
-        chosen, reason = dialects.normalise(dialect), "chosen"
     if settings is None:
         settings = Settings()
     else:       # a run writes its tool table (G10 L1): never into the caller's settings
         settings = dataclasses.replace(settings, tools=dict(settings.tools),
                                        work_offsets=dict(settings.work_offsets))
+    if dialect == "auto":
+        chosen, reason = dialects.detect(src.raw, dialects.normalise(settings.auto_dialect))
+    else:
+        chosen, reason = dialects.normalise(dialect), "chosen"
     interpreter = Interpreter(src, chosen, settings, errors == "collect", reason)
     interpreter.move_runs = move_runs
     return interpreter.run()

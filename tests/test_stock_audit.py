@@ -104,11 +104,13 @@ def test_replan_air_cuts_plans_the_clear_air_feed_only():
     opts = StockOptions(BOX, replan_air_cuts=True)
     res = audit(src(FACE_THEN_AIR), "thesis-dc", stock=opts)
     recs = {r.line: r for r in res.segments}
-    diagonal = recs[17]                 # G1 X35 Y25 at Z0.5 above the faced floor (Z-1)
+    lift = recs[17]                     # G1 Z0.5: the Z lift off the faced floor (Z-1), in air
+    assert lift.rapid_class == "air-feed" and lift.replanned
+    assert lift.duration_replanned_s < lift.duration_original_s / 5
+    diagonal = recs[18]                 # G1 X35 Y25 at Z0.5, above the faced floor
     assert diagonal.rapid_class == "air-feed" and diagonal.replanned
-    assert diagonal.duration_replanned_s < diagonal.duration_original_s / 5
-    lift = recs[16]                     # G1 Z0.5 rises from the floor: its start touches it
-    assert not lift.replanned
+    last_pass = recs[16]                # G1 X-6 at Y30 and Z-1: the last facing pass, cutting
+    assert not last_pass.replanned      # the stock's edge (Y 0..30): not an air cut
     cutting = [r for r in res.segments if r.kind == "feed" and r.index not in res.stock.air_segments]
     assert cutting and not any(r.replanned for r in cutting)
     st = res.summary["stock"]
@@ -150,7 +152,8 @@ def test_cli_json_csv_and_errors(tmp_path, capsys):
     # per tool and per operation (the comment line before the cut): k x the volume each removed
     assert st["cutting_energy_by_operation_j"] == pytest.approx(
         {"T1 D=6. CR=0. - ZMIN=-2. - flat end mill": st["cutting_energy_j"]})
-    for bad, msg in ((["--stock", "1,2,3"], "six numbers"), (["--material", "x"], "need --stock"),
+    for bad, msg in ((["--stock", "1,2,3"], "six numbers"),
+                     (["--material", "x"], "--material needs --stock"),
                      (["--stock", "auto", "--material", "unobtainium"], "unknown material"),
                      (["--stock", "auto", "--resolution", "0"], "--resolution")):
         assert main(["audit", str(prog), *bad]) == 2
@@ -341,6 +344,15 @@ def test_replanned_air_cuts_get_a_savings_line_and_are_counted_apart_from_the_g0
     page = render_report(res)
     assert f"--replan-air-cuts: {n} air feeds run as rapids" in page
     assert f"Air feeds replanned as rapids: {n} of {st['air_feeds']['original']}; all air cuts" in page
+    # the air feeds have their own energy category, in both versions: "Rapids (G00)" holds the
+    # G00s alone (it read 219 -> 243 J with the air feeds run as rapids counted in it)
+    cats = s["energy_by_category_j"]
+    for v in ("original", "replanned"):
+        assert cats["rapid_feeds"][v] == pytest.approx(
+            sum(getattr(r, f"energy_{v}_j") for r in air), rel=1e-9)
+        assert cats["rapids"][v] == pytest.approx(
+            sum(getattr(r, f"energy_{v}_j") for r in res.segments if r.kind == "rapid"), rel=1e-9)
+    assert ">Rapids (G00)<" in page and ">G01 run as rapids (--fast-feed, air cuts)<" in page
     from energy.stock.text import format_stock
     assert any(f"Air cuts replanned: {n} of " in t for t in format_stock(st))
 
