@@ -40,16 +40,17 @@ LONG_FEED_AFTER_RAPID = ("G21 G90 G94\nG0 Z5\nG0 X40 Y25\nG1 Z-1 F200\nG1 X500 Y
                          "G0 Z10\nM30\n")
 
 
-def _numbers(value, key=""):
+def summary_numbers(value, key=""):
+    """(dotted key, value) of every float in a nested summary dict (for comparing two runs)."""
     if isinstance(value, dict):
         for k, v in value.items():
-            yield from _numbers(v, f"{key}.{k}")
+            yield from summary_numbers(v, f"{key}.{k}")
     elif isinstance(value, float):
         yield key, value
 
 
 def _worst_rel(a: dict, b: dict) -> float:
-    x, y = dict(_numbers(a)), dict(_numbers(b))
+    x, y = dict(summary_numbers(a)), dict(summary_numbers(b))
     return max((abs(x[k] - y[k]) / max(abs(y[k]), 1e-300) for k in y if k in x and y[k]),
                default=0.0)
 

@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from energy.pipeline import BATCH_SAMPLES  # noqa: E402
 from energy.simulate import simulate_axis, simulate_axis_batch  # noqa: E402
 from planner.trajectory import AxisTrajectory  # noqa: E402
+from bench_shortcuts import summary_numbers  # noqa: E402
 from simulate_refs import DT, dc_axis, dc_reference, pmsm_axis, pmsm_reference  # noqa: E402
 
 
@@ -217,19 +218,11 @@ def bench_program(path: str, machine: str, full: bool = False) -> None:
               f"axis-samples), account rows {spent.get('accounting', 0.0):5.1f} s, rest "
               f"{rest:5.1f} s", flush=True)
     if full:
-        shortcuts = dict(_numbers(summaries["shortcuts"]))
+        shortcuts = dict(summary_numbers(summaries["shortcuts"]))
         worst = max((abs(shortcuts[key] - value) / abs(value)
-                     for key, value in _numbers(summaries["full"])
+                     for key, value in summary_numbers(summaries["full"])
                      if value and key in shortcuts), default=0.0)
         print(f"  largest relative difference of the summary's figures: {worst:.1e}")
-
-
-def _numbers(value, key=""):
-    if isinstance(value, dict):
-        for k, v in value.items():
-            yield from _numbers(v, f"{key}.{k}")
-    elif isinstance(value, float):
-        yield key, value
 
 
 def main(argv=None) -> int:

@@ -252,14 +252,10 @@ def test_slow_z_oe_with_gravity_pulling_is_solved_by_the_scp(mm, n, monkeypatch)
     QPs, whose tangent of the concave Coulomb term promised braking that is not there, cycled
     until the NLP answered after ~1.5 s. With the speeds' proximal term at the move's own scale
     (pmsm_scp.prox_weights) the SCP answers, within 0.5 % of the NLP's copper loss."""
-    from planner import pmsm_fast
     z = load_machine(MILL).axes["z"]
     d = mm * z.rad_per_mm
     ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
-    pmsm_fast.clear_caches()
-    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
-    fast = pmsm_ocp.solve_oe(z, d, n, TS)
-    pmsm_fast.clear_caches()
+    fast = _oe_without_the_nlp(z, d, n, monkeypatch)
     assert fast.solver == "scp"
     assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
     assert fast.trajectory.position_mm[-1] == pytest.approx(mm, abs=1e-9)
@@ -322,14 +318,10 @@ def test_long_lab_z_oe_below_the_speed_scale_stays_with_the_scp(monkeypatch):
     """A 252 mm lab Z OE in 1.33 s peaks below the state scale's speed but far above the Coulomb
     smoothing: its speeds are not held stiffly (pmsm_scp.SLOW_PEAK_EPS), and the SCP answers
     without the NLP (held so, it did not converge in MAX_ITER QPs), within 0.5 % of its copper."""
-    from planner import pmsm_fast
     z = load_machine(LAB).axes["z"]
     d = 252.2839 * z.rad_per_mm
     ref = pmsm_ocp.nlp_solve_oe(z, d, 13327, TS)
-    pmsm_fast.clear_caches()
-    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
-    fast = pmsm_ocp.solve_oe(z, d, 13327, TS)
-    pmsm_fast.clear_caches()
+    fast = _oe_without_the_nlp(z, d, 13327, monkeypatch)
     assert fast.solver == "scp"
     assert fast.copper_loss_j == pytest.approx(ref.copper_loss_j, rel=5e-3)
 
@@ -343,14 +335,10 @@ def test_slow_z_up_polish_converges_within_the_copper_goal(mm, n, monkeypatch):
     re-simulation overshot and crept back; now a restoration step closes the defects, a dip of
     the speed between block ends pulls those ends' ω >= 0 rows up, and the polish is used,
     within 0.5 % of the NLP, monotone and on target."""
-    from planner import pmsm_fast
     z = load_machine(MILL).axes["z"]
     d = mm * z.rad_per_mm
     ref = pmsm_ocp.nlp_solve_oe(z, d, n, TS)
-    pmsm_fast.clear_caches()
-    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
-    fast = pmsm_ocp.solve_oe(z, d, n, TS)
-    pmsm_fast.clear_caches()
+    fast = _oe_without_the_nlp(z, d, n, monkeypatch)
     assert fast.solver == "scp"
     assert fast.copper_loss_j <= 1.005 * ref.copper_loss_j
     pos = fast.trajectory.position_mm
@@ -363,13 +351,10 @@ def test_slow_z_up_move_that_the_nlp_does_not_solve_is_the_scps(monkeypatch):
     NLP stops at its iteration limit (after ~4 s; the rapid kept its G00; the i_d = 0 move is off
     target on the nonlinear model). The SCP answers (no oracle: the NLP has none), within the
     limits, monotone, on target."""
-    from planner import pmsm_fast
     mm, n = 1.9517, 5033
     z = load_machine(MILL).axes["z"]
     d = mm * z.rad_per_mm
-    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
-    fast = pmsm_ocp.solve_oe(z, d, n, TS)
-    pmsm_fast.clear_caches()
+    fast = _oe_without_the_nlp(z, d, n, monkeypatch)
     assert fast.solver == "scp"
     tr = fast.trajectory
     assert np.max(np.maximum.accumulate(tr.position_mm) - tr.position_mm) <= 1e-6
@@ -380,3 +365,14 @@ def test_slow_z_up_move_that_the_nlp_does_not_solve_is_the_scps(monkeypatch):
 
 def _no_nlp(*a, **k):
     raise AssertionError("the NLP was asked")
+
+
+def _oe_without_the_nlp(axis, d_rad, n, monkeypatch):
+    """The fast paths' OE of ``axis`` over ``d_rad`` in ``n`` steps, from fresh caches, with the
+    NLP forbidden for the rest of the test."""
+    from planner import pmsm_fast
+    pmsm_fast.clear_caches()
+    monkeypatch.setattr(pmsm_ocp, "nlp_solve_oe", _no_nlp)
+    fast = pmsm_ocp.solve_oe(axis, d_rad, n, TS)
+    pmsm_fast.clear_caches()
+    return fast
