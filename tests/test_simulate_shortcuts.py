@@ -15,6 +15,7 @@ every axis of both versions simulated sample by sample):
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 
@@ -90,6 +91,23 @@ def _assert_close(got, ref, rel=1e-11, extreme_abs=1e-12):
         assert np.allclose(a, b, rtol=1e-10, atol=max(1e-11, rel * float(np.abs(b).max()))), name
 
 
+@contextlib.contextmanager
+def _sampled_calls():
+    """The number of samples of each ``simulate._simulate_sampled`` call made in the block (what
+    a shortcut left to the sampled simulation)."""
+    calls = []
+    real = simulate._simulate_sampled
+
+    def counting(axis_, run, st, **kw):
+        calls.append(sum(r.samples for r in run))
+        return real(axis_, run, st, **kw)
+    simulate._simulate_sampled = counting
+    try:
+        yield calls
+    finally:
+        simulate._simulate_sampled = real
+
+
 def test_standing_of_recognises_a_standing_reference_only():
     axis, move = _axis("pmsm")
     n = simulate.STANDING_MIN_STEPS + 10
@@ -122,18 +140,9 @@ def test_a_standing_reference_in_closed_form_is_the_sampled_simulation(kind):
     stand2 = standing_trajectory(axis, end, 9_001, DT, hold)
     back = _move(axis, -20.0, 0.3, float(move.theta_rad[-1]))
     refs = [move, stand, stand2, back]
-    calls = []
-    real = simulate._simulate_sampled
-
-    def counting(axis_, run, st, **kw):
-        calls.append(sum(r.samples for r in run))
-        return real(axis_, run, st, **kw)
     sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
-    simulate._simulate_sampled = counting
-    try:
+    with _sampled_calls() as calls:
         closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, standing_closed_form=True)
-    finally:
-        simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) - 15_000     # the settled parts not sampled
     for got, ref in zip(closed, sampled):
         _assert_close(got, ref)
@@ -178,18 +187,9 @@ def test_a_cruise_in_closed_form_is_the_sampled_simulation(kind):
     feed = _trapezoid(axis, 150.0, 20.0, 200.0, end)
     back = _trapezoid(axis, -100.0, -15.0, 300.0, float(feed.theta_rad[-1]))
     refs = [move, feed, back]
-    calls = []
-    real = simulate._simulate_sampled
-
-    def counting(axis_, run, st, **kw):
-        calls.append(sum(r.samples for r in run))
-        return real(axis_, run, st, **kw)
     sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
-    simulate._simulate_sampled = counting
-    try:
+    with _sampled_calls() as calls:
         closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, cruise_closed_form=True)
-    finally:
-        simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled cruises not sampled
     for got, ref in zip(closed, sampled):
         # a cruise's energies are ~50k steps summed against a mean step multiplied: measured up
@@ -214,23 +214,14 @@ def test_a_crawl_that_does_not_settle_is_sampled_after_its_tries_and_remembered(
     speed = 0.143 / axis.mm_per_rev * 2.0 * math.pi                        # rad/s
     crawl = _trapezoid(axis, 8.0 * speed, speed, 100.0 * speed, 60.0)
     again = _trapezoid(axis, 8.0 * speed, speed, 100.0 * speed, float(crawl.theta_rad[-1]))
-    calls = []
-    real = simulate._simulate_sampled
-
-    def counting(axis_, run, st, **kw):
-        calls.append(sum(r.samples for r in run))
-        return real(axis_, run, st, **kw)
     full, st_f = simulate_axis_batch(axis, [crawl, again], dt_s=DT)
     full_3, st_f3 = simulate_axis_batch(axis, [again], st_f, dt_s=DT)
     unsettled: set = set()
-    simulate._simulate_sampled = counting
-    try:
+    with _sampled_calls() as calls:
         got, st_g = simulate_axis_batch(axis, [crawl, again], dt_s=DT,
                                         cruise_closed_form=True, unsettled=unsettled)
         got_3, st_g3 = simulate_axis_batch(axis, [again], st_g, dt_s=DT,
                                            cruise_closed_form=True, unsettled=unsettled)
-    finally:
-        simulate._simulate_sampled = real
     a, b = simulate.cruise_of(crawl)
     probed = simulate.CRUISE_TRIES * simulate.CRUISE_CHUNK
     assert calls == ([a + 1] + [simulate.CRUISE_CHUNK + 1] * simulate.CRUISE_TRIES
@@ -254,18 +245,9 @@ def test_a_stand_through_short_segments_in_closed_form_is_the_sampled_simulation
     stands = [standing_trajectory(axis, end, 700, DT, hold) for _ in range(80)]
     back = _move(axis, -20.0, 0.3, float(move.theta_rad[-1]))
     refs = [move, *stands, back]
-    calls = []
-    real = simulate._simulate_sampled
-
-    def counting(axis_, run, st, **kw):
-        calls.append(sum(r.samples for r in run))
-        return real(axis_, run, st, **kw)
     sampled, st_s = simulate_axis_batch(axis, refs, dt_s=DT)
-    simulate._simulate_sampled = counting
-    try:
+    with _sampled_calls() as calls:
         closed, st_c = simulate_axis_batch(axis, refs, dt_s=DT, cruise_closed_form=True)
-    finally:
-        simulate._simulate_sampled = real
     assert sum(calls) < sum(r.samples for r in refs) / 2          # the settled stands not sampled
     for got, ref in zip(closed, sampled):
         _assert_close(got, ref, extreme_abs=1e-11)
