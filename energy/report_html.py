@@ -27,6 +27,7 @@ import pandas as pd
 
 from energy.accounts import segment_table as segment_table_of
 from energy.accounts import segment_saving_j
+from energy.mcap_log import ROTARY_AXES
 from energy.stock.view import stock_section
 from energy.summary_json import jsonable  # noqa: F401 (the report's and the fleet's)
 from gcode.atomic_file import write_text_atomic
@@ -46,6 +47,9 @@ CATEGORY_LABELS = {"rapids": "Rapids (G00)",
 #: The quantities plotted for each top rapid: (SimulatedAxis attribute, title, unit).
 PLOT_QUANTITIES = (("position_mm", "Position", "mm"), ("speed_mm_s", "Speed", "mm/s"),
                    ("current_a", "Current", "A"), ("voltage_v", "Voltage", "V"))
+#: A rotary axis (A/B/C) keeps its position and speed in the same attributes, in degrees: these
+#: get a panel of their own, (title, unit), so millimetres and degrees never share a y scale.
+ROTARY_PLOT_QUANTITIES = {"position_mm": ("Angle", "deg"), "speed_mm_s": ("Angular speed", "deg/s")}
 
 
 def esc(text: object) -> str:
@@ -245,11 +249,21 @@ def _rapid_figures(planned, sims_by_version: dict) -> str:
     panels = []
     pmsm = any(getattr(sim, "current_d_a", None) is not None
                for sims in (orig, repl) for sim in sims.values())
+    rotary = [a for a in axes if a in ROTARY_AXES]
+    linear = [a for a in axes if a not in ROTARY_AXES]
+    panel_specs = []                 # (title, unit, attribute, axes plotted)
     for attr, title, unit in PLOT_QUANTITIES:
         if pmsm and attr in ("current_a", "voltage_v"):
             title += " (q axis)"     # the torque-producing component of a PMSM drive
+        if attr in ROTARY_PLOT_QUANTITIES and rotary:
+            if linear:
+                panel_specs.append((title, unit, attr, linear))
+            panel_specs.append((*ROTARY_PLOT_QUANTITIES[attr], attr, rotary))
+        else:
+            panel_specs.append((title, unit, attr, axes))
+    for title, unit, attr, panel_axes in panel_specs:
         series = []
-        for ax in axes:
+        for ax in panel_axes:
             colour = AXIS_COLOURS.get(ax, "#555")
             for version, sims, dashed in (("original", orig, True), ("replanned", repl, False)):
                 sim = sims.get(ax)

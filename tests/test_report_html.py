@@ -442,3 +442,24 @@ def test_summary_energies_get_the_digits_their_difference_needs():
     assert format_energy(1234.5) == "1.23 kJ" and format_energy(0.00355) == "3.55 mJ"
     text = format_summary({"total_energy_j": {"original": o, "replanned": r}})
     assert "1.30 MJ" not in text and "1.295 MJ" in text
+
+
+def test_rotary_axis_plotted_in_degrees_on_panels_of_its_own():
+    """An A axis's position and speed are degrees and deg/s (the MCAP log's offcut.RotaryAxisState):
+    they get their own panels, labelled so, and never share the millimetre panels of X/Y/Z."""
+    res = fake_audit.make_result(with_evil_text=False)
+    _, sims = res.top_rapids[0]
+    for version in ("original", "replanned"):
+        sims[version]["a"] = sims[version]["x"]       # the same curve, read as degrees
+    page = render_report(res, generated="2026-01-01 00:00 UTC")
+    body, = [b for b in re.findall(r'<article class="rapid" id="rapid-\d+">(.*?)</article>',
+                                    page, re.S) if "<title>a original</title>" in b]
+    panels = {re.search(r'class="ctitle">([^<]*)</text>', p).group(1):
+              (re.search(r'y="14" text-anchor="end" class="tick">([^<]*)</text>', p).group(1),
+               sorted(set(re.findall(r"<title>(\w) (?:original|replanned)</title>", p))))
+              for p in re.findall(r"<svg.*?</svg>", body, re.S)}
+    assert panels["Position"] == ("mm", ["x", "y", "z"])
+    assert panels["Speed"] == ("mm/s", ["x", "y", "z"])
+    assert panels["Angle"] == ("deg", ["a"])
+    assert panels["Angular speed"] == ("deg/s", ["a"])
+    assert panels["Current"] == ("A", ["a", "x", "y", "z"])
