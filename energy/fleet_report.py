@@ -104,6 +104,7 @@ def _program_rows(ok: pd.DataFrame, links: "dict[int, str]") -> str:
         key = f"programs.{int(index)}"
         rows.append(
             f"<tr><td class=\"prog\">{name}</td><td>{esc(r['machine'])}</td>"
+            f"{_dialect_cell(r)}"
             f"{num_cell(ko, format_kwh(ko), key + '.total_kwh_original')}"
             f"{num_cell(kr, format_kwh(kr), key + '.total_kwh_replanned')}"
             f"{num_cell(saving, format_energy(saving), key + '.saving_j')}"
@@ -176,11 +177,20 @@ def _warnings_section(frame: pd.DataFrame) -> str:
             "</tbody></table></div></section>")
 
 
+def _dialect_cell(r) -> str:
+    """The dialect the program was read as and, small, why (the sign ``--dialect auto`` saw, or
+    none when the dialect was given)."""
+    dialect, why = (r.get(k) for k in ("dialect", "dialect_reason"))
+    why = f" <small>{esc(why)}</small>" if isinstance(why, str) and why else ""
+    return f"<td class=\"dialect\">{esc(dialect if isinstance(dialect, str) else '')}{why}</td>"
+
+
 def _programs_section(frame: pd.DataFrame, links: "dict[int, str]") -> str:
     ok = frame[frame["status"] == "ok"]
     if ok.empty:
         return "<section id=\"programs\"><h2>Programs</h2><p>No program was audited.</p></section>"
-    head = ("<thead><tr><th>Program</th><th>Machine</th><th>kWh per part, original</th>"
+    head = ("<thead><tr><th>Program</th><th>Machine</th><th>Dialect</th>"
+            "<th>kWh per part, original</th>"
             "<th>kWh per part, replanned</th><th>Saving per part</th><th>Saving %</th>"
             "<th>Cycle time</th><th>Rapids replanned</th><th>Warnings</th></tr></thead>")
     by_energy = ok.sort_values(["total_kwh_original", "file", "machine"],

@@ -18,6 +18,7 @@ import io
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -421,3 +422,30 @@ def test_warnings_of_a_lathe_program_are_in_the_tables_and_the_page(tmp_path, mo
     assert 'data-key="warnings.audits" data-value="1"' in page
     assert f"not simulated: {' '.join(codes)}" in page          # in the program's row
     assert html.escape(ref["warnings"][0]) in page              # in full
+
+
+def test_each_program_row_names_the_dialect_it_was_read_as_and_why(in_process_run):
+    """The tables and both rankings of fleet.html give each program the dialect its own
+    ``audit --json`` reports and the sign that chose it: O1001 (a program-number line) as fanuc,
+    the others (no sign) as linuxcnc, the default machine's controller."""
+    out = in_process_run[3]
+    frame = pd.read_parquet(out / "programs.parquet")
+    csv = pd.read_csv(out / "programs.csv", keep_default_na=False)
+    page = (out / "fleet.html").read_text()
+    tables = [re.search(rf'<table id="{t}">(.*?)</table>', page, re.S).group(1)
+              for t in ("by-energy", "by-saving")]
+    seen = set()
+    for i in (0, 2, 3):
+        path = Path(frame.loc[i, "file"])
+        ref = single_audit_json(path)
+        assert (frame.loc[i, "dialect"], frame.loc[i, "dialect_reason"]) == \
+            (csv.loc[i, "dialect"], csv.loc[i, "dialect_reason"]) == \
+            (ref["dialect"], ref["dialect_reason"])
+        seen.add(ref["dialect"])
+        cell = (f'<td class="dialect">{html.escape(ref["dialect"])} '
+                f'<small>{html.escape(ref["dialect_reason"])}</small></td>')
+        for table in tables:
+            row, = [r for r in table.split("<tr>") if f">{html.escape(str(path))}</a>" in r]
+            assert cell in row
+    assert seen == {"fanuc", "linuxcnc"}
+    assert all("<th>Dialect</th>" in t for t in tables)
