@@ -44,7 +44,7 @@ from planner.errors import MachineError
 from planner.inverse_dynamics import (axis_trajectories, standing_still, standing_trajectory,
                                       torque_constant_n_m_a)
 from planner.machine import Axis, Machine
-from planner.trapezoid import trapezoid_time_s
+from planner.trapezoid import trapezoid_phases, trapezoid_time_s
 from planner import trajectory
 from planner.trajectory import AxisTrajectory, WindowedTrajectory, WindowSource
 
@@ -282,7 +282,8 @@ def scurve_positions(t: np.ndarray, distance: float, speed: float, accel: float,
     from planner.conventional_zoh import scurve_kernel
     out = np.empty(len(t))
     Ts = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    scurve_kernel(len(t) - 1, Ts, float(distance), float(speed), float(accel), float(ramp_s), out)
+    t1, T0 = trapezoid_phases(float(distance), float(speed), float(accel))
+    scurve_kernel(len(t) - 1, Ts, float(distance), float(accel), t1, T0, float(ramp_s), out)
     return out
 
 

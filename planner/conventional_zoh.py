@@ -29,7 +29,6 @@ there is any.
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 
@@ -163,20 +162,15 @@ def _voltage_set(axis: Axis) -> "tuple[float, float | None, float]":
     return p.V_max_v, float(-A[2, 0]), float(b[0])
 
 
-def _scurve_positions_py(n: int, Ts: float, distance: float, speed: float, accel: float,
+def _scurve_positions_py(n: int, Ts: float, distance: float, accel: float, t1: float, T0: float,
                          ramp: float, out: np.ndarray) -> None:
-    """``out[k]`` = the trapezoid (``distance``, ``speed``, ``accel``) averaged over the window
+    """``out[k]`` = the trapezoid (``distance``, ``accel``, its acceleration ending at ``t1`` and
+    the move at ``T0``: :func:`planner.trapezoid.trapezoid_phases`) averaged over the window
     ``[k·Ts − ramp, k·Ts]``, k = 0..n (see :func:`planner.conventional.scurve_positions`): a window
     inside one phase (a quadratic) is its middle's value plus ``s''·ramp²/24``; one across a
     phase's edge the difference of the position's integrals (which elsewhere would leave
     round-off ~1e-9 of a step's travel, more than a cruise at a configured limit may add). Then
     monotone and within [0, distance] to round-off."""
-    if distance >= speed * speed / accel:
-        t1 = speed / accel
-        T0 = distance / speed + t1
-    else:
-        t1 = math.sqrt(distance / accel)
-        T0 = 2.0 * t1
     t2 = T0 - t1
     vpk = accel * t1
     P1 = accel * t1 ** 3 / 6.0
@@ -205,18 +199,12 @@ def _scurve_positions_py(n: int, Ts: float, distance: float, speed: float, accel
         last = p
 
 
-def _scurve_positions_numpy(n: int, Ts: float, distance: float, speed: float, accel: float,
-                            ramp: float, out: np.ndarray) -> None:
+def _scurve_positions_numpy(n: int, Ts: float, distance: float, accel: float, t1: float,
+                            T0: float, ramp: float, out: np.ndarray) -> None:
     """:func:`_scurve_positions_py` in numpy, each expression as the compiled loop evaluates it
     (``x ** 3`` is numba's ``x·(x·x)``, ``x ** 2`` its ``x·x``), so the values are the same to
     the bit: the windows' cases as masks, and the running clamp ``min(max(p, last), D)`` as
     ``min(max(0, p_0..p_k), D)``, a running maximum."""
-    if distance >= speed * speed / accel:
-        t1 = speed / accel
-        T0 = distance / speed + t1
-    else:
-        t1 = math.sqrt(distance / accel)
-        T0 = 2.0 * t1
     t2 = T0 - t1
     vpk = accel * t1
     t1_3 = t1 * (t1 * t1)

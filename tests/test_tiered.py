@@ -13,6 +13,7 @@ import pytest
 import planner
 from planner import conventional, conventional_zoh, rapid
 from planner.compiled import Tiered
+from planner.trapezoid import trapezoid_phases
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 TIERS = [(conventional, "_STRAIGHT"), (conventional_zoh, "trapezoid_fill"), (rapid, "_peaks_kernel"),
@@ -53,12 +54,11 @@ def test_the_scurve_positions_are_the_same_in_both_tiers():
         accel, speed = float(rng.uniform(10, 5000)), float(rng.uniform(1, 500))
         distance = float(np.exp(rng.uniform(np.log(1e-3), np.log(2000))))
         ramp, Ts = float(rng.uniform(1e-4, 0.05)), float(rng.choice([1e-4, 2.5e-4, 1e-3]))
-        T0 = (distance / speed + speed / accel if distance >= speed * speed / accel
-              else 2.0 * np.sqrt(distance / accel))
+        t1, T0 = trapezoid_phases(distance, speed, accel)
         n = min(int((T0 + ramp) / Ts) + int(rng.integers(-3, 5)), 50000)
         got, want = np.empty(n + 1), np.empty(n + 1)
-        conventional_zoh.scurve_kernel.first(n, Ts, distance, speed, accel, ramp, got)
-        conventional_zoh.scurve_kernel.compiled(n, Ts, distance, speed, accel, ramp, want)
+        conventional_zoh.scurve_kernel.first(n, Ts, distance, accel, t1, T0, ramp, got)
+        conventional_zoh.scurve_kernel.compiled(n, Ts, distance, accel, t1, T0, ramp, want)
         np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
 
 
