@@ -31,10 +31,10 @@ import math
 
 import numpy as np
 
-from planner.trapezoid import trapezoid_time_s
 from planner.machine import Axis, DCMotor
 from planner.pmsm_check import CURRENT_MARGIN_REL, FINE_SUBSTEPS, VOLTAGE_TOL_REL, check_resimulation
 from planner.pmsm_model import PMSMParams, holding_current_a, simulate_zoh, voltage_hexagon
+from planner.trapezoid import trapezoid_time_s
 
 C_SCALE = math.sqrt(1.5)        # i' = c i_q: makes the torque and back-emf constants equal
 CURRENT_SHRINK = 1e-3           # the DC current limit sits this far inside I_max: the DC model's

@@ -59,7 +59,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import nlp_compile
-from planner.trapezoid import trapezoid_time_s as trapezoid
 from planner.errors import PlanRejected, Reason
 from planner.machine import Axis
 from planner.plan import AxisSolution
@@ -70,6 +69,7 @@ from planner.pmsm_model import (COULOMB_EPS_E_RAD_S, PMSMParams, current_polygon
                                 holding_current_a, params_of, simulate_foh, voltage_hexagon,
                                 voltage_violation)
 from planner.trajectory import AxisTrajectory
+from planner.trapezoid import trapezoid_time_s
 
 M_INTERVALS = 96                # coarse shooting intervals (of a move up to MAX_OMEGA_DT ...)
 MAX_OMEGA_DT = 2.0              # electrical rad per RK4 substep at the peak speed; longer moves
@@ -434,10 +434,10 @@ class _Coarse:
     split: float = 0.5       # fraction of the time in the accelerating phase
 
 
-def trapezoid_time_s(p: PMSMParams, theta_e: float) -> float:
+def base_speed_trapezoid_s(p: PMSMParams, theta_e: float) -> float:
     """Rest-to-rest time (s) of a trapezoid at full-current acceleration and base speed
     (electrical): a time scale, an initial guess and the free-time NLP's N estimate."""
-    return trapezoid(theta_e, p.base_speed_e, p.accel_per_a_e * p.I_max_a)
+    return trapezoid_time_s(theta_e, p.base_speed_e, p.accel_per_a_e * p.I_max_a)
 
 
 def _guess(p: PMSMParams, theta_e: float, T: float, h: np.ndarray, prob: _Problem,
@@ -528,7 +528,7 @@ _OT_CACHE: "dict[tuple, _Coarse]" = {}
 def _ot_coarse(p: PMSMParams, theta_e: float, direction: float) -> _Coarse:
     key = (p, round(theta_e, 9), direction)
     if key not in _OT_CACHE:
-        T_ref = trapezoid_time_s(p, theta_e)
+        T_ref = base_speed_trapezoid_s(p, theta_e)
         M = intervals_for(p, theta_e, ot_time_estimate_s(p, theta_e))
         _OT_CACHE[key] = _solve(p, theta_e, direction, grid_shape(M), T_ref, True)
     return _OT_CACHE[key]

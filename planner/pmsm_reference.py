@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from planner.pmsm_model import PMSMParams, current_polygon, voltage_hexagon
-from planner.pmsm_ocp import ipopt_options, trapezoid_time_s
+from planner.pmsm_ocp import base_speed_trapezoid_s, ipopt_options
 
 # IPOPT defaults otherwise; $OFFCUT_IPOPT_PRINT_LEVEL shows its log (planner.pmsm_ocp)
 _OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
@@ -71,7 +71,7 @@ def _opti(p: PMSMParams, theta_e: float, N: int, T_fixed: "float | None", T_gues
 
 def ot_free_time(p: PMSMParams, theta_e: float, Ts: float) -> float:
     """Free-time T (s) of the forward-Euler OT with N = trapezoid estimate / Ts steps."""
-    T0 = trapezoid_time_s(p, theta_e)
+    T0 = base_speed_trapezoid_s(p, theta_e)
     N0 = max(10, int(round(T0 / Ts)))
     opti, T = _opti(p, theta_e, N0, None, T0)
     return float(opti.solve().value(T))
