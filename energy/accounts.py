@@ -365,8 +365,12 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
     spinning = np.asarray(number("spindle_on")).astype(bool)
     tools = np.asarray(number("tool"))
     class_codes, class_values = text("rapid_class")
-    is_rapid = np.array([v is not None for v in class_values], dtype=bool)[class_codes] \
-        if len(class_codes) else np.zeros(0, dtype=bool)
+
+    def rows_of_class(test) -> np.ndarray:
+        """Per row: whether its rapid class (None for a move that is no rapid) passes ``test``."""
+        return (np.array([test(v) for v in class_values], dtype=bool)[class_codes]
+                if len(class_codes) else np.zeros(0, dtype=bool))
+    is_rapid = rows_of_class(lambda v: v is not None)
     replanned = np.asarray(number("replanned")).astype(bool)
     out: dict = {}
     cycle = {v: float(duration[m].sum()) for v, m in in_version.items()}
@@ -400,9 +404,7 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
         # G1s run as rapids (--fast-feed) and feeds that cut air (--replan-air-cuts): a plan moves
         # at the drives' limits, not the programmed F, so their saving is mostly time (stand-by,
         # spindle), which the output says
-        fast = np.array([v == rapid_class for v in class_values], dtype=bool)[class_codes] \
-            if len(class_codes) else np.zeros(0, dtype=bool)
-        fast = fast & replanned
+        fast = rows_of_class(lambda v: v == rapid_class) & replanned
         if not (fast & orig).any():
             continue
         t = {v: float(duration[m & fast].sum()) for v, m in in_version.items()}
@@ -422,8 +424,7 @@ def summarize(accounts: "pd.DataFrame | None", machine, *, file: str = "",
     category_of_code = np.array([CATEGORIES.index(CATEGORY_OF_KIND[k])
                                  if k in CATEGORY_OF_KIND else -1 for k in kind_values],
                                 dtype=np.int64)
-    g1_rapid = np.array([v in (FAST_FEED, AIR_FEED) for v in class_values],
-                        dtype=bool)[class_codes] if len(class_codes) else is_rapid
+    g1_rapid = rows_of_class(lambda v: v in (FAST_FEED, AIR_FEED))
     category = np.where(g1_rapid, CATEGORIES.index("rapid_feeds"),
                         np.where(is_rapid, CATEGORIES.index("rapids"),
                                  category_of_code[kind_codes] if len(kind_codes) else kind_codes))
