@@ -412,8 +412,7 @@ def format_text(d: ProgramDiff, *, max_moves: int = 5, places: "int | None" = FI
                    f"operations")
         return "\n".join(out) + "\n"
     ca, cb = d.moves_changed
-    kinds = Counter(x.change for x in d.differences)
-    counts = ", ".join(f"{kinds[k]} {name}" for k, name in CHANGE_NAMES.items() if kinds[k])
+    counts = _change_counts(d.differences)
     out.append(f"motion differs: {len(d.differences)} places ({counts}); {ca} of {items_a} items "
                f"in A and {cb} of {items_b} in B (items: moves, dwells, tool and spindle changes)")
     shown = d.differences if places is None else d.differences[:places]
@@ -432,11 +431,15 @@ def format_text(d: ProgramDiff, *, max_moves: int = 5, places: "int | None" = FI
             if len(moves) > max_moves:
                 out.append(f"    {sign} ... {len(moves) - max_moves} more")
     if len(shown) < len(d.differences):
-        rest = Counter(x.change for x in d.differences[len(shown):])
         out.append(f"  ... {len(d.differences) - len(shown)} more places ("
-                   + ", ".join(f"{rest[k]} {name}" for k, name in CHANGE_NAMES.items() if rest[k])
-                   + "): --all lists every one")
+                   f"{_change_counts(d.differences[len(shown):])}): --all lists every one")
     return "\n".join(out) + "\n"
+
+
+def _change_counts(differences) -> str:
+    """``2 replaced, 1 only in B``: how many of ``differences`` are of each kind of change."""
+    kinds = Counter(x.change for x in differences)
+    return ", ".join(f"{kinds[k]} {name}" for k, name in CHANGE_NAMES.items() if kinds[k])
 
 
 def _end_text(m: Move) -> str:
