@@ -55,6 +55,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from gcode.motion import ROTARY_AXES
+
 
 VERSIONS = ("original", "replanned")
 STATE_FIELDS = ("position_mm", "speed_mm_s", "current_a", "voltage_v", "current_d_a", "voltage_d_v",
@@ -86,7 +88,6 @@ AXIS_STATE_FIELDS = (("t_s", "double"), ("segment", "fixed32"), ("line", "fixed3
 ROTARY_AXIS_STATE_FIELDS = tuple(
     ({"position_mm": "position_deg", "speed_mm_s": "speed_deg_s"}.get(name, name), kind)
     for name, kind in AXIS_STATE_FIELDS)
-ROTARY_AXES = ("a", "b", "c")
 _WIRE = {"double": (1, "<f8"), "fixed32": (5, "<u4"), "float": (5, "<f4")}  # wire type, layout
 _D_FIELDS = ("current_d_a", "voltage_d_v")
 

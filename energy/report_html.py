@@ -27,10 +27,10 @@ import pandas as pd
 
 from energy.accounts import segment_table as segment_table_of
 from energy.accounts import segment_saving_j
-from energy.mcap_log import ROTARY_AXES
 from energy.stock.view import stock_section
 from energy.summary_json import jsonable  # noqa: F401 (the report's and the fleet's)
 from gcode.atomic_file import write_text_atomic
+from gcode.motion import ROTARY_AXES
 from energy.svg_plot import AXIS_COLOURS, Series, line_chart, paired_bar_chart
 from energy.terminal import (FORMATTERS, SUMMARY_ROWS, as_rapids_lines, difference, format_change_pct,
                              format_duration, format_energy, format_kwh, saving_text, top_reasons)

@@ -16,7 +16,7 @@ stop on a real machine. Two cases:
 
 from __future__ import annotations
 
-from gcode.motion import AXES
+from gcode.motion import AXES, ROTARY_AXES
 from planner.errors import MachineError
 
 MAX_LINES_SHOWN = 10
@@ -28,7 +28,7 @@ class BeyondReach(MachineError):
 
 
 def _unit(name: str) -> str:
-    return "deg" if name in ("a", "b", "c") else "mm"
+    return "deg" if name in ROTARY_AXES else "mm"
 
 
 class TravelCheck:

@@ -19,6 +19,7 @@ from typing import Iterator, Union
 
 AXES: tuple[str, ...] = ("x", "y", "z", "a", "b", "c")
 LINEAR_AXES: tuple[str, ...] = ("x", "y", "z")
+ROTARY_AXES: tuple[str, ...] = ("a", "b", "c")   # positions in degrees
 Pose = tuple[float, float, float, float, float, float]
 ORIGIN: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
