@@ -325,7 +325,7 @@ class _Warnings:
         return out
 
 
-def _inch_hint(box: StockBox, cut_lo: "list[float]", cut_hi: "list[float]") -> str:
+def _inch_hint(box: StockBox, cut_lo: "tuple[float, ...]", cut_hi: "tuple[float, ...]") -> str:
     """When the feeds would cut the box read in inches (a user of an inch program gave its stock in
     the program's units), what to give instead; else empty."""
     scaled = [round(v * INCH_MM, 4) for v in box.as_tuple()]
@@ -359,7 +359,9 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
     seen_shapes: dict[str, tuple] = {}
     tol = 0.25 * resolution_mm
     dx, dy = box.x1 - box.x0, box.y1 - box.y0
-    cut_lo, cut_hi = [math.inf] * 3, [-math.inf] * 3      # the feeds' end points' box, mm
+    # the feeds' end points' box, mm (scalars: this runs for every feed of the program)
+    lo_x = lo_y = lo_z = math.inf
+    hi_x = hi_y = hi_z = -math.inf
     for index, seg in enumerate(segments):
         if isinstance(seg, ToolChange):
             tools.at_tool_change(seg.tool, seg.line)
@@ -402,9 +404,9 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
                                    f"({dx:g} x {dy:g} mm)")
         chunk.add(seg, (index, kind) + spec, arc_points(seg, tol) if kind == 2 else None)
         if kind != 0:
-            for p in (start, end):
-                cut_lo[:] = [min(a, b) for a, b in zip(cut_lo, p[:3])]
-                cut_hi[:] = [max(a, b) for a, b in zip(cut_hi, p[:3])]
+            lo_x, hi_x = min(lo_x, start[0], end[0]), max(hi_x, start[0], end[0])
+            lo_y, hi_y = min(lo_y, start[1], end[1]), max(hi_y, start[1], end[1])
+            lo_z, hi_z = min(lo_z, start[2], end[2]), max(hi_z, start[2], end[2])
     chunk.flush()
     if lathe.is_lathe():
         return StockResult(box=box, resolution_mm=resolution_mm, air_margin_mm=air_margin_mm,
@@ -414,7 +416,7 @@ def stock_pass(segments: Iterable, box: StockBox, tools: ToolResolver, *,
     if result.volume_removed_mm3 == 0.0:
         warn.add("untouched", 0, "the program never touches the stock: check --stock "
                  "(the box is in the coordinates `offcut motion` prints)"
-                 + _inch_hint(box, cut_lo, cut_hi))
+                 + _inch_hint(box, (lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z)))
     result.warnings = tools.warnings + warn.render()
     result.tools = seen_tools
     if keep_field:
